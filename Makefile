@@ -1,0 +1,24 @@
+# The two commands of the README: `make reproduce` (the paper reproduction) and `make test`.
+# Both create the virtual environment .venv from the pinned requirements.lock first.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+
+.PHONY: reproduce test studies bench
+
+$(VENV)/.installed: pyproject.toml requirements.lock
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -c requirements.lock -e ".[test]"
+	touch $@
+
+reproduce: $(VENV)/.installed
+	$(PY) -m studies reproduce
+
+test: $(VENV)/.installed
+	$(PY) -m pytest -q
+
+studies: $(VENV)/.installed
+	$(PY) -m studies sweep-all
+
+bench: $(VENV)/.installed
+	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

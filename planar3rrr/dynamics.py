@@ -1,0 +1,121 @@
+"""Rigid-body inverse dynamics of the 3-RRR: driving moments, kinetic and potential energy.
+
+Bodies: per chain, the active link (uniform rod about A_i), the elbow lumped mass (one lumped mass
+from each link end meeting there), the passive link (uniform rod), the lumped mass at the platform
+joint; and the platform (mass m_P at P, inertia I_P). The lumped mass on a base axis does not move.
+
+Driving moments by virtual power: for every virtual platform velocity x*, the motors' power
+tau . theta* equals the power of the inertia and gravity forces of all bodies,
+
+    sum_i tau_i theta*_i = sum_b [m_b (a_b - g) . v*_b + I_b alpha_b omega*_b],
+
+where every body velocity is linear in x*. Taking x* along X, Y, phi gives J_theta^T tau = Q.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from planar3rrr.kinematics import (
+    RigidMotion, commanded_motion, normal, platform_vertices, solve_link_rates, unit, vertex_rates,
+)
+from planar3rrr.response import Response, pose_errors
+from planar3rrr.scenario import Scenario
+
+
+def body_inertia(scenario: Scenario) -> list[tuple[float, float]]:
+    """(mass, inertia about the centre of mass) of the moving bodies, in the order of `body_states`."""
+    r, ln = scenario.robot, scenario.links
+    m1 = ln.mass_per_length * r.active_length
+    m2 = ln.mass_per_length * r.passive_length
+    return [
+        (m1, m1 * r.active_length**2 / 12.0),   # active link
+        (2.0 * r.lumped_mass, 0.0),             # elbow: one lumped mass from each link
+        (m2, m2 * r.passive_length**2 / 12.0),  # passive link
+        (r.lumped_mass, 0.0),                   # platform joint
+        (r.platform_mass, r.platform_inertia),  # platform
+    ]
+
+
+def body_states(scenario: Scenario, motion: RigidMotion, pose_d: np.ndarray | None = None):
+    """Centre-of-mass position, velocity and angular velocity of each body, (n,k,2) and (n,k)
+    with k = 3 chains (k = 1 for the platform). With `pose_d` the velocities are those of that
+    (virtual) platform velocity instead of the motion's own."""
+    r = scenario.robot
+    l1, l2 = r.active_length, r.passive_length
+    if pose_d is None:
+        pose_d, theta_d, beta_d = motion.pose_d, motion.theta_d, motion.beta_d
+    else:
+        _, arm = platform_vertices(r, motion.pose)
+        vertex_d, _ = vertex_rates(pose_d, np.zeros_like(pose_d), arm)
+        theta_d, beta_d = solve_link_rates(r, motion.theta, motion.beta, vertex_d)
+    nt, nb = normal(motion.theta), normal(motion.beta)
+    et, eb = unit(motion.theta), unit(motion.beta)
+    v_elbow = l1 * theta_d[..., None] * nt
+    v_vertex = v_elbow + l2 * beta_d[..., None] * nb
+    zero = np.zeros_like(theta_d)
+    return [
+        (motion.base[None] + 0.5 * l1 * et, 0.5 * l1 * theta_d[..., None] * nt, theta_d),
+        (motion.elbow, v_elbow, zero),
+        (motion.elbow + 0.5 * l2 * eb, v_elbow + 0.5 * l2 * beta_d[..., None] * nb, beta_d),
+        (motion.vertex, v_vertex, zero),
+        (motion.pose[:, None, :2], pose_d[:, None, :2], pose_d[:, None, 2]),
+    ]
+
+
+def body_accelerations(scenario: Scenario, motion: RigidMotion):
+    """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body."""
+    r = scenario.robot
+    l1, l2 = r.active_length, r.passive_length
+    td, tdd, bd, bdd = (x[..., None] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd))
+    nt, nb = normal(motion.theta), normal(motion.beta)
+    et, eb = unit(motion.theta), unit(motion.beta)
+    zero = np.zeros_like(motion.theta)
+    return [
+        (0.5 * l1 * (tdd * nt - td**2 * et), motion.theta_dd),
+        (motion.elbow_dd, zero),
+        (motion.elbow_dd + 0.5 * l2 * (bdd * nb - bd**2 * eb), motion.beta_dd),
+        (motion.vertex_dd, zero),
+        (motion.pose_dd[:, None, :2], motion.pose_dd[:, None, 2]),
+    ]
+
+
+def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
+    """Moments (n,3) the motors apply to the active links (counter-clockwise positive)."""
+    g = np.asarray(scenario.gravity.vector, dtype=float)
+    inertia = body_inertia(scenario)
+    accel = body_accelerations(scenario, motion)
+    n = len(motion.t)
+    Q = np.zeros((n, 3))
+    J_theta = np.zeros((n, 3, 3))  # J_theta[:, i, k] = theta*_i for the unit virtual velocity k
+    for k in range(3):
+        virtual = np.zeros((n, 3))
+        virtual[:, k] = 1.0
+        states = body_states(scenario, motion, virtual)
+        for (m, I), (_, v, w), (a, alpha) in zip(inertia, states, accel):
+            Q[:, k] += np.sum(m * np.einsum("nbk,nbk->nb", a - g, v) + I * alpha * w, axis=1)
+        J_theta[:, :, k] = states[0][2]
+    return np.linalg.solve(np.swapaxes(J_theta, 1, 2), Q[..., None])[..., 0]
+
+
+def kinetic_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
+    """Kinetic energy (n,) of the rigid robot."""
+    total = 0.0
+    for (m, I), (_, v, w) in zip(body_inertia(scenario), body_states(scenario, motion)):
+        total = total + np.sum(0.5 * m * np.einsum("nbk,nbk->nb", v, v) + 0.5 * I * w**2, axis=1)
+    return total
+
+
+def potential_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
+    """Potential energy (n,) of gravity, -sum m g . r."""
+    g = np.asarray(scenario.gravity.vector, dtype=float)
+    total = 0.0
+    for (m, _), (r, _, _) in zip(body_inertia(scenario), body_states(scenario, motion)):
+        total = total - np.sum(m * (r @ g), axis=1)
+    return total
+
+
+def simulate_rigid(scenario: Scenario, joint_motion=None) -> Response:
+    """The `rigid` model: rigid-body motion and driving moments at the output instants."""
+    t = scenario.output_times()
+    motion = commanded_motion(scenario, t, joint_motion)
+    return Response.from_errors(t, pose_errors(scenario, t, motion.pose), driving_moments(scenario, motion))

@@ -1,0 +1,67 @@
+"""Joint-motion files: a given motor motion theta_i(t) (CSV with columns t, theta1, theta2, theta3).
+
+Used to drive the models with a corrected joint motion (inverse dynamics) instead of the rigid
+inverse kinematics of the trajectory. Between the file's samples the motion is a C2 cubic spline,
+so velocities and accelerations are defined everywhere.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy.interpolate import CubicSpline
+
+from planar3rrr.scenario import ScenarioError
+
+COLUMNS = ["t", "theta1", "theta2", "theta3"]
+
+
+@dataclass(frozen=True)
+class JointMotion:
+    """Sampled motor angles theta (n,3) at times t (n,)."""
+
+    t: np.ndarray
+    theta: np.ndarray
+
+    def __post_init__(self) -> None:
+        if self.t.ndim != 1 or self.theta.shape != (len(self.t), 3):
+            raise ScenarioError(f"joint motion: expected t (n,) and theta (n,3), got {self.t.shape}, {self.theta.shape}")
+        if len(self.t) < 4:
+            raise ScenarioError("joint motion: at least 4 samples are needed")
+        if not np.all(np.isfinite(self.theta)) or not np.all(np.isfinite(self.t)):
+            raise ScenarioError("joint motion: non-finite value")
+        steps = np.diff(self.t)
+        if np.any(steps <= 0):
+            k = int(np.argmax(steps <= 0))
+            raise ScenarioError(f"joint motion: times must increase (at t = {self.t[k + 1]!r} s)")
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """theta, theta', theta'' at times t (each (n,3)); t must lie within the file's span."""
+        t = np.asarray(t, dtype=float)
+        lo, hi = self.t[0], self.t[-1]
+        span = 1e-9 * max(1.0, hi - lo)
+        if t.min() < lo - span or t.max() > hi + span:
+            outside = t[(t < lo - span) | (t > hi + span)][0]
+            raise ScenarioError(f"joint motion covers t = {lo} .. {hi} s, not t = {outside:.6g} s")
+        spline = CubicSpline(self.t, self.theta, axis=0)
+        tc = np.clip(t, lo, hi)
+        return spline(tc), spline(tc, 1), spline(tc, 2)
+
+    def write_csv(self, path: str | Path) -> None:
+        from planar3rrr.response import write_table
+
+        write_table(path, dict(zip(COLUMNS, [self.t, *self.theta.T])))
+
+
+def read_joint_motion(path: str | Path) -> JointMotion:
+    """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise ScenarioError(f"joint-motion file not found: {path}")
+    table = pd.read_csv(path)
+    missing = [c for c in COLUMNS if c not in table.columns]
+    if missing:
+        raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
+    return JointMotion(table["t"].to_numpy(float), table[COLUMNS[1:]].to_numpy(float))

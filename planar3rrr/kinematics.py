@@ -1,0 +1,248 @@
+"""Rigid-body kinematics of the planar 3-RRR: inverse and forward kinematics, link rates.
+
+Chain i: base hinge A_i, active link (length l1, angle theta_i) to the elbow B_i, passive link
+(length l2, angle beta_i) to the platform joint C_i = P + R(phi) c_i. Loop closure:
+
+    A_i + l1 e(theta_i) + l2 e(beta_i) = C_i,      e(a) = (cos a, sin a), n(a) = J e(a).
+
+Its first and second time derivatives are linear in the link rates and give them analytically:
+
+    l1 theta' n(theta) + l2 beta' n(beta) = C'
+    l1 theta'' n(theta) + l2 beta'' n(beta) = C'' + l1 theta'^2 e(theta) + l2 beta'^2 e(beta).
+
+All functions are vectorised over time (leading axis n).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from planar3rrr.scenario import Robot, Scenario, ScenarioError
+
+J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
+
+# Refuse poses closer than this to a singularity (checked at every output instant):
+SERIAL_TOLERANCE = 0.05  # |sin(beta_i - theta_i)|: active and passive link (nearly) aligned
+PARALLEL_TOLERANCE = 0.02  # inverse condition number of the platform Jacobian (phi column per circumradius)
+
+
+def unit(a: np.ndarray) -> np.ndarray:
+    """e(a) = (cos a, sin a), stacked on a last axis."""
+    return np.stack([np.cos(a), np.sin(a)], axis=-1)
+
+
+def normal(a: np.ndarray) -> np.ndarray:
+    """n(a) = J e(a) = (-sin a, cos a)."""
+    return np.stack([-np.sin(a), np.cos(a)], axis=-1)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """z-component of a x b for 2-vectors on the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("...k,...k->...", a, b)
+
+
+@dataclass(frozen=True)
+class RigidMotion:
+    """The rigid motion of every link of the robot at times t (see the module docstring)."""
+
+    t: np.ndarray
+    pose: np.ndarray
+    pose_d: np.ndarray
+    pose_dd: np.ndarray
+    theta: np.ndarray
+    theta_d: np.ndarray
+    theta_dd: np.ndarray
+    beta: np.ndarray
+    beta_d: np.ndarray
+    beta_dd: np.ndarray
+    base: np.ndarray
+    elbow: np.ndarray
+    elbow_d: np.ndarray
+    elbow_dd: np.ndarray
+    vertex: np.ndarray
+    vertex_d: np.ndarray
+    vertex_dd: np.ndarray
+
+
+def platform_vertices(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Global positions C_i (n,3,2) of the platform joints and their arms R(phi) c_i."""
+    phi = pose[:, 2]
+    c, s = np.cos(phi), np.sin(phi)
+    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n,2,2)
+    arm = np.einsum("nab,ib->nia", R, robot.platform_vertices_local)
+    return pose[:, None, :2] + arm, arm
+
+
+def vertex_rates(pose_d: np.ndarray, pose_dd: np.ndarray, arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """C_i' and C_i'' from the platform's rates (rigid platform)."""
+    w, a = pose_d[:, 2, None, None], pose_dd[:, 2, None, None]
+    Jarm = arm @ J.T
+    vel = pose_d[:, None, :2] + w * Jarm
+    acc = pose_dd[:, None, :2] + a * Jarm - w**2 * arm
+    return vel, acc
+
+
+def solve_link_rates(robot: Robot, theta: np.ndarray, beta: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve l1 x n(theta) + l2 y n(beta) = rhs for (x, y) by Cramer's rule; rhs (..., 3, 2)."""
+    a = robot.active_length * normal(theta)
+    b = robot.passive_length * normal(beta)
+    det = cross(a, b)
+    return cross(rhs, b) / det, cross(a, rhs) / det
+
+
+def _ik_angles(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Active-link angles theta (n,3) and the cosine of the elbow triangle's angle at A_i."""
+    l1, l2 = robot.active_length, robot.passive_length
+    d = vertex - robot.base_joints[None]
+    dist = np.linalg.norm(d, axis=-1)
+    cos_g = (l1**2 + dist**2 - l2**2) / (2.0 * l1 * dist)
+    branch = np.array(robot.elbow_branches, dtype=float)
+    theta = np.arctan2(d[..., 1], d[..., 0]) + branch * np.arccos(np.clip(cos_g, -1.0, 1.0))
+    return theta, cos_g
+
+
+def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np.ndarray,
+                       pose_dd: np.ndarray) -> RigidMotion:
+    """Rigid motion of all links for the platform pose history (X, Y, phi) and its rates."""
+    pose, pose_d, pose_dd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (pose, pose_d, pose_dd))
+    l1, l2 = robot.active_length, robot.passive_length
+    vertex, arm = platform_vertices(robot, pose)
+    vertex_d, vertex_dd = vertex_rates(pose_d, pose_dd, arm)
+    theta, _ = _ik_angles(robot, vertex)
+    if len(theta) > 1:
+        theta = np.unwrap(theta, axis=0)
+    base = robot.base_joints
+    elbow = base[None] + l1 * unit(theta)
+    to_vertex = vertex - elbow
+    beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
+    if len(beta) > 1:
+        beta = np.unwrap(beta, axis=0)
+    theta_d, beta_d = solve_link_rates(robot, theta, beta, vertex_d)
+    rhs = vertex_dd + l1 * theta_d[..., None] ** 2 * unit(theta) + l2 * beta_d[..., None] ** 2 * unit(beta)
+    theta_dd, beta_dd = solve_link_rates(robot, theta, beta, rhs)
+    elbow_d = l1 * theta_d[..., None] * normal(theta)
+    elbow_dd = l1 * (theta_dd[..., None] * normal(theta) - theta_d[..., None] ** 2 * unit(theta))
+    return RigidMotion(
+        t=np.asarray(t, dtype=float), pose=pose, pose_d=pose_d, pose_dd=pose_dd,
+        theta=theta, theta_d=theta_d, theta_dd=theta_dd, beta=beta, beta_d=beta_d, beta_dd=beta_dd,
+        base=base, elbow=elbow, elbow_d=elbow_d, elbow_dd=elbow_dd,
+        vertex=vertex, vertex_d=vertex_d, vertex_dd=vertex_dd,
+    )
+
+
+def platform_jacobian(robot: Robot, pose: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """A (n,3,3) with A x' = diag(l1 sin(beta - theta)) theta': row i = [e(beta_i), (J R c_i) . e(beta_i)]."""
+    _, arm = platform_vertices(robot, pose)
+    eb = unit(beta)
+    return np.concatenate([eb, dot(arm @ J.T, eb)[..., None]], axis=-1)
+
+
+def forward_kinematics(robot: Robot, theta: np.ndarray, guess_pose: np.ndarray,
+                       tol: float = 1e-14, max_iter: int = 50) -> np.ndarray:
+    """Platform pose (n,3) for the active-link angles theta (n,3), by Newton from guess_pose.
+
+    Solves |C_i(pose) - B_i|^2 = l2^2 for the three chains; the assembly mode is the one nearest
+    the guess. Raises ScenarioError if Newton does not converge."""
+    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    pose = np.array(np.atleast_2d(guess_pose), dtype=float)
+    elbow = robot.base_joints[None] + robot.active_length * unit(theta)
+    for _ in range(max_iter):
+        vertex, arm = platform_vertices(robot, pose)
+        d = vertex - elbow
+        f = dot(d, d) - robot.passive_length**2
+        jac = 2.0 * np.concatenate([d, dot(d, arm @ J.T)[..., None]], axis=-1)
+        step = np.linalg.solve(jac, -f[..., None])[..., 0]
+        pose += step
+        if np.max(np.abs(step)) < 10.0 * tol:
+            return pose
+    raise ScenarioError(f"forward kinematics did not converge (largest residual {np.max(np.abs(f)):.3e} m^2)")
+
+
+def motion_from_joints(robot: Robot, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarray,
+                       theta_dd: np.ndarray, guess_pose: np.ndarray) -> RigidMotion:
+    """Rigid motion of all links when the motors follow theta(t) (forward kinematics + rates)."""
+    pose = forward_kinematics(robot, theta, guess_pose)
+    l1, l2 = robot.active_length, robot.passive_length
+    elbow = robot.base_joints[None] + l1 * unit(theta)
+    vertex, arm = platform_vertices(robot, pose)
+    to_vertex = vertex - elbow
+    beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
+    A = platform_jacobian(robot, pose, beta)
+    s = np.sin(beta - theta)
+    pose_d = np.linalg.solve(A, (l1 * s * theta_d)[..., None])[..., 0]
+    # beta' from the velocity loop, then the acceleration loop dotted with e(beta) (eliminates beta'')
+    vertex_d, _ = vertex_rates(pose_d, np.zeros_like(pose_d), arm)
+    _, beta_d = solve_link_rates(robot, theta, beta, vertex_d)
+    rhs = (l1 * s * theta_dd - l1 * theta_d**2 * np.cos(beta - theta) - l2 * beta_d**2
+           + pose_d[:, None, 2] ** 2 * dot(arm, unit(beta)))
+    pose_dd = np.linalg.solve(A, rhs[..., None])[..., 0]
+    motion = inverse_kinematics(robot, t, pose, pose_d, pose_dd)
+    mismatch = np.max(np.abs(np.angle(np.exp(1j * (motion.theta - theta)))))
+    if mismatch > 1e-8:
+        raise ScenarioError(
+            f"the joint motion leaves the assembly mode elbow_branches={list(robot.elbow_branches)} "
+            f"(angle mismatch {mismatch:.2e} rad)")
+    # keep the given joint angles (same branch, identical up to round-off and 2 pi)
+    return RigidMotion(**{**motion.__dict__, "theta": np.asarray(theta, dtype=float),
+                          "theta_d": np.asarray(theta_d, dtype=float),
+                          "theta_dd": np.asarray(theta_dd, dtype=float)})
+
+
+def commanded_motion(scenario: Scenario, t: np.ndarray, joint_motion=None) -> RigidMotion:
+    """The rigid motion the motors are driven along at times t: the rigid inverse kinematics of the
+    scenario's trajectory, or the given `JointMotion` (then the pose follows by forward kinematics)."""
+    from planar3rrr.trajectory import nominal_pose
+
+    t = np.asarray(t, dtype=float)
+    pose, pose_d, pose_dd = nominal_pose(scenario.trajectory, t)
+    if joint_motion is None:
+        return inverse_kinematics(scenario.robot, t, pose, pose_d, pose_dd)
+    theta, theta_d, theta_dd = joint_motion.evaluate(t)
+    # align the file's angles with the branch's representatives (multiples of 2 pi)
+    theta0 = inverse_kinematics(scenario.robot, t[:1], pose[:1], pose_d[:1], pose_dd[:1]).theta[0]
+    theta = theta - 2.0 * np.pi * np.round((theta[0] - theta0) / (2.0 * np.pi))
+    return motion_from_joints(scenario.robot, t, theta, theta_d, theta_dd, pose)
+
+
+def check_trajectory(scenario: Scenario) -> None:
+    """Refuse a trajectory that leaves the workspace or comes near a singularity, naming the first
+    instant where it does."""
+    from planar3rrr.trajectory import nominal_pose
+
+    robot = scenario.robot
+    t = scenario.output_times()
+    pose, _, _ = nominal_pose(scenario.trajectory, t)
+    vertex, _ = platform_vertices(robot, pose)
+    theta, cos_g = _ik_angles(robot, vertex)
+    elbow = robot.base_joints[None] + robot.active_length * unit(theta)
+    to_vertex = vertex - elbow
+    beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
+    unreachable = np.abs(cos_g) > 1.0
+    serial = np.abs(np.sin(beta - theta))
+    A = platform_jacobian(robot, pose, beta)
+    A[..., 2] /= robot.circumradius
+    with np.errstate(divide="ignore"):
+        inv_cond = 1.0 / np.linalg.cond(A)
+    problem = unreachable.any(axis=1) | (serial < SERIAL_TOLERANCE).any(axis=1) | (inv_cond < PARALLEL_TOLERANCE)
+    if not problem.any():
+        return
+    k = int(np.argmax(problem))
+    when = f"t = {t[k]:.4f} s"
+    if unreachable[k].any():
+        i = int(np.argmax(unreachable[k]))
+        raise ScenarioError(
+            f"trajectory unreachable at {when}: platform joint {i + 1} at "
+            f"({vertex[k, i, 0]:.4f}, {vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
+    if (serial[k] < SERIAL_TOLERANCE).any():
+        i = int(np.argmin(serial[k]))
+        raise ScenarioError(
+            f"trajectory too close to a serial singularity at {when}: links of chain {i + 1} "
+            f"nearly aligned (|sin(beta - theta)| = {serial[k, i]:.3g} < {SERIAL_TOLERANCE})")
+    raise ScenarioError(
+        f"trajectory too close to a parallel singularity at {when}: inverse condition number of "
+        f"the platform Jacobian {inv_cond[k]:.3g} < {PARALLEL_TOLERANCE}")

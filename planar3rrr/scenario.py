@@ -1,0 +1,443 @@
+"""Scenario files: the schema of every key (type, default, check), loading, validation.
+
+A scenario is a TOML file whose keys all default to the paper case (SPEC section 3), so an empty
+file is the paper case. The schema below is data: one entry per key with its type, default and the
+check it must pass. Everything a model needs is read from the resulting frozen `Scenario`; a study
+changes a scenario's values (`Scenario.with_values`), never a model.
+
+Validation of the trajectory itself (reachability, distance to singularities) lives in
+`planar3rrr.kinematics.check_trajectory`, called by `load_scenario` / `scenario_from_dict`, so
+that every bad input is refused before a simulation starts.
+"""
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+
+class ScenarioError(ValueError):
+    """A scenario value is missing, of the wrong type, out of range, or gives an impossible motion."""
+
+
+# --- checks (each returns an error message or None) -------------------------------------------
+
+def _positive(v: Any) -> str | None:
+    return None if v > 0 else "must be positive"
+
+
+def _non_negative(v: Any) -> str | None:
+    return None if v >= 0 else "must be non-negative"
+
+
+def _poisson(v: float) -> str | None:
+    return None if -1.0 < v < 0.5 else "must lie in (-1, 0.5)"
+
+
+def _points3(v: list) -> str | None:
+    ok = len(v) == 3 and all(isinstance(p, list) and len(p) == 2 for p in v)
+    return None if ok else "must be three [x, y] points"
+
+
+def _three(v: list) -> str | None:
+    return None if len(v) == 3 else "must have three entries"
+
+
+def _branches(v: list) -> str | None:
+    return None if len(v) == 3 and all(b in (1, -1) for b in v) else "must be three values of +1 or -1"
+
+
+def _pair(v: list) -> str | None:
+    return None if len(v) == 2 else "must have two entries [x, y]"
+
+
+def _known_kind(v: str) -> str | None:
+    return None if v in TRAJECTORY_KINDS else f"must be one of {sorted(TRAJECTORY_KINDS)}"
+
+
+TRAJECTORY_KINDS = {"circle"}
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: its type ('float', 'int', 'bool', 'str', 'floats', 'ints', 'points'),
+    default (None: optional, resolved by the section), and a check."""
+
+    kind: str
+    default: Any
+    check: Callable[[Any], str | None] | None = None
+
+
+# The schema: section -> key -> Key. The defaults are the paper case (SPEC section 2).
+SCHEMA: dict[str, dict[str, Key]] = {
+    "robot": {
+        "base_joints": Key("points", [[-0.3, 0.0], [0.15, 0.1], [0.2, 0.0]], _points3),
+        "active_length": Key("float", 0.2, _positive),
+        "passive_length": Key("float", 0.2, _positive),
+        "platform_side": Key("float", 0.042, _positive),
+        "platform_mass": Key("float", 0.1, _positive),
+        "platform_inertia": Key("float", None, _positive),  # default m a^2 / 12
+        "platform_vertex_angles_deg": Key("floats", [250.0, 130.0, 10.0], _three),
+        "elbow_branches": Key("ints", [1, -1, 1], _branches),
+        "lumped_mass": Key("float", 0.04, _non_negative),
+    },
+    "links": {
+        "density": Key("float", 7800.0, _positive),
+        "youngs_modulus": Key("float", 2.1e11, _positive),
+        "poisson_ratio": Key("float", 0.3, _poisson),
+        "width": Key("float", 0.003, _positive),
+        "height": Key("float", 0.003, _positive),
+        "shear_coefficient": Key("float", None, _positive),  # default 10(1+nu)/(12+11nu)
+    },
+    "trajectory": {
+        "kind": Key("str", "circle", _known_kind),
+        "start": Key("floats", [0.0, 0.15], _pair),
+        "radius": Key("float", 0.03, _non_negative),
+        "frequency": Key("float", 2.5, _non_negative),
+        "ramp_time": Key("float", 0.5, _positive),
+        "orientation_amplitude": Key("float", 0.02, None),
+        "duration": Key("float", 1.5, _positive),
+    },
+    "damping": {
+        "stiffness_proportional": Key("float", 9e-4, _non_negative),
+        "mass_proportional": Key("float", 0.0, _non_negative),
+    },
+    "gravity": {
+        "vector": Key("floats", [0.0, 0.0], _pair),
+    },
+    "discretization": {
+        "elements_per_link": Key("int", 4, _positive),
+        "time_step": Key("float", 1e-4, _positive),
+        "output_step": Key("float", 1e-3, _positive),
+    },
+    # Coupling terms of the KED model (switched off one at a time by the ablation study).
+    "ked": {
+        "coriolis": Key("bool", True),
+        "centripetal": Key("bool", True),
+        "tangential": Key("bool", True),
+        "rotary_inertia": Key("bool", True),
+        "shear": Key("bool", True),
+        "lumped_mass": Key("bool", True),
+        "geometric_stiffness": Key("bool", False),
+    },
+    # Solver settings of the Exudyn reference.
+    "exudyn": {
+        "time_step": Key("float", None, _positive),  # default: discretization.time_step
+        "newton_absolute_tolerance": Key("float", 1e-6, _positive),
+        "newton_relative_tolerance": Key("float", 1e-8, _positive),
+        "spectral_radius": Key("float", 0.9, lambda v: None if 0 <= v <= 1 else "must lie in [0, 1]"),
+    },
+}
+
+
+# --- the typed sections ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Robot:
+    base_joints: np.ndarray
+    active_length: float
+    passive_length: float
+    platform_side: float
+    platform_mass: float
+    platform_inertia: float
+    platform_vertex_angles_deg: tuple[float, float, float]
+    elbow_branches: tuple[int, int, int]
+    lumped_mass: float
+
+    @property
+    def circumradius(self) -> float:
+        return self.platform_side / math.sqrt(3.0)
+
+    @property
+    def platform_vertices_local(self) -> np.ndarray:
+        """(3,2) position of vertex j relative to P in the platform frame."""
+        g = np.radians(self.platform_vertex_angles_deg)
+        return self.circumradius * np.column_stack([np.cos(g), np.sin(g)])
+
+
+@dataclass(frozen=True)
+class Links:
+    density: float
+    youngs_modulus: float
+    poisson_ratio: float
+    width: float
+    height: float
+    shear_coefficient: float
+
+    @property
+    def area(self) -> float:
+        return self.width * self.height
+
+    @property
+    def second_moment(self) -> float:
+        """Area moment about the out-of-plane axis; `height` lies in the plane of motion."""
+        return self.width * self.height**3 / 12.0
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    @property
+    def mass_per_length(self) -> float:
+        return self.density * self.area
+
+    @property
+    def rotary_inertia_per_length(self) -> float:
+        return self.density * self.second_moment
+
+    @property
+    def axial_stiffness(self) -> float:
+        return self.youngs_modulus * self.area
+
+    @property
+    def bending_stiffness(self) -> float:
+        return self.youngs_modulus * self.second_moment
+
+    @property
+    def shear_stiffness(self) -> float:
+        return self.shear_coefficient * self.shear_modulus * self.area
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    kind: str
+    start: tuple[float, float]
+    radius: float
+    frequency: float
+    ramp_time: float
+    orientation_amplitude: float
+    duration: float
+
+
+@dataclass(frozen=True)
+class Damping:
+    stiffness_proportional: float
+    mass_proportional: float
+
+
+@dataclass(frozen=True)
+class Gravity:
+    vector: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Discretization:
+    elements_per_link: int
+    time_step: float
+    output_step: float
+
+
+@dataclass(frozen=True)
+class KedTerms:
+    coriolis: bool
+    centripetal: bool
+    tangential: bool
+    rotary_inertia: bool
+    shear: bool
+    lumped_mass: bool
+    geometric_stiffness: bool
+
+
+@dataclass(frozen=True)
+class ExudynSettings:
+    time_step: float
+    newton_absolute_tolerance: float
+    newton_relative_tolerance: float
+    spectral_radius: float
+
+
+SECTION_TYPES = {
+    "robot": Robot, "links": Links, "trajectory": Trajectory, "damping": Damping,
+    "gravity": Gravity, "discretization": Discretization, "ked": KedTerms, "exudyn": ExudynSettings,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated scenario. `values` keeps the explicit key values (the file's content)."""
+
+    robot: Robot
+    links: Links
+    trajectory: Trajectory
+    damping: Damping
+    gravity: Gravity
+    discretization: Discretization
+    ked: KedTerms
+    exudyn: ExudynSettings
+    values: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Every key with its value (defaults filled in, optional keys resolved): the content that
+        identifies a run."""
+        out: dict[str, dict[str, Any]] = {}
+        for section in SCHEMA:
+            obj = getattr(self, section)
+            out[section] = {}
+            for f in fields(obj):
+                v = getattr(obj, f.name)
+                out[section][f.name] = np.asarray(v).tolist() if isinstance(v, (np.ndarray, tuple)) else v
+        return out
+
+    def with_values(self, changes: dict[str, Any]) -> "Scenario":
+        """A new scenario with dotted keys changed, e.g. {"links.width": 0.004}; validated again."""
+        raw = {s: dict(v) for s, v in self.values.items()}
+        for dotted, value in changes.items():
+            section, _, key = dotted.partition(".")
+            if not key:
+                raise ScenarioError(f"'{dotted}': expected 'section.key'")
+            raw.setdefault(section, {})[key] = value
+        return scenario_from_dict(raw)
+
+    def output_times(self) -> np.ndarray:
+        """Output samples t = 0, output_step, ..., duration."""
+        n = int(round(self.trajectory.duration / self.discretization.output_step))
+        return np.arange(n + 1) * self.discretization.output_step
+
+    def integration_times(self, time_step: float | None = None) -> np.ndarray:
+        """Integration instants t = 0, h, ..., duration at the given (default: the scenario's) step."""
+        h = self.discretization.time_step if time_step is None else time_step
+        n = int(round(self.trajectory.duration / h))
+        return np.arange(n + 1) * h
+
+
+# --- parsing -----------------------------------------------------------------------------------
+
+def _convert(where: str, key: Key, value: Any) -> Any:
+    """Type-check one value (TOML ints are accepted where floats are expected)."""
+
+    def is_num(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    def bad(expected: str) -> ScenarioError:
+        return ScenarioError(f"'{where}': expected {expected}, got {value!r}")
+
+    if key.kind == "float":
+        if not is_num(value) or not math.isfinite(value):
+            raise bad("a finite number")
+        return float(value)
+    if key.kind == "int":
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise bad("an integer")
+        return value
+    if key.kind == "bool":
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if key.kind == "str":
+        if not isinstance(value, str):
+            raise bad("a string")
+        return value
+    if key.kind == "floats":
+        if not isinstance(value, list) or not all(is_num(x) and math.isfinite(x) for x in value):
+            raise bad("a list of numbers")
+        return [float(x) for x in value]
+    if key.kind == "ints":
+        if not isinstance(value, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+            raise bad("a list of integers")
+        return list(value)
+    if key.kind == "points":
+        if not isinstance(value, list) or not all(
+            isinstance(p, list) and all(is_num(x) and math.isfinite(x) for x in p) for p in value
+        ):
+            raise bad("a list of [x, y] points")
+        return [[float(x) for x in p] for p in value]
+    raise AssertionError(key.kind)
+
+
+def _section_values(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Check every key of the raw mapping; return section -> key -> value with defaults filled."""
+    if not isinstance(raw, dict):
+        raise ScenarioError("a scenario must be a table of sections")
+    for section, content in raw.items():
+        if section not in SCHEMA:
+            raise ScenarioError(f"unknown section '[{section}]'; known: {', '.join(SCHEMA)}")
+        if not isinstance(content, dict):
+            raise ScenarioError(f"'{section}' must be a table ([{section}])")
+        for key in content:
+            if key not in SCHEMA[section]:
+                raise ScenarioError(
+                    f"unknown key '{section}.{key}'; known: {', '.join(SCHEMA[section])}"
+                )
+    values: dict[str, dict[str, Any]] = {}
+    for section, keys in SCHEMA.items():
+        given = raw.get(section, {})
+        values[section] = {}
+        for name, key in keys.items():
+            where = f"{section}.{name}"
+            if name in given:
+                v = _convert(where, key, given[name])
+                if key.check is not None and (msg := key.check(v)) is not None:
+                    raise ScenarioError(f"'{where}' = {given[name]!r}: {msg}")
+            else:
+                v = key.default
+            values[section][name] = v
+    return values
+
+
+def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """Fill the optional keys whose default depends on others, and check relations between keys."""
+    r, ln, d = values["robot"], values["links"], values["discretization"]
+    if r["platform_inertia"] is None:
+        r["platform_inertia"] = r["platform_mass"] * r["platform_side"] ** 2 / 12.0
+    if ln["shear_coefficient"] is None:
+        nu = ln["poisson_ratio"]
+        ln["shear_coefficient"] = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
+    if values["exudyn"]["time_step"] is None:
+        values["exudyn"]["time_step"] = d["time_step"]
+    duration = values["trajectory"]["duration"]
+    _multiple("discretization.output_step", d["output_step"], "discretization.time_step", d["time_step"])
+    _multiple("trajectory.duration", duration, "discretization.output_step", d["output_step"])
+    _multiple("discretization.output_step", d["output_step"], "exudyn.time_step",
+              values["exudyn"]["time_step"])
+    return values
+
+
+def _multiple(name: str, value: float, of_name: str, of: float) -> None:
+    ratio = value / of
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
+        raise ScenarioError(f"'{name}' = {value!r} is not a whole multiple of '{of_name}' = {of!r}")
+
+
+def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenario:
+    """Validate a raw mapping (as read from TOML) and build the scenario.
+
+    With `check_motion` (the default) the trajectory is also checked for reachability and
+    distance to singularities at every output instant."""
+    values = _resolve(_section_values(raw))
+    typed = {}
+    for section, cls in SECTION_TYPES.items():
+        v = dict(values[section])
+        if section == "robot":
+            v["base_joints"] = np.array(v["base_joints"], dtype=float)
+            v["platform_vertex_angles_deg"] = tuple(v["platform_vertex_angles_deg"])
+            v["elbow_branches"] = tuple(v["elbow_branches"])
+        elif section in ("trajectory", "gravity"):
+            v = {k: tuple(x) if isinstance(x, list) else x for k, x in v.items()}
+        typed[section] = cls(**v)
+    scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
+    if check_motion:
+        from planar3rrr.kinematics import check_trajectory  # kinematics imports this module
+
+        check_trajectory(scenario)
+    return scenario
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (an empty file is the paper case)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file not found: {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    return scenario_from_dict(raw)
+
+
+def paper_case() -> Scenario:
+    """The paper case (all defaults)."""
+    return scenario_from_dict({})

@@ -1,0 +1,233 @@
+"""Building the Exudyn multibody model of the flexible 3-RRR (SPEC section 6).
+
+Owns the assembly of one `exudyn.MainSystem`: per chain an active and a passive link (ANCF cable,
+geometrically exact beam or rigid body), the motor joint at A_i, pin joints at the elbow B_i and at
+the platform joint C_i, lumped masses at the link ends, the rigid platform, optional gravity, and
+the sensors that the solver module reads (platform pose, motor torques, root angles).
+
+Every model starts undeformed at rest in the rigid configuration of a given instant; the motor
+joint is a `GenericJoint` (x, y and the z-rotation constrained) whose rotation offset is the drive
+angle minus its initial value, so with no drive the motors are locked (natural frequencies).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+import exudyn as exu
+from exudyn.itemInterface import (
+    GenericJoint, LoadForceVector, LoadMassProportional, MarkerBodyMass, MarkerBodyPosition,
+    MarkerBodyRigid, MarkerNodePosition, MarkerNodeRigid, NodePoint2DSlope1, NodeRigidBody2D,
+    ObjectANCFCable2D, ObjectBeamGeometricallyExact2D, ObjectGenericODE2, ObjectGround,
+    RevoluteJoint2D, RigidBody2D, SensorNode, SensorObject,
+)
+from exudyn.rigidBodyUtilities import RotationMatrixZ
+
+from planar3rrr.kinematics import RigidMotion
+from planar3rrr.scenario import Scenario
+
+LINK_KINDS = ("ancf", "ge", "rigid")
+OVT = exu.OutputVariableType
+
+
+@dataclass
+class Model:
+    """An assembled system and the handles the solver needs. Keep it alive while solving: it owns
+    the recorded symbolic functions and Python callbacks referenced by C++."""
+
+    sc: Any
+    mbs: Any
+    links: str
+    elements_per_link: int
+    motor_joints: list = field(default_factory=list)
+    platform_node: int = -1
+    root_nodes: list = field(default_factory=list)  # first node (or body) of each active link
+    sensors: dict = field(default_factory=dict)
+    keep_alive: list = field(default_factory=list)
+    theta0: np.ndarray | None = None
+    phi0: float = 0.0
+
+
+class _Builder:
+    """Adds the items; one instance per model (keeps the ground and bookkeeping together)."""
+
+    def __init__(self, scenario: Scenario, links: str, elements_per_link: int) -> None:
+        if links not in LINK_KINDS:
+            raise ValueError(f"links must be one of {LINK_KINDS}, got {links!r}")
+        if scenario.damping.mass_proportional != 0.0:
+            # Rayleigh alpha on absolute ANCF velocities would also damp the rigid motion (a drag on
+            # the motors), which is not what the KED model's alpha on elastic coordinates means.
+            raise ValueError("the Exudyn models support damping.mass_proportional = 0 only")
+        self.s = scenario
+        self.links = links
+        self.n = int(elements_per_link)
+        self.sc = exu.SystemContainer()
+        self.mbs = self.sc.AddSystem()
+        self.ground = self.mbs.AddObject(ObjectGround())
+        self.g = np.asarray(scenario.gravity.vector, dtype=float)
+        self.with_gravity = bool(np.any(self.g != 0.0))
+        self.lumped_nodes: list[tuple[int, int]] = []  # (node, number of coordinates)
+
+    # --- links -------------------------------------------------------------------------------
+
+    def add_link(self, start: np.ndarray, angle: float, length: float) -> dict:
+        """A straight link from `start` at `angle`; returns its root rigid marker, its root and tip
+        position markers and its nodes/bodies."""
+        if self.links == "rigid":
+            return self._rigid_link(start, angle, length)
+        return self._beam_link(start, angle, length)
+
+    def _beam_link(self, start: np.ndarray, angle: float, length: float) -> dict:
+        mbs, ln, beta = self.mbs, self.s.links, self.s.damping.stiffness_proportional
+        e = np.array([math.cos(angle), math.sin(angle)])
+        le = length / self.n
+        nodes = []
+        for k in range(self.n + 1):
+            p = start + k * le * e
+            if self.links == "ancf":
+                # position and slope (unit tangent: unstretched reference)
+                node = NodePoint2DSlope1(referenceCoordinates=[p[0], p[1], e[0], e[1]])
+            else:
+                node = NodeRigidBody2D(referenceCoordinates=[p[0], p[1], angle])
+            nodes.append(mbs.AddNode(node))
+        bodies = []
+        for k in range(self.n):
+            if self.links == "ancf":
+                item = ObjectANCFCable2D(
+                    nodeNumbers=[nodes[k], nodes[k + 1]], length=le,
+                    massPerLength=ln.mass_per_length, bendingStiffness=ln.bending_stiffness,
+                    axialStiffness=ln.axial_stiffness,
+                    bendingDamping=beta * ln.bending_stiffness, axialDamping=beta * ln.axial_stiffness)
+            else:
+                item = ObjectBeamGeometricallyExact2D(
+                    nodeNumbers=[nodes[k], nodes[k + 1]], length=le,
+                    massPerLength=ln.mass_per_length, crossSectionInertia=ln.rotary_inertia_per_length,
+                    bendingStiffness=ln.bending_stiffness, axialStiffness=ln.axial_stiffness,
+                    shearStiffness=ln.shear_stiffness,
+                    bendingDamping=beta * ln.bending_stiffness, axialDamping=beta * ln.axial_stiffness,
+                    shearDamping=beta * ln.shear_stiffness)
+            bodies.append(mbs.AddObject(item))
+        self._add_body_gravity(bodies)
+        ncoord = 4 if self.links == "ancf" else 3
+        for node in (nodes[0], nodes[-1]):
+            self._lumped_mass(node, ncoord)
+        return {
+            "root_rigid": mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0])),
+            "root_pos": mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[0])),
+            "tip_pos": mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1])),
+            "root": nodes[0], "nodes": nodes, "bodies": bodies,
+        }
+
+    def _rigid_link(self, start: np.ndarray, angle: float, length: float) -> dict:
+        mbs, ln, m_l = self.mbs, self.s.links, self.s.robot.lumped_mass
+        e = np.array([math.cos(angle), math.sin(angle)])
+        centre = start + 0.5 * length * e
+        m_rod = ln.mass_per_length * length
+        # the two equal end masses keep the centre of mass at mid-length
+        mass = m_rod + 2.0 * m_l
+        inertia = m_rod * length**2 / 12.0 + 2.0 * m_l * (0.5 * length) ** 2
+        node = mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[centre[0], centre[1], angle]))
+        body = mbs.AddObject(RigidBody2D(mass=mass, inertia=inertia, nodeNumber=node))
+        self._add_body_gravity([body])
+        half = 0.5 * length
+        return {
+            "root_rigid": mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[-half, 0.0, 0.0])),
+            "root_pos": mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[-half, 0.0, 0.0])),
+            "tip_pos": mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[half, 0.0, 0.0])),
+            "root": node, "nodes": [node], "bodies": [body],
+        }
+
+    def _lumped_mass(self, node: int, ncoord: int) -> None:
+        m = self.s.robot.lumped_mass
+        if m <= 0.0:
+            return
+        # a constant mass on the node's two position coordinates (a point mass at the link end)
+        mass = np.zeros((ncoord, ncoord))
+        mass[0, 0] = mass[1, 1] = m
+        self.mbs.AddObject(ObjectGenericODE2(nodeNumbers=[node], massMatrix=mass))
+        if self.with_gravity:
+            marker = self.mbs.AddMarker(MarkerNodePosition(nodeNumber=node))
+            self.mbs.AddLoad(LoadForceVector(markerNumber=marker, loadVector=[m * self.g[0], m * self.g[1], 0.0]))
+
+    def _add_body_gravity(self, bodies: list[int]) -> None:
+        if not self.with_gravity:
+            return
+        for b in bodies:
+            marker = self.mbs.AddMarker(MarkerBodyMass(bodyNumber=b))
+            self.mbs.AddLoad(LoadMassProportional(markerNumber=marker, loadVector=[self.g[0], self.g[1], 0.0]))
+
+    # --- platform and joints -----------------------------------------------------------------
+
+    def add_platform(self, pose: np.ndarray) -> tuple[int, int, list[int]]:
+        rob = self.s.robot
+        node = self.mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[pose[0], pose[1], pose[2]]))
+        body = self.mbs.AddObject(RigidBody2D(mass=rob.platform_mass, inertia=rob.platform_inertia, nodeNumber=node))
+        self._add_body_gravity([body])
+        markers = [
+            self.mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[c[0], c[1], 0.0]))
+            for c in rob.platform_vertices_local
+        ]
+        return node, body, markers
+
+    def add_motor(self, base: np.ndarray, theta0: float, root_marker: int, offset: Any = 0,
+                  offset_t: Any = 0) -> int:
+        # the ground frame is turned by theta0 so the joint is satisfied at the start with offset 0
+        ground_marker = self.mbs.AddMarker(MarkerBodyRigid(
+            bodyNumber=self.ground,
+            localHT=exu.HT(rotation=RotationMatrixZ(theta0), translation=[base[0], base[1], 0.0])))
+        return self.mbs.AddObject(GenericJoint(
+            markerNumbers=[ground_marker, root_marker], constrainedAxes=[1, 1, 0, 0, 0, 1],
+            offsetUserFunction=offset, offsetUserFunction_t=offset_t))
+
+    def pin(self, marker0: int, marker1: int) -> int:
+        return self.mbs.AddObject(RevoluteJoint2D(markerNumbers=[marker0, marker1]))
+
+
+def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "ancf",
+                elements_per_link: int | None = None, drive: Any = None,
+                sensors: bool = True) -> Model:
+    """Assemble the robot undeformed at rest in the rigid configuration `configuration` (its first
+    instant). `drive`: per chain an (offset, offset_t) pair of GenericJoint offset functions (Python
+    or symbolic), or a callable mbs -> that list (symbolic functions are recorded against the
+    system); None locks the motors."""
+    n = scenario.discretization.elements_per_link if elements_per_link is None else elements_per_link
+    b = _Builder(scenario, links, n)
+    if callable(drive):
+        drive = drive(b.mbs)
+    rob = scenario.robot
+    theta = configuration.theta[0]
+    beta = configuration.beta[0]
+    elbow = configuration.elbow[0]
+    pose = configuration.pose[0]
+    model = Model(sc=b.sc, mbs=b.mbs, links=links, elements_per_link=n, theta0=np.array(theta), phi0=float(pose[2]))
+    p_node, _, p_markers = b.add_platform(pose)
+    model.platform_node = p_node
+    for i in range(3):
+        active = b.add_link(rob.base_joints[i], float(theta[i]), rob.active_length)
+        passive = b.add_link(elbow[i], float(beta[i]), rob.passive_length)
+        off, off_t = (0, 0) if drive is None else drive[i]
+        model.keep_alive += [off, off_t]
+        model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))
+        model.root_nodes.append(active["root"])
+        b.pin(active["tip_pos"], passive["root_pos"])
+        b.pin(passive["tip_pos"], p_markers[i])
+    if sensors:
+        mbs = b.mbs
+        store = dict(storeInternal=True, writeToFile=False)
+        model.sensors["position"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Position, **store))
+        model.sensors["rotation"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Rotation, **store))
+        model.sensors["torque"] = [
+            mbs.AddSensor(SensorObject(objectNumber=j, outputVariableType=OVT.TorqueLocal, **store))
+            for j in model.motor_joints
+        ]
+        # root angle of each active link (for checking the drive): slope of the ANCF root node,
+        # or the rotation of the GE root node / rigid body
+        ovt = OVT.Coordinates if links == "ancf" else OVT.Rotation
+        model.sensors["root"] = [
+            mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=ovt, **store)) for nd in model.root_nodes
+        ]
+    b.mbs.Assemble()
+    return model

@@ -1,0 +1,59 @@
+"""The command line `flex3rrr` (also `python -m studies`): run a scenario on a model.
+
+    flex3rrr run SCENARIO.toml --model MODEL --out DIR [--joint-motion FILE.csv]  -> DIR/response.csv
+
+Every input is checked before any simulation starts; on an error the command prints it, exits
+non-zero and writes no file.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from planar3rrr.joint_motion import read_joint_motion
+from planar3rrr.scenario import ScenarioError, load_scenario
+from studies.models import MODELS, run_model
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    if joint_motion is not None:
+        joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
+    response = run_model(args.model, scenario, joint_motion)
+    out = Path(args.out) / "response.csv"
+    response.write_csv(out)
+    print(f"wrote {out}")
+    return 0
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from studies.paper import reproduce
+
+    reproduce(Path(args.out))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="flex3rrr", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a scenario on one model and write DIR/response.csv")
+    run.add_argument("scenario", help="scenario TOML file (an empty file is the paper case)")
+    run.add_argument("--model", required=True, choices=list(MODELS))
+    run.add_argument("--out", required=True, help="output folder")
+    run.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
+    run.set_defaults(func=_run)
+    rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
+    rep.add_argument("--out", default="results", help="results folder (default: results)")
+    rep.set_defaults(func=_reproduce)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2

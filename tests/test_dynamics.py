@@ -1,0 +1,46 @@
+"""Rigid inverse dynamics: the motors' power equals the rate of change of the robot's energy."""
+import numpy as np
+import pytest
+
+from planar3rrr import paper_case
+from planar3rrr.dynamics import driving_moments, kinetic_energy, potential_energy, simulate_rigid
+from planar3rrr.kinematics import commanded_motion
+
+H = 1e-4
+T = np.linspace(0.01, 1.49, 297)
+
+
+def energy_rate(scenario, t):
+    def energy(t):
+        m = commanded_motion(scenario, t)
+        return kinetic_energy(scenario, m) + potential_energy(scenario, m)
+
+    return (energy(t - 2 * H) - 8 * energy(t - H) + 8 * energy(t + H) - energy(t + 2 * H)) / (12 * H)
+
+
+@pytest.mark.parametrize("changes", [
+    {},
+    {"gravity.vector": [0.0, -9.81], "robot.platform_inertia": 3e-5, "robot.lumped_mass": 0.1},
+    {"trajectory.frequency": 4.0, "robot.elbow_branches": [-1, 1, -1], "links.density": 2700.0},
+])
+def test_power_balance(changes):
+    scenario = paper_case().with_values(changes)
+    m = commanded_motion(scenario, T)
+    power = np.sum(driving_moments(scenario, m) * m.theta_d, axis=1)
+    rate = energy_rate(scenario, T)
+    assert np.max(np.abs(power - rate)) < 1e-8 * np.max(np.abs(rate))
+
+
+def test_static_gravity_is_held_and_rest_needs_no_moment():
+    """Standing still, the moments balance gravity alone; with no gravity they vanish."""
+    still = paper_case().with_values({"trajectory.frequency": 0.0})
+    assert np.max(np.abs(simulate_rigid(still).tau)) < 1e-15
+    heavy = still.with_values({"gravity.vector": [0.0, -9.81]})
+    tau = simulate_rigid(heavy).tau
+    assert np.ptp(tau, axis=0).max() < 1e-12 and np.abs(tau).max() > 1e-3
+
+
+def test_rigid_response_has_zero_errors(paper):
+    r = simulate_rigid(paper)
+    assert len(r.t) == 1501 and np.max(np.abs(r.errors)) < 1e-15
+    assert 0.1 < np.abs(r.tau).max() < 1.0  # the paper case needs moments of a few tenths of N m

@@ -1,0 +1,84 @@
+"""Rigid kinematics: analytic rates against finite differences, loop closure, forward kinematics."""
+import numpy as np
+import pytest
+
+from planar3rrr.kinematics import (
+    commanded_motion, forward_kinematics, inverse_kinematics, motion_from_joints, unit,
+)
+from planar3rrr.joint_motion import JointMotion
+from planar3rrr.trajectory import nominal_pose
+
+H = 1e-4  # step of the fourth-order central differences
+
+
+def derivative(f, t):
+    """Fourth-order central difference of f at t."""
+    return (f(t - 2 * H) - 8 * f(t - H) + 8 * f(t + H) - f(t + 2 * H)) / (12 * H)
+
+
+def relative(a, b):
+    return np.max(np.abs(a - b)) / np.max(np.abs(b))
+
+
+# times away from t = 0 (the differences must not reach t < 0) and across the end of the ramp
+T = np.linspace(0.01, 1.49, 297)
+
+
+@pytest.mark.parametrize("name, rate, pos", [
+    ("pose", "pose_d", "pose"), ("pose_d", "pose_dd", "pose_d"),
+    ("theta", "theta_d", "theta"), ("theta_d", "theta_dd", "theta_d"),
+    ("beta", "beta_d", "beta"), ("beta_d", "beta_dd", "beta_d"),
+    ("elbow", "elbow_d", "elbow"), ("elbow_d", "elbow_dd", "elbow_d"),
+    ("vertex", "vertex_d", "vertex"), ("vertex_d", "vertex_dd", "vertex_d"),
+])
+def test_analytic_rates_match_central_differences(paper, name, rate, pos):
+    def field(t):
+        return getattr(commanded_motion(paper, t), pos)
+
+    analytic = getattr(commanded_motion(paper, T), rate)
+    assert relative(derivative(field, T), analytic) < 1e-6
+
+
+def test_loop_closure(paper, paper_motion):
+    m, r = paper_motion, paper.robot
+    closure = m.base[None] + r.active_length * unit(m.theta) + r.passive_length * unit(m.beta) - m.vertex
+    assert np.max(np.abs(closure)) < 1e-12
+    assert np.allclose(np.linalg.norm(m.elbow - m.base[None], axis=-1), r.active_length, atol=1e-14)
+
+
+def test_forward_of_inverse_is_identity(paper, paper_motion):
+    m = paper_motion
+    guess = m.pose + np.array([2e-3, -2e-3, 0.01])
+    assert np.max(np.abs(forward_kinematics(paper.robot, m.theta, guess) - m.pose)) < 1e-12
+
+
+def test_motion_from_joints_reproduces_inverse_kinematics(paper, paper_motion):
+    m = paper_motion
+    again = motion_from_joints(paper.robot, m.t, m.theta, m.theta_d, m.theta_dd, m.pose + 1e-3)
+    for name in ("pose", "pose_d", "pose_dd", "beta_dd", "vertex_dd"):
+        assert relative(getattr(again, name), getattr(m, name)) < 1e-9, name
+
+
+def test_joint_motion_file_drives_the_same_motion(paper, paper_motion):
+    m = paper_motion
+    jm = JointMotion(m.t, m.theta + 2 * np.pi)  # another representative of the same angles
+    again = commanded_motion(paper, m.t, jm)
+    assert np.max(np.abs(again.pose - m.pose)) < 1e-9
+    inner = slice(20, -20)  # the spline's end conditions differ from the true rates at the ends
+    assert relative(again.pose_d[inner], m.pose_d[inner]) < 1e-4
+
+
+def test_nominal_trajectory_starts_at_rest(paper):
+    pose, vel, acc = nominal_pose(paper.trajectory, np.array([0.0]))
+    assert np.allclose(pose[0], [*paper.trajectory.start, 0.0])
+    assert np.allclose(vel, 0.0) and np.allclose(acc, 0.0)
+
+
+def test_inverse_kinematics_branches(paper, paper_motion):
+    """Each chain is assembled in its scenario branch: the sign of sin(theta - angle(C - A))."""
+    m, r = paper_motion, paper.robot
+    d = m.vertex - m.base[None]
+    side = np.sign(np.sin(m.theta - np.arctan2(d[..., 1], d[..., 0])))
+    assert np.all(side == np.array(r.elbow_branches))
+    single = inverse_kinematics(r, m.t[:1], m.pose[:1], m.pose_d[:1], m.pose_dd[:1])
+    assert np.allclose(single.theta[0] % (2 * np.pi), m.theta[0] % (2 * np.pi))

@@ -1,0 +1,92 @@
+"""Scenario files: defaults, and every bad input refused before any run, naming key or instant,
+by the command line with a non-zero exit and no output file."""
+import numpy as np
+import pytest
+
+from planar3rrr import ScenarioError, load_scenario, paper_case
+from planar3rrr.kinematics import unit
+from studies.cli import main
+
+
+def test_empty_file_is_the_paper_case(tmp_path):
+    f = tmp_path / "empty.toml"
+    f.write_text("")
+    s = load_scenario(f)
+    assert s.to_dict() == paper_case().to_dict()
+    assert s.robot.platform_inertia == pytest.approx(0.1 * 0.042**2 / 12)
+    assert s.links.shear_coefficient == pytest.approx(10 * 1.3 / (12 + 3.3))
+    assert len(s.output_times()) == 1501 and s.output_times()[-1] == pytest.approx(1.5)
+
+
+def serial_singular_start():
+    """A start where chain 1 is stretched to 0.3999 of its 0.4 m reach (links nearly aligned)."""
+    r = paper_case().robot
+    vertex = r.base_joints[0] + 0.3999 * unit(np.radians(30.0))
+    return (vertex - r.platform_vertices_local[0]).tolist()
+
+
+BAD = [
+    ("[robot]\nfoo = 1\n", "robot.foo"),
+    ("[robots]\n", "robots"),
+    ("[links]\nwidth = 'thin'\n", "links.width"),
+    ("[links]\nwidth = 0.0\n", "links.width"),
+    ("[robot]\nactive_length = -0.2\n", "robot.active_length"),
+    ("[robot]\nplatform_mass = 0\n", "robot.platform_mass"),
+    ("[links]\nyoungs_modulus = -1.0\n", "links.youngs_modulus"),
+    ("[discretization]\ntime_step = 0\n", "discretization.time_step"),
+    ("[discretization]\nelements_per_link = 2.5\n", "discretization.elements_per_link"),
+    ("[links]\npoisson_ratio = 0.5\n", "links.poisson_ratio"),
+    ("[robot]\nelbow_branches = [1, 0, 1]\n", "robot.elbow_branches"),
+    ("[robot]\nbase_joints = [[0, 0], [1, 1]]\n", "robot.base_joints"),
+    ("[discretization]\noutput_step = 1.5e-4\n", "discretization.output_step"),
+    ("[trajectory]\nduration = 1.0005\n", "trajectory.duration"),
+    ("[trajectory]\nkind = 'square'\n", "trajectory.kind"),
+    ("[trajectory]\nstart = [0.0, 0.5]\n", "unreachable at t = 0.0000 s"),
+    ("[trajectory]\nradius = 0.2\n", "unreachable at t = "),
+    ("[trajectory]\nstart = {start}\nradius = 0.0\n", "serial singularity at t = 0.0000 s"),
+    ("[trajectory]\nstart = [0.007, 0.045]\nradius = 0.0\norientation_amplitude = 1.45\nduration = 0.6\n",
+     "parallel singularity at t = "),
+    ("not toml = = \n", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("text, named", BAD)
+def test_bad_input_is_refused_by_name_and_leaves_no_file(tmp_path, capsys, text, named):
+    f = tmp_path / "bad.toml"
+    f.write_text(text.replace("{start}", str(serial_singular_start())))
+    with pytest.raises(ScenarioError, match=named.replace("[", r"\[").replace(".", r"\.")):
+        load_scenario(f)
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--model", "rigid", "--out", str(out)]) == 2
+    assert named in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_joint_motion_not_covering_the_run_is_refused(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text("")
+    jm = tmp_path / "jm.csv"
+    jm.write_text("t,theta1,theta2,theta3\n" + "".join(f"{0.1 * k},1,1,1\n" for k in range(5)))
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--model", "rigid", "--out", str(out), "--joint-motion", str(jm)]) == 2
+    assert "not t = " in capsys.readouterr().err and not out.exists()
+    jm.write_text("t,theta1,theta2\n0,1,1\n")
+    assert main(["run", str(f), "--model", "rigid", "--out", str(out), "--joint-motion", str(jm)]) == 2
+    assert "theta3" in capsys.readouterr().err and not out.exists()
+
+
+def test_with_values_changes_and_revalidates():
+    s = paper_case().with_values({"links.width": 0.004})
+    assert s.links.width == 0.004 and s.links.area == pytest.approx(1.2e-5)
+    with pytest.raises(ScenarioError, match="links.width"):
+        s.with_values({"links.width": -1.0})
+    with pytest.raises(ScenarioError, match="links.colour"):
+        s.with_values({"links.colour": 1})
+
+
+def test_run_rigid_writes_the_response_table(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("[trajectory]\nduration = 0.2\n")
+    assert main(["run", str(f), "--model", "rigid", "--out", str(tmp_path / "o")]) == 0
+    lines = (tmp_path / "o" / "response.csv").read_text().splitlines()
+    assert lines[0] == "t,dx,dy,dphi,tau1,tau2,tau3" and len(lines) == 202
