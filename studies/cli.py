@@ -14,6 +14,8 @@ from pathlib import Path
 from planar3rrr.joint_motion import read_joint_motion
 from planar3rrr.scenario import ScenarioError, load_scenario
 from studies.models import MODELS, run_model
+from studies.runner import DEFAULT_CACHE
+from studies.study import StudyError
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -25,6 +27,16 @@ def _run(args: argparse.Namespace) -> int:
     out = Path(args.out) / "response.csv"
     response.write_csv(out)
     print(f"wrote {out}")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from studies.sweep import sweep
+
+    records = sweep(Path(args.study), Path(args.out), jobs=args.jobs, scheduler=args.scheduler,
+                    cache=Path(args.cache), retry_failed=args.retry_failed, progress=not args.quiet)
+    failed = sum(r.status != "ok" for r in records)
+    print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
     return 0
 
 
@@ -44,6 +56,15 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
     run.set_defaults(func=_run)
+    sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
+    sw.add_argument("study", help="study TOML file (see studies/definitions/)")
+    sw.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    sw.add_argument("--scheduler", help="address of an existing Dask scheduler to run the cases on")
+    sw.add_argument("--out", default="results", help="results folder (default: results)")
+    sw.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    sw.add_argument("--retry-failed", action="store_true", help="run again the cases that failed before")
+    sw.add_argument("--quiet", action="store_true", help="no progress bar")
+    sw.set_defaults(func=_sweep)
     rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
     rep.add_argument("--out", default="results", help="results folder (default: results)")
     rep.set_defaults(func=_reproduce)
@@ -54,6 +75,6 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as err:
+    except (ScenarioError, StudyError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

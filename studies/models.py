@@ -42,6 +42,27 @@ MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
 }
 
 
+# The source packages each model runs (besides planar3rrr), for the cache key of a case.
+MODEL_PACKAGES: dict[str, list[str]] = {
+    "ked": ["ked_method"],
+    "exudyn-ancf": ["reference_exudyn"],
+    "exudyn-ge": ["reference_exudyn"],
+    "exudyn-rigid": ["reference_exudyn"],
+    "rigid": [],
+}
+
+# Scenario values a model does not read ("section" or "section.key"): a study that changes only
+# these reuses the model's cached result.
+_EXUDYN_IGNORES = ["ked", "discretization.time_step"]  # exudyn.time_step is resolved from it
+MODEL_IGNORES: dict[str, list[str]] = {
+    "ked": ["exudyn"],
+    "exudyn-ancf": _EXUDYN_IGNORES,
+    "exudyn-ge": _EXUDYN_IGNORES,
+    "exudyn-rigid": _EXUDYN_IGNORES,
+    "rigid": ["ked", "exudyn", "damping", "discretization.time_step", "discretization.elements_per_link"],
+}
+
+
 def check_model(name: str) -> None:
     if name not in MODELS:
         raise ValueError(f"unknown model '{name}'; known: {', '.join(MODELS)}")

@@ -1,0 +1,47 @@
+"""Discrepancy metrics between a model (K) and the reference (R), SPEC section 8.
+
+- peak:        | max|c_K| - max|c_R| | / max|c_R|   (the paper's "less than 10 %")
+- relative L2: ||c_K - c_R||_2 / ||c_R||_2           (also catches phase and shape)
+
+for the platform errors dx, dy, dphi and for the oscillating part of each driving moment,
+tau - tau_rigid.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from planar3rrr.response import ERRORS, MOMENTS, Response
+
+
+def peak(model: np.ndarray, reference: np.ndarray) -> float:
+    ref = np.max(np.abs(reference))
+    return float(abs(np.max(np.abs(model)) - ref) / ref) if ref > 0 else float("nan")
+
+
+def relative_l2(model: np.ndarray, reference: np.ndarray) -> float:
+    ref = np.linalg.norm(reference)
+    return float(np.linalg.norm(np.asarray(model) - reference) / ref) if ref > 0 else float("nan")
+
+
+def channels(response: Response, rigid: Response) -> dict[str, np.ndarray]:
+    """The compared signals: dx, dy, dphi and the oscillating moments tau_i - tau_rigid_i."""
+    out = dict(zip(ERRORS, response.errors.T))
+    out.update(zip(MOMENTS, (response.tau - rigid.tau).T))
+    return out
+
+
+def discrepancies(model: Response, reference: Response, rigid: Response) -> dict[str, float]:
+    """peak_<c> and l2_<c> for every channel c."""
+    if len(model.t) != len(reference.t) or not np.allclose(model.t, reference.t):
+        raise ValueError("model and reference are not sampled at the same instants")
+    k, r = channels(model, rigid), channels(reference, rigid)
+    out = {}
+    for c in k:
+        out[f"peak_{c}"] = peak(k[c], r[c])
+        out[f"l2_{c}"] = relative_l2(k[c], r[c])
+    return out
+
+
+def amplitudes(response: Response, rigid: Response) -> dict[str, float]:
+    """max|c| of every channel (the peak platform errors and moment oscillations)."""
+    return {f"max_{c}": float(np.max(np.abs(v))) for c, v in channels(response, rigid).items()}

@@ -1,0 +1,179 @@
+"""Tables, plots and Markdown pages of a study, and the report page results/README.md.
+
+Per study, in results/<study>/: `cases.csv` (one row per case and model: swept values, status and
+reason, run time, peak errors, discrepancies against the reference), `summary.md` (the discrepancy
+table), and PNG plots. Every file is written atomically.
+"""
+from __future__ import annotations
+
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from planar3rrr.dynamics import simulate_rigid
+from planar3rrr.response import ERRORS, MOMENTS, Response, write_atomic, write_table
+from studies.metrics import amplitudes, discrepancies
+from studies.runner import Record
+from studies.study import Study
+
+CHANNEL_UNITS = {"dx": "m", "dy": "m", "dphi": "rad", "tau1": "N m", "tau2": "N m", "tau3": "N m"}
+
+
+def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
+    """One row per (case, model) with the metrics; discrepancies against `study.reference`."""
+    responses: dict[tuple[int, str], Response] = {
+        (r.case, r.model): r.response() for r in records if r.status == "ok"}
+    rows = []
+    rigid_cache: dict[int, Response] = {}
+    for r in records:
+        case = study.cases[r.case]
+        row: dict[str, Any] = {"case": r.label, **case.values, "model": r.model, "status": r.status,
+                               "reason": r.reason, "seconds": round(r.seconds, 3)}
+        if r.status == "ok":
+            if r.case not in rigid_cache:
+                rigid_cache[r.case] = simulate_rigid(study.scenario(case))
+            rigid = rigid_cache[r.case]
+            row.update(amplitudes(responses[(r.case, r.model)], rigid))
+            ref = responses.get((r.case, study.reference)) if study.reference else None
+            if ref is not None and r.model != study.reference:
+                row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        if np.isnan(v):
+            return ""
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown_table(frame: pd.DataFrame, columns: list[str]) -> str:
+    cols = [c for c in columns if c in frame.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, row in frame[cols].iterrows():
+        lines.append("| " + " | ".join(_fmt(row[c]) for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def percent(frame: pd.DataFrame) -> pd.DataFrame:
+    """Discrepancy columns in per cent, for reading."""
+    out = frame.copy()
+    for c in out.columns:
+        if c.startswith(("peak_", "l2_")):
+            out[c] = 100.0 * out[c]
+    return out
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a matplotlib figure atomically (temporary file, then rename)."""
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+        plt.close(fig)
+
+
+def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
+    """Peak errors and discrepancies against the swept parameter (one line per model)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = study.x or (study.parameters[0] if len(study.parameters) == 1 else None)
+    ok = table[table.status == "ok"]
+    if x is None or x not in ok.columns or ok.empty:
+        return []
+    files = []
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
+    for ax, c in zip(axes, ERRORS):
+        for model, part in ok.groupby("model"):
+            ax.plot(part[x], part[f"max_{c}"], "o-", label=model)
+        ax.set_xlabel(x)
+        ax.set_ylabel(f"max |{c}| [{CHANNEL_UNITS[c]}]")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend()
+    fig.suptitle(f"{study.title}: peak platform errors")
+    save_figure(fig, out / "peak_errors.png")
+    files.append("peak_errors.png")
+    if "peak_dx" in ok.columns:
+        fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+        for ax, metric in zip(axes, ["peak", "l2"]):
+            for model, part in ok[ok.model != study.reference].groupby("model"):
+                for c, style in zip(ERRORS, ["o-", "s--", "^:"]):
+                    ax.plot(part[x], 100 * part[f"{metric}_{c}"], style, label=f"{model} {c}")
+            ax.set_xlabel(x)
+            ax.set_ylabel(f"{metric} discrepancy vs {study.reference} [%]")
+            ax.set_yscale("log")
+            ax.grid(True, alpha=0.3, which="both")
+        axes[0].axhline(10, color="k", lw=0.8)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"{study.title}: discrepancy against {study.reference}")
+        save_figure(fig, out / "discrepancy.png")
+        files.append("discrepancy.png")
+    return files
+
+
+def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
+    metric_cols = [f"{m}_{c}" for c in ERRORS for m in ("peak", "l2")] + ["peak_tau1", "l2_tau1"]
+    return ["case", *study.parameters, "model", "status", "seconds", "max_dx", "max_dy", "max_dphi",
+            "max_tau1", *metric_cols, "reason"]
+
+
+def write_study(study: Study, records: list[Record], out: Path, extra_md: str = "",
+                figures: list[str] | None = None) -> pd.DataFrame:
+    """Write cases.csv, summary.md and the plots of a study to `out`."""
+    table = case_table(study, records)
+    write_table(out / "cases.csv", table)
+    figures = list(figures or []) + sweep_plots(study, table, out)
+    failed = table[table.status != "ok"]
+    md = io.StringIO()
+    md.write(f"# {study.title}\n\n{study.description}\n\n")
+    md.write(f"Models: {', '.join(study.models)}; discrepancies against `{study.reference}` "
+             "(peak: | max|c_K| - max|c_R| | / max|c_R|; l2: ||c_K - c_R|| / ||c_R||; in per cent; "
+             "tau1: the oscillating part tau1 - tau1_rigid). max_* in m, rad, N m; seconds: run time "
+             "of the case (0 if it came from the cache of an earlier run: see the cache).\n\n")
+    md.write(extra_md)
+    md.write(markdown_table(percent(table), summary_columns(study, table)) + "\n\n")
+    if not failed.empty:
+        md.write(f"{len(failed)} case(s) did not run; the reasons are in the table and in cases.csv.\n\n")
+    for f in figures:
+        md.write(f"![{f}]({f})\n\n")
+    md.write("Full table: [cases.csv](cases.csv).\n")
+    write_atomic(out / "summary.md", md.getvalue())
+    return table
+
+
+def write_index(results: Path) -> None:
+    """results/README.md: the report page linking every study's summary."""
+    from studies.study import standard_studies, load_study
+
+    md = io.StringIO()
+    md.write("# Results\n\nRegenerated by `make reproduce` (the paper study) and `make studies` "
+             "(every standard study); never edited by hand. Each study's page has its table and plots.\n\n")
+    md.write("Assumptions: those of the README (vertex angles 250/130/10 deg, branches +1/-1/+1, the "
+             "ramped circle, lumped masses 0.04 kg per link end, Rayleigh beta 9e-4 s, no gravity).\n\n")
+    md.write("| study | page |\n|---|---|\n")
+    for path in standard_studies():
+        study = load_study(path)
+        page = results / study.name / "summary.md"
+        if page.exists():
+            md.write(f"| {study.title} | [{study.name}/summary.md]({study.name}/summary.md) |\n")
+    for extra in sorted(results.iterdir()):
+        if extra.is_dir() and (extra / "summary.md").exists() and not any(
+                load_study(p).name == extra.name for p in standard_studies()):
+            md.write(f"| {extra.name} | [{extra.name}/summary.md]({extra.name}/summary.md) |\n")
+    write_atomic(results / "README.md", md.getvalue())
