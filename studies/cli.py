@@ -43,7 +43,24 @@ def _sweep(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
-    reproduce(Path(args.out))
+    reproduce(Path(args.out), jobs=args.jobs)
+    return 0
+
+
+def _sweep_all(args: argparse.Namespace) -> int:
+    """The paper reproduction, then every other standard study."""
+    import time
+
+    from studies.paper import reproduce
+    from studies.study import load_study, standard_studies
+    from studies.sweep import sweep
+
+    start = time.perf_counter()
+    reproduce(Path(args.out), jobs=args.jobs)
+    for path in standard_studies():
+        if load_study(path).name not in ("paper", "small_amplitude"):
+            sweep(path, Path(args.out), jobs=args.jobs)
+    print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
     return 0
 
 
@@ -67,7 +84,12 @@ def build_parser() -> argparse.ArgumentParser:
     sw.set_defaults(func=_sweep)
     rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
     rep.add_argument("--out", default="results", help="results folder (default: results)")
+    rep.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
     rep.set_defaults(func=_reproduce)
+    every = sub.add_parser("sweep-all", help="the paper reproduction and every standard study")
+    every.add_argument("--out", default="results", help="results folder (default: results)")
+    every.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    every.set_defaults(func=_sweep_all)
     return parser
 
 

@@ -42,6 +42,9 @@ MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
 }
 
 
+# Models with elastic links: the ones compared with the reference (rigid models have no errors).
+FLEXIBLE_MODELS = ["ked", "exudyn-ancf", "exudyn-ge"]
+
 # The source packages each model runs (besides planar3rrr), for the cache key of a case.
 MODEL_PACKAGES: dict[str, list[str]] = {
     "ked": ["ked_method"],
@@ -61,6 +64,20 @@ MODEL_IGNORES: dict[str, list[str]] = {
     "exudyn-rigid": _EXUDYN_IGNORES,
     "rigid": ["ked", "exudyn", "damping", "discretization.time_step", "discretization.elements_per_link"],
 }
+
+
+def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
+    """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
+    time t, from the named model."""
+    if name == "ked":
+        import ked_method
+
+        return ked_method.natural_frequencies(scenario, t=t, count=count)
+    if name.startswith("exudyn-") and name != "exudyn-rigid":
+        import reference_exudyn
+
+        return reference_exudyn.natural_frequencies(scenario, t=t, links=name.removeprefix("exudyn-"), count=count)
+    raise ValueError(f"model '{name}' has no natural frequencies (its links are rigid)")
 
 
 def check_model(name: str) -> None:

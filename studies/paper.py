@@ -1,18 +1,102 @@
-"""The paper reproduction (the README's main job): the paper case on every model available,
-written to results/paper/."""
+"""The paper reproduction (the README's main job): the paper case and the small-amplitude case on
+every model, the figures like the paper's Figs. 6-9, and the discrepancy table with the paper's
+reported figures beside ours, written to results/paper/ and results/small_amplitude/."""
 from __future__ import annotations
 
 from pathlib import Path
 
-from planar3rrr import paper_case
-from studies.models import run_model
+import numpy as np
 
-MODELS = ["rigid"]
+from planar3rrr.response import ERRORS, Response
+from studies.report import CHANNEL_UNITS, markdown_table, save_figure, write_index, write_study
+from studies.runner import DEFAULT_CACHE, Record, run_study
+from studies.study import DEFINITIONS, Study, load_study
+
+# What the paper reports for its case (section 4); ours need not equal them (README, assumptions).
+PAPER_FIGURES = {
+    "max_dx": "about 6 mm",
+    "max_dy": "about 8 mm",
+    "max_dphi": "about 0.015 rad (-0.015)",
+    "max_tau1": "about 0.2 N m",
+}
+FLEXIBLE = ["ked", "exudyn-ancf", "exudyn-ge"]
+STYLES = {"ked": "-", "exudyn-ancf": "--", "exudyn-ge": ":", "exudyn-rigid": "-.", "rigid": "-."}
 
 
-def reproduce(results: Path) -> None:
-    scenario = paper_case()
-    out = results / "paper"
-    for model in MODELS:
-        run_model(model, scenario).write_csv(out / f"response_{model}.csv")
-        print(f"wrote {out / f'response_{model}.csv'}")
+def history_figures(study: Study, records: list[Record], out: Path) -> list[str]:
+    """Figs. 6-8 (errors against time, per model) and Fig. 9 (chain 1's moment, flexible and rigid)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    responses: dict[str, Response] = {r.model: r.response() for r in records if r.status == "ok"}
+    files = []
+    for number, channel in zip((6, 7, 8), ERRORS):
+        fig, ax = plt.subplots(figsize=(7.5, 3.4))
+        for model in FLEXIBLE:
+            if model in responses:
+                r = responses[model]
+                scale = 1e3 if channel != "dphi" else 1.0
+                ax.plot(r.t, scale * getattr(r, channel), STYLES[model], label=model, lw=1.2)
+        unit = "mm" if channel != "dphi" else "rad"
+        ax.set_xlabel("t [s]")
+        ax.set_ylabel(f"{channel} [{unit}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        ax.set_title(f"Fig. {number}: {'xy'[number - 6] + ' position' if number < 8 else 'orientation'} error of P")
+        name = f"fig{number}_{channel}.png"
+        save_figure(fig, out / name)
+        files.append(name)
+    fig, ax = plt.subplots(figsize=(7.5, 3.4))
+    for model in ["ked", "exudyn-ancf", "rigid"]:
+        if model in responses:
+            label = model + (" (rigid robot)" if model == "rigid" else " (flexible)")
+            ax.plot(responses[model].t, responses[model].tau[:, 0], STYLES[model], label=label, lw=1.2)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"tau1 [{CHANNEL_UNITS['tau1']}]")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    ax.set_title("Fig. 9: driving moment of chain 1, flexible and rigid")
+    save_figure(fig, out / "fig9_tau1.png")
+    files.append("fig9_tau1.png")
+    return files
+
+
+def paper_comparison(table) -> str:
+    """Markdown: the paper's reported figures beside ours (KED and the reference)."""
+    rows = []
+    ok = table[table.status == "ok"].set_index("model")
+    for key, reported in PAPER_FIGURES.items():
+        row = {"quantity": key.replace("max_", "max abs ") + (" (oscillation tau1 - tau1_rigid)" if "tau" in key else ""),
+               "paper (KED, SAMCEF)": reported}
+        for model in ["ked", "exudyn-ancf", "exudyn-ge"]:
+            if model in ok.index:
+                v = ok.loc[model, key]
+                unit = CHANNEL_UNITS[key[4:]]
+                row[model] = f"{1e3 * v:.2f} mm" if unit == "m" else f"{v:.4f} {unit}"
+        rows.append(row)
+    if "ked" in ok.index and "peak_dx" in ok.columns:
+        rows.append({"quantity": "peak discrepancy KED vs reference, x / y / orientation",
+                     "paper (KED, SAMCEF)": "< 10 % (x, y; orientation not available from SAMCEF)",
+                     "ked": " / ".join(f"{100 * ok.loc['ked', f'peak_{c}']:.2f} %" for c in ERRORS)})
+    import pandas as pd
+
+    frame = pd.DataFrame(rows).fillna("")
+    return ("## The paper's figures beside ours\n\n" + markdown_table(frame, list(frame.columns)) +
+            "\n\nThe geometry of the paper's trajectory was lost; ours (README, assumptions) gives "
+            "errors of the same orders of magnitude, not the same values.\n\n")
+
+
+def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progress: bool = True) -> None:
+    for path in [DEFINITIONS / "01_paper.toml", DEFINITIONS / "02_small_amplitude.toml"]:
+        study = load_study(path)
+        records = run_study(study, cache, jobs=jobs, progress=progress)
+        out = results / study.name
+        figures = history_figures(study, records, out)
+        table = write_study(study, records, out, figures=figures)
+        if study.name == "paper":
+            write_study(study, records, out, extra_md=paper_comparison(table), figures=figures)
+        failed = [f"{r.model}: {r.reason}" for r in records if r.status != "ok"]
+        print(f"wrote {out}/summary.md" + (f"; did not run: {failed}" if failed else ""))
+    write_index(results)

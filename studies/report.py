@@ -18,6 +18,7 @@ import pandas as pd
 from planar3rrr.dynamics import simulate_rigid
 from planar3rrr.response import ERRORS, MOMENTS, Response, write_atomic, write_table
 from studies.metrics import amplitudes, discrepancies
+from studies.models import FLEXIBLE_MODELS
 from studies.runner import Record
 from studies.study import Study
 
@@ -40,7 +41,7 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
             rigid = rigid_cache[r.case]
             row.update(amplitudes(responses[(r.case, r.model)], rigid))
             ref = responses.get((r.case, study.reference)) if study.reference else None
-            if ref is not None and r.model != study.reference:
+            if ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS:
                 row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
         rows.append(row)
     return pd.DataFrame(rows)
@@ -112,7 +113,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
     if "peak_dx" in ok.columns:
         fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
         for ax, metric in zip(axes, ["peak", "l2"]):
-            for model, part in ok[ok.model != study.reference].groupby("model"):
+            compared = ok[(ok.model != study.reference) & ok.model.isin(FLEXIBLE_MODELS)]
+            for model, part in compared.groupby("model"):
                 for c, style in zip(ERRORS, ["o-", "s--", "^:"]):
                     ax.plot(part[x], 100 * part[f"{metric}_{c}"], style, label=f"{model} {c}")
             ax.set_xlabel(x)
@@ -133,10 +135,32 @@ def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
             "max_tau1", *metric_cols, "reason"]
 
 
+def self_convergence(study: Study, records: list[Record]) -> str:
+    """Markdown table: each case of each model against that model's last (finest) case."""
+    rows = []
+    for model in study.models:
+        ok = [r for r in records if r.model == model and r.status == "ok"]
+        if len(ok) < 2:
+            continue
+        finest = ok[-1].response()
+        rigid = simulate_rigid(study.scenario(study.cases[ok[-1].case]))
+        for r in ok[:-1]:
+            d = discrepancies(r.response(), finest, rigid)
+            rows.append({"model": model, "case": r.label, "against": ok[-1].label,
+                         **{k: d[k] for k in ("peak_dx", "peak_dy", "peak_dphi", "l2_dx", "l2_dy", "l2_dphi")}})
+    if not rows:
+        return ""
+    frame = percent(pd.DataFrame(rows))
+    return ("Self-convergence: each case against the same model's finest case (per cent).\n\n"
+            + markdown_table(frame, list(frame.columns)) + "\n\n")
+
+
 def write_study(study: Study, records: list[Record], out: Path, extra_md: str = "",
                 figures: list[str] | None = None) -> pd.DataFrame:
     """Write cases.csv, summary.md and the plots of a study to `out`."""
     table = case_table(study, records)
+    if study.options.get("self_convergence"):
+        extra_md = self_convergence(study, records) + extra_md
     write_table(out / "cases.csv", table)
     figures = list(figures or []) + sweep_plots(study, table, out)
     failed = table[table.status != "ok"]

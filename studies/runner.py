@@ -19,9 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from planar3rrr.response import read_response, write_atomic
+import numpy as np
+import pandas as pd
+
+from planar3rrr.response import read_response, write_atomic, write_table
 from planar3rrr.scenario import ScenarioError, scenario_from_dict
-from studies.models import MODEL_IGNORES, MODEL_PACKAGES, run_model
+from studies.models import MODEL_IGNORES, MODEL_PACKAGES, natural_frequencies, run_model
 from studies.study import Study
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -35,6 +38,8 @@ class Task:
     model: str
     raw: dict[str, dict[str, Any]]  # the scenario as a raw mapping (pickles to any worker)
     key: str
+    action: str = "response"  # or "frequencies" (args: t, count)
+    args: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,9 @@ class Record:
     def response(self):
         return read_response(self.response_path) if self.response_path else None
 
+    def table(self) -> pd.DataFrame | None:
+        return pd.read_csv(self.response_path) if self.response_path else None
+
 
 def code_version(model: str) -> str:
     """Hash of the source of the shared package and of the model's package."""
@@ -65,8 +73,10 @@ def code_version(model: str) -> str:
     return h.hexdigest()[:16]
 
 
-def case_key(scenario_dict: dict[str, dict[str, Any]], model: str, version: str) -> str:
-    """Content hash of a task: the scenario values this model reads, the model, the code."""
+def case_key(scenario_dict: dict[str, dict[str, Any]], model: str, version: str,
+             action: str = "response", args: tuple = ()) -> str:
+    """Content hash of a task: the scenario values this model reads, the model, the code, and what
+    is computed (a response, or frequencies at an instant)."""
     content = {s: dict(v) for s, v in scenario_dict.items()}
     for dotted in MODEL_IGNORES[model]:
         section, _, key = dotted.partition(".")
@@ -74,8 +84,13 @@ def case_key(scenario_dict: dict[str, dict[str, Any]], model: str, version: str)
             content.get(section, {}).pop(key, None)
         else:
             content.pop(section, None)
-    blob = json.dumps({"scenario": content, "model": model, "code": version}, sort_keys=True)
+    blob = json.dumps({"scenario": content, "model": model, "code": version, "action": action,
+                       "args": list(args)}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+
+def frequency_table(frequencies: np.ndarray) -> pd.DataFrame:
+    return pd.DataFrame({"mode": np.arange(1, len(frequencies) + 1), "frequency_hz": frequencies})
 
 
 def plan(study: Study) -> tuple[list[Task], list[Record]]:
@@ -111,7 +126,12 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
                       meta["seconds"], True, None)
     start = time.perf_counter()
     try:
-        response = run_model(task.model, scenario_from_dict(task.raw))
+        scenario = scenario_from_dict(task.raw)
+        if task.action == "frequencies":
+            t, count = task.args
+            result = frequency_table(natural_frequencies(task.model, scenario, t, count))
+        else:
+            result = run_model(task.model, scenario).to_frame()
     except Exception as err:  # a failing case is recorded, the sweep goes on
         seconds = time.perf_counter() - start
         reason = f"{type(err).__name__}: {err}"
@@ -119,7 +139,7 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
                                           "traceback": traceback.format_exc()}, indent=1))
         return Record(task.case, task.label, task.model, task.key, "failed", reason, seconds, False, None)
     seconds = time.perf_counter() - start
-    response.write_csv(entry / "response.csv")
+    write_table(entry / "response.csv", result)
     failure.unlink(missing_ok=True)
     write_atomic(done, json.dumps({"model": task.model, "scenario": task.raw, "seconds": seconds}, indent=1))
     return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False,

@@ -1,0 +1,87 @@
+"""Studies that are not a sweep of responses: natural frequencies along the trajectory, and the
+inverse dynamics (modified driving force method)."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from planar3rrr.response import write_atomic, write_table
+from studies.report import markdown_table, save_figure, write_index
+from studies.runner import DEFAULT_CACHE, Record, Task, case_key, code_version, run_tasks
+from studies.study import Study, StudyError
+
+
+def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
+                      cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
+    """First natural frequencies (motors locked) at the poses of options.times, per model."""
+    times = [float(t) for t in study.options.get("times", [0.0])]
+    count = int(study.options.get("count", 6))
+    scenario = study.scenario(study.cases[0])
+    if max(times) > scenario.trajectory.duration or min(times) < 0:
+        raise StudyError(f"options.times must lie in [0, {scenario.trajectory.duration}] s")
+    raw = {s: dict(v) for s, v in study.base.items()}
+    tasks = []
+    for i, t in enumerate(times):
+        for m in study.models:
+            key = case_key(scenario.to_dict(), m, code_version(m), "frequencies", (t, count))
+            tasks.append(Task(i, f"t={t:g}", m, raw, key, "frequencies", (t, count)))
+    records = run_tasks(tasks, cache, jobs, scheduler, progress, desc=study.name)
+    rows = []
+    for r in records:
+        row = {"t": times[r.case], "model": r.model, "status": r.status, "reason": r.reason}
+        if r.status == "ok":
+            row.update({f"f{k + 1}": f for k, f in enumerate(r.table()["frequency_hz"])})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    out = results / study.name
+    write_table(out / "cases.csv", table)
+    modes = [c for c in table.columns if c.startswith("f") and c[1:].isdigit()]
+    md = io.StringIO()
+    md.write(f"# {study.title}\n\n{study.description}\n\nFrequencies in Hz, the first {count} modes.\n\n")
+    md.write(markdown_table(table, ["t", "model", "status", *modes, "reason"]) + "\n\n")
+    if study.reference and len(study.models) > 1 and not table.empty:
+        ok = table[table.status == "ok"].set_index(["t", "model"])
+        diff = []
+        for t in times:
+            for m in study.models:
+                if m != study.reference and (t, m) in ok.index and (t, study.reference) in ok.index:
+                    a, b = ok.loc[(t, m), modes].to_numpy(float), ok.loc[(t, study.reference), modes].to_numpy(float)
+                    diff.append({"t": t, "model": m, **{c: 100 * (x - y) / y for c, x, y in zip(modes, a, b)}})
+        if diff:
+            frame = pd.DataFrame(diff)
+            md.write(f"Relative difference against `{study.reference}` (per cent):\n\n"
+                     + markdown_table(frame, list(frame.columns)) + "\n\n")
+    if not table[table.status == "ok"].empty:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7.5, 4))
+        for (m, part), style in zip(table[table.status == "ok"].groupby("model"), ["o-", "s--", "^:"]):
+            for k, c in enumerate(modes[:4]):
+                ax.plot(part["t"], part[c], style, color=f"C{k}", label=f"{m} mode {k + 1}")
+        ax.set_xlabel("t [s] (pose along the trajectory)")
+        ax.set_ylabel("natural frequency [Hz]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        save_figure(fig, out / "frequencies.png")
+        md.write("![frequencies.png](frequencies.png)\n\n")
+    md.write("Full table: [cases.csv](cases.csv).\n")
+    write_atomic(out / "summary.md", md.getvalue())
+    write_index(results)
+    return records
+
+
+def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
+                cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
+    if study.kind == "frequencies":
+        return frequencies_study(study, results, jobs, scheduler, cache, progress)
+    if study.kind == "inverse":
+        from studies.inverse import inverse_study
+
+        return inverse_study(study, results, cache=cache, progress=progress)
+    raise StudyError(f"no runner for study kind '{study.kind}'")
