@@ -4,6 +4,7 @@ Public API: `simulate(scenario, joint_motion=None, links="ancf"|"ge"|"rigid") ->
 `natural_frequencies(scenario, t=0.0, links="ancf", count=10) -> ndarray` (Hz, motors locked),
 `SolverError` (raised, naming the time reached, whenever Exudyn fails).
 """
-from reference_exudyn.solver import SolverError, run, simulate
+from reference_exudyn.modes import natural_frequencies
+from reference_exudyn.solver import RunResult, SolverError, run, simulate
 
-__all__ = ["SolverError", "simulate", "run"]
+__all__ = ["SolverError", "RunResult", "simulate", "run", "natural_frequencies"]

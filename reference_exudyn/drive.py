@@ -1,16 +1,20 @@
 """The motor drive of the Exudyn models: the prescribed active-link angle theta_i(t) as the rotation
-offset of the base joint, either as an Exudyn symbolic user function (run in C++) or as a plain
-Python callback reading a table.
+offset of the base joint (a `GenericJoint`), in four interchangeable ways.
 
-Symbolic drive (default for `trajectory.kind = "circle"` without a joint-motion file): the rigid
-inverse kinematics of the ramped circle (SPEC section 2) written once in closed form and recorded
-by `exudyn.symbolic`, so the Newton loop never calls Python. The same expression builder also runs
-on numpy (`circle_drive_angles`), which lets tests compare it with `planar3rrr.kinematics`.
+Step drive (`step`, the default): theta_i is tabulated by `planar3rrr.kinematics.commanded_motion`
+on the integration grid; a pre-step function (Python, once per step) writes theta_i(t_end) -
+theta_i(0) into the joint's offset parameters, and the joint's offset function, recorded with
+`exudyn.symbolic`, only returns them. Generalized-alpha evaluates the constraints at the end of the
+step, so the angle is exact, for any trajectory or joint-motion file, and nothing is computed
+inside the Newton loop.
 
-Table drive: theta_i sampled by `planar3rrr.kinematics.commanded_motion` on the integration grid
-(exact there; generalized-alpha evaluates constraints at the end of the step) and interpolated
-linearly in between; used for joint-motion files, other trajectory kinds and the benchmark's
-callback model.
+Symbolic drive (`symbolic`, circle trajectory only): the rigid inverse kinematics of the ramped
+circle (SPEC section 2) in closed form, recorded by `exudyn.symbolic` and evaluated in C++ at every
+evaluation of the joint. The same expression builder also runs on numpy (`circle_drive_angles`),
+which lets tests compare it with `planar3rrr.kinematics`, and on the math module (`python-ik`: the
+same closed form as a plain Python callback, the benchmark's callback model).
+
+Table drive (`python`): the table above read by a Python callback (linear between grid points).
 """
 from __future__ import annotations
 
@@ -36,6 +40,7 @@ class _Ops:
 
 
 NUMPY_OPS = _Ops(np.sin, np.cos, np.arctan2, np.arccos, np.sqrt, np.where)
+MATH_OPS = _Ops(math.sin, math.cos, math.atan2, math.acos, math.sqrt, lambda c, a, b: a if c else b)
 
 
 def _symbolic_ops() -> _Ops:
@@ -45,46 +50,68 @@ def _symbolic_ops() -> _Ops:
     return _Ops(es.sin, es.cos, es.atan2, es.acos, es.sqrt, es.IfThenElse)
 
 
-def _circle_drive_delta(scenario: Scenario, chain: int, t: Any, ops: _Ops) -> Any:
-    """theta_chain(t) - theta_chain(0) for the ramped circle, as an expression in t built from ops.
+@dataclass(frozen=True)
+class _Circle:
+    """The constants of one chain's closed-form IK along the ramped circle (plain floats)."""
+
+    w: float
+    T: float
+    x0: float
+    y0: float
+    r: float
+    a: float
+    l1: float
+    l2: float
+    cx: float
+    cy: float
+    ax: float
+    ay: float
+    branch: float
+    dx0: float
+    dy0: float
+    gamma0: float
+
+
+def _circle(scenario: Scenario, chain: int) -> _Circle:
+    tr, rob = scenario.trajectory, scenario.robot
+    x0, y0 = (float(v) for v in tr.start)
+    l1, l2 = float(rob.active_length), float(rob.passive_length)
+    cx, cy = (float(v) for v in rob.platform_vertices_local[chain])
+    ax, ay = (float(v) for v in rob.base_joints[chain])
+    # D = C - A at t = 0 (psi = 0, phi = 0) and the elbow triangle's angle there
+    dx0, dy0 = x0 + cx - ax, y0 + cy - ay
+    dist0 = math.hypot(dx0, dy0)
+    gamma0 = math.acos((l1 * l1 + dist0 * dist0 - l2 * l2) / (2.0 * l1 * dist0))
+    return _Circle(2.0 * math.pi * tr.frequency, tr.ramp_time, x0, y0, tr.radius, tr.orientation_amplitude,
+                   l1, l2, cx, cy, ax, ay, float(rob.elbow_branches[chain]), dx0, dy0, gamma0)
+
+
+def _circle_delta(c: _Circle, t: Any, ops: _Ops) -> Any:
+    """theta(t) - theta(0) of one chain for the ramped circle, as an expression in t built from ops.
 
     The base angle of A->C is taken relative to its initial direction (atan2 of cross and dot),
     so the expression has no branch cut unless the chain turns by more than pi."""
-    tr = scenario.trajectory
-    rob = scenario.robot
-    w = 2.0 * math.pi * tr.frequency
-    T = tr.ramp_time
-    x0, y0 = tr.start
-    r, a = tr.radius, tr.orientation_amplitude
-    l1, l2 = rob.active_length, rob.passive_length
-    cx, cy = (float(v) for v in rob.platform_vertices_local[chain])
-    ax, ay = (float(v) for v in rob.base_joints[chain])
-    branch = float(rob.elbow_branches[chain])
-
-    s = t / T
+    s = t / c.T
     s2 = s * s
     s4 = s2 * s2
     # phase psi(t): polynomial ramp from rest, then uniform rotation (continuous to 2nd derivative)
-    psi = ops.where(t < T, (w * T) * (s4 * (2.5 + s * (-3.0 + s))), w * (t - 0.5 * T))
+    psi = ops.where(t < c.T, (c.w * c.T) * (s4 * (2.5 + s * (-3.0 + s))), c.w * (t - 0.5 * c.T))
     sp, cp = ops.sin(psi), ops.cos(psi)
-    px = x0 + r * (cp - 1.0)
-    py = y0 + r * sp
-    phi = a * sp
-    c, sn = ops.cos(phi), ops.sin(phi)
-    dx = px + c * cx - sn * cy - ax  # D = C - A
-    dy = py + sn * cx + c * cy - ay
-
-    # the same quantities at t = 0 (psi = 0), as plain numbers
-    dx0 = x0 + cx - ax
-    dy0 = y0 + cy - ay
-    dist0 = math.hypot(dx0, dy0)
-    gamma0 = math.acos((l1 * l1 + dist0 * dist0 - l2 * l2) / (2.0 * l1 * dist0))
-
+    px = c.x0 + c.r * (cp - 1.0)
+    py = c.y0 + c.r * sp
+    phi = c.a * sp
+    co, si = ops.cos(phi), ops.sin(phi)
+    dx = px + co * c.cx - si * c.cy - c.ax  # D = C - A
+    dy = py + si * c.cx + co * c.cy - c.ay
     dist2 = dx * dx + dy * dy
     dist = ops.sqrt(dist2)
-    gamma = ops.acos((l1 * l1 + dist2 - l2 * l2) / (2.0 * l1 * dist))
-    turn = ops.atan2(dx0 * dy - dy0 * dx, dx0 * dx + dy0 * dy)
-    return turn + branch * (gamma - gamma0)
+    gamma = ops.acos((c.l1 * c.l1 + dist2 - c.l2 * c.l2) / (2.0 * c.l1 * dist))
+    turn = ops.atan2(c.dx0 * dy - c.dy0 * dx, c.dx0 * dx + c.dy0 * dy)
+    return turn + c.branch * (gamma - c.gamma0)
+
+
+def _circle_drive_delta(scenario: Scenario, chain: int, t: Any, ops: _Ops) -> Any:
+    return _circle_delta(_circle(scenario, chain), t, ops)
 
 
 def circle_drive_angles(scenario: Scenario, t: np.ndarray) -> np.ndarray:
@@ -103,12 +130,23 @@ def make_symbolic_offset(scenario: Scenario, chain: int) -> Callable:
     """GenericJoint offset function (6-vector, rotation about z last) to be recorded symbolically.
 
     Built by a factory so every chain's constants are bound at recording time."""
-    ops = _symbolic_ops()
+    ops, c = _symbolic_ops(), _circle(scenario, chain)
 
     def offsetUserFunction(mbs, t, itemNumber, offsetUserFunctionParameters):  # noqa: N802 (Exudyn's name)
-        return [0.0, 0.0, 0.0, 0.0, 0.0, _circle_drive_delta(scenario, chain, t, ops)]
+        return [0.0, 0.0, 0.0, 0.0, 0.0, _circle_delta(c, t, ops)]
 
     return offsetUserFunction
+
+
+def make_python_ik_offset(scenario: Scenario, chain: int) -> Callable:
+    """The same closed-form IK as a plain Python callback (math module), called by Exudyn at every
+    evaluation of the joint: the benchmark's callback model."""
+    c = _circle(scenario, chain)
+
+    def offset(mbs, t, itemNumber, offsetUserFunctionParameters):
+        return [0.0, 0.0, 0.0, 0.0, 0.0, _circle_delta(c, t, MATH_OPS)]
+
+    return offset
 
 
 class TableDrive:
@@ -119,6 +157,10 @@ class TableDrive:
         self.rate = np.asarray(theta_d, dtype=float)
         self.step = float(step)
         self.last = len(self.delta) - 1
+
+    def angle(self, chain: int, t: float) -> float:
+        """theta_chain(t) - theta_chain(0)."""
+        return self._interp(self.delta, chain, t)
 
     def _interp(self, table: np.ndarray, chain: int, t: float) -> float:
         x = t / self.step
@@ -132,7 +174,7 @@ class TableDrive:
 
     def offset_function(self, chain: int) -> Callable:
         def offset(mbs, t, itemNumber, offsetUserFunctionParameters):
-            return [0.0, 0.0, 0.0, 0.0, 0.0, self._interp(self.delta, chain, t)]
+            return [0.0, 0.0, 0.0, 0.0, 0.0, self.angle(chain, t)]
 
         return offset
 
@@ -141,3 +183,33 @@ class TableDrive:
             return [0.0, 0.0, 0.0, 0.0, 0.0, self._interp(self.rate, chain, t)]
 
         return offset_t
+
+
+def make_parameter_offset() -> Callable:
+    """GenericJoint offset function that returns the joint's own `offsetUserFunctionParameters`, to
+    be recorded symbolically: the Newton loop then reads the drive angle, which a pre-step function
+    sets once per step (`StepDrive`)."""
+
+    def offsetUserFunction(mbs, t, itemNumber, offsetUserFunctionParameters):  # noqa: N802 (Exudyn's name)
+        return offsetUserFunctionParameters
+
+    return offsetUserFunction
+
+
+class StepDrive:
+    """Sets each motor joint's rotation offset to theta_i(t_end) - theta_i(0) once per time step.
+
+    Exudyn calls the pre-step function with the time at the end of the step, which is where
+    generalized-alpha evaluates the constraints; the angles come from a table on the integration
+    grid (`TableDrive`), so they are exact there, for any trajectory or joint-motion file."""
+
+    def __init__(self, table: TableDrive, joints: list[int]) -> None:
+        self.table = table
+        self.joints = list(joints)
+
+    def __call__(self, mbs: Any, t: float) -> bool:
+        for i, joint in enumerate(self.joints):
+            mbs.SetObjectParameter(joint, "offsetUserFunctionParameters",
+                                   [0.0, 0.0, 0.0, 0.0, 0.0, self.table.angle(i, t)])
+        return True
+

@@ -22,7 +22,7 @@ from exudyn.itemInterface import (
     GenericJoint, LoadForceVector, LoadMassProportional, MarkerBodyMass, MarkerBodyPosition,
     MarkerBodyRigid, MarkerNodePosition, MarkerNodeRigid, NodePoint2DSlope1, NodeRigidBody2D,
     ObjectANCFCable2D, ObjectBeamGeometricallyExact2D, ObjectGenericODE2, ObjectGround,
-    RevoluteJoint2D, RigidBody2D, SensorNode, SensorObject,
+    RevoluteJoint2D, RigidBody2D, SensorBody, SensorNode, SensorObject,
 )
 from exudyn.rigidBodyUtilities import RotationMatrixZ
 
@@ -186,6 +186,14 @@ class _Builder:
         return self.mbs.AddObject(RevoluteJoint2D(markerNumbers=[marker0, marker1]))
 
 
+def default_elements(scenario: Scenario, links: str) -> int:
+    """Elements per link: `[discretization] elements_per_link` for ANCF cables (cubic, converged at
+    4); the linear geometrically exact elements need `[exudyn] ge_element_factor` times more for
+    the same accuracy (their deflection error falls like 1/n^2). Rigid links have one body."""
+    n = scenario.discretization.elements_per_link
+    return n * scenario.exudyn.ge_element_factor if links == "ge" else n
+
+
 def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "ancf",
                 elements_per_link: int | None = None, drive: Any = None,
                 sensors: bool = True) -> Model:
@@ -193,7 +201,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
     instant). `drive`: per chain an (offset, offset_t) pair of GenericJoint offset functions (Python
     or symbolic), or a callable mbs -> that list (symbolic functions are recorded against the
     system); None locks the motors."""
-    n = scenario.discretization.elements_per_link if elements_per_link is None else elements_per_link
+    n = default_elements(scenario, links) if elements_per_link is None else elements_per_link
     b = _Builder(scenario, links, n)
     if callable(drive):
         drive = drive(b.mbs)
@@ -205,6 +213,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
     model = Model(sc=b.sc, mbs=b.mbs, links=links, elements_per_link=n, theta0=np.array(theta), phi0=float(pose[2]))
     p_node, _, p_markers = b.add_platform(pose)
     model.platform_node = p_node
+    root_elements = []
     for i in range(3):
         active = b.add_link(rob.base_joints[i], float(theta[i]), rob.active_length)
         passive = b.add_link(elbow[i], float(beta[i]), rob.passive_length)
@@ -212,6 +221,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
         model.keep_alive += [off, off_t]
         model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))
         model.root_nodes.append(active["root"])
+        root_elements.append(active["bodies"][0])
         b.pin(active["tip_pos"], passive["root_pos"])
         b.pin(passive["tip_pos"], p_markers[i])
     if sensors:
@@ -229,5 +239,13 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
         model.sensors["root"] = [
             mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=ovt, **store)) for nd in model.root_nodes
         ]
+        if links == "ancf":
+            # bending moment at the root of each active link (the alternative measure of the
+            # driving moment; the GE element's moment is constant per element, so not there)
+            model.sensors["root_moment"] = [
+                mbs.AddSensor(SensorBody(bodyNumber=e, localPosition=[0.0, 0.0, 0.0],
+                                         outputVariableType=OVT.TorqueLocal, **store))
+                for e in root_elements
+            ]
     b.mbs.Assemble()
     return model

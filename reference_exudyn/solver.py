@@ -20,8 +20,11 @@ import exudyn as exu
 from planar3rrr.kinematics import commanded_motion
 from planar3rrr.response import Response, pose_errors
 from planar3rrr.scenario import Scenario
-from reference_exudyn.drive import TableDrive, make_symbolic_offset, symbolic_available
-from reference_exudyn.model import Model, build_model
+from reference_exudyn.drive import (
+    StepDrive, TableDrive, make_parameter_offset, make_python_ik_offset, make_symbolic_offset,
+    symbolic_available,
+)
+from reference_exudyn.model import Model, build_model, default_elements
 
 
 class SolverError(RuntimeError):
@@ -32,7 +35,7 @@ class SolverError(RuntimeError):
         self.time_reached = time_reached
 
 
-DRIVES = ("auto", "symbolic", "python")
+DRIVES = ("auto", "step", "symbolic", "python", "python-ik")
 
 
 @dataclass
@@ -48,9 +51,15 @@ class RunResult:
     links: str
     drive: str
     wall_time: float         # seconds spent in the time integration
+    root_moment: np.ndarray | None = None  # (n,3) ANCF only: minus the bending moment at the root
 
 
-def simulation_settings(scenario: Scenario, time_step: float, end_time: float) -> Any:
+# Rigid links are the check against the analytic rigid dynamics, solved to solver precision: without
+# the stiff axial direction they converge to much tighter tolerances than the flexible links.
+RIGID_TOLERANCE = 1e-8
+
+
+def simulation_settings(scenario: Scenario, time_step: float, end_time: float, links: str = "ancf") -> Any:
     """Generalized-alpha settings for this problem (fixed step, tolerances from `[exudyn]`)."""
     ex = scenario.exudyn
     s = exu.SimulationSettings()
@@ -61,9 +70,15 @@ def simulation_settings(scenario: Scenario, time_step: float, end_time: float) -
     ti.verboseMode = 0
     ti.newton.absoluteTolerance = ex.newton_absolute_tolerance
     ti.newton.relativeTolerance = ex.newton_relative_tolerance
+    if links == "rigid":
+        ti.newton.absoluteTolerance = min(ti.newton.absoluteTolerance, RIGID_TOLERANCE)
+        ti.newton.relativeTolerance = min(ti.newton.relativeTolerance, RIGID_TOLERANCE)
     ti.generalizedAlpha.spectralRadius = ex.spectral_radius
+    # sparse LU: about twice as fast as the dense default for the ~150 unknowns of the ANCF robot
+    s.linearSolver.solverType = exu.LinearSolverType.EigenSparse
     s.solution.file.write = False
-    s.solution.sensors.writePeriod = time_step  # every step; resampled to the output grid later
+    # record every step (half the step: rounding of t never skips one); resampled to the output grid later
+    s.solution.sensors.writePeriod = 0.5 * time_step
     s.show.computationTime = False
     return s
 
@@ -79,39 +94,58 @@ def solve_dynamic(model: Model, settings: Any, what: str = "time integration") -
     except (exu.SolverError, RuntimeError) as e:  # Exudyn raises on some failures, returns False on others
         ok, err = False, e
     wall = time.perf_counter() - start
-    reached = float(model.mbs.systemData.GetTime())
-    if not ok or reached < end - 1e-9 * max(1.0, end):
-        detail = f" ({err})" if err is not None else ""
+    h = end / settings.timeIntegration.numberOfSteps
+    current = float(model.mbs.systemData.GetTime())  # on failure: the end of the step that failed
+    if not ok or current < end - 1e-9 * max(1.0, end):
+        last_ok = max(0.0, current - h) if not ok else current
+        detail = f"; Exudyn: {err}" if err is not None else ""
         raise SolverError(
-            f"Exudyn {what} failed at t = {reached:.6g} s of {end:.6g} s ({model.links} links, "
-            f"h = {settings.timeIntegration.endTime / settings.timeIntegration.numberOfSteps:.3g} s){detail}",
-            time_reached=reached)
+            f"Exudyn {what} failed at t = {current:.6g} s: Newton did not converge in the step from "
+            f"t = {last_ok:.6g} s (reached {last_ok:.6g} s of {end:.6g} s; {model.links} links, "
+            f"h = {h:.3g} s){detail}",
+            time_reached=last_ok)
     return wall
 
 
 def _drive_functions(scenario: Scenario, model_mbs: Any, joint_motion: Any, drive: str,
-                     time_step: float) -> tuple[list, str]:
-    """Per chain (offset, offset_t) functions for the motor joints, and the drive actually used."""
-    if drive == "auto":
-        drive = "symbolic" if symbolic_available(scenario, joint_motion) else "python"
-    if drive == "symbolic":
-        if not symbolic_available(scenario, joint_motion):
-            raise ValueError("the symbolic drive exists only for the circle trajectory without a joint-motion file")
-        from exudyn.advancedUtilities import CreateSymbolicUserFunction
+                     time_step: float) -> tuple[list, str, TableDrive | None]:
+    """Per chain (offset, offset_t) functions for the motor joints, the drive used, and the angle
+    table a step drive reads (None otherwise)."""
+    from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
-        funcs = []
-        for i in range(3):
-            # recorded once; the returned object must stay alive as long as the system
-            sym = CreateSymbolicUserFunction(model_mbs, make_symbolic_offset(scenario, i),
-                                             "offsetUserFunction", itemTypeName="ObjectJointGeneric")
-            funcs.append((sym, 0))  # index-3 generalized-alpha never asks for the rate
-        return funcs, drive
+    if drive == "auto":
+        drive = "step"
+    if drive not in DRIVES:
+        raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
+    if drive in ("symbolic", "python-ik"):
+        if not symbolic_available(scenario, joint_motion):
+            raise ValueError(f"the {drive} drive exists only for the circle trajectory without a joint-motion file")
+        if drive == "python-ik":
+            return [(make_python_ik_offset(scenario, i), 0) for i in range(3)], drive, None
+        # recorded once per joint; the returned objects must stay alive as long as the system.
+        # Index-3 generalized-alpha never asks for the offset's rate (offsetUserFunction_t).
+        funcs = [(CreateSymbolicUserFunction(model_mbs, make_symbolic_offset(scenario, i),
+                                             "offsetUserFunction", itemTypeName="ObjectJointGeneric"), 0)
+                 for i in range(3)]
+        return funcs, drive, None
+    motion = commanded_motion(scenario, scenario.integration_times(time_step), joint_motion)
+    table = TableDrive(motion.theta, motion.theta_d, time_step)
     if drive == "python":
-        t_grid = scenario.integration_times(time_step)
-        motion = commanded_motion(scenario, t_grid, joint_motion)
-        table = TableDrive(motion.theta, motion.theta_d, time_step)
-        return [(table.offset_function(i), table.offset_rate_function(i)) for i in range(3)], drive
-    raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
+        return [(table.offset_function(i), table.offset_rate_function(i)) for i in range(3)], drive, None
+    funcs = [(CreateSymbolicUserFunction(model_mbs, make_parameter_offset(), "offsetUserFunction",
+                                         itemTypeName="ObjectJointGeneric"), 0) for _ in range(3)]
+    return funcs, drive, table
+
+
+# Rigid links are cheap; a quarter of the flexible step keeps the O(h^2) error of generalized-alpha's
+# reaction moments near 1e-6 of the peak (about 5e-5 at the full step of 1e-3 s).
+RIGID_STEP_DIVISOR = 4
+
+
+def default_time_step(scenario: Scenario, links: str) -> float:
+    """`[exudyn] time_step`, divided by RIGID_STEP_DIVISOR for rigid links."""
+    h = scenario.exudyn.time_step
+    return h / RIGID_STEP_DIVISOR if links == "rigid" else h
 
 
 def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, drive: str = "auto",
@@ -119,20 +153,26 @@ def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, dr
         end_time: float | None = None) -> RunResult:
     """Simulate the robot driven along the commanded joint motion; histories on the integration grid.
 
-    Defaults: `[exudyn] time_step`, `[discretization] elements_per_link`, the scenario's duration."""
-    h = scenario.exudyn.time_step if time_step is None else float(time_step)
+    Defaults: `default_time_step`, `default_elements`, the scenario's duration."""
+    h = default_time_step(scenario, links) if time_step is None else float(time_step)
+    if elements_per_link is None:
+        elements_per_link = default_elements(scenario, links)
     T = scenario.trajectory.duration if end_time is None else float(end_time)
     start = commanded_motion(scenario, np.array([0.0]), joint_motion)
     # symbolic functions are recorded against a MainSystem: build the drive after the system exists
     holder: dict = {}
 
     def drive_factory(mbs: Any) -> list:
-        funcs, holder["drive"] = _drive_functions(scenario, mbs, joint_motion, drive, h)
+        funcs, holder["drive"], holder["table"] = _drive_functions(scenario, mbs, joint_motion, drive, h)
         return funcs
 
     model = build_model(scenario, start, links=links, elements_per_link=elements_per_link,
                         drive=drive_factory)
-    settings = simulation_settings(scenario, h, T)
+    if holder["table"] is not None:
+        step_drive = StepDrive(holder["table"], model.motor_joints)
+        model.keep_alive.append(step_drive)
+        model.mbs.SetPreStepUserFunction(step_drive)
+    settings = simulation_settings(scenario, h, T, links)
     wall = solve_dynamic(model, settings)
     return _collect(model, h, holder["drive"], wall)
 
@@ -143,34 +183,45 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
     rot = mbs.GetSensorStoredData(model.sensors["rotation"])
     t = pos[:, 0]
     pose = np.column_stack([pos[:, 1], pos[:, 2], rot[:, -1]])
-    # TorqueLocal is the joint's moment on its first marker (ground); the motor's moment on the
-    # link is its opposite (checked against a static tip load and the rigid inverse dynamics)
-    tau = np.column_stack([-mbs.GetSensorStoredData(s)[:, 3] for s in model.sensors["torque"]])
+    # In Exudyn's dynamic solvers the z-component of TorqueLocal of the joint [ground, link] is the
+    # moment applied to the link (checked against the rigid inverse dynamics and the power balance;
+    # note that the static solver reports the opposite sign)
+    tau = np.column_stack([mbs.GetSensorStoredData(s)[:, 3] for s in model.sensors["torque"]])
     roots = []
     for i, s in enumerate(model.sensors["root"]):
         d = mbs.GetSensorStoredData(s)
         if model.links == "ancf":  # displacement of the slope from its reference (cos, sin) theta0
             th0 = model.theta0[i]
             ang = np.arctan2(math.sin(th0) + d[:, 4], math.cos(th0) + d[:, 3])
-            ang = th0 + np.unwrap(ang - th0)
+            ang = th0 + np.unwrap(np.angle(np.exp(1j * (ang - th0))))  # continuous from theta0
         else:
             ang = d[:, -1]
         roots.append(ang)
+    root_moment = None
+    if "root_moment" in model.sensors:
+        # the element's internal bending moment at x = 0; the motor balances it with the opposite sign
+        root_moment = np.column_stack([-mbs.GetSensorStoredData(s)[:, -1] for s in model.sensors["root_moment"]])
     return RunResult(t=t, pose=pose, tau=tau, root_angle=np.column_stack(roots), time_step=h,
                      elements_per_link=model.elements_per_link, links=model.links, drive=drive,
-                     wall_time=wall)
+                     wall_time=wall, root_moment=root_moment)
 
 
 def resample(run_result: RunResult, t_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pose and moments at the output instants (linear interpolation; exact when the output grid
-    is a subset of the integration grid, the usual case)."""
+    """Pose and moments at the output instants: the samples themselves where the output grid lies on
+    the integration grid (the usual case), a cubic spline through the samples otherwise (a step
+    larger than the output step keeps fourth-order accuracy between steps)."""
+    from scipy.interpolate import CubicSpline
+
     t = run_result.t
-    if t_out[-1] > t[-1] + 1e-9:
+    if t_out[-1] > t[-1] + 1e-9 * max(1.0, t[-1]):
         raise SolverError(f"results end at t = {t[-1]:.6g} s, before the last output instant {t_out[-1]:.6g} s",
                           time_reached=float(t[-1]))
-    pose = np.column_stack([np.interp(t_out, t, run_result.pose[:, k]) for k in range(3)])
-    tau = np.column_stack([np.interp(t_out, t, run_result.tau[:, k]) for k in range(3)])
-    return pose, tau
+    k = np.rint(t_out / run_result.time_step).astype(int)
+    on_grid = (np.all(np.abs(k * run_result.time_step - t_out) < 1e-9 * run_result.time_step)
+               and k[-1] < len(t) and np.allclose(t[k], t_out, rtol=0, atol=1e-9 * run_result.time_step))
+    if on_grid:
+        return run_result.pose[k], run_result.tau[k]
+    return CubicSpline(t, run_result.pose)(t_out), CubicSpline(t, run_result.tau)(t_out)
 
 
 def simulate(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", **options: Any) -> Response:

@@ -40,6 +40,38 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _frequencies(args: argparse.Namespace) -> int:
+    from studies.models import natural_frequencies
+
+    scenario = load_scenario(args.scenario)
+    if not 0.0 <= args.time <= scenario.trajectory.duration:
+        raise ScenarioError(f"--time {args.time} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+    frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
+    print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
+    for k, f in enumerate(frequencies, 1):
+        print(f"{k:3d}  {f:12.4f}")
+    return 0
+
+
+def _inverse(args: argparse.Namespace) -> int:
+    from studies.inverse import run_inverse
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    result = run_inverse(scenario, out, tolerance=args.tolerance, max_iterations=args.max_iterations,
+                         cutoff_ratio=args.cutoff_ratio)
+    last = result.history[-1]
+    print(f"modified driving force method: {result.status} after {len(result.history) - 1} correction(s); "
+          f"predicted peak errors dx {last.max_dx:.3e} m, dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad "
+          f"(driving force method: {result.history[0].max_dx:.3e}, {result.history[0].max_dy:.3e}, "
+          f"{result.history[0].max_dphi:.3e})")
+    if not result.converged:
+        print(f"error: the iteration {result.status}; history in {out / 'history.csv'}", file=sys.stderr)
+        return 3
+    print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}")
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
@@ -73,6 +105,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", required=True, help="output folder")
     run.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
     run.set_defaults(func=_run)
+    fr = sub.add_parser("frequencies", help="natural frequencies with the motors locked at a pose")
+    fr.add_argument("scenario", help="scenario TOML file")
+    fr.add_argument("--model", default="exudyn-ancf", choices=["ked", "exudyn-ancf", "exudyn-ge"])
+    fr.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
+    fr.add_argument("--count", type=int, default=6, help="how many (default 6)")
+    fr.set_defaults(func=_frequencies)
+    inv = sub.add_parser("inverse", help="modified driving force method: corrected joint motion -> DIR/")
+    inv.add_argument("scenario", help="scenario TOML file")
+    inv.add_argument("--out", required=True, help="output folder")
+    inv.add_argument("--tolerance", type=float, default=0.01,
+                     help="stop when the corrected error is below this fraction of the first (default 0.01)")
+    inv.add_argument("--max-iterations", type=int, default=12, help="iteration limit (default 12)")
+    inv.add_argument("--cutoff-ratio", type=float, default=0.6,
+                     help="low-pass cutoff of the correction / first natural frequency (default 0.6)")
+    inv.set_defaults(func=_inverse)
     sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
     sw.add_argument("study", help="study TOML file (see studies/definitions/)")
     sw.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
@@ -100,3 +147,6 @@ def main(argv: list[str] | None = None) -> int:
     except (ScenarioError, StudyError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)
+        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1

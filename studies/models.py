@@ -56,7 +56,7 @@ MODEL_PACKAGES: dict[str, list[str]] = {
 
 # Scenario values a model does not read ("section" or "section.key"): a study that changes only
 # these reuses the model's cached result.
-_EXUDYN_IGNORES = ["ked", "discretization.time_step"]  # exudyn.time_step is resolved from it
+_EXUDYN_IGNORES = ["ked", "discretization.time_step"]  # Exudyn steps by exudyn.time_step
 MODEL_IGNORES: dict[str, list[str]] = {
     "ked": ["exudyn"],
     "exudyn-ancf": _EXUDYN_IGNORES,

@@ -1,0 +1,70 @@
+"""Element checks of the Exudyn links on their own: one link clamped by the robot's motor joint
+(locked) under a static tip load, built by the same code as the robot's links.
+
+Used by the tests against P L^3 / (3 EI) (ANCF, Euler-Bernoulli) and
+P L^3 / (3 EI) + P L / (kappa G A) (geometrically exact, shear-deformable), and against the clamped
+beam's natural frequencies (the eigenvalue path with the constraint projection).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+import exudyn as exu
+from exudyn.itemInterface import LoadForceVector
+
+from planar3rrr.scenario import Scenario
+from reference_exudyn.model import _Builder, default_elements
+
+
+def static_cantilever(scenario: Scenario, links: str = "ancf", length: float | None = None,
+                      load: float = 1e-3, elements: int | None = None, angle: float = 0.0) -> float:
+    """Tip deflection (m, along the load) of one link clamped at the origin at `angle`, under a
+    transverse tip load `load` (N), solved by Exudyn's static solver with the scenario's Newton
+    tolerances. Link section and material from `scenario.links`."""
+    if links not in ("ancf", "ge"):
+        raise ValueError("static_cantilever: links must be 'ancf' or 'ge'")
+    length = scenario.robot.active_length if length is None else length
+    if elements is None:
+        elements = default_elements(scenario, links)
+    b = _Builder(scenario, links, elements)
+    link = b.add_link(np.zeros(2), angle, length)
+    b.add_motor(np.zeros(2), angle, link["root_rigid"])
+    normal = np.array([-math.sin(angle), math.cos(angle)])
+    b.mbs.AddLoad(LoadForceVector(markerNumber=link["tip_pos"], loadVector=[load * normal[0], load * normal[1], 0.0]))
+    b.mbs.Assemble()
+    settings = exu.SimulationSettings()
+    settings.staticSolver.newton.absoluteTolerance = scenario.exudyn.newton_absolute_tolerance
+    settings.staticSolver.newton.relativeTolerance = scenario.exudyn.newton_relative_tolerance
+    settings.staticSolver.verboseMode = 0
+    settings.solution.file.write = False  # no solution/ folder in the working directory
+    from reference_exudyn.solver import SolverError
+
+    try:
+        ok = b.mbs.SolveStatic(settings)
+    except (exu.SolverError, RuntimeError) as err:
+        raise SolverError(f"Exudyn static solve of the {links} cantilever failed ({err})") from None
+    if not ok:
+        raise SolverError(f"Exudyn static solve of the {links} cantilever failed")
+    tip = link["nodes"][-1]
+    displacement = np.asarray(b.mbs.GetNodeOutput(tip, exu.OutputVariableType.Displacement))[:2]
+    return float(displacement @ normal)
+
+
+def cantilever_frequencies(scenario: Scenario, links: str = "ancf", length: float | None = None,
+                           elements: int | None = None, count: int = 3) -> np.ndarray:
+    """Lowest natural frequencies (Hz) of one link clamped by the locked motor joint, without lumped
+    masses, from Exudyn's constrained eigenvalue solver (the path `natural_frequencies` uses)."""
+    if links not in ("ancf", "ge"):
+        raise ValueError("cantilever_frequencies: links must be 'ancf' or 'ge'")
+    length = scenario.robot.active_length if length is None else length
+    elements = default_elements(scenario, links) if elements is None else elements
+    bare = scenario.with_values({"robot.lumped_mass": 0.0})
+    b = _Builder(bare, links, elements)
+    link = b.add_link(np.zeros(2), 0.0, length)
+    b.add_motor(np.zeros(2), 0.0, link["root_rigid"])
+    b.mbs.Assemble()
+    omega2, _ = b.mbs.ComputeODE2Eigenvalues(ignoreAlgebraicEquations=False, useAbsoluteValues=True)
+    freq = np.sqrt(np.sort(np.abs(np.asarray(omega2, dtype=float)))) / (2.0 * math.pi)
+    return freq[:count]

@@ -1,0 +1,215 @@
+"""Tests of the Exudyn reference model (reference_exudyn, SPEC section 6 and issue 3).
+
+The `paper` fixture (the paper case) comes from conftest.py."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planar3rrr.dynamics import driving_moments, simulate_rigid
+from planar3rrr.joint_motion import JointMotion
+from planar3rrr.kinematics import commanded_motion
+from planar3rrr.response import pose_errors
+
+import reference_exudyn as rx
+from reference_exudyn.checks import cantilever_frequencies, static_cantilever
+from reference_exudyn.drive import circle_drive_angles
+from reference_exudyn.solver import resample
+
+
+@pytest.fixture(scope="module")
+def ancf_run(paper):
+    """The paper case on the default ANCF model (raw histories on the integration grid)."""
+    return rx.run(paper, links="ancf")
+
+
+def rel_l2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(a - b, axis=0) / np.linalg.norm(b, axis=0)
+
+
+# --- drive ------------------------------------------------------------------------------------
+
+def test_symbolic_drive_expression_is_the_rigid_inverse_kinematics(paper):
+    t = np.linspace(0.0, paper.trajectory.duration, 3001)
+    theta = commanded_motion(paper, t).theta
+    assert np.max(np.abs(circle_drive_angles(paper, t) - (theta - theta[0]))) < 1e-12
+
+
+def test_active_links_follow_the_commanded_angles(paper, ancf_run):
+    theta = commanded_motion(paper, ancf_run.t).theta
+    assert ancf_run.drive == "step"
+    assert np.max(np.abs(ancf_run.root_angle - theta)) < 1e-8
+
+
+def test_all_drives_give_the_same_response(paper):
+    short = paper.with_values({"trajectory.duration": 0.6})
+    ref = rx.simulate(short, links="ancf", drive="symbolic")
+    scale = np.max(np.abs(ref.errors), axis=0)
+    for drive in ("step", "python", "python-ik"):
+        other = rx.simulate(short, links="ancf", drive=drive)
+        assert np.max(np.abs(other.errors - ref.errors) / scale) < 1e-6, drive
+        assert np.max(np.abs(other.tau - ref.tau)) < 1e-6 * np.max(np.abs(ref.tau)), drive
+
+
+def test_joint_reaction_equals_the_root_bending_moment(ancf_run):
+    # two independent measures of the driving moment: the motor joint's reaction and the bending
+    # moment of the first ANCF element at the base (differ by the element's curvature interpolation)
+    peak = np.max(np.abs(ancf_run.tau), axis=0)
+    assert np.all(np.max(np.abs(ancf_run.root_moment - ancf_run.tau), axis=0) < 2e-3 * peak)
+
+
+# --- rigid links against the analytic rigid-body dynamics ----------------------------------------
+
+def test_rigid_links_give_the_analytic_driving_moments(paper):
+    response = rx.simulate(paper, links="rigid")
+    motion = commanded_motion(paper, response.t)
+    expected = driving_moments(paper, motion)
+    peak = np.max(np.abs(expected))
+    assert np.max(np.abs(response.tau - expected)) < 1e-4 * peak
+    # rigid links follow the nominal pose exactly
+    assert np.max(np.abs(response.errors[:, :2])) < 1e-9
+    assert np.max(np.abs(response.errors[:, 2])) < 1e-8
+
+
+def test_joint_motion_of_the_rigid_ik_reproduces_the_default_run(paper):
+    t = paper.output_times()
+    jm = JointMotion(t, commanded_motion(paper, t).theta)
+    driven = rx.simulate(paper, jm, links="ancf")  # through the file's spline
+    default = rx.simulate(paper, links="ancf", drive="symbolic")  # closed-form rigid IK
+    scale = np.max(np.abs(default.errors), axis=0)
+    assert np.max(np.abs(driven.errors - default.errors) / scale) < 1e-6
+    assert np.max(np.abs(driven.tau - default.tau)) < 1e-6 * np.max(np.abs(default.tau))
+
+
+def test_joint_motion_file_drives_the_motors(paper):
+    # a joint motion that is not the rigid IK of the trajectory: a small extra swing of motor 1
+    t = paper.output_times()  # sampled like the files the inverse-dynamics iteration writes
+    theta = commanded_motion(paper, t).theta.copy()
+    theta[:, 0] += 0.01 * np.sin(np.pi * t / paper.trajectory.duration) ** 4
+    jm = JointMotion(t, theta)
+    response = rx.simulate(paper, jm, links="rigid")
+    expected = simulate_rigid(paper, jm)
+    # errors are measured against the nominal trajectory: this motion leaves a pose error, exactly
+    # the forward kinematics of the given joint motion
+    assert np.max(np.abs(response.errors[:, :2])) > 1e-4
+    assert np.max(np.abs(response.errors - expected.errors)) < 1e-8
+    # the moments follow the spline's accelerations (a small step-to-step ripple of the
+    # index-3 reactions of rigid links is excited by the spline's piecewise third derivative)
+    assert np.max(np.abs(response.tau - expected.tau)) < 5e-3 * np.max(np.abs(expected.tau))
+
+
+# --- single links under a static tip load ---------------------------------------------------------
+
+def test_ancf_cantilever_matches_euler_bernoulli(paper):
+    ln, L, P = paper.links, paper.robot.active_length, 1e-3
+    expected = P * L**3 / (3.0 * ln.bending_stiffness)
+    for angle in (0.0, 2.0):  # also a link that is not along x
+        assert static_cantilever(paper, "ancf", load=P, angle=angle) == pytest.approx(expected, rel=5e-3)
+
+
+@pytest.mark.parametrize("length", [0.2, 0.015])  # slender (L/h = 67) and stubby (L/h = 5)
+def test_geometrically_exact_cantilever_matches_timoshenko(paper, length):
+    ln, P = paper.links, 1e-3
+    bending = P * length**3 / (3.0 * ln.bending_stiffness)
+    shear = P * length / ln.shear_stiffness
+    tip = static_cantilever(paper, "ge", length=length, load=P)
+    assert tip == pytest.approx(bending + shear, rel=5e-3)
+    if length < 0.1:  # the shear term is resolved: without it the stubby beam is off by > 2 %
+        assert abs(tip / bending - 1.0) > 0.02
+
+
+def test_clamped_link_frequencies_match_euler_bernoulli(paper):
+    # the eigenvalue path (constraint projection) on one link: beta_k L = 1.8751, 4.6941
+    ln, L = paper.links, paper.robot.active_length
+    scale = np.sqrt(ln.bending_stiffness / (ln.mass_per_length * L**4)) / (2.0 * np.pi)
+    expected = scale * np.array([1.8751040687, 4.6940911330]) ** 2
+    np.testing.assert_allclose(cantilever_frequencies(paper, "ancf", count=2), expected, rtol=5e-3)
+    # linear GE elements: the first mode at the default mesh (slender: shear and rotary inertia ~1e-4)
+    assert cantilever_frequencies(paper, "ge", count=1)[0] == pytest.approx(expected[0], rel=5e-3)
+
+
+# --- the two flexible link models agree ---------------------------------------------------------
+
+def test_ancf_and_geometrically_exact_models_agree_on_the_paper_case(paper, ancf_run):
+    t = paper.output_times()
+    ancf = rx.simulate(paper, links="ancf")
+    ge_run = rx.run(paper, links="ge")
+    # the geometrically exact links are driven by the same joint (root node rotation)
+    assert np.max(np.abs(ge_run.root_angle - commanded_motion(paper, ge_run.t).theta)) < 1e-8
+    pose, _ = resample(ge_run, t)
+    ge_errors = pose_errors(paper, t, pose)
+    assert np.all(rel_l2(ge_errors, ancf.errors) < 0.02)
+    # and the response is a real elastic one (millimetres, not round-off)
+    assert np.max(np.abs(ancf.errors[:, :2])) > 1e-3
+    assert len(ancf.t) == len(t) and np.allclose(ancf.t, t)
+
+
+def test_flexible_moments_oscillate_about_the_rigid_ones(paper):
+    ancf = rx.simulate(paper, links="ancf")
+    rigid = simulate_rigid(paper)
+    peak = np.max(np.abs(rigid.tau))
+    # same mean motion, so the flexible moments stay within the order of the rigid ones
+    assert rel_l2(ancf.tau, rigid.tau).max() < 0.5
+    assert np.max(np.abs(ancf.tau - rigid.tau)) > 1e-3 * peak
+
+
+# --- failures are errors ------------------------------------------------------------------------
+
+def test_failed_solve_raises_solver_error_naming_the_time(paper):
+    # Exudyn's own default absolute tolerance cannot be met (round-off of the axial stiffness)
+    impossible = paper.with_values({"exudyn.newton_absolute_tolerance": 1e-14,
+                                    "exudyn.newton_relative_tolerance": 1e-14,
+                                    "trajectory.duration": 0.1})
+    with pytest.raises(rx.SolverError, match=r"failed at t = [0-9.e+-]+ s") as info:
+        rx.simulate(impossible, links="ancf")
+    assert info.value.time_reached is not None and info.value.time_reached < 0.1
+
+
+def test_solver_failure_during_the_motion_names_the_time_reached(paper, monkeypatch):
+    import reference_exudyn.solver as solver
+
+    original = solver.simulation_settings
+
+    def starved(*args, **kwargs):  # too few Newton iterations once the robot accelerates
+        settings = original(*args, **kwargs)
+        newton = settings.timeIntegration.newton
+        newton.maxIterations = newton.maxModifiedNewtonIterations = newton.maxModifiedNewtonRestartIterations = 2
+        return settings
+
+    monkeypatch.setattr(solver, "simulation_settings", starved)
+    short = paper.with_values({"trajectory.duration": 0.3})
+    with pytest.raises(rx.SolverError) as info:
+        rx.simulate(short, links="ancf")
+    reached = info.value.time_reached
+    assert 0.0 < reached < 0.3
+    assert f"reached {reached:.6g} s of 0.3 s" in str(info.value)
+
+
+# --- natural frequencies ---------------------------------------------------------------------
+
+def test_natural_frequencies_with_motors_locked(paper):
+    f_ancf = rx.natural_frequencies(paper, t=0.5, links="ancf", count=6)
+    f_ge = rx.natural_frequencies(paper, t=0.5, links="ge", count=6)
+    assert len(f_ancf) == 6 and np.all(np.diff(f_ancf) >= 0)
+    assert f_ancf[0] > 1.0  # motors locked: no mechanism (zero) mode
+    np.testing.assert_allclose(f_ge[:3], f_ancf[:3], rtol=0.01)
+    # refining the mesh barely moves the lowest modes
+    f_fine = rx.natural_frequencies(paper, t=0.5, links="ancf", count=3, elements_per_link=8)
+    np.testing.assert_allclose(f_fine, f_ancf[:3], rtol=1e-3)
+    # a stiffer material raises them by the square root
+    stiff = rx.natural_frequencies(paper.with_values({"links.youngs_modulus": 4.2e11}), t=0.5, count=1)
+    assert stiff[0] == pytest.approx(np.sqrt(2.0) * f_ancf[0], rel=1e-6)  # K scales with E, M does not
+
+
+def test_gravity_loads_match_the_analytic_rigid_dynamics(paper):
+    heavy = paper.with_values({"gravity.vector": [0.0, -9.81], "trajectory.duration": 0.5})
+    response = rx.simulate(heavy, links="rigid")
+    expected = simulate_rigid(heavy)
+    without = simulate_rigid(heavy.with_values({"gravity.vector": [0.0, 0.0]}))
+    assert np.max(np.abs(expected.tau - without.tau)) > 0.1  # gravity matters here
+    assert np.max(np.abs(response.tau - expected.tau)) < 1e-4 * np.max(np.abs(expected.tau))
+
+
+def test_mass_proportional_damping_is_refused(paper):
+    with pytest.raises(ValueError, match="mass_proportional"):
+        rx.simulate(paper.with_values({"damping.mass_proportional": 1.0}), links="ancf")
