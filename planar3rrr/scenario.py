@@ -293,13 +293,7 @@ class Scenario:
 
     def with_values(self, changes: dict[str, Any]) -> "Scenario":
         """A new scenario with dotted keys changed, e.g. {"links.width": 0.004}; validated again."""
-        raw = {s: dict(v) for s, v in self.values.items()}
-        for dotted, value in changes.items():
-            section, _, key = dotted.partition(".")
-            if not key:
-                raise ScenarioError(f"'{dotted}': expected 'section.key'")
-            raw.setdefault(section, {})[key] = value
-        return scenario_from_dict(raw)
+        return scenario_from_dict(merge_values(self.values, changes))
 
     def output_times(self) -> np.ndarray:
         """Output samples t = 0, output_step, ..., duration."""
@@ -311,6 +305,17 @@ class Scenario:
         h = self.discretization.time_step if time_step is None else time_step
         n = int(round(self.trajectory.duration / h))
         return np.arange(n + 1) * h
+
+
+def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """A copy of a raw scenario mapping with dotted keys ("links.width") set."""
+    out = {s: dict(v) for s, v in raw.items()}
+    for dotted, value in changes.items():
+        section, _, key = dotted.partition(".")
+        if not key:
+            raise ScenarioError(f"'{dotted}': expected 'section.key'")
+        out.setdefault(section, {})[key] = value
+    return out
 
 
 # --- parsing -----------------------------------------------------------------------------------
@@ -433,16 +438,20 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
     return scenario
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file (an empty file is the paper case)."""
+def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
+    """The mapping of a TOML file; a missing or malformed file raises `error` naming it."""
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
-        raise ScenarioError(f"scenario file not found: {path}") from None
+        raise error(f"{what} file not found: {path}") from None
     except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
-    return scenario_from_dict(raw)
+        raise error(f"{path}: not valid TOML: {err}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file (an empty file is the paper case)."""
+    return scenario_from_dict(read_toml(path))
 
 
 def paper_case() -> Scenario:

@@ -98,10 +98,7 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
     versions = {m: code_version(m) for m in study.models}
     tasks, invalid = [], []
     for i, case in enumerate(study.cases):
-        raw = {s: dict(v) for s, v in study.base.items()}
-        for dotted, value in case.values.items():
-            section, _, key = dotted.partition(".")
-            raw.setdefault(section, {})[key] = value
+        raw = study.raw(case)
         try:
             scenario = scenario_from_dict(raw)
         except ScenarioError as err:

@@ -19,12 +19,11 @@ A study changes scenario values only; every case is validated before any simulat
 from __future__ import annotations
 
 import itertools
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planar3rrr.scenario import SCHEMA, Scenario, ScenarioError, scenario_from_dict
+from planar3rrr.scenario import SCHEMA, Scenario, ScenarioError, merge_values, read_toml, scenario_from_dict
 from studies.models import MODELS
 
 STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "base", "sweep", "kind", "options"}
@@ -56,13 +55,13 @@ class Study:
     cases: list[Case]
     options: dict[str, Any] = field(default_factory=dict)
 
+    def raw(self, case: Case) -> dict[str, dict[str, Any]]:
+        """The scenario mapping of one case: the base with the case's dotted values set."""
+        return merge_values(self.base, case.values)
+
     def scenario(self, case: Case) -> Scenario:
         """The validated scenario of one case (raises ScenarioError)."""
-        raw = {s: dict(v) for s, v in self.base.items()}
-        for dotted, value in case.values.items():
-            section, _, key = dotted.partition(".")
-            raw.setdefault(section, {})[key] = value
-        return scenario_from_dict(raw)
+        return scenario_from_dict(self.raw(case))
 
     @property
     def parameters(self) -> list[str]:
@@ -149,14 +148,7 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
 
 
 def load_study(path: str | Path) -> Study:
-    path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise StudyError(f"study file not found: {path}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise StudyError(f"{path}: not valid TOML: {err}") from None
-    return study_from_dict(raw, default_name=path.stem)
+    return study_from_dict(read_toml(path, "study", StudyError), default_name=Path(path).stem)
 
 
 DEFINITIONS = Path(__file__).parent / "definitions"
