@@ -4,8 +4,12 @@ Per node: axial displacement u, transverse displacement v, cross-section rotatio
 curvature k = th'; element order [u1 v1 th1 k1 u2 v2 th2 k2]. Interpolation (xi = x / L):
 - u linear;
 - th cubic Hermite in (th, k);
-- v from v' = th + g with the shear strain g constant in the element, v(0) = v1, v(L) = v2.
-This is locking-free and reproduces the static Timoshenko cantilever exactly.
+- shear strain g = v' - th = g0 - phi (th'' - mean th''), phi = EI / (kappa G A): a constant g0
+  fixed by v(0) = v1, v(L) = v2, plus the zero-mean part that Timoshenko's moment equilibrium
+  EI th'' + kappa G A g = 0 ties to the curvature gradient (interdependent interpolation);
+- v = v1 + int_0^x (th + g).
+With phi = 0 this is the constant-shear element of the SPEC; both are locking-free and exact for
+the static Timoshenko cantilever. The phi part is what makes stubby beams converge (L/h = 5).
 
 Nothing else lives here: matrices are in `ked_method.matrices`.
 """
@@ -33,6 +37,11 @@ def _hermite_d(xi: np.ndarray) -> np.ndarray:
     """d/dxi of the Hermite functions."""
     return np.stack([-6 * xi + 6 * xi**2, 1 - 4 * xi + 3 * xi**2,
                      6 * xi - 6 * xi**2, -2 * xi + 3 * xi**2], axis=-1)
+
+
+def _hermite_dd(xi: np.ndarray) -> np.ndarray:
+    """d2/dxi2 of the Hermite functions."""
+    return np.stack([-6 + 12 * xi, -4 + 6 * xi, 6 - 12 * xi, -2 + 6 * xi], axis=-1)
 
 
 def _hermite_integral(xi: np.ndarray) -> np.ndarray:
@@ -74,24 +83,37 @@ def shape_u_dx(xi: np.ndarray, L: float) -> np.ndarray:
     return N
 
 
-def shear_strain(L: float) -> np.ndarray:
-    """The element's constant shear strain g = v' - th as a row on the 8 DOFs."""
+def mean_shear_strain(L: float) -> np.ndarray:
+    """g0 = (v2 - v1) / L - (1/L) int_0^L th dx as a row on the 8 DOFs."""
     g = np.zeros(8)
     g[1], g[5] = -1 / L, 1 / L
-    # g = (v2 - v1) / L - (1/L) int_0^L th dx
     g[[2, 3, 6, 7]] -= _hermite_integral(np.array([1.0]))[0] * _rotation_coefficients(L)
     return g
 
 
-def shape_v(xi: np.ndarray, L: float) -> np.ndarray:
-    """Transverse displacement v(xi) = v1 + int_0^x th + g x."""
-    N = np.zeros((len(xi), 8))
-    N[:, 1] = 1.0
-    N[:, [2, 3, 6, 7]] += L * _hermite_integral(xi) * _rotation_coefficients(L)
-    N += np.outer(L * xi, shear_strain(L))
+def shape_g(xi: np.ndarray, L: float, phi: float = 0.0) -> np.ndarray:
+    """Shear strain g(xi) = g0 - phi (th'' - (k2 - k1) / L), phi = EI / (kappa G A)."""
+    N = np.tile(mean_shear_strain(L), (len(xi), 1))
+    if phi:
+        N[:, [2, 3, 6, 7]] -= phi * _hermite_dd(xi) * _rotation_coefficients(L) / L**2
+        N[:, 3] -= phi / L
+        N[:, 7] += phi / L
     return N
 
 
-def shape_v_dx(xi: np.ndarray, L: float) -> np.ndarray:
+def shape_v(xi: np.ndarray, L: float, phi: float = 0.0) -> np.ndarray:
+    """Transverse displacement v = v1 + int_0^x th + g0 x - phi (th'(x) - k1 - x (k2 - k1) / L)."""
+    N = np.zeros((len(xi), 8))
+    N[:, 1] = 1.0
+    N[:, [2, 3, 6, 7]] += L * _hermite_integral(xi) * _rotation_coefficients(L)
+    N += np.outer(L * xi, mean_shear_strain(L))
+    if phi:
+        N[:, [2, 3, 6, 7]] -= phi * _hermite_d(xi) * _rotation_coefficients(L) / L
+        N[:, 3] += phi - phi * xi
+        N[:, 7] += phi * xi
+    return N
+
+
+def shape_v_dx(xi: np.ndarray, L: float, phi: float = 0.0) -> np.ndarray:
     """Slope v'(x) = th + g."""
-    return shape_th(xi, L) + shear_strain(L)[None, :]
+    return shape_th(xi, L) + shape_g(xi, L, phi)

@@ -122,7 +122,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "rotary_inertia": Key("bool", True),
         "shear": Key("bool", True),
         "lumped_mass": Key("bool", True),
-        "geometric_stiffness": Key("bool", False),
+        "geometric_stiffness": Key("bool", True),
         # fixed-interface (Craig-Bampton) modes kept per link; -1: the full FE model
         "modes_per_link": Key("int", 2, lambda v: None if v >= -1 else "must be -1 (full model) or a number of modes"),
     },

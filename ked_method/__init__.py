@@ -1,0 +1,48 @@
+"""The paper's Kineto-Elastodynamics (KED) model of the flexible 3-RRR (SPEC section 7).
+
+Timoshenko elements in the frames of the links' nominal rigid motion, the kinematic and dynamic
+constraint conditions of the platform, the system equations in independent coordinates and a
+fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
+
+Public API:
+- `simulate(scenario, joint_motion=None, terms=None) -> Response` at scenario.output_times();
+- `simulate_motion(scenario, motion, terms=None) -> KedSolution` along a given `RigidMotion`
+  (z, z', z'' and the driving moments at the integration times);
+- `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, motors locked);
+- `Terms`: the switches of the coupling terms.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .robot import KedSolution, integration_times, natural_frequencies, simulate_motion
+from .terms import Terms
+
+if TYPE_CHECKING:
+    from planar3rrr.joint_motion import JointMotion
+    from planar3rrr.response import Response
+    from planar3rrr.scenario import Scenario
+
+__all__ = ["simulate", "simulate_motion", "natural_frequencies", "KedSolution", "Terms"]
+
+
+def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
+             terms: Terms | None = None) -> Response:
+    """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
+    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory."""
+    from planar3rrr.kinematics import commanded_motion
+    from planar3rrr.response import Response, pose_errors
+
+    t = integration_times(scenario)
+    motion = commanded_motion(scenario, t, joint_motion)
+    sol = simulate_motion(scenario, motion, terms)
+    t_out = scenario.output_times()
+    actual = motion.pose + sol.z  # the rigid pose of the commanded motion plus the elastic error
+
+    def sample(X: np.ndarray) -> np.ndarray:  # output instants are integration instants
+        return np.column_stack([np.interp(t_out, t, X[:, j]) for j in range(X.shape[1])])
+
+    return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(actual)), sample(sol.tau))

@@ -1,0 +1,353 @@
+"""The flexible 3-RRR in KED form: links, constraint conditions, system equations, outputs.
+
+Independent coordinates Q (the paper's decoupling, SPEC section 7), per chain i:
+  [eta_a (active link interior), d_B (elbow translation, global), eta_p (passive link interior)];
+then z = (dx, dy, eps) of the platform. Each link's coordinates y_k = [b_k; eta_k] follow as
+y_k = T_k(t) Q from the constraint conditions:
+  motor:     active root u = v = th = 0 (clamped in the rotating frame, in the link basis);
+  elbow:     [u, v]_a,tip = R_a^T d_B,  [u, v]_p,root = R_p^T d_B      (a pin: rotations free);
+  platform:  [u, v]_p,tip = R_p^T ([dx, dy] + eps J (C_j - P))         (kinematic condition);
+and the platform's Newton-Euler equations (dynamic condition) enter through its kinetic energy.
+Virtual work with q = T Q gives the system
+  T^T M T Q'' + T^T (2 M T' + C T) Q' + T^T (M T'' + C T' + K T) Q = T^T f,
+assembled here for a chunk of time steps at once and integrated by `ked_method.newmark`.
+The chains couple only through z, so the effective matrices are inverted by their arrow structure.
+Driving moment of chain i: minus the root bending moment EI (k + beta k') of its active link.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg as sla
+
+from . import link as lk
+from . import matrices as mx
+from . import moving_frame as mf
+from . import newmark
+from .terms import Terms, terms_from_section
+
+if TYPE_CHECKING:
+    from planar3rrr.kinematics import RigidMotion
+    from planar3rrr.scenario import Scenario
+
+J = np.array([[0.0, -1.0], [1.0, 0.0]])
+DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
+
+
+@dataclass(frozen=True)
+class KedSolution:
+    """KED along a rigid motion, at the integration times t: z = (dx, dy, eps) and its rates,
+    the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q."""
+
+    t: np.ndarray
+    z: np.ndarray
+    z_d: np.ndarray
+    z_dd: np.ndarray
+    tau: np.ndarray
+    Q: np.ndarray
+
+
+@dataclass(frozen=True)
+class LinkModel:
+    """One link of the robot: its reduced matrices and where it sits in Q."""
+
+    chain: int
+    active: bool
+    reduced: mf.ReducedLink
+    columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B] or [d_B, eta, z]
+    n_boundary: int
+
+    runs: tuple[tuple[slice, slice], ...] = ()  # columns as contiguous runs (see `column_runs`)
+
+
+def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
+    """Columns as contiguous runs: (slice in the link's column list, slice in Q)."""
+    breaks = np.flatnonzero(np.diff(columns) != 1) + 1
+    starts, ends = np.r_[0, breaks], np.r_[breaks, len(columns)]
+    return tuple((slice(int(a), int(b)), slice(int(columns[a]), int(columns[b - 1]) + 1)) for a, b in zip(starts, ends))
+
+
+def link_model(chain: int, active: bool, reduced: mf.ReducedLink, columns: np.ndarray) -> LinkModel:
+    return LinkModel(chain, active, reduced, columns, 2 if active else 4, column_runs(columns))
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """The assembled robot: its links and the layout of Q ([chain 1, chain 2, chain 3, z])."""
+
+    links: list[LinkModel]
+    size: int
+    z_columns: np.ndarray
+    platform_mass: np.ndarray  # diag(m, m, I)
+    terms: Terms
+    alpha: float
+    beta: float
+    gravity: np.ndarray
+    root_curvature: list[np.ndarray]  # per chain: row giving k at the active root from y_a
+    bending_stiffness: float
+    chains: list[slice]               # the columns of each chain (coupled only through z)
+
+
+def section_of(scenario: Scenario) -> mx.Section:
+    """The link section from the scenario's derived properties."""
+    ln = scenario.links
+    return mx.Section(ln.mass_per_length, ln.rotary_inertia_per_length, ln.axial_stiffness,
+                      ln.bending_stiffness, ln.shear_stiffness)
+
+
+def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> RobotModel:
+    """Links with their bases and the layout of the independent coordinates Q."""
+    r, n_e = scenario.robot, scenario.discretization.elements_per_link
+    section = section_of(scenario)
+    masses = (r.lumped_mass, r.lumped_mass)
+    active = lk.assemble_link(section, r.active_length, n_e, terms, masses)
+    passive = lk.assemble_link(section, r.passive_length, n_e, terms, masses)
+    tip = n_e
+    ra = mf.reduce_link(active, lk.link_basis(
+        active, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
+        [lk.dof(tip, "u"), lk.dof(tip, "v")], modes))
+    rp = mf.reduce_link(passive, lk.link_basis(
+        passive, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")], modes))
+    links, col, chains = [], 0, []
+    for i in range(3):
+        na, np_ = ra.size - 2, rp.size - 4
+        # chain layout [eta_a, d_B, eta_p]: each link's columns are then one run (+ z)
+        eta_a = np.arange(col, col + na)
+        d_b = np.arange(col + na, col + na + 2)
+        eta_p = np.arange(col + na + 2, col + na + 2 + np_)
+        col += na + np_ + 2
+        links.append(link_model(i, True, ra, np.concatenate([eta_a, d_b])))
+        links.append(link_model(i, False, rp, np.concatenate([d_b, eta_p])))
+        chains.append(slice(int(col - na - np_ - 2), int(col)))
+    z = np.arange(col, col + 3)
+    links = [lm if lm.active else link_model(lm.chain, False, lm.reduced, np.concatenate([lm.columns, z]))
+             for lm in links]
+    k_root = ra.Phi[lk.dof(0, "k")]
+    return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
+                      terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
+                      np.asarray(scenario.gravity.vector, float), [k_root] * 3, section.bending_stiffness,
+                      chains)
+
+
+def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
+    """R(a)^T and its first and second time derivatives, each (n, 2, 2)."""
+    c, s = np.cos(a), np.sin(a)
+    Rt = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+    RtJ = Rt @ J
+    Rt_d = -w[:, None, None] * RtJ
+    Rt_dd = -e[:, None, None] * RtJ - (w**2)[:, None, None] * Rt
+    return Rt, Rt_d, Rt_dd
+
+
+def link_groups(model: RobotModel) -> list[list[LinkModel]]:
+    """The active links and the passive links: each group shares its matrices and is batched."""
+    return [[lm for lm in model.links if lm.active], [lm for lm in model.links if not lm.active]]
+
+
+def _stack(x: np.ndarray, chains: list[int]) -> np.ndarray:
+    """(n, 3, ...) -> (len(chains) n, ...), chain after chain."""
+    x = np.moveaxis(x[:, chains], 1, 0)
+    return x.reshape((-1,) + x.shape[2:])
+
+
+def frame_motion(links: list[LinkModel], motion, idx: np.ndarray, gravity: np.ndarray):
+    """Angle, w, e and origin acceleration in the link frame (ax, ay) of links of one type,
+    each stacked chain after chain ((k n,))."""
+    chains = [lm.chain for lm in links]
+    if links[0].active:
+        a, w, e = (_stack(x[idx], chains) for x in (motion.theta, motion.theta_d, motion.theta_dd))
+        O_dd = np.zeros((len(a), 2))
+    else:
+        a, w, e = (_stack(x[idx], chains) for x in (motion.beta, motion.beta_d, motion.beta_dd))
+        O_dd = _stack(motion.elbow_dd[idx], chains)
+    Rt, _, _ = rotation_transpose(a, w, e)
+    acc = np.einsum("nab,nb->na", Rt, O_dd - gravity)
+    return a, w, e, acc[:, 0], acc[:, 1]
+
+
+def transformation(links: list[LinkModel], motion, idx: np.ndarray, a, w, e) -> tuple[np.ndarray, ...]:
+    """T_k, T_k', T_k'' (k n, r, c) of links of one type: their coordinates [b; eta] from their
+    columns of Q ([eta, d_B] active, [d_B, eta, z] passive)."""
+    lm = links[0]
+    n, r, c = len(a), lm.reduced.size, len(lm.columns)
+    nb = lm.n_boundary
+    n_eta = r - nb
+    eta, elbow = (0, n_eta) if lm.active else (2, 0)  # where eta and d_B sit in the columns
+    T, Td, Tdd = (np.zeros((n, r, c)) for _ in range(3))
+    T[:, nb:, eta:eta + n_eta] = np.eye(n_eta)
+    Rt = rotation_transpose(a, w, e)
+    for X, R in zip((T, Td, Tdd), Rt):  # elbow translation d_B
+        X[:, 0:2, elbow:elbow + 2] = R
+    if not lm.active:  # platform joint: [dx, dy] + eps J (C_j - P)
+        chains = [lm.chain for lm in links]
+        arm, arm_d, arm_dd = (_stack(v[idx] - p[idx, None, :2], chains) for v, p in (
+            (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
+        Ja, Ja_d, Ja_dd = arm @ J.T, arm_d @ J.T, arm_dd @ J.T
+        lever = (np.einsum("nab,nb->na", Rt[0], Ja),
+                 np.einsum("nab,nb->na", Rt[1], Ja) + np.einsum("nab,nb->na", Rt[0], Ja_d),
+                 np.einsum("nab,nb->na", Rt[2], Ja) + 2 * np.einsum("nab,nb->na", Rt[1], Ja_d)
+                 + np.einsum("nab,nb->na", Rt[0], Ja_dd))
+        for X, R, h in zip((T, Td, Tdd), Rt, lever):
+            X[:, 2:4, n_eta + 2:n_eta + 4] = R   # z = (dx, dy, eps) follows eta
+            X[:, 2:4, n_eta + 4] = h
+    return T, Td, Tdd
+
+
+def system_equations(model: RobotModel, motion, idx: np.ndarray, static: bool = False):
+    """M, C, K (n, N, N) and f (n, N) of the robot at the time indices idx.
+
+    static=True gives the quasi-static problem (K and f only, no frame rates) used for the axial
+    forces of the geometric stiffness."""
+    n, N = len(idx), model.size
+    # accumulate with time last: the link blocks then add into contiguous rows
+    M, C, K = (np.zeros((N, N, n)) for _ in range(3))
+    f = np.zeros((n, N))
+    groups = link_groups(model)
+    frames = [frame_motion(g, motion, idx, model.gravity) for g in groups]
+    N0 = [None] * len(groups)
+    if model.terms.geometric_stiffness and not static:
+        N0 = axial_forces(model, motion, idx, frames)
+    for group, (a, w, e, ax, ay), n0 in zip(groups, frames, N0):
+        rl = group[0].reduced
+        T, Td, Tdd = transformation(group, motion, idx, a, w, e)
+        Tt = T.transpose(0, 2, 1)
+        if static:
+            blocks = [(K, Tt @ rl.K @ T)]
+            load = np.einsum("nrc,nr->nc", T, mf.inertia_load(rl, w, e, ax, ay))
+        else:
+            Mk, Ck, Kk, fk = mf.link_equations(rl, model.terms, w, e, ax, ay, model.alpha, model.beta, n0)
+            blocks = [(M, Tt @ (Mk @ T)), (C, Tt @ (2 * (Mk @ Td) + Ck @ T)),
+                      (K, Tt @ (Mk @ Tdd + Ck @ Td + Kk @ T))]
+            load = np.einsum("nrc,nr->nc", T, fk)
+        for j, lm in enumerate(group):
+            part = slice(j * n, (j + 1) * n)
+            for A, block in blocks:
+                scatter(A, block[part], lm)
+            f[:, lm.columns] += load[part]
+    z = model.z_columns
+    pose_dd = motion.pose_dd[idx] - np.array([*model.gravity, 0.0])
+    if not static:
+        M[z, z, :] += model.platform_mass[:, None]
+    f[:, z] -= model.platform_mass * pose_dd
+    M, C, K = (np.ascontiguousarray(A.transpose(2, 0, 1)) for A in (M, C, K))
+    return M, C, K, f
+
+
+def scatter(A: np.ndarray, block: np.ndarray, lm: LinkModel) -> None:
+    """A[cols, cols, :] += block (n, c, c), by contiguous runs of the link's columns."""
+    block = block.transpose(1, 2, 0)
+    for la, qa in lm.runs:
+        for lb, qb in lm.runs:
+            A[qa, qb, :] += block[la, lb, :]
+
+
+def arrow_inverse(model: RobotModel, S: np.ndarray) -> np.ndarray:
+    """Inverse of a stack of system matrices by their arrow structure: the chains couple only
+    through the platform z, so invert the chain blocks and the Schur complement on z."""
+    z = slice(model.z_columns[0], model.z_columns[-1] + 1)
+    inv = np.zeros_like(S)
+    Dinv = [np.linalg.inv(S[:, c, c]) for c in model.chains]
+    X = [Di @ S[:, c, z] for Di, c in zip(Dinv, model.chains)]     # D^-1 B
+    Y = [S[:, z, c] @ Di for Di, c in zip(Dinv, model.chains)]     # C D^-1
+    schur = S[:, z, z] - sum(S[:, z, c] @ Xc for c, Xc in zip(model.chains, X))
+    Sz = np.linalg.inv(schur)
+    inv[:, z, z] = Sz
+    for c, Di, Xc, Yc in zip(model.chains, Dinv, X, Y):
+        XS = Xc @ Sz
+        inv[:, c, z] = -XS
+        inv[:, z, c] = -Sz @ Yc
+        inv[:, c, c] = Di
+        for d, Yd in zip(model.chains, Y):
+            inv[:, c, d] += XS @ Yd
+    return inv
+
+
+def axial_forces(model: RobotModel, motion, idx: np.ndarray, frames) -> list[np.ndarray]:
+    """N0 of the rigid motion per link group ((k n, n_e), N_left per element), from the
+    quasi-static KED solution (the robot with motors locked is statically determinate)."""
+    _, _, Ks, fs = system_equations(model, motion, idx, static=True)
+    Qs = np.linalg.solve(Ks, fs[..., None])[..., 0]
+    out = []
+    for group, (a, w, e, ax, ay) in zip(link_groups(model), frames):
+        T, _, _ = transformation(group, motion, idx, a, w, e)
+        Qc = np.concatenate([Qs[:, lm.columns] for lm in group])
+        ys = np.einsum("nrc,nc->nr", T, Qc)
+        out.append(mf.axial_force(group[0].reduced, ys, w, e, ax, ay))
+    return out
+
+
+def driving_moments(model: RobotModel, motion, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Moment the motor applies to each active link: minus the root bending moment EI (k + beta k').
+
+    The bending moment includes the viscous (Kelvin-Voigt) part of the stiffness-proportional
+    damping: it is what the root carries (equal to the FE reaction at the clamped rotation)."""
+    n = len(Q)
+    idx = np.arange(n)
+    active = link_groups(model)[0]
+    a, w, e, _, _ = frame_motion(active, motion, idx, model.gravity)
+    T, Td, _ = transformation(active, motion, idx, a, w, e)
+    Qc = np.concatenate([Q[:, lm.columns] for lm in active])
+    Vc = np.concatenate([V[:, lm.columns] for lm in active])
+    y = np.einsum("nrc,nc->nr", T, Qc)
+    y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
+    row = model.root_curvature[0]
+    # EI th'(0+) is the moment the link exerts on the motor: the motor's is its opposite
+    tau = 0.0 - model.bending_stiffness * (y @ row + model.beta * (y_d @ row))  # (no -0.0 at rest)
+    out = np.zeros((n, 3))
+    for j, lm in enumerate(active):
+        out[:, lm.chain] = tau[j * n:(j + 1) * n]
+    return out
+
+
+def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
+                    modes: int | None = None) -> KedSolution:
+    """Run KED along a given rigid motion (uniform times motion.t, from rest).
+
+    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's)."""
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    modes = modes_of(scenario) if modes is None else modes
+    model = build_robot(scenario, terms, modes)
+    t = np.asarray(motion.t, float)
+    h = t[1] - t[0]
+    if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
+        raise ValueError("simulate_motion needs uniform time steps")
+    Q, V, A = newmark.integrate(lambda idx: system_equations(model, motion, idx), len(t) - 1, h,
+                                inverse=lambda S: arrow_inverse(model, S))
+    z = model.z_columns
+    return KedSolution(t, Q[:, z], V[:, z], A[:, z], driving_moments(model, motion, Q, V), Q)
+
+
+def modes_of(scenario: Scenario) -> int:
+    """Fixed-interface modes kept per link (negative: the full FE model), from the `[ked]` section."""
+    return int(getattr(scenario.ked, "modes_per_link", DEFAULT_MODES))
+
+
+def integration_times(scenario: Scenario) -> np.ndarray:
+    """The scenario's integration instants 0, h, ..., duration (h = discretization.time_step)."""
+    return scenario.integration_times()
+
+
+def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
+    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+    from planar3rrr.kinematics import commanded_motion
+
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    model = build_robot(scenario, terms, modes=None)
+    motion = commanded_motion(scenario, np.array([float(t)]))
+    M, K = np.zeros((model.size,) * 2), np.zeros((model.size,) * 2)
+    idx = np.array([0])
+    for group in link_groups(model):
+        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
+        T = transformation(group, motion, idx, a, w, e)[0]
+        for lm, Tk in zip(group, T):
+            ix = np.ix_(lm.columns, lm.columns)
+            M[ix] += Tk.T @ lm.reduced.M @ Tk
+            K[ix] += Tk.T @ lm.reduced.K @ Tk
+    M[model.z_columns, model.z_columns] += model.platform_mass
+    # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
+    count = min(count, model.size)
+    mu = sla.eigh(M, K, eigvals_only=True, subset_by_index=[model.size - count, model.size - 1])[::-1]
+    return 1.0 / np.sqrt(mu) / (2 * np.pi)

@@ -1,0 +1,159 @@
+"""The KED model of the robot: independent checks, then the comparison with `exudyn-ancf`.
+
+Independent: stiff links recover the rigid inverse dynamics, energy conservation with the rigid
+motion frozen, the reduced (Craig-Bampton) model against the full FE model, every coupling-term
+switch acts, a joint-motion file of the rigid IK gives the IK run. Against the Exudyn ANCF
+reference (SPEC section 8): the small-amplitude case within 1 % (peak and relative L2 of dx, dy,
+dphi), the paper case within 10 % (peak of dx, dy), the first three natural frequencies within 1 %.
+"""
+
+import numpy as np
+import pytest
+
+import ked_method
+from ked_method import newmark, robot
+from ked_method.terms import TERM_NAMES, Terms
+from planar3rrr import paper_case
+from planar3rrr.dynamics import driving_moments
+from planar3rrr.joint_motion import JointMotion
+from planar3rrr.kinematics import commanded_motion, inverse_kinematics
+
+SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}
+CHANNELS = ("dx", "dy", "dphi")
+FAST = {"discretization.time_step": 1e-3}  # KED is converged to 0.1 % (relative L2) at this step
+
+
+def discrepancy(ked, ref) -> dict[str, tuple[float, float]]:
+    """Peak and relative-L2 discrepancy per channel (SPEC section 8)."""
+    out = {}
+    for c in CHANNELS:
+        k, r = getattr(ked, c), getattr(ref, c)
+        peak = abs(np.abs(k).max() - np.abs(r).max()) / np.abs(r).max()
+        out[c] = (peak, np.linalg.norm(k - r) / np.linalg.norm(r))
+    return out
+
+
+def motion_of(scenario):
+    return commanded_motion(scenario, robot.integration_times(scenario))
+
+
+# --- independent checks --------------------------------------------------------------------------
+
+def test_response_table_of_the_paper_case():
+    sc = paper_case().with_values(FAST)
+    r = ked_method.simulate(sc)
+    assert np.array_equal(r.t, sc.output_times())
+    assert r.tau.shape == (len(r.t), 3)
+    assert np.abs(r.errors[0]).max() == 0.0  # starts undeformed at rest
+    # the paper's orders of magnitude: a few mm, about 0.02 rad
+    assert 1e-3 < np.abs(r.dx).max() < 2e-2 and 1e-3 < np.abs(r.dy).max() < 2e-2
+    assert 3e-3 < np.abs(r.dphi).max() < 5e-2
+
+
+def test_stiff_links_recover_the_rigid_driving_moments():
+    # E x 1e4: the elastic part of the moments and the errors vanish like 1/E
+    sc = paper_case().with_values({"links.youngs_modulus": 2.1e15, "damping.stiffness_proportional": 9e-6,
+                                   "discretization.time_step": 1e-4})
+    motion = motion_of(sc)
+    sol = robot.simulate_motion(sc, motion)
+    rigid = driving_moments(sc, motion)
+    assert np.abs(sol.tau - rigid).max() < 2e-3 * np.abs(rigid).max()
+    assert np.abs(sol.z[:, :2]).max() < 1e-6
+
+
+def test_energy_is_conserved_with_the_rigid_motion_frozen():
+    sc = paper_case().with_values({"damping.stiffness_proportional": 0.0})
+    model = robot.build_robot(sc, Terms(), modes=None)
+    n, h = 2000, 1e-3
+    t = np.arange(n + 1) * h
+    start = commanded_motion(sc, np.array([0.0]))
+    pose = np.repeat(start.pose, n + 1, axis=0)
+    frozen = inverse_kinematics(sc.robot, t, pose, np.zeros_like(pose), np.zeros_like(pose))
+    M, _, K, _ = robot.system_equations(model, frozen, np.array([0]))
+    z = model.z_columns
+    load = np.zeros(model.size)
+    load[z] = [5.0, -3.0, 0.2]  # released from the static deflection under a platform load
+    q0 = np.linalg.solve(K[0], load)
+
+    def unloaded(idx):
+        M_, C_, K_, f_ = robot.system_equations(model, frozen, idx)
+        return M_, C_, K_, 0 * f_
+
+    Q, V, _ = newmark.integrate(unloaded, n, h, q0=q0)
+    energy = 0.5 * np.einsum("ni,ij,nj->n", V, M[0], V) + 0.5 * np.einsum("ni,ij,nj->n", Q, K[0], Q)
+    assert np.abs(energy / energy[0] - 1).max() < 1e-9
+    assert np.abs(Q[:, z[0]]).max() > 0.5 * abs(q0[z[0]])
+
+
+# With geometric stiffness the reduction's error on z is 1.3e-4 at most (measured, dphi), whatever
+# the number of fixed-interface modes (2, 3, 4): it comes from the axial forces of the reduced
+# quasi-static solution, not from missing modes; without it, 5e-6.
+@pytest.mark.parametrize("geometric, tol_z", [(False, 1e-4), (True, 5e-4)])
+def test_reduced_model_matches_the_full_fe_model(geometric, tol_z):
+    sc = paper_case().with_values({**FAST, "ked.geometric_stiffness": geometric})
+    motion = motion_of(sc)
+    full = robot.simulate_motion(sc, motion, modes=-1)
+    reduced = robot.simulate_motion(sc, motion)  # the default modes_per_link
+    assert reduced.Q.shape[1] < full.Q.shape[1] / 4
+    for j in range(3):
+        assert np.linalg.norm(reduced.z[:, j] - full.z[:, j]) < tol_z * np.linalg.norm(full.z[:, j])
+    assert np.abs(reduced.tau - full.tau).max() < 1e-3 * np.abs(full.tau).max()
+
+
+def test_every_term_switch_changes_the_response():
+    sc = paper_case().with_values(FAST)
+    motion = motion_of(sc)
+    base = robot.simulate_motion(sc, motion)
+    defaults = Terms()
+    for name in TERM_NAMES:
+        toggled = Terms(**{**defaults.__dict__, name: not getattr(defaults, name)})
+        other = robot.simulate_motion(sc, motion, terms=toggled)
+        change = np.abs(other.z - base.z).max() / np.abs(base.z).max()
+        assert change > 1e-7, name
+
+
+def test_terms_from_the_scenario():
+    sc = paper_case().with_values({**FAST, "ked.coriolis": False})
+    motion = motion_of(sc)
+    by_scenario = robot.simulate_motion(sc, motion)
+    by_api = robot.simulate_motion(paper_case().with_values(FAST), motion, terms=Terms(coriolis=False))
+    assert np.array_equal(by_scenario.z, by_api.z)
+
+
+def test_joint_motion_of_the_rigid_ik_reproduces_the_ik_run():
+    sc = paper_case().with_values(FAST)
+    ik = commanded_motion(sc, sc.output_times())
+    joint = JointMotion(sc.output_times(), ik.theta)
+    a, b = ked_method.simulate(sc), ked_method.simulate(sc, joint)
+    for c in CHANNELS:
+        assert np.linalg.norm(getattr(a, c) - getattr(b, c)) < 2e-3 * np.linalg.norm(getattr(a, c))
+
+
+# --- against the Exudyn ANCF reference -----------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def reference():
+    return pytest.importorskip("reference_exudyn")
+
+
+def test_small_amplitude_case_agrees_with_exudyn_within_1_percent(reference):
+    sc = paper_case().with_values(SMALL)
+    d = discrepancy(ked_method.simulate(sc), reference.simulate(sc, links="ancf"))
+    print("small-amplitude discrepancy (peak, L2):", d)
+    for c in CHANNELS:
+        assert d[c][0] < 0.01 and d[c][1] < 0.01, (c, d[c])
+
+
+def test_paper_case_agrees_with_exudyn_within_10_percent(reference):
+    sc = paper_case()
+    d = discrepancy(ked_method.simulate(sc), reference.simulate(sc, links="ancf"))
+    print("paper-case discrepancy (peak, L2):", d)
+    assert d["dx"][0] < 0.10 and d["dy"][0] < 0.10, d
+
+
+def test_first_natural_frequencies_agree_with_exudyn(reference):
+    sc = paper_case()
+    ked = ked_method.natural_frequencies(sc, 0.0, count=3)
+    ref = reference.natural_frequencies(sc, 0.0, links="ancf", count=3)
+    print("natural frequencies KED, Exudyn (Hz):", ked, ref)
+    assert ked == pytest.approx(ref, rel=0.01)
