@@ -62,8 +62,8 @@ def main() -> None:
         print(f"exudyn-ancf paper case (h = {base.exudyn.time_step:g} s): {1e3 * t_ref:.1f} ms")
         print(f"ratio exudyn-ancf / KED: {t_ref / t_ked:.1f}")
         print(f"agreement: {discrepancy(ked, ref)}")
-        with_kg = ked_method.simulate(sc.with_values({"ked.geometric_stiffness": True}))
-        print(f"agreement with geometric stiffness on: {discrepancy(with_kg, ref)}")
+        without_kg = ked_method.simulate(sc.with_values({"ked.geometric_stiffness": False}))
+        print(f"agreement with geometric stiffness off: {discrepancy(without_kg, ref)}")
 
     print("\nKED cost against elements per link (h = 1e-3 s):")
     print(f"{'elements':>9} {'reduced [ms]':>13} {'full FE [ms]':>13} {'full DOFs':>10}")

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .robot import KedSolution, integration_times, natural_frequencies, simulate_motion
+from .robot import KedSolution, natural_frequencies, simulate_motion
 from .terms import Terms
 
 if TYPE_CHECKING:
@@ -36,7 +36,7 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     from planar3rrr.kinematics import commanded_motion
     from planar3rrr.response import Response, pose_errors
 
-    t = integration_times(scenario)
+    t = scenario.integration_times()
     motion = commanded_motion(scenario, t, joint_motion)
     sol = simulate_motion(scenario, motion, terms)
     t_out = scenario.output_times()

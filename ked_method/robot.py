@@ -325,11 +325,6 @@ def modes_of(scenario: Scenario) -> int:
     return int(getattr(scenario.ked, "modes_per_link", DEFAULT_MODES))
 
 
-def integration_times(scenario: Scenario) -> np.ndarray:
-    """The scenario's integration instants 0, h, ..., duration (h = discretization.time_step)."""
-    return scenario.integration_times()
-
-
 def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
     """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
     from planar3rrr.kinematics import commanded_motion

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from planar3rrr.response import ERRORS, Response
-from studies.report import CHANNEL_UNITS, markdown_table, save_figure, write_index, write_study
+from studies.report import CHANNEL_UNITS, case_table, markdown_table, save_figure, write_index, write_study
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study
 
@@ -94,9 +94,9 @@ def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progres
         records = run_study(study, cache, jobs=jobs, progress=progress)
         out = results / study.name
         figures = history_figures(study, records, out)
-        table = write_study(study, records, out, figures=figures)
-        if study.name == "paper":
-            write_study(study, records, out, extra_md=paper_comparison(table), figures=figures)
+        table = case_table(study, records)
+        extra = paper_comparison(table) if study.name == "paper" else ""
+        write_study(study, records, out, extra_md=extra, figures=figures, table=table)
         failed = [f"{r.model}: {r.reason}" for r in records if r.status != "ok"]
         print(f"wrote {out}/summary.md" + (f"; did not run: {failed}" if failed else ""))
     write_index(results)

@@ -156,9 +156,10 @@ def self_convergence(study: Study, records: list[Record]) -> str:
 
 
 def write_study(study: Study, records: list[Record], out: Path, extra_md: str = "",
-                figures: list[str] | None = None) -> pd.DataFrame:
-    """Write cases.csv, summary.md and the plots of a study to `out`."""
-    table = case_table(study, records)
+                figures: list[str] | None = None, table: pd.DataFrame | None = None) -> pd.DataFrame:
+    """Write cases.csv, summary.md and the plots of a study to `out` (`table`: its case table,
+    if already computed)."""
+    table = case_table(study, records) if table is None else table
     if study.options.get("self_convergence"):
         extra_md = self_convergence(study, records) + extra_md
     write_table(out / "cases.csv", table)
@@ -196,8 +197,10 @@ def write_index(results: Path) -> None:
         page = results / study.name / "summary.md"
         if page.exists():
             md.write(f"| {study.title} | [{study.name}/summary.md]({study.name}/summary.md) |\n")
+    standard = {load_study(p).name for p in standard_studies()}
     for extra in sorted(results.iterdir()):
-        if extra.is_dir() and (extra / "summary.md").exists() and not any(
-                load_study(p).name == extra.name for p in standard_studies()):
-            md.write(f"| {extra.name} | [{extra.name}/summary.md]({extra.name}/summary.md) |\n")
+        page = next((extra / f for f in ("summary.md", "README.md") if (extra / f).exists()), None)
+        if extra.is_dir() and extra.name not in standard and page is not None:
+            title = page.read_text().splitlines()[0].lstrip("# ")
+            md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) |\n")
     write_atomic(results / "README.md", md.getvalue())

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from planar3rrr.response import read_response, write_atomic, write_table
 from planar3rrr.scenario import ScenarioError, scenario_from_dict
@@ -109,6 +110,15 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
     return tasks, invalid
 
 
+def _compute(task: Task) -> pd.DataFrame:
+    """The result table of one task."""
+    scenario = scenario_from_dict(task.raw)
+    if task.action == "frequencies":
+        t, count = task.args
+        return frequency_table(natural_frequencies(task.model, scenario, t, count))
+    return run_model(task.model, scenario).to_frame()
+
+
 def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     """Run one task unless its cache entry exists (runs in a worker process)."""
     entry = Path(cache) / task.key
@@ -123,12 +133,9 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
                       meta["seconds"], True, None)
     start = time.perf_counter()
     try:
-        scenario = scenario_from_dict(task.raw)
-        if task.action == "frequencies":
-            t, count = task.args
-            result = frequency_table(natural_frequencies(task.model, scenario, t, count))
-        else:
-            result = run_model(task.model, scenario).to_frame()
+        # one BLAS thread per task: parallel tasks on a small machine must not oversubscribe it
+        with threadpool_limits(limits=1):
+            result = _compute(task)
     except Exception as err:  # a failing case is recorded, the sweep goes on
         seconds = time.perf_counter() - start
         reason = f"{type(err).__name__}: {err}"

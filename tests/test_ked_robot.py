@@ -34,7 +34,7 @@ def discrepancy(ked, ref) -> dict[str, tuple[float, float]]:
 
 
 def motion_of(scenario):
-    return commanded_motion(scenario, robot.integration_times(scenario))
+    return commanded_motion(scenario, scenario.integration_times())
 
 
 # --- independent checks --------------------------------------------------------------------------
