@@ -27,7 +27,12 @@ from planar3rrr.scenario import SCHEMA, Scenario, ScenarioError, merge_values, r
 from studies.models import MODELS
 
 STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "base", "sweep", "kind", "options"}
-KINDS = {"response", "frequencies", "inverse"}
+# study kinds and the options each takes
+KINDS = {
+    "response": {"self_convergence"},
+    "frequencies": {"times", "count"},
+    "inverse": {"tolerance", "max_iterations", "cutoff_ratio", "relaxation", "extension"},
+}
 
 
 class StudyError(ValueError):
@@ -136,13 +141,17 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
         scenario_from_dict(base, check_motion=False)
     except ScenarioError as err:
         raise StudyError(f"base scenario: {err}") from None
+    options = dict(raw.get("options", {}))
+    if set(options) - KINDS[kind]:
+        raise StudyError(f"unknown option(s) {sorted(set(options) - KINDS[kind])} for a {kind} study; "
+                         f"known: {sorted(KINDS[kind])}")
     x = raw.get("x")
     if x is not None:
         _check_parameter(x)
     study = Study(
         name=raw.get("name", default_name), title=raw.get("title", raw.get("name", default_name)),
         description=raw.get("description", ""), kind=kind, models=models, reference=reference,
-        x=x, base=base, cases=_cases(raw.get("sweep", {})), options=dict(raw.get("options", {})),
+        x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options,
     )
     return study
 

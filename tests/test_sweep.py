@@ -120,6 +120,8 @@ def test_dask_gives_the_same_table_as_local_processes(tmp_path):
     ({"sweep": {"zip": {"links.width": [1, 2], "links.height": [1]}}}, "different lengths"),
     ({"base": {"links": {"width": -1.0}}}, "links.width"),
     ({"models": ["ked"], "reference": "exudyn-ge"}, "exudyn-ge"),
+    ({"kind": "inverse", "options": {"tolerence": 0.1}}, "tolerence"),
+    ({"kind": "sideways"}, "sideways"),
 ])
 def test_a_malformed_study_is_refused(raw, message):
     with pytest.raises(StudyError, match=message):
