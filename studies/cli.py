@@ -75,7 +75,7 @@ def _inverse(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
-    reproduce(Path(args.out), jobs=args.jobs)
+    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
     return 0
 
 
@@ -88,10 +88,10 @@ def _sweep_all(args: argparse.Namespace) -> int:
     from studies.sweep import sweep
 
     start = time.perf_counter()
-    reproduce(Path(args.out), jobs=args.jobs)
+    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
     for path in standard_studies():
         if load_study(path).name not in ("paper", "small_amplitude"):
-            sweep(path, Path(args.out), jobs=args.jobs)
+            sweep(path, Path(args.out), jobs=args.jobs, cache=Path(args.cache))
     print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
     return 0
 
@@ -132,10 +132,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
     rep.add_argument("--out", default="results", help="results folder (default: results)")
     rep.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    rep.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
     rep.set_defaults(func=_reproduce)
     every = sub.add_parser("sweep-all", help="the paper reproduction and every standard study")
     every.add_argument("--out", default="results", help="results folder (default: results)")
     every.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
+    every.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
     every.set_defaults(func=_sweep_all)
     return parser
 

@@ -90,3 +90,25 @@ def test_run_rigid_writes_the_response_table(tmp_path):
     assert main(["run", str(f), "--model", "rigid", "--out", str(tmp_path / "o")]) == 0
     lines = (tmp_path / "o" / "response.csv").read_text().splitlines()
     assert lines[0] == "t,dx,dy,dphi,tau1,tau2,tau3" and len(lines) == 202
+
+
+@pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "exudyn-ge", "exudyn-rigid"])
+def test_run_every_model_from_the_command_line(tmp_path, model):
+    """Each model writes the table of SPEC section 4; the rigid-link models have no errors."""
+    import pandas as pd
+
+    f = tmp_path / "s.toml"
+    f.write_text("[trajectory]\nduration = 0.2\n")
+    assert main(["run", str(f), "--model", model, "--out", str(tmp_path / "o")]) == 0
+    table = pd.read_csv(tmp_path / "o" / "response.csv")
+    assert list(table.columns) == ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"] and len(table) == 201
+    errors = table[["dx", "dy", "dphi"]].abs().max().max()
+    assert (errors < 1e-9) if model == "exudyn-rigid" else (errors > 1e-6)
+
+
+def test_a_model_failure_is_an_error_and_leaves_no_file(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text("[trajectory]\nduration = 0.2\n[damping]\nmass_proportional = 1.0\n")
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--model", "exudyn-ancf", "--out", str(out)]) == 1
+    assert "mass_proportional" in capsys.readouterr().err and not out.exists()
