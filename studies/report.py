@@ -182,8 +182,25 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     return table
 
 
+def headline(cases: Path, model: str = "ked") -> str:
+    """The largest peak discrepancy of `model` per channel over a study's cases, with the case."""
+    if not cases.exists():
+        return ""
+    table = pd.read_csv(cases)
+    rows = table[(table.model == model) & (table.status == "ok")]
+    parts = []
+    for c in ERRORS:
+        column = f"peak_{c}"
+        if column in rows.columns and rows[column].notna().any():
+            worst = rows.loc[rows[column].idxmax()]
+            parts.append(f"{c} {100 * worst[column]:.2g} % ({worst['case']})")
+    not_run = int((table.status != "ok").sum())
+    return "; ".join(parts) + (f"; {not_run} case(s) did not run" if not_run else "")
+
+
 def write_index(results: Path) -> None:
-    """results/README.md: the report page linking every study's summary."""
+    """results/README.md: the report page linking every study's summary, with the largest KED
+    discrepancy of each."""
     from studies.study import standard_studies, load_study
 
     md = io.StringIO()
@@ -191,16 +208,17 @@ def write_index(results: Path) -> None:
              "(every standard study); never edited by hand. Each study's page has its table and plots.\n\n")
     md.write("Assumptions: those of the README (vertex angles 250/130/10 deg, branches +1/-1/+1, the "
              "ramped circle, lumped masses 0.04 kg per link end, Rayleigh beta 9e-4 s, no gravity).\n\n")
-    md.write("| study | page |\n|---|---|\n")
-    for path in standard_studies():
-        study = load_study(path)
+    md.write("| study | page | KED against the reference: largest peak discrepancy (case) |\n|---|---|---|\n")
+    studies = [load_study(p) for p in standard_studies()]
+    for study in studies:
         page = results / study.name / "summary.md"
         if page.exists():
-            md.write(f"| {study.title} | [{study.name}/summary.md]({study.name}/summary.md) |\n")
-    standard = {load_study(p).name for p in standard_studies()}
+            md.write(f"| {study.title} | [{study.name}/summary.md]({study.name}/summary.md) | "
+                     f"{headline(results / study.name / 'cases.csv') if study.kind == 'response' else ''} |\n")
+    standard = {study.name for study in studies}
     for extra in sorted(results.iterdir()):
         page = next((extra / f for f in ("summary.md", "README.md") if (extra / f).exists()), None)
         if extra.is_dir() and extra.name not in standard and page is not None:
             title = page.read_text().splitlines()[0].lstrip("# ")
-            md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) |\n")
+            md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) | |\n")
     write_atomic(results / "README.md", md.getvalue())

@@ -17,4 +17,5 @@ def test_reproduce_writes_the_paper_validation(tmp_path):
     assert table.loc["ked", "peak_dx"] < 0.10 and table.loc["ked", "peak_dy"] < 0.10
     small = pd.read_csv(out / "small_amplitude" / "cases.csv").set_index("model")
     assert max(small.loc["ked", f"{m}_{c}"] for m in ("peak", "l2") for c in ("dx", "dy", "dphi")) < 0.01
-    assert "paper/summary.md" in (out / "README.md").read_text()
+    index = (out / "README.md").read_text()
+    assert "paper/summary.md" in index and "dy " in index  # the link and the headline discrepancy
