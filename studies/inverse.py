@@ -52,7 +52,8 @@ def run_inverse(scenario: Scenario, out: Path, **settings):
     return result
 
 
-def inverse_study(study: Study, results: Path, cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
+def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
+                  cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
     """Modified driving force method on the base scenario; Exudyn driven by the rigid-IK and by the
     corrected joint motion; chain 1's oscillating moment from KED and the reference."""
     import matplotlib
@@ -65,7 +66,7 @@ def inverse_study(study: Study, results: Path, cache: Path = DEFAULT_CACHE, prog
     out = results / study.name
     scenario = study.scenario(study.cases[0])
     reference = study.reference or "exudyn-ancf"
-    records = run_study(study, cache, jobs=2, progress=progress)  # both models along the rigid IK
+    records = run_study(study, cache, jobs, scheduler, progress)  # both models along the rigid IK
     by_model = {r.model: r.response() for r in records if r.status == "ok"}
     result = run_inverse(scenario, out, **study.options)
     md = io.StringIO()

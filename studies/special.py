@@ -83,5 +83,5 @@ def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | Non
     if study.kind == "inverse":
         from studies.inverse import inverse_study
 
-        return inverse_study(study, results, cache=cache, progress=progress)
+        return inverse_study(study, results, jobs, scheduler, cache, progress)
     raise StudyError(f"no runner for study kind '{study.kind}'")
