@@ -17,7 +17,7 @@ import pandas as pd
 
 from planar3rrr.response import ERRORS, write_atomic, write_table
 from planar3rrr.scenario import Scenario
-from studies.report import markdown_table, save_figure, write_index
+from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import Study
 
@@ -56,11 +56,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                   cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
     """Modified driving force method on the base scenario; Exudyn driven by the rigid-IK and by the
     corrected joint motion; chain 1's oscillating moment from KED and the reference."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     from studies.models import run_model
 
     out = results / study.name

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from planar3rrr.response import ERRORS, Response
-from studies.report import CHANNEL_UNITS, case_table, markdown_table, save_figure, write_index, write_study
+from studies.report import CHANNEL_UNITS, case_table, markdown_table, pyplot, save_figure, write_index, write_study
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study
 
@@ -25,11 +23,7 @@ STYLES = {"ked": "-", "exudyn-ancf": "--", "exudyn-ge": ":", "exudyn-rigid": "-.
 
 def history_figures(study: Study, records: list[Record], out: Path) -> list[str]:
     """Figs. 6-8 (errors against time, per model) and Fig. 9 (chain 1's moment, flexible and rigid)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     responses: dict[str, Response] = {r.model: r.response() for r in records if r.status == "ok"}
     files = []
     for number, channel in zip((6, 7, 8), ERRORS):

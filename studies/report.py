@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.response import ERRORS, MOMENTS, Response, write_atomic, write_table
+from planar3rrr.response import ERRORS, Response, write_atomic, write_table
 from studies.metrics import amplitudes, discrepancies
 from studies.models import FLEXIBLE_MODELS
 from studies.runner import Record
@@ -72,10 +72,19 @@ def percent(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
-def save_figure(fig, path: Path) -> None:
-    """Save a matplotlib figure atomically (temporary file, then rename)."""
+def pyplot():
+    """matplotlib.pyplot on the file-only Agg backend (no screen here or in CI)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def save_figure(fig, path: Path) -> None:
+    """Save a matplotlib figure atomically (temporary file, then rename)."""
+    plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
     os.close(fd)
@@ -89,11 +98,7 @@ def save_figure(fig, path: Path) -> None:
 
 def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
     """Peak errors and discrepancies against the swept parameter (one line per model)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     x = study.x or (study.parameters[0] if len(study.parameters) == 1 else None)
     ok = table[table.status == "ok"]
     if x is None or x not in ok.columns or ok.empty:

@@ -5,11 +5,10 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from planar3rrr.response import write_atomic, write_table
-from studies.report import markdown_table, save_figure, write_index
+from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_key, code_version, run_tasks
 from studies.study import Study, StudyError
 
@@ -22,11 +21,13 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     scenario = study.scenario(study.cases[0])
     if max(times) > scenario.trajectory.duration or min(times) < 0:
         raise StudyError(f"options.times must lie in [0, {scenario.trajectory.duration}] s")
-    raw = {s: dict(v) for s, v in study.base.items()}
+    raw = study.raw(study.cases[0])
+    versions = {m: code_version(m) for m in study.models}
+    content = scenario.to_dict()
     tasks = []
     for i, t in enumerate(times):
         for m in study.models:
-            key = case_key(scenario.to_dict(), m, code_version(m), "frequencies", (t, count))
+            key = case_key(content, m, versions[m], "frequencies", (t, count))
             tasks.append(Task(i, f"t={t:g}", m, raw, key, "frequencies", (t, count)))
     records = run_tasks(tasks, cache, jobs, scheduler, progress, desc=study.name)
     rows = []
@@ -55,11 +56,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
             md.write(f"Relative difference against `{study.reference}` (per cent):\n\n"
                      + markdown_table(frame, list(frame.columns)) + "\n\n")
     if not table[table.status == "ok"].empty:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-
+        plt = pyplot()
         fig, ax = plt.subplots(figsize=(7.5, 4))
         for (m, part), style in zip(table[table.status == "ok"].groupby("model"), ["o-", "s--", "^:"]):
             for k, c in enumerate(modes[:4]):
