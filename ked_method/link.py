@@ -38,6 +38,7 @@ class Link:
     mass_per_length: float
     geometric: np.ndarray               # (n_e + 2, n, n): pieces multiplying N_left_e, rho A ax, rho A w^2
     axial_load_left: dict[str, np.ndarray]   # (n_e,) consistent axial load at each element's left node
+    shear_flexibility: float = 0.0           # phi of the elements' interpolation
 
     @property
     def n_dof(self) -> int:
@@ -109,7 +110,7 @@ def assemble_link(section: mx.Section, length: float, n_elements: int, terms: Te
     geometric += [linear, quadratic]
     return Link(length, n_elements, M, K, Mt, S, loads,
                 np.array(constraints).reshape(-1, n), section.axial_stiffness,
-                section.mass_per_length, np.array(geometric), left)
+                section.mass_per_length, np.array(geometric), left, phi)
 
 
 def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int | None = None) -> np.ndarray:

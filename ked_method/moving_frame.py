@@ -34,6 +34,7 @@ class ReducedLink:
     geometric: np.ndarray        # (n_e + 2, r, r): times N_left_e, rho A ax, rho A w^2
     axial_rows: np.ndarray       # (n_e, r): EA (u_{e+1} - u_e) / L_e
     axial_load_rows: dict[str, np.ndarray]  # (n_e,): the consistent load at each left node
+    link: Link                   # the unreduced link (its mesh and section)
 
     @property
     def size(self) -> int:
@@ -51,7 +52,7 @@ def reduce_link(link: Link, Phi: np.ndarray) -> ReducedLink:
     return ReducedLink(P, proj(link.M), proj(link.K), proj(link.Mt), proj(link.S),
                        {k: P.T @ f for k, f in link.loads.items()}, link.mass_per_length,
                        np.einsum("ia,nij,jb->nab", P, link.geometric, P),
-                       rows @ P, dict(link.axial_load_left))
+                       rows @ P, dict(link.axial_load_left), link)
 
 
 def rigid_coefficients(w: np.ndarray, e: np.ndarray, ax: np.ndarray, ay: np.ndarray) -> dict[str, np.ndarray]:

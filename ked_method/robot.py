@@ -17,7 +17,7 @@ Driving moment of chain i: minus the root bending moment EI (k + beta k') of its
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -89,6 +89,7 @@ class RobotModel:
     root_curvature: list[np.ndarray]  # per chain: row giving k at the active root from y_a
     bending_stiffness: float
     chains: list[slice]               # the columns of each chain (coupled only through z)
+    rigid: Scenario                   # the rigid robot of the links' masses (its joint forces give N0)
 
 
 def section_of(scenario: Scenario) -> mx.Section:
@@ -126,10 +127,12 @@ def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> R
     links = [lm if lm.active else link_model(lm.chain, False, lm.reduced, np.concatenate([lm.columns, z]))
              for lm in links]
     k_root = ra.Phi[lk.dof(0, "k")]
+    # the rigid robot the links' masses make: no end masses when the model leaves them out
+    rigid = scenario if terms.lumped_mass else scenario.with_values({"robot.lumped_mass": 0.0})
     return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
                       terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
                       np.asarray(scenario.gravity.vector, float), [k_root] * 3, section.bending_stiffness,
-                      chains)
+                      chains, rigid)
 
 
 def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -199,8 +202,8 @@ def transformation(links: list[LinkModel], motion, idx: np.ndarray, a, w, e) -> 
 def system_equations(model: RobotModel, motion, idx: np.ndarray, static: bool = False):
     """M, C, K (n, N, N) and f (n, N) of the robot at the time indices idx.
 
-    static=True gives the quasi-static problem (K and f only, no frame rates) used for the axial
-    forces of the geometric stiffness."""
+    static=True gives the quasi-static problem (K and f only, no frame rates; its solution's axial
+    forces are the check of `axial_forces`)."""
     n, N = len(idx), model.size
     # accumulate with time last: the link blocks then add into contiguous rows
     M, C, K = (np.zeros((N, N, n)) for _ in range(3))
@@ -265,9 +268,39 @@ def arrow_inverse(model: RobotModel, S: np.ndarray) -> np.ndarray:
     return inv
 
 
+def motion_at(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
+    """The rigid motion at the time indices idx."""
+    return replace(motion, **{f.name: getattr(motion, f.name)[idx] for f in fields(motion) if f.name != "base"})
+
+
 def axial_forces(model: RobotModel, motion, idx: np.ndarray, frames) -> list[np.ndarray]:
-    """N0 of the rigid motion per link group ((k n, n_e), N_left per element), from the
-    quasi-static KED solution (the robot with motors locked is statically determinate)."""
+    """N0 of the rigid motion per link group ((k n, n_e), N_left per element), exactly: the axial
+    component of the force at the link's tip joint (rigid inverse dynamics, `joint_forces`) plus
+    the axial inertia load of the part of the link beyond each element's left node x0,
+        N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2].
+    """
+    from planar3rrr.dynamics import joint_forces
+
+    rho_i = model.rigid.links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
+    F, G = joint_forces(model.rigid, motion_at(motion, idx), rotary_inertia=rho_i)
+    m_tip = model.rigid.robot.lumped_mass
+    out = []
+    for group, (a, w, e, ax, ay) in zip(link_groups(model), frames):
+        rl = group[0].reduced
+        tip = _stack(-G if group[0].active else -F, [lm.chain for lm in group])  # force on the link
+        e1 = np.stack([np.cos(a), np.sin(a)], -1)
+        L = rl.link.length
+        x0 = np.arange(rl.link.n_elements) * rl.link.element_length
+        beyond = np.outer(ax, L - x0) - np.outer(w**2, (L**2 - x0**2) / 2)
+        N0 = np.einsum("na,na->n", tip, e1) - m_tip * (ax - w**2 * L)
+        out.append(N0[:, None] - rl.mass_per_length * beyond)
+    return out
+
+
+def quasi_static_axial_forces(model: RobotModel, motion, idx: np.ndarray, frames) -> list[np.ndarray]:
+    """N0 as `axial_forces` gives it, from the quasi-static KED solution instead (the robot with
+    motors locked is statically determinate): exact with the full FE model, the check of
+    `axial_forces`; the reduced basis gets it wrong by up to 3 %."""
     _, _, Ks, fs = system_equations(model, motion, idx, static=True)
     Qs = np.linalg.solve(Ks, fs[..., None])[..., 0]
     out = []

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from planar3rrr.kinematics import (
-    RigidMotion, commanded_motion, normal, platform_vertices, solve_link_rates, unit, vertex_rates,
+    RigidMotion, commanded_motion, cross, normal, platform_vertices, solve_link_rates, unit, vertex_rates,
 )
 from planar3rrr.response import Response, pose_errors
 from planar3rrr.scenario import Scenario
@@ -119,3 +119,43 @@ def simulate_rigid(scenario: Scenario, joint_motion=None) -> Response:
     t = scenario.output_times()
     motion = commanded_motion(scenario, t, joint_motion)
     return Response.from_errors(t, pose_errors(scenario, t, motion.pose), driving_moments(scenario, motion))
+
+
+def joint_forces(scenario: Scenario, motion: RigidMotion, rotary_inertia: float = 0.0
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Forces of the rigid motion at the joints, each (n, 3, 2) global: F on the platform from
+    passive link i at C_i, and G on passive link i from active link i at the elbow B_i.
+
+    The end lumped masses belong to the links (as in the KED links): active link with its elbow mass,
+    passive link with its elbow and platform-joint masses. Unknowns F_i from the platform's
+    Newton-Euler equations and each passive link's moment balance about its elbow (a pin):
+        sum_i F_i = m_P (a_P - g),   sum_i (C_i - P) x F_i = I_P phi'',
+        (C_i - B_i) x F_i = -(moment about B_i of the passive link's inertia and gravity forces);
+    then G_i from the passive link's Newton equation. rotary_inertia: rho I per unit length of the
+    links' sections, added to the rods' inertia (the KED links carry it)."""
+    r = scenario.robot
+    g = np.asarray(scenario.gravity.vector, dtype=float)
+    l2, m_l = r.passive_length, r.lumped_mass
+    m2 = scenario.links.mass_per_length * l2
+    I2 = m2 * l2**2 / 12.0 + rotary_inertia * l2
+    _, (a_b, _), (a_cm, beta_dd), (a_c, _), _ = body_accelerations(scenario, motion)
+    n = len(motion.t)
+    lever = motion.vertex - motion.elbow                     # C_i - B_i
+    cm = 0.5 * lever                                         # centre of the rod from B_i
+    # moment about B_i of the passive link's inertia forces -m (a - g), its rod and tip mass
+    inertia_moment = -(m2 * cross(cm, a_cm - g) + I2 * beta_dd + m_l * cross(lever, a_c - g))
+    arm = motion.vertex - motion.pose[:, None, :2]
+    A = np.zeros((n, 6, 6))
+    b = np.zeros((n, 6))
+    for i in range(3):
+        cols = slice(2 * i, 2 * i + 2)
+        A[:, 0, 2 * i] = A[:, 1, 2 * i + 1] = 1.0
+        A[:, 2, cols] = np.stack([-arm[:, i, 1], arm[:, i, 0]], -1)    # (C_i - P) x F_i
+        A[:, 3 + i, cols] = np.stack([-lever[:, i, 1], lever[:, i, 0]], -1)
+        b[:, 3 + i] = -inertia_moment[:, i]  # (C - B) x (-F) + inertia moment = 0
+    A[:, 3:] *= -1.0
+    b[:, :2] = r.platform_mass * (motion.pose_dd[:, :2] - g)
+    b[:, 2] = r.platform_inertia * motion.pose_dd[:, 2]
+    F = np.linalg.solve(A, b[..., None])[..., 0].reshape(n, 3, 2)
+    G = F + m2 * (a_cm - g) + m_l * (a_b - g) + m_l * (a_c - g)
+    return F, G
