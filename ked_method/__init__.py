@@ -5,9 +5,10 @@ constraint conditions of the platform, the system equations in independent coord
 fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
 
 Public API:
-- `simulate(scenario, joint_motion=None, terms=None) -> Response` at scenario.output_times();
-- `simulate_motion(scenario, motion, terms=None) -> KedSolution` along a given `RigidMotion`
-  (z, z', z'' and the driving moments at the integration times);
+- `simulate(scenario, joint_motion=None, terms=None, order=1) -> Response` at
+  scenario.output_times() (order 2: the second-order model `ked2`, `ked_method.second_order`);
+- `simulate_motion(scenario, motion, terms=None, order=1) -> KedSolution` along a given
+  `RigidMotion` (z, z', z'' and the driving moments at the integration times);
 - `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, motors locked);
 - `Terms`: the switches of the coupling terms.
 """
@@ -30,15 +31,16 @@ __all__ = ["simulate", "simulate_motion", "natural_frequencies", "KedSolution", 
 
 
 def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
-             terms: Terms | None = None) -> Response:
+             terms: Terms | None = None, order: int = 1) -> Response:
     """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
-    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory."""
+    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory.
+    order: 1 the paper's linear KED (`ked`), 2 the second-order KED (`ked2`)."""
     from planar3rrr.kinematics import commanded_motion
     from planar3rrr.response import Response, pose_errors
 
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t, joint_motion)
-    sol = simulate_motion(scenario, motion, terms)
+    sol = simulate_motion(scenario, motion, terms, order=order)
     t_out = scenario.output_times()
     actual = motion.pose + sol.z  # the rigid pose of the commanded motion plus the elastic error
 

@@ -27,6 +27,7 @@ from . import link as lk
 from . import matrices as mx
 from . import moving_frame as mf
 from . import newmark
+from . import second_order
 from .terms import Terms, terms_from_section
 
 if TYPE_CHECKING:
@@ -40,7 +41,8 @@ DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not s
 @dataclass(frozen=True)
 class KedSolution:
     """KED along a rigid motion, at the integration times t: z = (dx, dy, eps) and its rates,
-    the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q."""
+    the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q
+    (with order 2 all of them the totals of both passes, Q1 + Q2)."""
 
     t: np.ndarray
     z: np.ndarray
@@ -336,10 +338,13 @@ def driving_moments(model: RobotModel, motion, Q: np.ndarray, V: np.ndarray) -> 
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
-                    modes: int | None = None) -> KedSolution:
+                    modes: int | None = None, order: int = 1) -> KedSolution:
     """Run KED along a given rigid motion (uniform times motion.t, from rest).
 
-    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's)."""
+    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's);
+    order: 1 the linear KED (`ked`), 2 with the second-order pass (`ked2`, `ked_method.second_order`)."""
+    if order not in (1, 2):
+        raise ValueError(f"KED order must be 1 or 2, not {order!r}")
     terms = terms_from_section(scenario.ked) if terms is None else terms
     modes = modes_of(scenario) if modes is None else modes
     model = build_robot(scenario, terms, modes)
@@ -347,8 +352,14 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     h = t[1] - t[0]
     if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
         raise ValueError("simulate_motion needs uniform time steps")
-    Q, V, A = newmark.integrate(lambda idx: system_equations(model, motion, idx), len(t) - 1, h,
-                                inverse=lambda S: arrow_inverse(model, S))
+    def solve(assemble):
+        return newmark.integrate(assemble, len(t) - 1, h, inverse=lambda S: arrow_inverse(model, S))
+
+    Q, V, A = solve(lambda idx: system_equations(model, motion, idx))
+    if order == 2:  # pass 2: the same system, forced by the quadratic terms of pass 1
+        f2 = second_order.forcing_history(model, motion, Q, V, A)
+        Q2, V2, A2 = solve(lambda idx: (*system_equations(model, motion, idx)[:3], f2[idx]))
+        Q, V, A = Q + Q2, V + V2, A + A2
     z = model.z_columns
     return KedSolution(t, Q[:, z], V[:, z], A[:, z], driving_moments(model, motion, Q, V), Q)
 

@@ -4,7 +4,8 @@
 term of section 7 of the SPEC that can be switched off. The defaults are the scenario schema's
 (all on, geometric stiffness included: the axial force of the rigid motion acting on the
 transverse deflection is a term linear in the elastic coordinates, and the paper's strain energy
-counts the axial strain "due to axial deformations and transverse deformations").
+counts the axial strain "due to axial deformations and transverse deformations"). The second-order
+terms are read by `ked2` only (the linear `ked` has none).
 """
 
 from __future__ import annotations
@@ -28,6 +29,11 @@ class Terms:
     shear: bool = _DEFAULT["shear"]
     lumped_mass: bool = _DEFAULT["lumped_mass"]
     geometric_stiffness: bool = _DEFAULT["geometric_stiffness"]
+    # second-order terms (`ked2` only, `ked_method.second_order`)
+    foreshortening: bool = _DEFAULT["foreshortening"]
+    axial_force_on_slope: bool = _DEFAULT["axial_force_on_slope"]
+    platform_kinematics: bool = _DEFAULT["platform_kinematics"]
+    constraint_curvature: bool = _DEFAULT["constraint_curvature"]
 
     def without(self, *names: str) -> "Terms":
         """The same switches with the named terms off."""
@@ -35,6 +41,9 @@ class Terms:
 
 
 TERM_NAMES: tuple[str, ...] = tuple(f.name for f in fields(Terms))
+SECOND_ORDER_TERMS: tuple[str, ...] = ("foreshortening", "axial_force_on_slope", "platform_kinematics",
+                                       "constraint_curvature")
+LINEAR_TERMS: tuple[str, ...] = tuple(n for n in TERM_NAMES if n not in SECOND_ORDER_TERMS)
 
 
 def terms_from_section(ked: Any) -> Terms:

@@ -123,6 +123,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "shear": Key("bool", True),
         "lumped_mass": Key("bool", True),
         "geometric_stiffness": Key("bool", True),
+        # second-order terms of `ked2` (ignored by `ked`): see ked_method.second_order
+        "foreshortening": Key("bool", True),
+        "axial_force_on_slope": Key("bool", True),
+        "platform_kinematics": Key("bool", True),
+        "constraint_curvature": Key("bool", True),
         # fixed-interface (Craig-Bampton) modes kept per link; -1: the full FE model
         "modes_per_link": Key("int", 2, lambda v: None if v >= -1 else "must be -1 (full model) or a number of modes"),
     },
@@ -247,6 +252,10 @@ class KedTerms:
     shear: bool
     lumped_mass: bool
     geometric_stiffness: bool
+    foreshortening: bool
+    axial_force_on_slope: bool
+    platform_kinematics: bool
+    constraint_curvature: bool
     modes_per_link: int
 
 

@@ -12,7 +12,7 @@ import pytest
 
 import ked_method
 from ked_method import newmark, robot
-from ked_method.terms import TERM_NAMES, Terms
+from ked_method.terms import LINEAR_TERMS, Terms
 from planar3rrr import paper_case
 from planar3rrr.dynamics import driving_moments
 from planar3rrr.joint_motion import JointMotion
@@ -105,7 +105,7 @@ def test_every_term_switch_changes_the_response():
     motion = motion_of(sc)
     base = robot.simulate_motion(sc, motion)
     defaults = Terms()
-    for name in TERM_NAMES:
+    for name in LINEAR_TERMS:
         toggled = Terms(**{**defaults.__dict__, name: not getattr(defaults, name)})
         other = robot.simulate_motion(sc, motion, terms=toggled)
         change = np.abs(other.z - base.z).max() / np.abs(base.z).max()

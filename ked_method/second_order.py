@@ -1,0 +1,190 @@
+"""Second-order KED (`ked2`): the forcing of the quadratic terms of the first-order solution.
+
+A regular perturbation of the KED equations, q = q1 + q2: both passes solve the same linear
+time-varying system L(t) Q = f of `ked_method.robot` (same M, C, K); pass 1 with the rigid-motion
+load f (today's KED), pass 2 with the forcing f2(Q1, Q1', Q1'') of the quadratic terms below.
+
+Virtual work with the link coordinates y = T(t) Q + c(Q) (c: the platform joints' second-order
+kinematics, on the passive links' tip rows) and the link residual E(y) = M y'' + C y' + K y - f + g(y)
+(g: the quadratic internal forces), sum_k (T_k + dc_k/dQ)^T E_k(y_k) + platform = 0, expanded to
+second order with y1 = T Q1, y2 = T Q2 + c(Q1):
+  L(t) Q2 = f2 = -sum_k T_k^T [g_k(y1) + M_k c_k'' + C_k c_k' + K_k c_k] - sum_k (dc_k/dQ)^T r1_k,
+r1_k = M_k y1'' + C_k y1' + K_k y1 - f_k (the joint forces the linear solution carries).
+
+The terms, each with its `[ked]` switch (x along the link, v the centre line's transverse
+displacement in the link frame, its slope v' = th + g; the passive link's v includes its boundary
+translations, so its chord's rotation relative to its frame counts):
+- foreshortening: Green strain eps = u' + v'^2 / 2 in the axial strain energy 1/2 int EA eps^2 and
+  in the Kelvin-Voigt damping stress EA beta eps' (C = beta K of the linear model); its cubic part
+  1/2 int EA u' v'^2 gives on the axial DOFs  g_u = int EA (v1'^2 / 2 + beta v1' v1'') Nu'^T dx;
+- axial_force_on_slope: the same energy on the transverse DOFs, the elastic axial force acting on
+  the slope  g_v = int N1 v1' Nv'^T dx,  N1 = EA (u1' + beta u1'') - N0  (N0 v' is the linear model's
+  geometric stiffness already, N0 the rigid-motion axial force; without it N1 = EA (u1' + beta u1'));
+- platform_kinematics: the platform joint C_j moves by dP + (R(phi + eps) - R(phi)) (C_j - P)
+  = dP + eps J (C_j - P) - 1/2 eps^2 (C_j - P) + O(eps^3): in the passive link's frame
+  c = -1/2 eps1^2 h,  h = R_p^T (C_j - P),  with c', c'' by the product rule;
+- constraint_curvature: dc/deps = -eps h, so -(dc/dQ)^T r1 = + eps1 h . r1_tip on the eps equation
+  (r1_tip: the tip-translation rows of the passive link's r1).
+Bending and shear strains stay linear: their cubic terms (Reissner's eps = u' + v' th - th^2/2,
+g = v' - th - u' th) differ from the above by products with the shear strain, negligible here.
+
+The forcing is built from constant per-link arrays (`StrainRows`: rows giving u', v' at all the
+link's Gauss points from y, Gauss weights) and per-step scalars, vectorised over time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from . import element as el
+from . import matrices as mx
+from . import moving_frame as mf
+from .link import element_dofs
+
+if TYPE_CHECKING:
+    from planar3rrr.kinematics import RigidMotion
+
+    from .robot import LinkModel, RobotModel
+
+
+@dataclass(frozen=True)
+class StrainRows:
+    """Constant arrays of one link at its Gauss points (g = 8 per element, all elements)."""
+
+    du: np.ndarray          # (g, r): u' at the points from the link coordinates y
+    dv: np.ndarray          # (g, r): v' = th + g (centre-line slope)
+    weight: np.ndarray      # (g,): Gauss weight x element length
+    element: np.ndarray     # (g,): the element of each point
+    s: np.ndarray           # (g,): distance from the element's left node x0
+    load_arm: np.ndarray    # (g,): int_x0^x x dx = (x^2 - x0^2) / 2
+    axial_stiffness: float
+    mass_per_length: float
+
+
+def strain_rows(rl: mf.ReducedLink) -> StrainRows:
+    """Rows of u' and v' at the Gauss points of every element of a reduced link."""
+    link = rl.link
+    Le, n_e = link.element_length, link.n_elements
+    du = [el.shape_u_dx(mx.XI, Le) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
+    dv = [el.shape_v_dx(mx.XI, Le, link.shear_flexibility) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
+    s = np.tile(mx.XI * Le, n_e)
+    element = np.repeat(np.arange(n_e), len(mx.XI))
+    x0 = element * Le
+    return StrainRows(np.vstack(du), np.vstack(dv), np.tile(mx.W * Le, n_e), element, s,
+                      ((x0 + s) ** 2 - x0**2) / 2, link.axial_stiffness, link.mass_per_length)
+
+
+def axial_force_at_points(rows: StrainRows, N_left: np.ndarray, w: np.ndarray, ax: np.ndarray) -> np.ndarray:
+    """N0 (n, g) at the Gauss points: N_left of the element minus its axial inertia load
+    rho A (w^2 x - ax) integrated from x0."""
+    return N_left[:, rows.element] - rows.mass_per_length * (np.outer(w**2, rows.load_arm) - np.outer(ax, rows.s))
+
+
+def foreshortening(rows: StrainRows, v: np.ndarray, v_d: np.ndarray, beta: float) -> np.ndarray:
+    """g_u (n, r) = int EA (v'^2 / 2 + beta v' v'') Nu'^T, from the slopes v', v'' (n, g)."""
+    return (rows.axial_stiffness * rows.weight * (0.5 * v**2 + beta * v * v_d)) @ rows.du
+
+
+def axial_force_on_slope(rows: StrainRows, u: np.ndarray, u_d: np.ndarray, v: np.ndarray, beta: float,
+                         N0: np.ndarray | None) -> np.ndarray:
+    """g_v (n, r) = int (EA (u' + beta u'') - N0) v' Nv'^T (N0 None: not in the linear model)."""
+    N1 = rows.axial_stiffness * (u + beta * u_d)
+    if N0 is not None:
+        N1 = N1 - N0
+    return (rows.weight * N1 * v) @ rows.dv
+
+
+def frame_vector(Rt: tuple[np.ndarray, ...], x: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """R^T x and its first two time derivatives (n, 2) from R^T's (`rotation_transpose`) and x's."""
+    mv = lambda A, b: np.einsum("nab,nb->na", A, b)  # noqa: E731
+    return (mv(Rt[0], x[0]), mv(Rt[1], x[0]) + mv(Rt[0], x[1]),
+            mv(Rt[2], x[0]) + 2 * mv(Rt[1], x[1]) + mv(Rt[0], x[2]))
+
+
+def platform_offset(eps: tuple[np.ndarray, ...], h: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """c = -1/2 eps^2 h and its rates c', c'' (n, 2): the second-order tip translation."""
+    s = (0.5 * eps[0] ** 2, eps[0] * eps[1], eps[1] ** 2 + eps[0] * eps[2])   # eps^2 / 2 and rates
+    s = [x[:, None] for x in s]
+    return (-s[0] * h[0], -(s[1] * h[0] + s[0] * h[1]), -(s[2] * h[0] + 2 * s[1] * h[1] + s[0] * h[2]))
+
+
+def platform_kinematics(M: np.ndarray, C: np.ndarray, K: np.ndarray, c: tuple[np.ndarray, ...],
+                        tip: slice) -> np.ndarray:
+    """M c'' + C c' + K c (n, r): the link residual of the offset c (n, 2) on the tip rows."""
+    mv = lambda A, b: np.einsum("nab,nb->na", A[:, :, tip], b)  # noqa: E731
+    return mv(M, c[2]) + mv(C, c[1]) + mv(K, c[0])
+
+
+def constraint_curvature(eps: np.ndarray, h: np.ndarray, r1_tip: np.ndarray) -> np.ndarray:
+    """Force (n,) on the eps equation: -(dc/deps)^T r1 = eps h . r1_tip."""
+    return eps * np.einsum("na,na->n", h, r1_tip)
+
+
+def link_states(group: list[LinkModel], T, Td, Tdd, Q, V, A) -> tuple[np.ndarray, ...]:
+    """y, y', y'' (k n, r) of the links of a group from Q, Q', Q'' (n, N)."""
+    Qc, Vc, Ac = (np.concatenate([X[:, lm.columns] for lm in group]) for X in (Q, V, A))
+    mv = lambda A_, b: np.einsum("nrc,nc->nr", A_, b)  # noqa: E731
+    return mv(T, Qc), mv(T, Vc) + mv(Td, Qc), mv(T, Ac) + 2 * mv(Td, Vc) + mv(Tdd, Qc)
+
+
+def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray, V1: np.ndarray,
+                         A1: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+    """f2 (n, N) at the time indices idx (default all) from the first-order solution Q1, Q1', Q1''
+    (full histories, (n_t, N)), in the independent coordinates."""
+    from .robot import axial_forces, frame_motion, link_groups, rotation_transpose, transformation, _stack
+
+    idx = np.arange(len(Q1)) if idx is None else np.asarray(idx)
+    terms = model.terms
+    Q, V, A = Q1[idx], V1[idx], A1[idx]
+    n = len(idx)
+    f2 = np.zeros((n, model.size))
+    groups = link_groups(model)
+    frames = [frame_motion(g, motion, idx, model.gravity) for g in groups]
+    N_left = axial_forces(model, motion, idx, frames) if terms.geometric_stiffness else [None] * len(groups)
+    ze = model.z_columns[2]
+    eps = (Q[:, ze], V[:, ze], A[:, ze])
+    for group, (a, w, e, ax, ay), n_left in zip(groups, frames, N_left):
+        rl = group[0].reduced
+        rows = strain_rows(rl)
+        T, Td, Tdd = transformation(group, motion, idx, a, w, e)
+        y, y_d, y_dd = link_states(group, T, Td, Tdd, Q, V, A)
+        g = np.zeros_like(y)
+        if terms.foreshortening:
+            g += foreshortening(rows, y @ rows.dv.T, y_d @ rows.dv.T, model.beta)
+        if terms.axial_force_on_slope:
+            N0 = None if n_left is None else axial_force_at_points(rows, n_left, w, ax)
+            g += axial_force_on_slope(rows, y @ rows.du.T, y_d @ rows.du.T, y @ rows.dv.T, model.beta, N0)
+        active = group[0].active
+        if not active and (terms.platform_kinematics or terms.constraint_curvature):
+            Mk, Ck, Kk, fk = mf.link_equations(rl, terms, w, e, ax, ay, model.alpha, model.beta,
+                                               n_left)
+            Mk = np.broadcast_to(Mk, Ck.shape)
+            chains = [lm.chain for lm in group]
+            arm = tuple(_stack(v[idx] - p[idx, None, :2], chains) for v, p in (
+                (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
+                (motion.vertex_dd, motion.pose_dd)))
+            h = frame_vector(rotation_transpose(a, w, e), arm)
+            eps_k = tuple(np.tile(x, len(group)) for x in eps)
+            tip = slice(2, 4)  # the passive link's coordinates [b_root (2), b_tip (2), eta]
+            if terms.platform_kinematics:
+                g += platform_kinematics(Mk, Ck, Kk, platform_offset(eps_k, h), tip)
+            if terms.constraint_curvature:
+                r1 = (np.einsum("nab,nb->na", Mk, y_dd) + np.einsum("nab,nb->na", Ck, y_d)
+                      + np.einsum("nab,nb->na", Kk, y) - fk)
+                curvature = constraint_curvature(eps_k[0], h[0], r1[:, tip])
+                f2[:, ze] += curvature.reshape(len(group), n).sum(axis=0)
+        load = -np.einsum("nrc,nr->nc", T, g)
+        for j, lm in enumerate(group):
+            f2[:, lm.columns] += load[j * n:(j + 1) * n]
+    return f2
+
+
+def forcing_history(model: RobotModel, motion: RigidMotion, Q1: np.ndarray, V1: np.ndarray,
+                    A1: np.ndarray, chunk: int = 2000) -> np.ndarray:
+    """f2 (n_t, N) over the whole first-order history, computed a chunk of steps at a time."""
+    n = len(Q1)
+    return np.concatenate([second_order_forcing(model, motion, Q1, V1, A1, np.arange(i, min(i + chunk, n)))
+                           for i in range(0, n, chunk)])
