@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=_run)
     fr = sub.add_parser("frequencies", help="natural frequencies with the motors locked at a pose")
     fr.add_argument("scenario", help="scenario TOML file")
-    fr.add_argument("--model", default="exudyn-ancf", choices=["ked", "exudyn-ancf", "exudyn-ge"])
+    fr.add_argument("--model", default="exudyn-ancf", choices=["ked", "ked2", "exudyn-ancf", "exudyn-ge"])
     fr.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
     fr.add_argument("--count", type=int, default=6, help="how many (default 6)")
     fr.set_defaults(func=_frequencies)

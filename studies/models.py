@@ -18,10 +18,13 @@ def _rigid(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
     return simulate_rigid(scenario, joint_motion)
 
 
-def _ked(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
-    import ked_method
+def _ked(order: int) -> Callable[[Scenario, JointMotion | None], Response]:
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+        import ked_method
 
-    return ked_method.simulate(scenario, joint_motion)
+        return ked_method.simulate(scenario, joint_motion, order=order)
+
+    return simulate
 
 
 def _exudyn(links: str) -> Callable[[Scenario, JointMotion | None], Response]:
@@ -34,7 +37,8 @@ def _exudyn(links: str) -> Callable[[Scenario, JointMotion | None], Response]:
 
 
 MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
-    "ked": _ked,
+    "ked": _ked(1),     # the paper's linear KED
+    "ked2": _ked(2),    # second-order KED (ked_method.second_order)
     "exudyn-ancf": _exudyn("ancf"),
     "exudyn-ge": _exudyn("ge"),
     "exudyn-rigid": _exudyn("rigid"),
@@ -43,11 +47,12 @@ MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
 
 
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
-FLEXIBLE_MODELS = ["ked", "exudyn-ancf", "exudyn-ge"]
+FLEXIBLE_MODELS = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
 
 # The source packages each model runs (besides planar3rrr), for the cache key of a case.
 MODEL_PACKAGES: dict[str, list[str]] = {
     "ked": ["ked_method"],
+    "ked2": ["ked_method"],
     "exudyn-ancf": ["reference_exudyn"],
     "exudyn-ge": ["reference_exudyn"],
     "exudyn-rigid": ["reference_exudyn"],
@@ -57,8 +62,11 @@ MODEL_PACKAGES: dict[str, list[str]] = {
 # Scenario values a model does not read ("section" or "section.key"): a study that changes only
 # these reuses the model's cached result.
 _EXUDYN_IGNORES = ["ked", "discretization.time_step"]  # Exudyn steps by exudyn.time_step
+_SECOND_ORDER_KEYS = ["ked.foreshortening", "ked.axial_force_on_slope", "ked.platform_kinematics",
+                      "ked.constraint_curvature"]
 MODEL_IGNORES: dict[str, list[str]] = {
-    "ked": ["exudyn"],
+    "ked": ["exudyn", *_SECOND_ORDER_KEYS],  # the linear KED has no second-order terms
+    "ked2": ["exudyn"],
     "exudyn-ancf": _EXUDYN_IGNORES,
     "exudyn-ge": _EXUDYN_IGNORES,
     "exudyn-rigid": _EXUDYN_IGNORES,
@@ -69,7 +77,7 @@ MODEL_IGNORES: dict[str, list[str]] = {
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
-    if name == "ked":
+    if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
         return ked_method.natural_frequencies(scenario, t=t, count=count)

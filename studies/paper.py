@@ -17,8 +17,8 @@ PAPER_FIGURES = {
     "max_dphi": "about 0.015 rad (-0.015)",
     "max_tau1": "about 0.2 N m",
 }
-FLEXIBLE = ["ked", "exudyn-ancf", "exudyn-ge"]
-STYLES = {"ked": "-", "exudyn-ancf": "--", "exudyn-ge": ":", "exudyn-rigid": "-.", "rigid": "-."}
+FLEXIBLE = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
+STYLES = {"ked": "-", "ked2": "-", "exudyn-ancf": "--", "exudyn-ge": ":", "exudyn-rigid": "-.", "rigid": "-."}
 
 
 def history_figures(study: Study, records: list[Record], out: Path) -> list[str]:
@@ -43,7 +43,7 @@ def history_figures(study: Study, records: list[Record], out: Path) -> list[str]
         save_figure(fig, out / name)
         files.append(name)
     fig, ax = plt.subplots(figsize=(7.5, 3.4))
-    for model in ["ked", "exudyn-ancf", "rigid"]:
+    for model in ["ked", "ked2", "exudyn-ancf", "rigid"]:
         if model in responses:
             label = model + (" (rigid robot)" if model == "rigid" else " (flexible)")
             ax.plot(responses[model].t, responses[model].tau[:, 0], STYLES[model], label=label, lw=1.2)
@@ -64,7 +64,7 @@ def paper_comparison(table) -> str:
     for key, reported in PAPER_FIGURES.items():
         row = {"quantity": key.replace("max_", "max abs ") + (" (oscillation tau1 - tau1_rigid)" if "tau" in key else ""),
                "paper (KED, SAMCEF)": reported}
-        for model in ["ked", "exudyn-ancf", "exudyn-ge"]:
+        for model in FLEXIBLE:
             if model in ok.index:
                 v = ok.loc[model, key]
                 unit = CHANNEL_UNITS[key[4:]]
@@ -73,7 +73,8 @@ def paper_comparison(table) -> str:
     if "ked" in ok.index and "peak_dx" in ok.columns:
         rows.append({"quantity": "peak discrepancy KED vs reference, x / y / orientation",
                      "paper (KED, SAMCEF)": "< 10 % (x, y; orientation not available from SAMCEF)",
-                     "ked": " / ".join(f"{100 * ok.loc['ked', f'peak_{c}']:.2f} %" for c in ERRORS)})
+                     **{m: " / ".join(f"{100 * ok.loc[m, f'peak_{c}']:.2f} %" for c in ERRORS)
+                        for m in ("ked", "ked2") if m in ok.index}})
     import pandas as pd
 
     frame = pd.DataFrame(rows).fillna("")
