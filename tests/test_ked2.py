@@ -1,0 +1,231 @@
+"""The second-order KED model `ked2` (`ked_method.second_order`) and the exact rigid-motion N0.
+
+Analytic: the foreshortening of a statically loaded cantilever, the beam-column (axial force on the
+slope), the inextensible limit of a spinning-up beam's axial tip displacement, and the robot's
+static second-order forcing against the gradient of the cubic part of its potential energy with the
+exact platform kinematics (every term, sign included). N0 of the rigid inverse dynamics against the
+full-FE quasi-static solve; joint forces against the rigid driving moments. Against `exudyn-ancf`:
+the paper case within 2 % (all channels), the small-amplitude case no worse than `ked`.
+"""
+
+import numpy as np
+import pytest
+
+import ked_method
+from ked_method import link as lk
+from ked_method import matrices as mx
+from ked_method import moving_frame as mf
+from ked_method import newmark, robot
+from ked_method import second_order as so
+from ked_method.terms import SECOND_ORDER_TERMS, Terms
+from planar3rrr import paper_case
+from planar3rrr.dynamics import body_accelerations, driving_moments, joint_forces, simulate_rigid
+from planar3rrr.kinematics import commanded_motion, cross, inverse_kinematics
+from studies.metrics import discrepancies
+
+SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}
+FAST = {"discretization.time_step": 1e-3}
+
+
+def cantilever(terms: Terms, n: int = 4, length: float = 0.2):
+    """The paper's link section as a cantilever clamped at x = 0 (full FE basis)."""
+    section = robot.section_of(paper_case())
+    link = lk.assemble_link(section, length, n, terms)
+    Phi = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")], [])
+    return mf.reduce_link(link, Phi), section
+
+
+def tip_row(rl, name: str) -> np.ndarray:
+    return rl.Phi[lk.dof(rl.link.n_elements, name)]
+
+
+# --- one link, analytic ---------------------------------------------------------------------------
+
+def test_foreshortening_of_a_statically_loaded_cantilever():
+    # the cubic tip-load shape (Euler-Bernoulli) shortens the chord by int v'^2 / 2 = (3/5) w^2 / L
+    rl, _ = cantilever(Terms(shear=False))
+    rows = so.strain_rows(rl)
+    L = rl.link.length
+    y1 = np.linalg.solve(rl.K, 1.0 * tip_row(rl, "v"))
+    w = tip_row(rl, "v") @ y1
+    v = (y1 @ rows.dv.T)[None]
+    y2 = np.linalg.solve(rl.K, -so.foreshortening(rows, v, 0 * v, 0.0)[0])
+    expected = -0.6 * w**2 / L
+    assert tip_row(rl, "u") @ y2 == pytest.approx(expected, rel=0.01)
+
+
+def test_axial_force_on_the_slope_of_a_beam_column():
+    # tip tension P and tip load F: w = w0 (1 - (2/5) P L^2 / EI + O(P^2)) (tanh expansion)
+    rl, section = cantilever(Terms(shear=False))
+    rows = so.strain_rows(rl)
+    L, EI, P = rl.link.length, section.bending_stiffness, 3.0
+    y1 = np.linalg.solve(rl.K, 1.0 * tip_row(rl, "v") + P * tip_row(rl, "u"))
+    w0 = tip_row(rl, "v") @ y1
+    u, v = (y1 @ rows.du.T)[None], (y1 @ rows.dv.T)[None]
+    y2 = np.linalg.solve(rl.K, -so.axial_force_on_slope(rows, u, 0 * u, v, 0.0, None)[0])
+    assert tip_row(rl, "v") @ y2 == pytest.approx(-0.4 * P * L**2 / EI * w0, rel=0.01)
+
+
+def test_spinning_up_beam_shortens_like_an_inextensible_one():
+    # a stiff-in-axial unit beam spun up (Kane et al.): the second-order axial tip displacement is
+    # the foreshortening -int v1'^2 / 2 of the first-order shape, up to the (tiny) axial strain
+    section = mx.Section(1.0, 1e-4, 1e6, 1.0, 1e4)
+    link = lk.assemble_link(section, 1.0, 6, Terms())
+    rl = mf.reduce_link(link, lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")], []))
+    rows = so.strain_rows(rl)
+    h, rate, ramp = 2e-3, 6.0, 15.0
+    t = np.arange(int(round(20.0 / h)) + 1) * h
+    w = np.where(t < ramp, rate / ramp * (t - ramp / (2 * np.pi) * np.sin(2 * np.pi * t / ramp)), rate)
+    e = np.where(t < ramp, rate / ramp * (1 - np.cos(2 * np.pi * t / ramp)), 0.0)
+    z = np.zeros_like(t)
+    ys = np.linalg.solve(rl.K, mf.inertia_load(rl, w, e, z, z).T).T
+    N_left = mf.axial_force(rl, ys, w, e, z, z)  # exact with the full FE basis
+
+    def solve(load):
+        def along(idx):
+            M, C, K, f = mf.link_equations(rl, Terms(), w[idx], e[idx], z[idx], z[idx], 0.0, 0.0, N_left[idx])
+            return np.broadcast_to(M, C.shape), C, K, load(idx, f)
+        return newmark.integrate(along, len(t) - 1, h)
+
+    y1, y1_d, _ = solve(lambda idx, f: f)
+    u, u_d, v, v_d = y1 @ rows.du.T, y1_d @ rows.du.T, y1 @ rows.dv.T, y1_d @ rows.dv.T
+    N0 = so.axial_force_at_points(rows, N_left, w, z)
+    f2 = -(so.foreshortening(rows, v, v_d, 0.0) + so.axial_force_on_slope(rows, u, u_d, v, 0.0, N0))
+    y2, _, _ = solve(lambda idx, f: f2[idx])
+    shortening = -0.5 * (rows.weight * v**2).sum(axis=1)
+    k = np.argmax(np.abs(shortening))
+    assert np.abs(tip_row(rl, "v") @ y1[k]) > 0.02  # a deflection of a few per cent of L
+    assert tip_row(rl, "u") @ y2[k] == pytest.approx(shortening[k], rel=0.01)
+
+
+# --- the robot: the second-order forcing from the potential energy ---------------------------------
+
+def potential(model, motion, Q: np.ndarray) -> complex:
+    """Elastic energy of the frozen robot with Green's axial strain and the exact platform joints:
+    sum_k 1/2 y^T K y + 1/2 int EA u' v'^2, y = T Q + c, c = R_p^T (R(eps) - I - eps J)(C_j - P).
+    Complex-safe (for complex-step derivatives); its own quadrature (5 Gauss points)."""
+    xi, wq = np.polynomial.legendre.leggauss(5)
+    xi, wq = (xi + 1) / 2, wq / 2
+    idx = np.array([0])
+    eps = Q[model.z_columns[2]]
+    total = 0.0
+    for group in robot.link_groups(model):
+        a, w, e, _, _ = robot.frame_motion(group, motion, idx, model.gravity)
+        T = robot.transformation(group, motion, idx, a, w, e)[0]
+        rl = group[0].reduced
+        link = rl.link
+        Le = link.element_length
+        for lm, Tk, ak in zip(group, T, a):
+            y = Tk @ Q[lm.columns]
+            if not lm.active:
+                arm = motion.vertex[0, lm.chain] - motion.pose[0, :2]
+                Rp = np.array([[np.cos(ak), -np.sin(ak)], [np.sin(ak), np.cos(ak)]])
+                exact = np.array([[np.cos(eps) - 1, -np.sin(eps)], [np.sin(eps), np.cos(eps) - 1]]) @ arm
+                y = y + np.concatenate([[0, 0], Rp.T @ (exact - eps * robot.J @ arm), np.zeros(len(y) - 4)])
+            total = total + 0.5 * y @ rl.K @ y
+            q = rl.Phi @ y
+            for el_ in range(link.n_elements):
+                qe = q[lk.element_dofs(el_)]
+                du = lk.el.shape_u_dx(xi, Le) @ qe
+                dv = lk.el.shape_v_dx(xi, Le, link.shear_flexibility) @ qe
+                total = total + 0.5 * link.axial_stiffness * np.sum(wq * Le * du * dv**2)
+    return total
+
+
+def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
+    sc = paper_case()
+    model = robot.build_robot(sc, Terms())
+    start = commanded_motion(sc, np.array([0.0]))
+    frozen = inverse_kinematics(sc.robot, start.t, start.pose, 0 * start.pose, 0 * start.pose)
+    rng = np.random.default_rng(1)
+    Q1 = 2e-4 * rng.standard_normal(model.size)
+    Q1[model.z_columns] = [2e-3, -1e-3, 0.02]
+    zero = np.zeros((1, model.size))
+    f2 = so.second_order_forcing(model, frozen, Q1[None], zero, zero)[0]
+    # -grad of the cubic part: the even part in lambda of grad Pi(lambda Q1), by complex steps
+    lam, d = 1e-3, 1e-30
+
+    def grad(Q):
+        return np.array([potential(model, frozen, Q + 1j * d * np.eye(model.size)[j]).imag / d
+                         for j in range(model.size)])
+
+    expected = -(grad(lam * Q1) + grad(-lam * Q1)) / (2 * lam**2)
+    mismatch = np.linalg.norm(f2 - expected)
+    assert mismatch < 1e-6 * np.linalg.norm(expected)
+    for name in SECOND_ORDER_TERMS:  # each term matters: its sign flipped breaks the equality
+        only = Terms().without(*[n for n in SECOND_ORDER_TERMS if n != name])
+        part = so.second_order_forcing(robot.build_robot(sc, only), frozen, Q1[None], zero, zero)[0]
+        assert np.linalg.norm(part) > 1e3 * mismatch, name
+
+
+# --- the rigid-motion axial force and joint forces --------------------------------------------------
+
+def test_joint_forces_give_the_rigid_driving_moments():
+    sc = paper_case().with_values({"gravity.vector": [0.3, -9.81]})
+    m = commanded_motion(sc, sc.integration_times()[::50])
+    _, G = joint_forces(sc, m)
+    r = sc.robot
+    l1, m1, g = r.active_length, sc.links.mass_per_length * r.active_length, np.array(sc.gravity.vector)
+    a_cm, theta_dd = body_accelerations(sc, m)[0]
+    BA = m.elbow - m.base[None]  # moments about A_i of the active link, its elbow mass and G
+    tau = (cross(BA, G) + m1 * cross(0.5 * BA, a_cm - g) + m1 * l1**2 / 12 * theta_dd
+           + r.lumped_mass * cross(BA, m.elbow_dd - g))
+    rigid = driving_moments(sc, m)
+    assert np.abs(tau - rigid).max() < 1e-12 * np.abs(rigid).max()
+
+
+@pytest.mark.parametrize("values", [{}, {"gravity.vector": [0.3, -9.81]}, {"ked.lumped_mass": False},
+                                    {"ked.rotary_inertia": False}])
+def test_axial_force_equals_the_full_fe_quasi_static_one(values):
+    sc = paper_case().with_values(values)
+    model = robot.build_robot(sc, robot.terms_from_section(sc.ked), modes=-1)
+    motion = commanded_motion(sc, sc.integration_times()[::100])
+    idx = np.arange(len(motion.t))
+    frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]
+    for exact, static in zip(robot.axial_forces(model, motion, idx, frames),
+                             robot.quasi_static_axial_forces(model, motion, idx, frames)):
+        assert np.abs(exact - static).max() < 1e-8 * np.abs(exact).max()
+
+
+# --- the robot: ked2 --------------------------------------------------------------------------------
+
+def test_order_two_adds_the_second_pass_and_order_one_ignores_its_switches():
+    sc = paper_case().with_values(FAST)
+    motion = commanded_motion(sc, sc.integration_times())
+    first = robot.simulate_motion(sc, motion)
+    second = robot.simulate_motion(sc, motion, order=2)
+    off = sc.with_values({f"ked.{n}": False for n in SECOND_ORDER_TERMS})
+    assert np.array_equal(robot.simulate_motion(off, motion).z, first.z)
+    assert np.allclose(robot.simulate_motion(off, motion, order=2).z, first.z, rtol=0, atol=1e-15)
+    change = np.abs(second.z - first.z).max(axis=0) / np.abs(first.z).max(axis=0)
+    assert (change > 1e-3).all() and (change < 0.2).all()  # a correction, not a new answer
+    for name in SECOND_ORDER_TERMS:
+        other = robot.simulate_motion(sc.with_values({f"ked.{name}": False}), motion, order=2)
+        assert np.abs(other.z - second.z).max() > 1e-7 * np.abs(second.z).max(), name
+    with pytest.raises(ValueError, match="order"):
+        robot.simulate_motion(sc, motion, order=3)
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return pytest.importorskip("reference_exudyn")
+
+
+def test_paper_case_agrees_with_exudyn_within_2_percent(reference):
+    sc = paper_case()
+    d = discrepancies(ked_method.simulate(sc, order=2), reference.simulate(sc, links="ancf"), simulate_rigid(sc))
+    print("ked2 paper-case discrepancy (%):", {k: round(100 * v, 3) for k, v in d.items()})
+    for k, v in d.items():
+        assert v < 0.02, (k, v)
+
+
+def test_small_amplitude_case_no_worse_than_ked(reference):
+    sc = paper_case().with_values(SMALL)
+    ref, rigid = reference.simulate(sc, links="ancf"), simulate_rigid(sc)
+    linear = discrepancies(ked_method.simulate(sc), ref, rigid)
+    second = discrepancies(ked_method.simulate(sc, order=2), ref, rigid)
+    print("small amplitude, ked / ked2 (%):", {k: (round(100 * linear[k], 3), round(100 * second[k], 3))
+                                                for k in linear})
+    for c in ("dx", "dy", "dphi"):
+        for kind in ("peak", "l2"):
+            assert second[f"{kind}_{c}"] <= linear[f"{kind}_{c}"], (kind, c)
