@@ -98,6 +98,60 @@ def test_spinning_up_beam_shortens_like_an_inextensible_one():
     assert tip_row(rl, "u") @ y2[k] == pytest.approx(shortening[k], rel=0.01)
 
 
+def test_second_order_forces_are_those_of_green_strain_with_kelvin_voigt_stress():
+    # internal force int EA (eps + beta eps') d eps/dq, eps = u' + v'^2 / 2: its quadratic part in
+    # (q, q') is foreshortening + axial force on the slope (no N0), damping parts included
+    rl, _ = cantilever(Terms())
+    rows = so.strain_rows(rl)
+    link, beta = rl.link, 9e-4
+    xi, wq = np.polynomial.legendre.leggauss(5)
+    xi, wq = (xi + 1) / 2, wq / 2
+    Le = link.element_length
+
+    def internal(y, y_d):
+        q, q_d = rl.Phi @ y, rl.Phi @ y_d
+        out = np.zeros(link.n_dof)
+        for e in range(link.n_elements):
+            d = lk.element_dofs(e)
+            Nu, Nv = lk.el.shape_u_dx(xi, Le), lk.el.shape_v_dx(xi, Le, link.shear_flexibility)
+            u, v, u_d, v_d = Nu @ q[d], Nv @ q[d], Nu @ q_d[d], Nv @ q_d[d]
+            N = link.axial_stiffness * (u + v**2 / 2 + beta * (u_d + v * v_d))
+            out[d] += (wq * Le * N) @ Nu + (wq * Le * N * v) @ Nv
+        return rl.Phi.T @ out
+
+    rng = np.random.default_rng(2)
+    y, y_d = 1e-3 * rng.standard_normal(rl.size), 0.3 * rng.standard_normal(rl.size)
+    lam = 1e-4
+    expected = (internal(lam * y, lam * y_d) + internal(-lam * y, -lam * y_d)) / (2 * lam**2)
+    du, dv = (y @ rows.du.T)[None], (y @ rows.dv.T)[None]
+    du_d, dv_d = (y_d @ rows.du.T)[None], (y_d @ rows.dv.T)[None]
+    got = (so.foreshortening(rows, dv, dv_d, beta) + so.axial_force_on_slope(rows, du, du_d, dv, beta, None))[0]
+    assert np.linalg.norm(got - expected) < 1e-6 * np.linalg.norm(expected)
+    # the damping parts matter here: without them the forces differ
+    undamped = (so.foreshortening(rows, dv, 0 * dv, 0.0) + so.axial_force_on_slope(rows, du, 0 * du, dv, 0.0, None))[0]
+    for part in (so.foreshortening(rows, dv, dv_d, beta)[0] - so.foreshortening(rows, dv, 0 * dv, 0.0)[0],
+                 so.axial_force_on_slope(rows, du, du_d, dv, beta, None)[0]
+                 - so.axial_force_on_slope(rows, du, 0 * du, dv, 0.0, None)[0]):
+        assert np.linalg.norm(part) > 1e-3 * np.linalg.norm(undamped)
+
+
+def test_platform_offset_rates_are_its_time_derivatives():
+    # c = -1/2 eps^2 R_p^T (C_j - P) along the paper motion, with a smooth eps(t): c', c'' against
+    # central differences
+    sc = paper_case()
+    t = np.linspace(0.6, 0.7, 2001)
+    dt = t[1] - t[0]
+    m = commanded_motion(sc, t)
+    a, w, e = m.beta[:, 0], m.beta_d[:, 0], m.beta_dd[:, 0]
+    arm = tuple(v[:, 0] - p[:, :2] for v, p in ((m.vertex, m.pose), (m.vertex_d, m.pose_d), (m.vertex_dd, m.pose_dd)))
+    h = so.frame_vector(robot.rotation_transpose(a, w, e), arm)
+    eps = (0.02 * np.sin(30 * t), 0.6 * np.cos(30 * t), -18.0 * np.sin(30 * t))
+    c = so.platform_offset(eps, h)
+    for x, x_d in ((h[0], h[1]), (h[1], h[2]), (c[0], c[1]), (c[1], c[2])):
+        fd = (x[2:] - x[:-2]) / (2 * dt)
+        assert np.abs(fd - x_d[1:-1]).max() < 1e-4 * np.abs(x_d).max()
+
+
 # --- the robot: the second-order forcing from the potential energy ---------------------------------
 
 def potential(model, motion, Q: np.ndarray) -> complex:
