@@ -85,15 +85,15 @@ def test_energy_is_conserved_with_the_rigid_motion_frozen():
     assert np.abs(Q[:, z[0]]).max() > 0.5 * abs(q0[z[0]])
 
 
-# With geometric stiffness the reduction's error on z is 1.3e-4 at most (measured, dphi), whatever
-# the number of fixed-interface modes (2, 3, 4): it comes from the axial forces of the reduced
-# quasi-static solution, not from missing modes; without it, 5e-6.
-@pytest.mark.parametrize("geometric, tol_z", [(False, 1e-4), (True, 5e-4)])
-def test_reduced_model_matches_the_full_fe_model(geometric, tol_z):
+# The reduction's error on z is 5e-6 at most (measured, dphi) with or without geometric stiffness
+# (its N0 is the rigid motion's, exact; from the reduced quasi-static solve it was 1.3e-4); with the
+# second-order pass (ked2) 1.3e-4: the reduced basis's slopes in v'^2.
+@pytest.mark.parametrize("geometric, order, tol_z", [(False, 1, 2e-5), (True, 1, 2e-5), (True, 2, 5e-4)])
+def test_reduced_model_matches_the_full_fe_model(geometric, order, tol_z):
     sc = paper_case().with_values({**FAST, "ked.geometric_stiffness": geometric})
     motion = motion_of(sc)
-    full = robot.simulate_motion(sc, motion, modes=-1)
-    reduced = robot.simulate_motion(sc, motion)  # the default modes_per_link
+    full = robot.simulate_motion(sc, motion, modes=-1, order=order)
+    reduced = robot.simulate_motion(sc, motion, order=order)  # the default modes_per_link
     assert reduced.Q.shape[1] < full.Q.shape[1] / 4
     for j in range(3):
         assert np.linalg.norm(reduced.z[:, j] - full.z[:, j]) < tol_z * np.linalg.norm(full.z[:, j])
