@@ -30,15 +30,16 @@ __all__ = ["simulate", "simulate_motion", "natural_frequencies", "KedSolution", 
 
 
 def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
-             terms: Terms | None = None) -> Response:
+             terms: Terms | None = None, order: int = 1) -> Response:
     """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
-    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory."""
+    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory.
+    order 1: the paper's linear KED (`ked`); 2: the second-order KED (`ked2`)."""
     from planar3rrr.kinematics import commanded_motion
     from planar3rrr.response import Response, pose_errors
 
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t, joint_motion)
-    sol = simulate_motion(scenario, motion, terms)
+    sol = simulate_motion(scenario, motion, terms, order=order)
     t_out = scenario.output_times()
     actual = motion.pose + sol.z  # the rigid pose of the commanded motion plus the elastic error
 

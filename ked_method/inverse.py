@@ -29,6 +29,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
 from planar3rrr.dynamics import driving_moments as rigid_moments
+from planar3rrr.errors import SolverError
 from planar3rrr.joint_motion import JointMotion
 from planar3rrr.kinematics import RigidMotion, inverse_kinematics
 from planar3rrr.scenario import Scenario
@@ -109,8 +110,15 @@ def modified_driving_force_method(scenario: Scenario, tolerance: float = 0.01, m
     first_band = None
     status = "iteration limit"
     while True:
-        motion = inverse_kinematics(long.robot, t, *command)
-        solution = simulate_motion(long, motion, terms)
+        try:
+            motion_k = inverse_kinematics(long.robot, t, *command)
+            solution_k = simulate_motion(long, motion_k, terms)
+        except SolverError:
+            if not history:  # the driving force method itself failed: a model failure
+                raise
+            status = "diverged"  # a correction drove the model out of its range
+            break
+        motion, solution = motion_k, solution_k
         if len(history) == 0:
             tau_flexible = solution.tau
         residual = [c + zk - d for c, zk, d in zip(command, (solution.z, solution.z_d, solution.z_dd), desired)]

@@ -89,6 +89,9 @@ class RobotModel:
     root_curvature: list[np.ndarray]  # per chain: row giving k at the active root from y_a
     bending_stiffness: float
     chains: list[slice]               # the columns of each chain (coupled only through z)
+    link_lengths: list[float]         # per link, in the order of `links`
+    axial_stiffness: float
+    shear_flexibility: float          # phi = EI / (kappa G A) of the elements (0 without shear)
 
 
 def section_of(scenario: Scenario) -> mx.Section:
@@ -98,8 +101,23 @@ def section_of(scenario: Scenario) -> mx.Section:
                       ln.bending_stiffness, ln.shear_stiffness)
 
 
+_BUILT: dict[str, RobotModel] = {}  # the last few robots built: design loops and iterations rerun them
+
+
 def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> RobotModel:
-    """Links with their bases and the layout of the independent coordinates Q."""
+    """Links with their bases and the layout of the independent coordinates Q (cached by the
+    scenario values it reads, the terms and the modes: a model is immutable)."""
+    d = scenario.to_dict()
+    key = repr((d["robot"], d["links"], d["discretization"]["elements_per_link"], d["damping"], d["gravity"],
+                terms, modes))
+    if key not in _BUILT:
+        if len(_BUILT) >= 8:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = _build_robot(scenario, terms, modes)
+    return _BUILT[key]
+
+
+def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotModel:
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
     section = section_of(scenario)
     masses = (r.lumped_mass, r.lumped_mass)
@@ -129,7 +147,8 @@ def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> R
     return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
                       terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
                       np.asarray(scenario.gravity.vector, float), [k_root] * 3, section.bending_stiffness,
-                      chains)
+                      chains, [r.active_length if lm.active else r.passive_length for lm in links],
+                      section.axial_stiffness, mx.shear_flexibility(section, terms.shear))
 
 
 def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -303,10 +322,16 @@ def driving_moments(model: RobotModel, motion, Q: np.ndarray, V: np.ndarray) -> 
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
-                    modes: int | None = None) -> KedSolution:
+                    modes: int | None = None, order: int = 1) -> KedSolution:
     """Run KED along a given rigid motion (uniform times motion.t, from rest).
 
-    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's)."""
+    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
+    order: 1 is the paper's linear KED (`ked`); 2 adds the second pass of `ked2` (the quadratic
+    terms of `ked_method.quadratic` that the scenario's `[ked]` switches keep); the solution is
+    then Q1 + Q2. Raises SolverError naming the time at which the solution left the physically
+    meaningful range (`elastic_bounds`) or stopped being finite."""
+    if order not in (1, 2):
+        raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")
     terms = terms_from_section(scenario.ked) if terms is None else terms
     modes = modes_of(scenario) if modes is None else modes
     model = build_robot(scenario, terms, modes)
@@ -314,10 +339,83 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     h = t[1] - t[0]
     if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
         raise ValueError("simulate_motion needs uniform time steps")
-    Q, V, A = newmark.integrate(lambda idx: system_equations(model, motion, idx), len(t) - 1, h,
-                                inverse=lambda S: arrow_inverse(model, S))
+    second = second_order_switches(scenario.ked) if order == 2 else None
+    X, tau = time_loop(model, motion, h, elastic_bounds(scenario, model), second)
     z = model.z_columns
-    return KedSolution(t, Q[:, z], V[:, z], A[:, z], driving_moments(model, motion, Q, V), Q)
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0])
+
+
+def second_order_switches(ked) -> np.ndarray:
+    """The `[ked]` switches of the second-order terms, in `quadratic.SECOND_ORDER_TERMS` order."""
+    from .quadratic import SECOND_ORDER_TERMS
+
+    get = ked.get if isinstance(ked, dict) else (lambda name, default: getattr(ked, name, default))
+    return np.array([bool(get(name, True)) for name in SECOND_ORDER_TERMS])
+
+
+# The physically meaningful range of a KED solution: elastic translations of the elbows and the
+# platform below this fraction of the shorter link, the platform's elastic rotation below
+# ELASTIC_ROTATION_LIMIT rad. Beyond it a theory linear in the deflections means nothing.
+ELASTIC_TRANSLATION_LIMIT = 0.1
+ELASTIC_ROTATION_LIMIT = 0.2
+
+
+def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
+    """Per coordinate of Q, the largest magnitude of the physically meaningful range (modal
+    coordinates: only finite)."""
+    bound = np.full(model.size, np.inf)
+    length = min(scenario.robot.active_length, scenario.robot.passive_length)
+    for lm in model.links:
+        bound[lm.columns[lm.reduced.size - lm.n_boundary:][:2] if lm.active else lm.columns[:2]] = \
+            ELASTIC_TRANSLATION_LIMIT * length
+    z = model.z_columns
+    bound[z[:2]] = ELASTIC_TRANSLATION_LIMIT * length
+    bound[z[2]] = ELASTIC_ROTATION_LIMIT
+    return bound
+
+
+def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
+              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, Q', Q'') (3, n, N) and the driving moments (n, 3) at the times of the motion from rest,
+    by the compiled kernel (`ked_method.kernel`); with `second_order` (the switches of its terms)
+    the sum of both passes. SolverError when the solution leaves `bound`."""
+    from planar3rrr.errors import SolverError
+
+    from . import kernel
+
+    idx = np.arange(len(motion.t))
+    N_left = [None, None]
+    if model.terms.geometric_stiffness:
+        N_left = axial_forces(model, motion, idx, [frame_motion(g, motion, idx, model.gravity)
+                                                   for g in link_groups(model)])
+    X1, X2, tau, good = kernel.run(model, motion, h, N_left, initial_state(model, motion), bound, second_order)
+    if good < len(motion.t) - 1:
+        bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
+        raise SolverError(f"KED left the physically meaningful range (elastic translations within "
+                          f"{ELASTIC_TRANSLATION_LIMIT:g} of the link length, platform rotation within "
+                          f"{ELASTIC_ROTATION_LIMIT:g} rad, finite) between t = {motion.t[good]:.6g} s and "
+                          f"t = {motion.t[bad]:.6g} s")
+    return (X1 + X2 if second_order is not None else X1), tau
+
+
+def initial_state(model: RobotModel, motion) -> np.ndarray:
+    """(Q, Q', Q'') at t_0: at rest, with the consistent acceleration (least squares: massless
+    coordinates have none); zero when the motion starts at rest and unloaded."""
+    x0 = np.zeros((3, model.size))
+    start = [x[0] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd,
+                            motion.elbow_dd, motion.pose_dd)]
+    if not np.any(model.gravity) and not any(np.any(x) for x in start):
+        return x0
+    M0, C0, K0, f0 = system_equations(model, motion, np.array([0]))
+    x0[2] = np.linalg.lstsq(M0[0], f0[0], rcond=None)[0]
+    return x0
+
+
+def reference_time_loop(model: RobotModel, motion, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same time loop in plain numpy (`system_equations` and `newmark.integrate`): the check
+    of the kernel."""
+    return newmark.integrate(lambda idx: system_equations(model, motion, idx), len(motion.t) - 1, h,
+                             inverse=lambda S: arrow_inverse(model, S))
 
 
 def modes_of(scenario: Scenario) -> int:

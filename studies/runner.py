@@ -171,6 +171,10 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
     else:
+        if any(t.model.startswith("ked") for t in tasks):  # compile KED's kernel once, not per worker
+            from ked_method.kernel import warm_up
+
+            warm_up()
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             futures = [pool.submit(run_task, t, str(cache), retry_failed) for t in tasks]
             for f in as_completed(futures):

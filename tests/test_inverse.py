@@ -60,9 +60,12 @@ def test_the_plain_iteration_diverges_on_the_paper_case():
     assert result.status == "diverged"
 
 
-def test_far_above_the_first_natural_frequency_the_command_fails_with_the_history(tmp_path):
+def test_far_above_the_first_natural_frequency_the_model_fails_and_nothing_is_written(tmp_path, capsys):
+    """At 8 Hz the driving force method's own KED run leaves the physically meaningful range
+    (platform rotation beyond 0.2 rad): a model failure (exit 1) naming the time, no result."""
     scenario = tmp_path / "fast.toml"
     scenario.write_text("[trajectory]\nfrequency = 8.0\nduration = 1.0\n[discretization]\ntime_step = 2e-4\n")
     out = tmp_path / "out"
-    assert main(["inverse", str(scenario), "--out", str(out)]) == 3
-    assert (out / "history.csv").exists() and not (out / "joint_motion.csv").exists()
+    assert main(["inverse", str(scenario), "--out", str(out)]) == 1
+    assert "t = " in capsys.readouterr().err
+    assert not (out / "joint_motion.csv").exists()

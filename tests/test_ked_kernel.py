@@ -1,0 +1,54 @@
+"""The compiled KED time loop against the plain numpy evaluation of the same equations.
+
+`ked_method.kernel` assembles and solves the system step by step with its structure;
+`robot.reference_time_loop` assembles the full matrices (`system_equations`) and integrates them
+with `newmark.integrate`. Both must give the same solution to round-off, for the reduced and the
+full FE model, with every term on and with terms off, and under gravity (a load at rest).
+"""
+
+import numpy as np
+import pytest
+
+from ked_method import robot
+from ked_method.terms import Terms
+from planar3rrr import paper_case
+from planar3rrr.kinematics import commanded_motion
+
+
+@pytest.mark.parametrize("modes, values, terms", [
+    (2, {}, Terms()),
+    (-1, {"discretization.elements_per_link": 2}, Terms()),
+    (1, {"gravity.vector": [0.0, -9.81], "damping.mass_proportional": 2.0}, Terms().without("coriolis", "shear")),
+    (3, {"trajectory.frequency": 3.0}, Terms().without("geometric_stiffness", "tangential", "lumped_mass")),
+])
+def test_kernel_equals_the_numpy_evaluation(modes, values, terms):
+    scenario = paper_case().with_values({"discretization.time_step": 2e-3, "discretization.output_step": 2e-3,
+                                      "trajectory.duration": 0.8, **values})
+    model = robot.build_robot(scenario, terms, modes)
+    t = scenario.integration_times()
+    motion = commanded_motion(scenario, t)
+    X, tau = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
+    Q, V, A = robot.reference_time_loop(model, motion, t[1] - t[0])
+    z = model.z_columns
+    assert np.abs(Q[:, z]).min(axis=0).max() >= 0 and np.abs(Q[:, z]).max(axis=0).min() > 0
+    # the outputs per channel, every coordinate against the largest
+    assert np.max(np.abs(X[0][:, z] - Q[:, z]).max(axis=0) / np.abs(Q[:, z]).max(axis=0)) < 1e-9
+    assert np.max(np.abs(X[1][:, z] - V[:, z]).max(axis=0) / np.abs(V[:, z]).max(axis=0)) < 1e-9
+    for computed, reference in zip(X[:2], (Q, V)):
+        assert np.abs(computed - reference).max() < 1e-9 * np.abs(reference).max()
+    # accelerations are the solve's direct output: the round-off of the stiff axial coordinates,
+    # amplified by the effective matrix's condition (the reference inverts it explicitly), stays in
+    # them; the platform's, an output (the inverse dynamics uses z''), agree to 1e-8
+    assert np.abs(X[2][:, z] - A[:, z]).max() < 1e-8 * np.abs(A[:, z]).max()  # measured 1.2e-9
+    tau_ref = robot.driving_moments(model, motion, Q, V)
+    assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
+
+
+def test_a_solution_leaving_the_meaningful_range_raises_naming_the_time():
+    from planar3rrr.errors import SolverError
+
+    scenario = paper_case().with_values({"links.width": 0.0005, "links.height": 0.0005})
+    import ked_method
+
+    with pytest.raises(SolverError, match=r"t = \d"):
+        ked_method.simulate(scenario)
