@@ -59,7 +59,22 @@ def _known_kind(v: str) -> str | None:
     return None if v in TRAJECTORY_KINDS else f"must be one of {sorted(TRAJECTORY_KINDS)}"
 
 
-TRAJECTORY_KINDS = {"circle"}
+def _waypoints(v: list) -> str | None:
+    ok = len(v) >= 2 and all(len(p) == 3 for p in v)
+    return None if ok else "must be two or more [X, Y, phi] poses"
+
+
+def _positive_entries(v: list) -> str | None:
+    return None if v and all(x > 0 for x in v) else "must be a list of positive numbers"
+
+
+# The keys each trajectory kind takes besides `kind` and `duration`; another kind's key is refused.
+TRAJECTORY_KINDS: dict[str, tuple[str, ...]] = {
+    "circle": ("start", "radius", "frequency", "ramp_time", "orientation_amplitude"),
+    "table": ("file",),
+    "point_to_point": ("waypoints", "segment_times", "dwell"),
+}
+TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
 
 
 @dataclass(frozen=True)
@@ -100,7 +115,13 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "frequency": Key("float", 2.5, _non_negative),
         "ramp_time": Key("float", 0.5, _positive),
         "orientation_amplitude": Key("float", 0.02, None),
-        "duration": Key("float", 1.5, _positive),
+        "duration": Key("float", 1.5, _positive),  # table, point_to_point: default their length
+        # kind = "table": CSV with columns t, X, Y, phi; relative to the scenario file
+        "file": Key("str", None),
+        # kind = "point_to_point": rest-to-rest segments through the waypoints, a dwell after each
+        "waypoints": Key("points", None, _waypoints),
+        "segment_times": Key("floats", None, _positive_entries),
+        "dwell": Key("float", 0.0, _non_negative),
     },
     "damping": {
         "stiffness_proportional": Key("float", 9e-4, _non_negative),
@@ -211,13 +232,30 @@ class Links:
 
 @dataclass(frozen=True)
 class Trajectory:
+    """The nominal motion of P (`planar3rrr.trajectory`); the keys of other kinds are None."""
+
     kind: str
-    start: tuple[float, float]
-    radius: float
-    frequency: float
-    ramp_time: float
-    orientation_amplitude: float
+    start: tuple[float, float] | None
+    radius: float | None
+    frequency: float | None
+    ramp_time: float | None
+    orientation_amplitude: float | None
     duration: float
+    file: str | None = None
+    waypoints: tuple[tuple[float, float, float], ...] | None = None
+    segment_times: tuple[float, ...] | None = None
+    dwell: float | None = None
+    table: Any = field(default=None, repr=False, compare=False)  # kind = "table": its PoseTable
+
+    def content(self) -> dict[str, Any]:
+        """The keys of this kind with their values; a table's samples by their hash, not its path."""
+        out: dict[str, Any] = {"kind": self.kind, "duration": self.duration}
+        for name in TRAJECTORY_KINDS[self.kind]:
+            v = getattr(self, name)
+            out[name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
+        if self.kind == "table":
+            out["file"] = "sha256:" + self.table.content_hash
+        return out
 
 
 @dataclass(frozen=True)
@@ -285,6 +323,9 @@ class Scenario:
         out: dict[str, dict[str, Any]] = {}
         for section in SCHEMA:
             obj = getattr(self, section)
+            if section == "trajectory":
+                out[section] = obj.content()
+                continue
             out[section] = {}
             for f in fields(obj):
                 v = getattr(obj, f.name)
@@ -408,6 +449,44 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     return values
 
 
+def _trajectory_kind(given: dict[str, Any], values: dict[str, Any]) -> None:
+    """Refuse the keys of another trajectory kind, require the kind's own, set the others to None,
+    and give a table or point-to-point motion its own length as default duration."""
+    kind = values["kind"]
+    for name in given:
+        owner = next((k for k, keys in TRAJECTORY_KINDS.items() if name in keys), None)
+        if owner is not None and owner != kind:
+            raise ScenarioError(f"'trajectory.{name}' belongs to kind = \"{owner}\", not to kind = \"{kind}\"")
+    for name in TRAJECTORY_REQUIRED.get(kind, ()):
+        if name not in given:
+            raise ScenarioError(f"'trajectory.{name}' is required with kind = \"{kind}\"")
+    for other, keys in TRAJECTORY_KINDS.items():
+        if other != kind:
+            values.update(dict.fromkeys(keys))
+    if kind == "point_to_point":
+        if len(values["segment_times"]) != len(values["waypoints"]) - 1:
+            raise ScenarioError(f"'trajectory.segment_times' has {len(values['segment_times'])} entries; "
+                                f"{len(values['waypoints'])} waypoints need {len(values['waypoints']) - 1}")
+        if "duration" not in given:
+            values["duration"] = sum(values["segment_times"]) + values["dwell"] * len(values["segment_times"])
+    if kind == "table":
+        from planar3rrr.pose_table import read_pose_table  # pose_table imports this module
+
+        table = read_pose_table(values["file"], values["duration"] if "duration" in given else None)
+        if "duration" not in given:
+            values["duration"] = table.end
+        values["table"] = table
+
+
+def resolve_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """A copy of a raw scenario mapping whose relative `trajectory.file` is relative to `folder`."""
+    out = {s: dict(v) if isinstance(v, dict) else v for s, v in raw.items()}
+    trajectory = out.get("trajectory")
+    if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
+        trajectory["file"] = str((Path(folder) / trajectory["file"]).resolve())
+    return out
+
+
 def _multiple(name: str, value: float, of_name: str, of: float) -> None:
     ratio = value / of
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
@@ -419,7 +498,9 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 
     With `check_motion` (the default) the trajectory is also checked for reachability and
     distance to singularities at every output instant."""
-    values = _resolve(_section_values(raw))
+    values = _section_values(raw)
+    _trajectory_kind(raw.get("trajectory", {}), values["trajectory"])
+    values = _resolve(values)
     typed = {}
     for section, cls in SECTION_TYPES.items():
         v = dict(values[section])
@@ -428,13 +509,19 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
             v["platform_vertex_angles_deg"] = tuple(v["platform_vertex_angles_deg"])
             v["elbow_branches"] = tuple(v["elbow_branches"])
         elif section in ("trajectory", "gravity"):
-            v = {k: tuple(x) if isinstance(x, list) else x for k, x in v.items()}
+            v = {k: tuple(tuple(p) if isinstance(p, list) else p for p in x) if isinstance(x, list) else x
+                 for k, x in v.items()}
         typed[section] = cls(**v)
     scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
     if check_motion:
         from planar3rrr.kinematics import check_trajectory  # kinematics imports this module
 
-        check_trajectory(scenario)
+        try:
+            check_trajectory(scenario)
+        except ScenarioError as err:
+            if scenario.trajectory.kind != "table":
+                raise
+            raise ScenarioError(f"{scenario.trajectory.file}: {err}") from None
     return scenario
 
 
@@ -450,8 +537,9 @@ def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] =
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file (an empty file is the paper case)."""
-    return scenario_from_dict(read_toml(path))
+    """Read and validate a scenario TOML file (an empty file is the paper case); a relative
+    `trajectory.file` is relative to the scenario file."""
+    return scenario_from_dict(resolve_files(read_toml(path), Path(path).parent))
 
 
 def paper_case() -> Scenario:
