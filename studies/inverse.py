@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from dataclasses import asdict
 from pathlib import Path
 
@@ -44,9 +45,16 @@ def write_inverse(result, out: Path) -> None:
 
 
 def run_inverse(scenario: Scenario, out: Path, **settings):
-    """The modified driving force method on the scenario, written to `out`."""
+    """The modified driving force method on the scenario, written to `out`. The iteration runs on
+    the trajectory extended by `extension` (default 0.5 s), as far as the trajectory is defined
+    (a pose table ends at its last sample)."""
     from ked_method.inverse import modified_driving_force_method
+    from planar3rrr.trajectory import end_time
 
+    available = end_time(scenario.trajectory) - scenario.trajectory.duration
+    if settings.get("extension", 0.5) > available:  # whole output steps, never past the table's end
+        step = scenario.discretization.output_step
+        settings["extension"] = step * math.floor(available / step + 1e-9)
     result = modified_driving_force_method(scenario, **settings)
     write_inverse(result, out)
     return result

@@ -4,7 +4,8 @@
 - relative L2: ||c_K - c_R||_2 / ||c_R||_2           (also catches phase and shape)
 
 for the platform errors dx, dy, dphi and for the oscillating part of each driving moment,
-tau - tau_rigid.
+tau - tau_rigid; and the residual vibration after each stop: max|c| of the platform errors over
+the windows where the nominal motion stands still (`planar3rrr.trajectory.rest_windows`).
 """
 from __future__ import annotations
 
@@ -40,6 +41,22 @@ def discrepancies(model: Response, reference: Response, rigid: Response) -> dict
         out[f"peak_{c}"] = peak(k[c], r[c])
         out[f"l2_{c}"] = relative_l2(k[c], r[c])
     return out
+
+
+def residual_vibration(response: Response, windows: list[tuple[float, float]]) -> dict[str, float]:
+    """residual_<c>: peak |c| of each platform error within the rest windows (after the stops)."""
+    inside = np.zeros(len(response.t), dtype=bool)
+    for t0, t1 in windows:
+        inside |= (response.t >= t0 - 1e-9) & (response.t <= t1 + 1e-9)
+    if not inside.any():
+        return {}
+    return {f"residual_{c}": float(np.max(np.abs(v[inside]))) for c, v in zip(ERRORS, response.errors.T)}
+
+
+def residual_discrepancies(model: dict[str, float], reference: dict[str, float]) -> dict[str, float]:
+    """peak_residual_<c>: | r_K - r_R | / r_R of the residual vibrations (as the peak discrepancy)."""
+    return {f"peak_{k}": abs(v - reference[k]) / reference[k] if reference[k] > 0 else float("nan")
+            for k, v in model.items()}
 
 
 def amplitudes(response: Response, rigid: Response) -> dict[str, float]:

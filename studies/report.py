@@ -17,7 +17,8 @@ import pandas as pd
 
 from planar3rrr.dynamics import simulate_rigid
 from planar3rrr.response import ERRORS, Response, write_atomic, write_table
-from studies.metrics import amplitudes, discrepancies
+from planar3rrr.trajectory import rest_windows
+from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
 from studies.runner import Record
 from studies.study import Study
@@ -30,19 +31,23 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
     responses: dict[tuple[int, str], Response] = {
         (r.case, r.model): r.response() for r in records if r.status == "ok"}
     rows = []
-    rigid_cache: dict[int, Response] = {}
+    rigid_cache: dict[int, tuple[Response, list]] = {}
     for r in records:
         case = study.cases[r.case]
         row: dict[str, Any] = {"case": r.label, **case.values, "model": r.model, "status": r.status,
                                "reason": r.reason, "seconds": round(r.seconds, 3)}
         if r.status == "ok":
             if r.case not in rigid_cache:
-                rigid_cache[r.case] = simulate_rigid(study.scenario(case))
-            rigid = rigid_cache[r.case]
+                scenario = study.scenario(case)
+                rigid_cache[r.case] = simulate_rigid(scenario), rest_windows(scenario.trajectory)
+            rigid, windows = rigid_cache[r.case]
             row.update(amplitudes(responses[(r.case, r.model)], rigid))
+            row.update(residual_vibration(responses[(r.case, r.model)], windows))
             ref = responses.get((r.case, study.reference)) if study.reference else None
             if ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS:
                 row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
+                row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
+                                                  residual_vibration(ref, windows)))
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -136,8 +141,40 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
 
 def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
     metric_cols = [f"{m}_{c}" for c in ERRORS for m in ("peak", "l2")] + ["peak_tau1", "l2_tau1"]
-    return ["case", *study.parameters, "model", "status", "seconds", "max_dx", "max_dy", "max_dphi",
-            "max_tau1", *metric_cols, "reason"]
+    residual_cols = [f"{p}residual_{c}" for p in ("", "peak_") for c in ERRORS]
+    parameters = [p for p in study.parameters if p not in LONG_PARAMETERS]
+    return ["case", *parameters, "model", "status", "seconds", "max_dx", "max_dy", "max_dphi",
+            "max_tau1", *metric_cols, *residual_cols, "reason"]
+
+
+# Swept values too long for a table cell (they stay in cases.csv).
+LONG_PARAMETERS = {"trajectory.waypoints", "trajectory.file"}
+
+
+def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
+    """Per case: the platform errors against time of every model, the rest windows shaded."""
+    plt = pyplot()
+    files = []
+    for i, case in enumerate(study.cases):
+        done = {r.model: r.response() for r in records if r.case == i and r.status == "ok"}
+        if not done:
+            continue
+        windows = rest_windows(study.scenario(case).trajectory)
+        fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
+        for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
+            for t0, t1 in windows:
+                ax.axvspan(t0, t1, color="0.9")
+            for model, response in done.items():
+                ax.plot(response.t, scale * getattr(response, c), lw=1.1, label=model)
+            ax.set_ylabel(f"{c} [{unit}]")
+            ax.grid(True, alpha=0.3)
+        axes[0].legend(fontsize=8)
+        axes[0].set_title(f"{case.label}: platform errors (shaded: at rest after a stop)")
+        axes[-1].set_xlabel("t [s]")
+        name = "errors_" + "".join(ch if ch.isalnum() else "_" for ch in case.label) + ".png"
+        save_figure(fig, out / name)
+        files.append(name)
+    return files
 
 
 def self_convergence(study: Study, records: list[Record]) -> str:
@@ -169,13 +206,17 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
         extra_md = self_convergence(study, records) + extra_md
     write_table(out / "cases.csv", table)
     figures = list(figures or []) + sweep_plots(study, table, out)
+    if study.options.get("histories"):
+        figures += history_plots(study, records, out)
     failed = table[table.status != "ok"]
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(f"Models: {', '.join(study.models)}; discrepancies against `{study.reference}` "
              "(peak: | max|c_K| - max|c_R| | / max|c_R|; l2: ||c_K - c_R|| / ||c_R||; in per cent; "
              "tau1: the oscillating part tau1 - tau1_rigid). max_* in m, rad, N m; seconds: run time "
-             "of the case (0 if it came from the cache of an earlier run: see the cache).\n\n")
+             "of the case (0 if it came from the cache of an earlier run: see the cache)."
+             + (" residual_*: peak error after the stops (within the rest windows), peak_residual_*: its "
+                "discrepancy." if any(c.startswith("residual_") for c in table.columns) else "") + "\n\n")
     md.write(extra_md)
     md.write(markdown_table(percent(table), summary_columns(study, table)) + "\n\n")
     if not failed.empty:

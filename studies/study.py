@@ -23,13 +23,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planar3rrr.scenario import SCHEMA, Scenario, ScenarioError, merge_values, read_toml, scenario_from_dict
+from planar3rrr.scenario import (SCHEMA, Scenario, ScenarioError, merge_values, read_toml, resolve_files,
+                                 scenario_from_dict)
 from studies.models import MODELS
 
 STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "base", "sweep", "kind", "options"}
 # study kinds and the options each takes
 KINDS = {
-    "response": {"self_convergence"},
+    "response": {"self_convergence", "histories"},
     "frequencies": {"times", "count"},
     "inverse": {"tolerance", "max_iterations", "cutoff_ratio", "relaxation", "extension"},
 }
@@ -156,8 +157,34 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
     return study
 
 
+def _resolve_study_files(raw: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """A study whose relative `trajectory.file` values (base or sweep) are relative to `folder`."""
+    def absolute(v: Any) -> Any:
+        if isinstance(v, list):
+            return [absolute(x) for x in v]
+        return str((folder / v).resolve()) if isinstance(v, str) else v
+
+    out = dict(raw)
+    if isinstance(raw.get("base"), dict):
+        out["base"] = resolve_files(raw["base"], folder)
+    sweep = raw.get("sweep")
+    if isinstance(sweep, dict):
+        out["sweep"] = dict(sweep)
+        for form in ("grid", "zip"):
+            if isinstance(sweep.get(form), dict) and "trajectory.file" in sweep[form]:
+                out["sweep"][form] = {**sweep[form], "trajectory.file": absolute(sweep[form]["trajectory.file"])}
+        if isinstance(sweep.get("case"), list):
+            out["sweep"]["case"] = [
+                {**c, "values": {**c["values"], "trajectory.file": absolute(c["values"]["trajectory.file"])}}
+                if isinstance(c, dict) and isinstance(c.get("values"), dict) and "trajectory.file" in c["values"] else c
+                for c in sweep["case"]]
+    return out
+
+
 def load_study(path: str | Path) -> Study:
-    return study_from_dict(read_toml(path, "study", StudyError), default_name=Path(path).stem)
+    """Read a study file; a relative `trajectory.file` in it is relative to the study file."""
+    raw = read_toml(path, "study", StudyError)
+    return study_from_dict(_resolve_study_files(raw, Path(path).parent), default_name=Path(path).stem)
 
 
 DEFINITIONS = Path(__file__).parent / "definitions"
