@@ -26,6 +26,7 @@ MIN_SAMPLES = DEGREE + 1
 # A table starts at rest when the speed its first samples imply is below this fraction of its peak
 # speed (translation and rotation separately).
 REST_TOLERANCE = 1e-3
+ROUND_OFF_SPEED = 1e-9  # m/s or rad/s: a table at rest implies speeds of round-off size only
 
 
 def _error(message: str) -> Exception:
@@ -109,7 +110,7 @@ def _check_start_at_rest(path: Path, t: np.ndarray, pose: np.ndarray) -> None:
     v = free(fine, 1)
     for part, unit in ((slice(0, 2), "m/s"), (slice(2, 3), "rad/s")):
         peak = np.max(np.linalg.norm(v[:, part], axis=1))
-        if np.linalg.norm(v0[part]) > REST_TOLERANCE * peak:
+        if np.linalg.norm(v0[part]) > max(REST_TOLERANCE * peak, ROUND_OFF_SPEED):
             raise _error(
                 f"{path}: the table does not start at rest: its first samples imply a velocity "
                 f"(X', Y', phi') = ({v0[0]:.4g} m/s, {v0[1]:.4g} m/s, {v0[2]:.4g} rad/s) at t = 0 "
@@ -123,7 +124,7 @@ def read_pose_table(path: str | Path, duration: float | None = None) -> PoseTabl
     if not path.is_file():
         raise _error(f"trajectory.file: pose table not found: {path}")
     try:
-        table = pd.read_csv(path, dtype=str, skipinitialspace=True)
+        table = pd.read_csv(path, dtype=str, skipinitialspace=True, keep_default_na=False)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as err:
         raise _error(f"{path}: not a CSV table with columns {', '.join(COLUMNS)}: {err}") from None
     header = [str(c).strip() for c in table.columns]

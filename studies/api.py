@@ -1,0 +1,96 @@
+"""The Python API: what the command line does, as functions (re-exported by `import studies`).
+
+    import studies as fx
+    scenario = fx.load_scenario("my.toml")                     # or fx.paper_case()
+    scenario = scenario.with_values({"links.height": 0.004})   # a validated copy
+    ked = fx.run(scenario, "ked")                              # any model by name -> Response
+    frame = ked.to_frame()                                     # pandas: t, dx, dy, dphi, tau1..3
+    ref = fx.run(scenario, "exudyn-ancf")
+    fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
+    table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv
+
+Every function checks its input like the command line (a `ScenarioError` or `StudyError` names
+the key, file or instant) and runs the very code the commands run.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from planar3rrr.dynamics import simulate_rigid
+from planar3rrr.joint_motion import JointMotion, read_joint_motion
+from planar3rrr.response import Response, read_response
+from planar3rrr.scenario import Scenario, ScenarioError, load_scenario, paper_case, scenario_from_dict
+from planar3rrr.trajectory import nominal_pose, rest_windows
+from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
+from studies.models import MODELS, run_model
+from studies.runner import DEFAULT_CACHE
+from studies.study import Study, StudyError, load_study, study_from_dict
+
+
+def run(scenario: Scenario, model: str = "ked", joint_motion: JointMotion | str | Path | None = None) -> Response:
+    """Run a scenario on the named model (`models()`); like `flex3rrr run`. `joint_motion`: a
+    `JointMotion` or the path of a joint-motion CSV (t, theta1, theta2, theta3)."""
+    if isinstance(joint_motion, (str, Path)):
+        joint_motion = read_joint_motion(joint_motion)
+    if joint_motion is not None:
+        joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
+    return run_model(model, scenario, joint_motion)
+
+
+def models() -> list[str]:
+    """The model names `run` accepts."""
+    return list(MODELS)
+
+
+def compare(model: Response, reference: Response, scenario: Scenario) -> dict[str, float]:
+    """Discrepancies of `model` against `reference` on the same scenario: peak_<c> and l2_<c> of
+    dx, dy, dphi and the oscillating moments tau_i - tau_rigid_i (fractions, not per cent), and
+    peak_residual_<c> after the stops when the trajectory has any."""
+    rigid = simulate_rigid(scenario)
+    out = discrepancies(model, reference, rigid)
+    windows = rest_windows(scenario.trajectory)
+    out.update(residual_discrepancies(residual_vibration(model, windows), residual_vibration(reference, windows)))
+    return out
+
+
+def summary(response: Response, scenario: Scenario) -> dict[str, float]:
+    """max_<c> of every channel (the moments' oscillating part) and the residual vibration after
+    the stops (residual_<c>), as in a study's cases.csv."""
+    return {**amplitudes(response, simulate_rigid(scenario)),
+            **residual_vibration(response, rest_windows(scenario.trajectory))}
+
+
+def nominal(scenario: Scenario, t=None) -> pd.DataFrame:
+    """The nominal pose of P and its derivatives (default: at the output instants)."""
+    t = scenario.output_times() if t is None else t
+    pose, vel, acc = nominal_pose(scenario.trajectory, t)
+    columns: dict[str, Any] = {"t": t}
+    for prefix, values in (("", pose), ("d_", vel), ("dd_", acc)):
+        columns.update({prefix + name: values[:, i] for i, name in enumerate(("X", "Y", "phi"))})
+    return pd.DataFrame(columns)
+
+
+def run_study(study: Study | dict | str | Path, out: str | Path = "results", jobs: int = 2,
+              cache: str | Path = DEFAULT_CACHE, progress: bool = False) -> pd.DataFrame:
+    """Run a study (a file, a mapping as in a study file, or a `Study`) like `flex3rrr sweep`:
+    writes `out/<name>/` and returns its case table (cases.csv) as a DataFrame (empty for the
+    inverse study, whose files are described in `studies.inverse`)."""
+    from studies.sweep import sweep
+
+    if isinstance(study, dict):
+        study = study_from_dict(study)
+    elif not isinstance(study, Study):
+        study = load_study(study)
+    sweep(study, Path(out), jobs=jobs, cache=Path(cache), progress=progress)
+    cases = Path(out) / study.name / "cases.csv"
+    return pd.read_csv(cases) if cases.exists() else pd.DataFrame()
+
+
+__all__ = [
+    "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
+    "load_scenario", "load_study", "models", "nominal", "paper_case", "read_joint_motion", "read_response",
+    "run", "run_study", "scenario_from_dict", "study_from_dict", "summary",
+]
