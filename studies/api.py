@@ -9,7 +9,8 @@
     fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
     table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv
 
-Every function checks its input like the command line (a `ScenarioError` or `StudyError` names
+(`model_names`, not `models`: `studies.models` stays the model registry module.) Every function
+checks its input like the command line (a `ScenarioError` or `StudyError` names
 the key, file or instant) and runs the very code the commands run.
 """
 from __future__ import annotations
@@ -31,7 +32,7 @@ from studies.study import Study, StudyError, load_study, study_from_dict
 
 
 def run(scenario: Scenario, model: str = "ked", joint_motion: JointMotion | str | Path | None = None) -> Response:
-    """Run a scenario on the named model (`models()`); like `flex3rrr run`. `joint_motion`: a
+    """Run a scenario on the named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a
     `JointMotion` or the path of a joint-motion CSV (t, theta1, theta2, theta3)."""
     if isinstance(joint_motion, (str, Path)):
         joint_motion = read_joint_motion(joint_motion)
@@ -40,7 +41,7 @@ def run(scenario: Scenario, model: str = "ked", joint_motion: JointMotion | str 
     return run_model(model, scenario, joint_motion)
 
 
-def models() -> list[str]:
+def model_names() -> list[str]:
     """The model names `run` accepts."""
     return list(MODELS)
 
@@ -91,6 +92,6 @@ def run_study(study: Study | dict | str | Path, out: str | Path = "results", job
 
 __all__ = [
     "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
-    "load_scenario", "load_study", "models", "nominal", "paper_case", "read_joint_motion", "read_response",
+    "load_scenario", "load_study", "model_names", "nominal", "paper_case", "read_joint_motion", "read_response",
     "run", "run_study", "scenario_from_dict", "study_from_dict", "summary",
 ]
