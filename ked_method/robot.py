@@ -325,8 +325,10 @@ def modes_of(scenario: Scenario) -> int:
     return int(getattr(scenario.ked, "modes_per_link", DEFAULT_MODES))
 
 
-def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
-    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Natural frequencies (Hz, ascending) and modes of the robot frozen at the pose of time t,
+    motors locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
     from planar3rrr.kinematics import commanded_motion
 
     terms = terms_from_section(scenario.ked) if terms is None else terms
@@ -344,5 +346,10 @@ def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, ter
     M[model.z_columns, model.z_columns] += model.platform_mass
     # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
     count = min(count, model.size)
-    mu = sla.eigh(M, K, eigvals_only=True, subset_by_index=[model.size - count, model.size - 1])[::-1]
-    return 1.0 / np.sqrt(mu) / (2 * np.pi)
+    mu, X = sla.eigh(M, K, subset_by_index=[model.size - count, model.size - 1])
+    return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
+
+
+def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
+    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+    return natural_modes(scenario, t, count, terms)[0]

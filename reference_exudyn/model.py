@@ -3,7 +3,8 @@
 Owns the assembly of one `exudyn.MainSystem`: per chain an active and a passive link (ANCF cable,
 geometrically exact beam or rigid body), the motor joint at A_i, pin joints at the elbow B_i and at
 the platform joint C_i, lumped masses at the link ends, the rigid platform, optional gravity, and
-the sensors that the solver module reads (platform pose, motor torques, root angles).
+the sensors that the solver module reads (platform pose, motor torques, root angles, and on
+request the coordinates of every link node, for the deformed shapes).
 
 Every model starts undeformed at rest in the rigid configuration of a given instant; the motor
 joint is a `GenericJoint` (x, y and the z-rotation constrained) whose rotation offset is the drive
@@ -45,6 +46,7 @@ class Model:
     motor_joints: list = field(default_factory=list)
     platform_node: int = -1
     root_nodes: list = field(default_factory=list)  # first node (or body) of each active link
+    link_nodes: list = field(default_factory=list)  # per chain [active, passive]: the link's nodes, root to tip
     sensors: dict = field(default_factory=dict)
     keep_alive: list = field(default_factory=list)
     theta0: np.ndarray | None = None
@@ -196,11 +198,12 @@ def default_elements(scenario: Scenario, links: str) -> int:
 
 def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "ancf",
                 elements_per_link: int | None = None, drive: Any = None,
-                sensors: bool = True) -> Model:
+                sensors: bool = True, node_sensors: bool = False) -> Model:
     """Assemble the robot undeformed at rest in the rigid configuration `configuration` (its first
     instant). `drive`: per chain an (offset, offset_t) pair of GenericJoint offset functions (Python
     or symbolic), or a callable mbs -> that list (symbolic functions are recorded against the
-    system); None locks the motors."""
+    system); None locks the motors. node_sensors: also record the coordinates of every link node
+    (`Model.sensors["nodes"]`, per chain and link, displacements from the reference)."""
     n = default_elements(scenario, links) if elements_per_link is None else elements_per_link
     b = _Builder(scenario, links, n)
     if callable(drive):
@@ -221,6 +224,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
         model.keep_alive += [off, off_t]
         model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))
         model.root_nodes.append(active["root"])
+        model.link_nodes.append([active["nodes"], passive["nodes"]])
         root_elements.append(active["bodies"][0])
         b.pin(active["tip_pos"], passive["root_pos"])
         b.pin(passive["tip_pos"], p_markers[i])
@@ -247,5 +251,9 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
                                          outputVariableType=OVT.TorqueLocal, **store))
                 for e in root_elements
             ]
+    if node_sensors:
+        store = dict(storeInternal=True, writeToFile=False)
+        model.sensors["nodes"] = [[[b.mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=OVT.Coordinates, **store))
+                                    for nd in nodes] for nodes in chain] for chain in model.link_nodes]
     b.mbs.Assemble()
     return model

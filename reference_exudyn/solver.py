@@ -52,6 +52,8 @@ class RunResult:
     drive: str
     wall_time: float         # seconds spent in the time integration
     root_moment: np.ndarray | None = None  # (n,3) ANCF only: minus the bending moment at the root
+    # with node_sensors: per chain [active, passive] the absolute node coordinates (n, nodes, coords)
+    nodes: list | None = None
 
 
 # Rigid links are the check against the analytic rigid dynamics, solved to solver precision: without
@@ -148,12 +150,35 @@ def default_time_step(scenario: Scenario, links: str) -> float:
     return h / RIGID_STEP_DIVISOR if links == "rigid" else h
 
 
+class StepProgress:
+    """A pre-step function that advances a progress bar, after the drive's own pre-step function
+    (if any). Only installed when a bar is shown: a run without one has no extra callback."""
+
+    def __init__(self, bar: Any, inner: Any = None) -> None:
+        self.bar, self.inner = bar, inner
+
+    def __call__(self, mbs: Any, t: float) -> bool:
+        self.bar.update(1)
+        return True if self.inner is None else self.inner(mbs, t)
+
+
+def progress_bar(total: int, desc: str) -> Any:
+    """A tqdm bar on stderr, shown only on a terminal and only for a run of more than 2 s."""
+    import sys
+
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, delay=2.0, leave=False,
+                disable=not sys.stderr.isatty())
+
+
 def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, drive: str = "auto",
         time_step: float | None = None, elements_per_link: int | None = None,
-        end_time: float | None = None) -> RunResult:
+        end_time: float | None = None, node_sensors: bool = False, progress: bool = False) -> RunResult:
     """Simulate the robot driven along the commanded joint motion; histories on the integration grid.
 
-    Defaults: `default_time_step`, `default_elements`, the scenario's duration."""
+    Defaults: `default_time_step`, `default_elements`, the scenario's duration. node_sensors: also
+    return the link nodes' coordinates (`RunResult.nodes`); progress: a progress bar on a terminal."""
     h = default_time_step(scenario, links) if time_step is None else float(time_step)
     if elements_per_link is None:
         elements_per_link = default_elements(scenario, links)
@@ -167,13 +192,22 @@ def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, dr
         return funcs
 
     model = build_model(scenario, start, links=links, elements_per_link=elements_per_link,
-                        drive=drive_factory)
+                        drive=drive_factory, node_sensors=node_sensors)
+    pre_step = None
     if holder["table"] is not None:
-        step_drive = StepDrive(holder["table"], model.motor_joints)
-        model.keep_alive.append(step_drive)
-        model.mbs.SetPreStepUserFunction(step_drive)
+        pre_step = StepDrive(holder["table"], model.motor_joints)
     settings = simulation_settings(scenario, h, T, links)
-    wall = solve_dynamic(model, settings)
+    bar = progress_bar(settings.timeIntegration.numberOfSteps, f"exudyn-{links}") if progress else None
+    if bar is not None and not bar.disable:
+        pre_step = StepProgress(bar, pre_step)
+    if pre_step is not None:
+        model.keep_alive.append(pre_step)
+        model.mbs.SetPreStepUserFunction(pre_step)
+    try:
+        wall = solve_dynamic(model, settings)
+    finally:
+        if bar is not None:
+            bar.close()
     return _collect(model, h, holder["drive"], wall)
 
 
@@ -201,18 +235,26 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
     if "root_moment" in model.sensors:
         # the element's internal bending moment at x = 0; the motor balances it with the opposite sign
         root_moment = np.column_stack([-mbs.GetSensorStoredData(s)[:, -1] for s in model.sensors["root_moment"]])
+    nodes = None
+    if "nodes" in model.sensors:  # sensors give displacements from the reference coordinates
+        nodes = [[np.stack([mbs.GetSensorStoredData(s)[:, 1:] + mbs.GetNodeParameter(nd, "referenceCoordinates")
+                            for s, nd in zip(sensors, link_nodes)], axis=1)
+                  for sensors, link_nodes in zip(chain, chain_nodes)]
+                 for chain, chain_nodes in zip(model.sensors["nodes"], model.link_nodes)]
     return RunResult(t=t, pose=pose, tau=tau, root_angle=np.column_stack(roots), time_step=h,
                      elements_per_link=model.elements_per_link, links=model.links, drive=drive,
-                     wall_time=wall, root_moment=root_moment)
+                     wall_time=wall, root_moment=root_moment, nodes=nodes)
 
 
-def resample(run_result: RunResult, t_out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Pose and moments at the output instants: the samples themselves where the output grid lies on
-    the integration grid (the usual case), a cubic spline through the samples otherwise (a step
-    larger than the output step keeps fourth-order accuracy between steps)."""
+def resample(run_result: RunResult, t_out: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Pose and moments (or the given histories, time first) at the output instants: the samples
+    themselves where the output grid lies on the integration grid (the usual case), a cubic spline
+    through the samples otherwise (a step larger than the output step keeps fourth-order accuracy
+    between steps)."""
     from scipy.interpolate import CubicSpline
 
     t = run_result.t
+    series = series or (run_result.pose, run_result.tau)
     if t_out[-1] > t[-1] + 1e-9 * max(1.0, t[-1]):
         raise SolverError(f"results end at t = {t[-1]:.6g} s, before the last output instant {t_out[-1]:.6g} s",
                           time_reached=float(t[-1]))
@@ -220,8 +262,8 @@ def resample(run_result: RunResult, t_out: np.ndarray) -> tuple[np.ndarray, np.n
     on_grid = (np.all(np.abs(k * run_result.time_step - t_out) < 1e-9 * run_result.time_step)
                and k[-1] < len(t) and np.allclose(t[k], t_out, rtol=0, atol=1e-9 * run_result.time_step))
     if on_grid:
-        return run_result.pose[k], run_result.tau[k]
-    return CubicSpline(t, run_result.pose)(t_out), CubicSpline(t, run_result.tau)(t_out)
+        return tuple(x[k] for x in series)
+    return tuple(CubicSpline(t, x)(t_out) for x in series)
 
 
 def simulate(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", **options: Any) -> Response:

@@ -1,7 +1,11 @@
 """The models a run can use, by name, and the one function that runs a scenario on any of them.
 
-Each model is a function `simulate(scenario, joint_motion) -> Response`. The models are imported
-only when asked for, so a rigid run needs neither Exudyn nor the KED package loaded.
+Each model is a function `simulate(scenario, joint_motion, progress=False) -> Response`
+(`progress`: a progress bar on a terminal for a long run, where the model has one), and gives
+its deformed shape by `shapes(scenario, joint_motion, points_per_link, progress) -> LinkShapes`
+and, if its links are flexible, its mode shapes by `mode_shapes(scenario, t, count) ->
+ModeShapes`. The models are imported only when asked for, so a rigid run needs neither Exudyn
+nor the KED package loaded.
 """
 from __future__ import annotations
 
@@ -10,30 +14,74 @@ from typing import Callable
 from planar3rrr.joint_motion import JointMotion
 from planar3rrr.response import Response
 from planar3rrr.scenario import Scenario
+from planar3rrr.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes
 
 
-def _rigid(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
     from planar3rrr.dynamics import simulate_rigid
 
     return simulate_rigid(scenario, joint_motion)
 
 
-def _ked(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _ked(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
+    # no progress bar: a KED run takes well under the few seconds that would call for one
     import ked_method
 
     return ked_method.simulate(scenario, joint_motion)
 
 
-def _exudyn(links: str) -> Callable[[Scenario, JointMotion | None], Response]:
-    def simulate(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _exudyn(links: str) -> Callable[..., Response]:
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
         import reference_exudyn
 
-        return reference_exudyn.simulate(scenario, joint_motion, links=links)
+        return reference_exudyn.simulate(scenario, joint_motion, links=links, progress=progress)
 
     return simulate
 
 
-MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
+def _rigid_shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+                  progress: bool = False) -> LinkShapes:
+    from planar3rrr.shapes import rigid_shapes
+
+    return rigid_shapes(scenario, joint_motion, points_per_link)
+
+
+def _ked_shapes(order: int) -> Callable[..., LinkShapes]:
+    def shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+               progress: bool = False) -> LinkShapes:
+        from ked_method.shapes import deformed_shapes
+
+        return deformed_shapes(scenario, joint_motion, points_per_link, order=order)
+
+    return shapes
+
+
+def _exudyn_shapes(links: str) -> Callable[..., LinkShapes]:
+    def shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+               progress: bool = False) -> LinkShapes:
+        from reference_exudyn.shapes import deformed_shapes
+
+        return deformed_shapes(scenario, joint_motion, links, points_per_link, progress=progress)
+
+    return shapes
+
+
+def _ked_modes(scenario: Scenario, t: float, count: int) -> ModeShapes:
+    from ked_method.shapes import mode_shapes
+
+    return mode_shapes(scenario, t, count)
+
+
+def _exudyn_modes(links: str) -> Callable[[Scenario, float, int], ModeShapes]:
+    def modes(scenario: Scenario, t: float, count: int) -> ModeShapes:
+        from reference_exudyn.shapes import mode_shapes
+
+        return mode_shapes(scenario, t, links, count)
+
+    return modes
+
+
+MODELS: dict[str, Callable[..., Response]] = {
     "ked": _ked,
     "exudyn-ancf": _exudyn("ancf"),
     "exudyn-ge": _exudyn("ge"),
@@ -41,6 +89,23 @@ MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
     "rigid": _rigid,
 }
 
+
+# The deformed shape of each model at the output instants (KED by the order of the method: a
+# second-order `ked2` maps to _ked_shapes(2)).
+SHAPES: dict[str, Callable[..., LinkShapes]] = {
+    "ked": _ked_shapes(1),
+    "exudyn-ancf": _exudyn_shapes("ancf"),
+    "exudyn-ge": _exudyn_shapes("ge"),
+    "exudyn-rigid": _exudyn_shapes("rigid"),
+    "rigid": _rigid_shapes,
+}
+
+# Mode shapes of the locked robot, for the models with flexible links.
+MODE_SHAPES: dict[str, Callable[[Scenario, float, int], ModeShapes]] = {
+    "ked": _ked_modes,
+    "exudyn-ancf": _exudyn_modes("ancf"),
+    "exudyn-ge": _exudyn_modes("ge"),
+}
 
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
 FLEXIBLE_MODELS = ["ked", "exudyn-ancf", "exudyn-ge"]
@@ -85,7 +150,23 @@ def check_model(name: str) -> None:
         raise ValueError(f"unknown model '{name}'; known: {', '.join(MODELS)}")
 
 
-def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None) -> Response:
-    """Run one scenario on the named model."""
+def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
+              progress: bool = False) -> Response:
+    """Run one scenario on the named model (progress: a progress bar on a terminal, if it has one)."""
     check_model(name)
-    return MODELS[name](scenario, joint_motion)
+    return MODELS[name](scenario, joint_motion, progress=progress)
+
+
+def deformed_shapes(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
+                    points_per_link: int = DEFAULT_POINTS, progress: bool = False) -> LinkShapes:
+    """The named model's centre lines and platform pose at the scenario's output instants."""
+    check_model(name)
+    return SHAPES[name](scenario, joint_motion, points_per_link, progress=progress)
+
+
+def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShapes:
+    """The named model's first `count` mode shapes with the motors locked at the pose of time t."""
+    check_model(name)
+    if name not in MODE_SHAPES:
+        raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
+    return MODE_SHAPES[name](scenario, t, count)
