@@ -89,7 +89,8 @@ def save_figure(fig, path: Path) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
     os.close(fd)
     try:
-        fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
+        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,352 @@
+"""Pictures of the robot: the robot figure, the animation of the deformed robot, mode-shape
+figures and the link-deflection plot.
+
+All take the models' shapes in the shared form of `planar3rrr.shapes` (centre lines in global
+coordinates), so one drawing serves every model. Deformations are magnified linearly: a point
+drawn at nominal + scale (actual - nominal), the platform too (through its magnified vertices),
+with the scale written in the picture. Every file is written atomically, with no metadata that
+changes from run to run (matplotlib's Software key, dates).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from planar3rrr.kinematics import RigidMotion, commanded_motion, platform_vertices
+from planar3rrr.scenario import Scenario
+from planar3rrr.shapes import ACTIVE, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
+from studies.report import pyplot, save_figure
+
+COLOURS = ["C0", "C3", "C2", "C1", "C4"]
+NOMINAL = "0.72"  # grey of the nominal (rigid) robot
+ANIMATION_DPI = 64
+
+
+def animation_formats() -> list[str]:
+    """Output suffixes an animation can be written as here: GIF always, MP4 only with ffmpeg."""
+    import shutil
+
+    return [".gif"] + ([".mp4"] if shutil.which("ffmpeg") else [])
+
+
+class FrameSink:
+    """Collects rendered RGBA frames and writes them atomically as a GIF (pillow) or an MP4
+    (ffmpeg, through a pipe); GIF frames are kept as 8-bit palette images (one byte per pixel)."""
+
+    def __init__(self, path: Path, fps: float, size: tuple[int, int]) -> None:
+        import subprocess
+
+        self.path, self.fps, self.frames = Path(path), float(fps), []
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=self.path.suffix)
+        os.close(fd)
+        self.proc = None
+        if self.path.suffix == ".mp4":
+            w, h = size
+            self.proc = subprocess.Popen(
+                ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgba", "-s", f"{w}x{h}",
+                 "-r", f"{self.fps:g}", "-i", "-", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-pix_fmt", "yuv420p",
+                 "-fflags", "+bitexact", self.tmp], stdin=subprocess.PIPE)
+
+    def add(self, rgba: np.ndarray) -> None:
+        from PIL import Image
+
+        if self.proc is not None:
+            self.proc.stdin.write(np.ascontiguousarray(rgba).tobytes())
+        else:
+            self.frames.append(Image.fromarray(np.ascontiguousarray(rgba[..., :3])).convert(
+                "P", palette=Image.Palette.ADAPTIVE))
+
+    def close(self) -> None:
+        """Write the file (a rename of the finished temporary file)."""
+        if self.proc is not None:
+            self.proc.stdin.close()
+            if self.proc.wait() != 0:
+                raise RuntimeError(f"ffmpeg failed writing {self.path}")
+        else:
+            self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
+                                duration=round(1000.0 / self.fps), loop=0, optimize=False)
+        os.replace(self.tmp, self.path)
+
+    def discard(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        Path(self.tmp).unlink(missing_ok=True)
+
+
+def magnified(nominal: np.ndarray, actual: np.ndarray, scale: float) -> np.ndarray:
+    """nominal + scale (actual - nominal)."""
+    return nominal + scale * (actual - nominal)
+
+
+def draw_links(ax, points: np.ndarray, colour: str, lw: float = 2.0, label: str | None = None, **kw) -> list:
+    """The six centre lines (3, 2, p, 2) as lines; returns the line artists."""
+    lines = []
+    for i in range(3):
+        for k in (ACTIVE, PASSIVE):
+            (line,) = ax.plot(points[i, k, :, 0], points[i, k, :, 1], color=colour, lw=lw,
+                              label=label if (i, k) == (0, ACTIVE) else None, solid_capstyle="round", **kw)
+            lines.append(line)
+    return lines
+
+
+def draw_platform(ax, vertices: np.ndarray, colour: str, alpha: float = 0.35, **kw):
+    """The platform triangle through its three joints (3, 2)."""
+    from matplotlib.patches import Polygon
+
+    patch = Polygon(vertices, closed=True, facecolor=colour, edgecolor=colour, alpha=alpha, **kw)
+    ax.add_patch(patch)
+    return patch
+
+
+def draw_bases(ax, bases: np.ndarray, size: float) -> None:
+    """Ground symbols under the base hinges A_i."""
+    for x, y in bases:
+        ax.fill([x - size, x + size, x], [y - 1.4 * size, y - 1.4 * size, y], color="0.35", zorder=1)
+        ax.plot([x - 1.6 * size, x + 1.6 * size], [y - 1.4 * size] * 2, color="0.2", lw=1.5)
+
+
+def nominal_path(scenario: Scenario) -> np.ndarray:
+    """The nominal path of P over the run (n, 2)."""
+    from planar3rrr.trajectory import nominal_pose
+
+    return nominal_pose(scenario.trajectory, scenario.output_times())[0][:, :2]
+
+
+def workspace_limits(scenario: Scenario, motion: RigidMotion, margin: float) -> tuple[tuple, tuple]:
+    pts = np.concatenate([np.broadcast_to(motion.base, motion.elbow.shape).reshape(-1, 2),
+                          motion.elbow.reshape(-1, 2), motion.vertex.reshape(-1, 2)])
+    lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
+    return (lo[0], hi[0]), (lo[1], hi[1])
+
+
+def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
+    """The robot at the pose of time t: bases, links, platform, numbered joints, the trajectory of
+    P and the dimensions of the scenario."""
+    plt = pyplot()
+    r = scenario.robot
+    motion = commanded_motion(scenario, np.array([float(t)]))
+    points = straight_links(motion, r)[0]
+    fig, ax = plt.subplots(figsize=(7.5, 5.6))
+    draw_bases(ax, r.base_joints, 0.012)
+    draw_links(ax, points, "C0", lw=3.0)
+    draw_platform(ax, motion.vertex[0], "C1", alpha=0.45)
+    track = nominal_path(scenario)
+    ax.plot(track[:, 0], track[:, 1], ":", color="C3", lw=1.5, label="trajectory of P")
+    P = motion.pose[0, :2]
+    ax.plot(*P, "+", color="k", ms=8)
+    ax.annotate("P", P, xytext=(2, -11), textcoords="offset points", fontsize=9)
+    for i in range(3):
+        A, B, C = r.base_joints[i], motion.elbow[0, i], motion.vertex[0, i]
+        for X, name, off in ((A, "A", (-14, 6)), (B, "B", (5, 5)), (C, "C", (5, -2))):
+            ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
+            ax.annotate(f"{name}{i + 1}", X, xytext=off, textcoords="offset points", fontsize=9)
+        ax.annotate(f"({A[0]:g}, {A[1]:g})", A, xytext=(-20, -26), textcoords="offset points", fontsize=7, color="0.3")
+    for (X, Y), text in (((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {r.active_length:g} m"),
+                         ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {r.passive_length:g} m")):
+        d = (Y - X) / np.linalg.norm(Y - X)
+        ax.annotate(text, 0.5 * (X + Y) + 0.012 * np.array([-d[1], d[0]]), fontsize=8, color="C0",
+                    rotation=np.degrees(np.arctan2(d[1], d[0])), rotation_mode="anchor", ha="center")
+    tr = scenario.trajectory
+    if tr.kind == "circle":  # its radius, from the centre to the start
+        centre = np.array([tr.start[0] - tr.radius, tr.start[1]])
+        ax.plot(*np.column_stack([centre, tr.start]), color="C3", lw=0.8)
+        ax.annotate(f"r = {tr.radius * 1e3:g} mm", centre, xytext=(-58, -3), textcoords="offset points",
+                    fontsize=7, color="C3")
+    C = motion.vertex[0]
+    ax.annotate(f"a = {r.platform_side * 1e3:g} mm", 0.5 * (C[1] + C[2]), xytext=(6, 8), textcoords="offset points",
+                fontsize=7, color="C1")
+    tr = scenario.trajectory
+    lines = [f"links {scenario.links.width * 1e3:g} x {scenario.links.height * 1e3:g} mm steel-like "
+             f"(E = {scenario.links.youngs_modulus:.3g} Pa, rho = {scenario.links.density:g} kg/m3)",
+             f"platform: side a = {r.platform_side * 1e3:g} mm, m = {r.platform_mass:g} kg; "
+             f"vertices at {', '.join(f'{g:g}' for g in r.platform_vertex_angles_deg)} deg",
+             f"lumped mass {r.lumped_mass:g} kg per link end; elbow branches {list(r.elbow_branches)}"]
+    if tr.kind == "circle":
+        lines.append(f"trajectory: circle r = {tr.radius * 1e3:g} mm from ({tr.start[0]:g}, {tr.start[1]:g}) m, "
+                     f"{tr.frequency:g} Hz, ramp {tr.ramp_time:g} s, phi amplitude {tr.orientation_amplitude:g} rad")
+    else:
+        lines.append(f"trajectory: {tr.kind}, {tr.duration:g} s")
+    ax.text(0.01, 0.99, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=7.5,
+            bbox=dict(facecolor="w", edgecolor="0.8", alpha=0.9))
+    (xl, yl) = workspace_limits(scenario, motion, 0.04)
+    ax.set_xlim(xl)
+    ax.set_ylim(yl[0], yl[1] + 0.06)  # room for the legend of dimensions
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"The planar 3-RRR robot at t = {t:g} s (bases A, elbows B, platform joints C)")
+    ax.grid(True, alpha=0.25)
+    save_figure(fig, path)
+
+
+def frame_indices(scenario: Scenario, frame_step: float) -> np.ndarray:
+    """Indices of the output instants that are frames: every frame_step from 0 to the duration.
+    Refuses a frame step that is not a positive whole multiple of the output step."""
+    h = scenario.discretization.output_step
+    ratio = frame_step / h
+    if not frame_step > 0 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or round(ratio) < 1:
+        raise ValueError(f"--frame-step {frame_step} s must be a positive whole multiple of "
+                         f"discretization.output_step = {h} s")
+    return np.arange(0, len(scenario.output_times()), int(round(ratio)))
+
+
+def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale: float = 20.0,
+            fps: float = 25.0, frame_step: float = 0.02, progress: bool = False,
+            joint_motion=None) -> int:
+    """Animation of the deformed robot (one frame per instant, every frame_step); returns the number
+    of frames. Links drawn as their centre lines with the deformation magnified by `scale`, the
+    nominal rigid robot in grey beneath, a trace of the platform error below. The still parts are
+    drawn once and each frame redraws only the moving ones (blitting)."""
+    from tqdm import tqdm
+
+    path = Path(path)
+    if path.suffix not in animation_formats():
+        raise ValueError(f"--out {path}: the animation is written as {' or '.join(animation_formats())} here"
+                         + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, not installed)"))
+    frames = frame_indices(scenario, frame_step)
+    plt = pyplot()
+    first = next(iter(shapes.values()))
+    t = first.t
+    motion = commanded_motion(scenario, t, joint_motion)
+    nominal = straight_links(motion, scenario.robot)
+    drawn_points = {}
+    for name, sh in shapes.items():
+        if len(sh.t) != len(t) or not np.allclose(sh.t, t):
+            raise ValueError(f"shapes of '{name}' are not at the output instants of the others")
+        drawn_points[name] = magnified(nominal, sh.points, scale)
+    fig = plt.figure(figsize=(6.0, 6.2), dpi=ANIMATION_DPI)
+    grid = fig.add_gridspec(2, 1, height_ratios=[3.2, 1.0], hspace=0.28)
+    ax, trace = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
+    everything = np.concatenate([nominal.reshape(-1, 2)] + [p[frames].reshape(-1, 2) for p in drawn_points.values()])
+    lo, hi = everything.min(axis=0) - 0.02, everything.max(axis=0) + 0.02
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.tick_params(labelsize=7)
+    draw_bases(ax, scenario.robot.base_joints, 0.01)
+    track = nominal_path(scenario)
+    ax.plot(track[:, 0], track[:, 1], ":", color="0.5", lw=1.0)
+    moving = draw_links(ax, nominal[0], NOMINAL, lw=3.5, label="nominal (rigid)")
+    grey_platform = draw_platform(ax, motion.vertex[0], NOMINAL, alpha=0.5)
+    moving.append(grey_platform)
+    drawn = {}
+    for j, ((name, sh), colour) in enumerate(zip(shapes.items(), COLOURS)):
+        lines = draw_links(ax, nominal[0], colour, lw=2.4 if j == 0 else 1.3, label=name)
+        patch = draw_platform(ax, motion.vertex[0], colour, alpha=0.3)
+        drawn[name] = (lines, patch, magnified(motion.vertex, platform_vertices(scenario.robot, sh.pose)[0], scale))
+        moving += lines + [patch]
+        for channel, style in ((0, "-"), (1, "--")):
+            trace.plot(t, 1e3 * sh.errors[:, channel], style, color=colour, lw=1.0,
+                       label=f"{name} d{'xy'[channel]}")
+    ax.legend(loc="lower left", fontsize=7)
+    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
+    ax.text(0.98, 0.97, f"deformation x {scale:g}", transform=ax.transAxes, va="top", ha="right", fontsize=9)
+    cursor = trace.axvline(0.0, color="k", lw=0.8)
+    moving += [clock, cursor]
+    trace.set_xlabel("t [s]", fontsize=8)
+    trace.set_ylabel("platform error [mm]", fontsize=8)
+    trace.tick_params(labelsize=7)
+    trace.grid(True, alpha=0.3)
+    trace.legend(fontsize=6, ncol=2, loc="lower left")
+    for artist in moving:
+        artist.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    sink = FrameSink(path, fps, canvas.get_width_height())
+    bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
+               disable=not (progress and sys.stderr.isatty()), leave=False)
+    try:
+        for n in bar:
+            canvas.restore_region(background)
+            for line, pts in zip(moving[:6], nominal[n].reshape(6, -1, 2)):  # the grey links
+                line.set_data(pts[:, 0], pts[:, 1])
+            grey_platform.set_xy(motion.vertex[n])
+            for name, (lines, patch, vertices) in drawn.items():
+                for line, p in zip(lines, drawn_points[name][n].reshape(6, -1, 2)):
+                    line.set_data(p[:, 0], p[:, 1])
+                patch.set_xy(vertices[n])
+            clock.set_text(f"t = {t[n]:.3f} s")
+            cursor.set_xdata([t[n], t[n]])
+            for artist in moving:
+                artist.axes.draw_artist(artist)
+            sink.add(np.asarray(canvas.buffer_rgba()))
+        sink.close()
+    except BaseException:
+        sink.discard()
+        raise
+    finally:
+        plt.close(fig)
+    return len(frames)
+
+
+def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float = 0.02,
+                 prefix: str = "mode") -> list[str]:
+    """One figure per mode: the locked robot in grey and each model's mode shape, its largest link
+    displacement drawn as `magnification` metres. Returns the file names written."""
+    plt = pyplot()
+    first = next(iter(modes.values()))
+    count = min(len(m.frequencies) for m in modes.values())
+    files = []
+    for k in range(count):
+        fig, ax = plt.subplots(figsize=(6.0, 4.8))
+        draw_links(ax, first.nominal, NOMINAL, lw=3.5, label="locked robot")
+        reference = first.displacement[k]
+        parts = []
+        for (name, m), colour in zip(modes.items(), COLOURS):
+            d = m.displacement[k]
+            sign = 1.0 if np.sum(d * reference) >= 0 else -1.0  # an eigenvector's sign is arbitrary
+            draw_links(ax, m.nominal + magnification * sign * d, colour, lw=1.6, label=name)
+            parts.append(f"{name} {m.frequencies[k]:.4g} Hz")
+        pts = first.nominal.reshape(-1, 2)
+        lo, hi = pts.min(axis=0) - 2 * magnification, pts.max(axis=0) + 2 * magnification
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_aspect("equal")
+        ax.grid(True, alpha=0.25)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.legend(fontsize=7, loc="lower left")
+        ax.set_title(f"Mode {k + 1}: {', '.join(parts)}\n(largest link displacement drawn "
+                     f"{1e3 * magnification:g} mm)", fontsize=9)
+        name = f"{prefix}_{k + 1}.png"
+        save_figure(fig, out / name)
+        files.append(name)
+    return files
+
+
+def link_deflections(scenario: Scenario, shapes: dict[str, LinkShapes], joint_motion=None) -> dict[str, np.ndarray]:
+    """Per model the tip deflection of each link relative to its nominal chord (n, 3, 2), m."""
+    out = {}
+    for name, sh in shapes.items():
+        motion = commanded_motion(scenario, sh.t, joint_motion)
+        out[name] = tip_deflection(sh.points, motion, scenario.robot)
+    return out
+
+
+def deflection_figure(t: np.ndarray, deflections: dict[str, np.ndarray], path: Path,
+                      styles: dict[str, str] | None = None) -> None:
+    """Tip deflection of each link against time, one panel per link, the models overlaid."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.2), sharex=True)
+    for k, row in zip((ACTIVE, PASSIVE), axes):
+        for i, ax in enumerate(row):
+            for name, w in deflections.items():
+                ax.plot(t, 1e3 * w[:, i, k], (styles or {}).get(name, "-"), lw=1.1, label=name)
+            ax.set_title(f"chain {i + 1}, {'active' if k == ACTIVE else 'passive'} link", fontsize=9)
+            ax.grid(True, alpha=0.3)
+            if i == 0:
+                ax.set_ylabel("tip deflection [mm]")
+            if k == PASSIVE:
+                ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Tip deflection of each link relative to its nominal chord: v(L) - v(0) in the link frame")
+    fig.tight_layout()
+    save_figure(fig, path)
