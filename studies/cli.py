@@ -1,6 +1,8 @@
 """The command line `flex3rrr` (also `python -m studies`): run a scenario on a model.
 
     flex3rrr run SCENARIO.toml --model MODEL --out DIR [--joint-motion FILE.csv]  -> DIR/response.csv
+    flex3rrr animate SCENARIO.toml --model MODEL [--model MODEL2] --out robot.gif  -> the deformed robot
+    flex3rrr modes SCENARIO.toml --model ked|exudyn-ancf --out DIR  -> frequencies and mode shapes
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
 non-zero and writes no file.
@@ -18,12 +20,26 @@ from studies.runner import DEFAULT_CACHE
 from studies.study import StudyError
 
 
+class OptionError(ValueError):
+    """A command-line option with a value the command cannot use (exit code 2)."""
+
+
+def _progress() -> bool:
+    """Progress bars only on a terminal."""
+    return sys.stderr.isatty()
+
+
+def _locked_time(scenario, t: float) -> None:
+    if not 0.0 <= t <= scenario.trajectory.duration:
+        raise ScenarioError(f"--time {t} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+
+
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
-    response = run_model(args.model, scenario, joint_motion)
+    response = run_model(args.model, scenario, joint_motion, progress=_progress())
     out = Path(args.out) / "response.csv"
     response.write_csv(out)
     print(f"wrote {out}")
@@ -44,12 +60,61 @@ def _frequencies(args: argparse.Namespace) -> int:
     from studies.models import natural_frequencies
 
     scenario = load_scenario(args.scenario)
-    if not 0.0 <= args.time <= scenario.trajectory.duration:
-        raise ScenarioError(f"--time {args.time} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+    _locked_time(scenario, args.time)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
         print(f"{k:3d}  {f:12.4f}")
+    return 0
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from studies.models import deformed_shapes
+    from studies.pictures import animate, animation_formats, frame_indices
+
+    scenario = load_scenario(args.scenario)
+    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    if joint_motion is not None:
+        joint_motion.evaluate(scenario.output_times())
+    out = Path(args.out)
+    if len(args.model) > 2:
+        raise OptionError(f"--model given {len(args.model)} times: at most two models are overlaid")
+    if len(set(args.model)) < len(args.model):
+        raise OptionError(f"--model {args.model[0]} given twice")
+    if out.suffix not in animation_formats():
+        raise OptionError(f"--out {out}: write the animation as {' or '.join(animation_formats())}"
+                          + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, which is not installed)"))
+    if not args.scale > 0 or not args.fps > 0:
+        raise OptionError(f"--scale ({args.scale}) and --fps ({args.fps}) must be positive")
+    try:
+        frame_indices(scenario, args.frame_step)
+    except ValueError as err:
+        raise OptionError(str(err)) from None
+    shapes = {m: deformed_shapes(m, scenario, joint_motion, progress=_progress()) for m in args.model}
+    frames = animate(scenario, shapes, out, scale=args.scale, fps=args.fps, frame_step=args.frame_step,
+                     progress=_progress(), joint_motion=joint_motion)
+    print(f"wrote {out} ({frames} frames, deformation x {args.scale:g})")
+    return 0
+
+
+def _modes(args: argparse.Namespace) -> int:
+    from planar3rrr.response import write_table
+    from studies.models import mode_shapes
+    from studies.pictures import mode_figures
+    from studies.runner import frequency_table
+
+    scenario = load_scenario(args.scenario)
+    _locked_time(scenario, args.time)
+    if args.count < 1:
+        raise OptionError(f"--count {args.count} must be at least 1")
+    modes = mode_shapes(args.model, scenario, args.time, args.count)
+    out = Path(args.out)
+    write_table(out / "modes.csv", frequency_table(modes.frequencies))
+    figures = mode_figures({args.model: modes}, out)
+    print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
+    for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
+        print(f"{k:3d}  {f:12.4f}  {out / name}")
+    print(f"wrote {out / 'modes.csv'}")
     return 0
 
 
@@ -111,6 +176,24 @@ def build_parser() -> argparse.ArgumentParser:
     fr.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
     fr.add_argument("--count", type=int, default=6, help="how many (default 6)")
     fr.set_defaults(func=_frequencies)
+    an = sub.add_parser("animate", help="animation of the deformed robot (GIF; MP4 if ffmpeg is installed)")
+    an.add_argument("scenario", help="scenario TOML file")
+    an.add_argument("--model", required=True, action="append", choices=list(MODELS),
+                    help="model to draw; give it twice to overlay two models")
+    an.add_argument("--out", required=True, help="output file, .gif (or .mp4 with ffmpeg)")
+    an.add_argument("--scale", type=float, default=20.0, help="magnification of the deformation (default 20)")
+    an.add_argument("--fps", type=float, default=25.0, help="frames per second of the file (default 25)")
+    an.add_argument("--frame-step", type=float, default=0.02,
+                    help="simulated time between frames, a multiple of the output step (default 0.02 s)")
+    an.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
+    an.set_defaults(func=_animate)
+    mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, motors locked")
+    mo.add_argument("scenario", help="scenario TOML file")
+    mo.add_argument("--model", default="exudyn-ancf", choices=["ked", "exudyn-ancf", "exudyn-ge"])
+    mo.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
+    mo.add_argument("--count", type=int, default=6, help="how many (default 6)")
+    mo.add_argument("--out", required=True, help="output folder: modes.csv and mode_<k>.png")
+    mo.set_defaults(func=_modes)
     inv = sub.add_parser("inverse", help="modified driving force method: corrected joint motion -> DIR/")
     inv.add_argument("scenario", help="scenario TOML file")
     inv.add_argument("--out", required=True, help="output folder")
@@ -146,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, StudyError) as err:
+    except (ScenarioError, StudyError, OptionError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)

@@ -1,6 +1,8 @@
 """The paper reproduction (the README's main job): the paper case and the small-amplitude case on
 every model, the figures like the paper's Figs. 6-9, and the discrepancy table with the paper's
-reported figures beside ours, written to results/paper/ and results/small_amplitude/."""
+reported figures beside ours, written to results/paper/ and results/small_amplitude/; for the
+paper case also the robot figure (`robot.png`), the animation of the deformed robot, KED and the
+reference overlaid (`robot.gif`), and the tip deflections of the links (`deflection.png`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -9,6 +11,10 @@ from planar3rrr.response import ERRORS, Response
 from studies.report import CHANNEL_UNITS, case_table, markdown_table, pyplot, save_figure, write_index, write_study
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study
+
+ANIMATED = ["ked", "exudyn-ancf"]       # overlaid in robot.gif
+DEFLECTED = ["ked", "exudyn-ancf", "exudyn-ge"]  # in deflection.png
+FRAME_STEP = 0.02  # s between frames of robot.gif (76 frames for the paper case)
 
 # What the paper reports for its case (section 4); ours need not equal them (README, assumptions).
 PAPER_FIGURES = {
@@ -82,6 +88,38 @@ def paper_comparison(table) -> str:
             "errors of the same orders of magnitude, not the same values.\n\n")
 
 
+def robot_pictures(study: Study, out: Path, reference: str = "exudyn-ancf") -> tuple[list[str], str]:
+    """robot.png, robot.gif and deflection.png of the study's first case; returns the file names
+    and a Markdown table of the peak tip deflections."""
+    import numpy as np
+    import pandas as pd
+
+    from studies.models import deformed_shapes
+    from studies.pictures import animate, deflection_figure, link_deflections, robot_figure
+
+    scenario = study.scenario(study.cases[0])
+    robot_figure(scenario, out / "robot.png")
+    shapes = {m: deformed_shapes(m, scenario) for m in dict.fromkeys(ANIMATED + DEFLECTED)}
+    animate(scenario, {m: shapes[m] for m in ANIMATED}, out / "robot.gif", frame_step=FRAME_STEP)
+    deflections = link_deflections(scenario, {m: shapes[m] for m in DEFLECTED})
+    deflection_figure(shapes[DEFLECTED[0]].t, deflections, out / "deflection.png", STYLES)
+    peaks = {m: np.max(np.abs(w), axis=0) for m, w in deflections.items()}  # (3, 2) per model
+    rows = []
+    for i in range(3):
+        for k, kind in enumerate(("active", "passive")):
+            row = {"link": f"chain {i + 1} {kind}", **{f"{m} [mm]": 1e3 * peaks[m][i, k] for m in DEFLECTED}}
+            for m in DEFLECTED:
+                if m != reference:
+                    row[f"peak {m} vs {reference} [%]"] = 100 * abs(peaks[m][i, k] - peaks[reference][i, k]) / peaks[reference][i, k]
+            rows.append(row)
+    frame = pd.DataFrame(rows)
+    md = ("## Link deflections\n\nLargest tip deflection of each link relative to its nominal chord "
+          "(the tip's displacement relative to the root across the link's nominal direction, v(L) - v(0) "
+          "in the KED link frame), and its peak discrepancy against the reference:\n\n"
+          + markdown_table(frame, list(frame.columns)) + "\n\n")
+    return ["robot.png", "robot.gif", "deflection.png"], md
+
+
 def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progress: bool = True) -> None:
     for path in [DEFINITIONS / "01_paper.toml", DEFINITIONS / "02_small_amplitude.toml"]:
         study = load_study(path)
@@ -90,6 +128,10 @@ def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progres
         figures = history_figures(study, records, out)
         table = case_table(study, records)
         extra = paper_comparison(table) if study.name == "paper" else ""
+        if study.name == "paper":
+            pictures, deflection_md = robot_pictures(study, out)
+            figures = pictures + figures
+            extra += deflection_md
         write_study(study, records, out, extra_md=extra, figures=figures, table=table)
         failed = [f"{r.model}: {r.reason}" for r in records if r.status != "ok"]
         print(f"wrote {out}/summary.md" + (f"; did not run: {failed}" if failed else ""))

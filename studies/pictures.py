@@ -298,12 +298,15 @@ def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float =
     for k in range(count):
         fig, ax = plt.subplots(figsize=(6.0, 4.8))
         draw_links(ax, first.nominal, NOMINAL, lw=3.5, label="locked robot")
+        draw_platform(ax, first.nominal[:, PASSIVE, -1], NOMINAL, alpha=0.5)
         reference = first.displacement[k]
         parts = []
-        for (name, m), colour in zip(modes.items(), COLOURS):
+        for j, ((name, m), colour) in enumerate(zip(modes.items(), COLOURS)):
             d = m.displacement[k]
             sign = 1.0 if np.sum(d * reference) >= 0 else -1.0  # an eigenvector's sign is arbitrary
-            draw_links(ax, m.nominal + magnification * sign * d, colour, lw=1.6, label=name)
+            shape = m.nominal + magnification * sign * d
+            draw_links(ax, shape, colour, lw=2.4 if j == 0 else 1.3, label=name)
+            draw_platform(ax, shape[:, PASSIVE, -1], colour, alpha=0.3)  # through the passive tips
             parts.append(f"{name} {m.frequencies[k]:.4g} Hz")
         pts = first.nominal.reshape(-1, 2)
         lo, hi = pts.min(axis=0) - 2 * magnification, pts.max(axis=0) + 2 * magnification

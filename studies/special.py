@@ -67,10 +67,25 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         ax.legend(fontsize=7, ncol=2)
         save_figure(fig, out / "frequencies.png")
         md.write("![frequencies.png](frequencies.png)\n\n")
+    md.write(mode_shape_section(study, scenario, times[0], count, out))
     md.write("Full table: [cases.csv](cases.csv).\n")
     write_atomic(out / "summary.md", md.getvalue())
     write_index(results)
     return records
+
+
+def mode_shape_section(study: Study, scenario, t: float, count: int, out: Path) -> str:
+    """mode_<k>.png: the mode shapes of the study's models at the pose of time t, overlaid;
+    returns the Markdown that shows them."""
+    from studies.models import MODE_SHAPES, mode_shapes
+    from studies.pictures import mode_figures
+
+    modes = {m: mode_shapes(m, scenario, t, count) for m in study.models if m in MODE_SHAPES}
+    if not modes:
+        return ""
+    files = mode_figures(modes, out)
+    return (f"Mode shapes at the pose of t = {t:g} s ({', '.join(modes)} overlaid; "
+            "`flex3rrr modes` draws them for any scenario):\n\n" + "".join(f"![{f}]({f})\n" for f in files) + "\n")
 
 
 def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,

@@ -99,7 +99,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
 
 
 def comparable(table):
-    return table.drop(columns=["seconds"]).reset_index(drop=True)
+    return table.reset_index(drop=True)
 
 
 def test_dask_gives_the_same_table_as_local_processes(tmp_path):
