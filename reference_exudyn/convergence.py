@@ -3,7 +3,8 @@
 Runs the paper case at pairs (elements per link n, time step h), each refined in both by 2, and
 reports the peak errors and how much they (and the relative L2 of the histories) change from one
 level to the next. The default (n, h) is converged when the peak errors change by less than 0.5 %
-under that refinement. Writes `table.csv` and `README.md` to the output folder:
+under that refinement. Writes `table.csv` and `README.md` to the output folder (nothing
+machine-dependent: the run times go to `timings.csv`, git-ignored):
 
     python -m reference_exudyn convergence --out results/exudyn_convergence
 """
@@ -71,8 +72,8 @@ def markdown(table: pd.DataFrame) -> str:
         "part tau - tau_rigid, largest of the three motors). Converged when the peak changes",
         f"are below {100 * CRITERION:.1f} % (issue 3). Regenerate: `python -m reference_exudyn convergence`.",
         "",
-        "| chain | n | h [s] | run [s] | peak dx [mm] | peak dy [mm] | peak dphi [rad] | peak change dx, dy, dphi [%] | L2 change dx, dy, dphi [%] | L2 change tau - tau_rigid [%] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| chain | n | h [s] | peak dx [mm] | peak dy [mm] | peak dphi [rad] | peak change dx, dy, dphi [%] | L2 change dx, dy, dphi [%] | L2 change tau - tau_rigid [%] |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for _, r in table.iterrows():
         if np.isfinite(r.get("peak_change_dx", np.nan)):
@@ -82,7 +83,7 @@ def markdown(table: pd.DataFrame) -> str:
         else:
             pc = lc = tc = "-"
         lines.append(
-            f"| {int(r.chain)} | {int(r.elements_per_link)} | {r.time_step:g} | {r.wall_time_s:.2f} | "
+            f"| {int(r.chain)} | {int(r.elements_per_link)} | {r.time_step:g} | "
             f"{1e3 * r.peak_dx:.4f} | {1e3 * r.peak_dy:.4f} | {r.peak_dphi:.5f} | {pc} | {lc} | {tc} |")
     return "\n".join(lines) + "\n"
 
@@ -118,7 +119,8 @@ def main(out: Path = Path("results/exudyn_convergence")) -> None:
     ex, n = scenario.exudyn, scenario.discretization.elements_per_link
     text = (markdown(table) + f"\nDefault: n = {n} ANCF elements per link, h = {ex.time_step:g} s "
             f"(`[discretization] elements_per_link`, `[exudyn] time_step`).\n\n" + CHOICE + "\n" + newton_check(scenario))
-    write_table(out / "table.csv", table)
+    write_table(out / "timings.csv", table[["chain", "elements_per_link", "time_step", "wall_time_s"]])
+    write_table(out / "table.csv", table.drop(columns=["wall_time_s"]))
     write_atomic(out / "README.md", text)
     print(text)
 

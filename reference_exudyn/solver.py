@@ -197,7 +197,7 @@ def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, dr
     if holder["table"] is not None:
         pre_step = StepDrive(holder["table"], model.motor_joints)
     settings = simulation_settings(scenario, h, T, links)
-    bar = progress_bar(settings.timeIntegration.numberOfSteps, f"exudyn-{links}") if progress else None
+    bar = progress_bar(int(settings.timeIntegration.numberOfSteps), f"exudyn-{links}") if progress else None
     if bar is not None and not bar.disable:
         pre_step = StepProgress(bar, pre_step)
     if pre_step is not None:

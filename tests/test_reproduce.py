@@ -1,21 +1,45 @@
 """The README's main job: the paper reproduction writes its figures and the table with the paper's
-figures beside ours, and the paper's criterion holds in that table."""
+figures beside ours, the paper's criterion holds in that table, and a rerun from scratch rewrites
+the same bytes (so a fresh clone's `make reproduce` leaves `git status` clean)."""
 import pandas as pd
+from PIL import Image
 
 from studies.cli import main
+from studies.report import TIMINGS
 
 
-def test_reproduce_writes_the_paper_validation(tmp_path):
+def files(root):
+    """Every output file and its bytes, but the git-ignored timings."""
+    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*"))
+            if p.is_file() and p.name != TIMINGS}
+
+
+def test_reproduce_writes_the_paper_validation_and_reruns_identically(tmp_path):
     out = tmp_path / "results"
     assert main(["reproduce", "--out", str(out), "--cache", str(tmp_path / "cache")]) == 0
     paper = out / "paper"
-    for name in ("fig6_dx.png", "fig7_dy.png", "fig8_dphi.png", "fig9_tau1.png", "cases.csv", "summary.md"):
+    for name in ("fig6_dx.png", "fig7_dy.png", "fig8_dphi.png", "fig9_tau1.png", "cases.csv", "summary.md",
+                 "robot.png", "robot.gif", "deflection.png"):
         assert (paper / name).stat().st_size > 0, name
     assert "about 6 mm" in (paper / "summary.md").read_text()
     table = pd.read_csv(paper / "cases.csv").set_index("model")
     assert (table.status == "ok").all()
+    assert "seconds" not in table.columns  # machine-dependent: in the git-ignored timings.csv
+    assert (paper / TIMINGS).exists()
     assert table.loc["ked", "peak_dx"] < 0.10 and table.loc["ked", "peak_dy"] < 0.10
     small = pd.read_csv(out / "small_amplitude" / "cases.csv").set_index("model")
     assert max(small.loc["ked", f"{m}_{c}"] for m in ("peak", "l2") for c in ("dx", "dy", "dphi")) < 0.01
     index = (out / "README.md").read_text()
     assert "paper/summary.md" in index and "dy " in index  # the link and the headline discrepancy
+    assert index.index("paper/robot.png") < index.index("| study |")  # the robot at the top
+    with Image.open(paper / "robot.gif") as gif:
+        assert gif.n_frames == 76  # 0 .. 1.5 s every 0.02 s
+    assert (paper / "robot.gif").stat().st_size < 2e6
+    with Image.open(paper / "robot.png") as png:
+        assert "Software" not in png.info
+    # a second run from an empty cache writes the same bytes
+    again = tmp_path / "again"
+    assert main(["reproduce", "--out", str(again), "--cache", str(tmp_path / "cache2")]) == 0
+    first, second = files(out), files(again)
+    assert sorted(first) == sorted(second)
+    assert [name for name in first if first[name] != second[name]] == []

@@ -1,0 +1,106 @@
+"""Pictures of the robot: the deformed shapes of the models agree with the platform errors they
+report and with each other, the mode shapes of KED and Exudyn agree, the animation has one frame
+per requested instant, and bad options are refused before anything is written."""
+import numpy as np
+import pytest
+from PIL import Image
+
+from planar3rrr.kinematics import J, commanded_motion, platform_vertices
+from planar3rrr.shapes import PASSIVE, straight_links, tip_deflection
+from studies.cli import main
+from studies.models import deformed_shapes, mode_shapes, run_model
+
+
+@pytest.fixture(scope="module")
+def shapes(paper):
+    return {m: deformed_shapes(m, paper) for m in ("ked", "exudyn-ancf")}
+
+
+@pytest.mark.parametrize("model", ["ked", "exudyn-ancf"])
+def test_platform_joints_sit_at_the_passive_link_tips(paper, shapes, model):
+    """The tips of the deformed passive links are the platform joints of the pose the model reports."""
+    sh = shapes[model]
+    response = run_model(model, paper)
+    assert np.allclose(sh.errors, response.errors, rtol=0, atol=1e-12)
+    vertices, arm = platform_vertices(paper.robot, sh.pose)
+    gap = np.linalg.norm(sh.platform_joints - vertices, axis=-1).max()
+    if model == "ked":
+        # KED's kinematic constraint condition is linear in eps: the tips sit at C + d + eps J (C - P)
+        nominal = commanded_motion(paper, sh.t)
+        eps = sh.pose[:, 2] - nominal.pose[:, 2]
+        linear = nominal.vertex + (sh.pose - nominal.pose)[:, None, :2] + eps[:, None, None] * (nominal.vertex - nominal.pose[:, None, :2]) @ J.T
+        assert np.abs(sh.platform_joints - linear).max() < 1e-12
+        # ... so they miss the exact vertices by the second-order term eps^2 |c| / 2 at most
+        assert gap < 0.5 * np.max(eps**2) * paper.robot.circumradius * 1.01
+    else:
+        assert gap < 1e-9  # the revolute joints of the reference
+    # and the links really bend: millimetres away from the rigid robot
+    rigid = straight_links(commanded_motion(paper, sh.t), paper.robot)
+    assert np.abs(sh.points - rigid).max() > 3e-3
+
+
+def test_ked_centre_lines_follow_the_reference(paper, shapes):
+    """KED's deformed links lie on the reference's to a few per cent of the deflection (a wrong
+    sign or scale of the shape functions would put them millimetres apart)."""
+    motion = commanded_motion(paper, shapes["ked"].t)
+    w = {m: tip_deflection(sh.points, motion, paper.robot) for m, sh in shapes.items()}
+    scale = np.abs(w["exudyn-ancf"]).max()
+    assert scale > 3e-3
+    assert np.abs(w["ked"] - w["exudyn-ancf"]).max() < 0.05 * scale
+    gap = np.linalg.norm(shapes["ked"].points - shapes["exudyn-ancf"].points, axis=-1).max()
+    assert gap < 0.05 * scale
+
+
+def test_mode_shapes_of_ked_and_exudyn_agree(paper):
+    from studies.models import natural_frequencies
+
+    ked, ref = mode_shapes("ked", paper, 0.0, 3), mode_shapes("exudyn-ancf", paper, 0.0, 3)
+    assert np.allclose(ked.frequencies, natural_frequencies("ked", paper, 0.0, 3), rtol=1e-12)
+    assert np.allclose(ref.frequencies, natural_frequencies("exudyn-ancf", paper, 0.0, 3), rtol=1e-12)
+    for k in range(3):
+        a, b = ked.displacement[k].ravel(), ref.displacement[k].ravel()
+        mac = (a @ b) ** 2 / (a @ a) / (b @ b)
+        assert mac > 0.999, k
+        assert np.max(np.linalg.norm(ked.displacement[k], axis=-1)) == pytest.approx(1.0)
+    # the platform moves with the passive tips
+    assert np.allclose(ked.nominal[:, PASSIVE, -1], platform_vertices(paper.robot, ked.pose[None])[0][0])
+
+
+@pytest.mark.parametrize("frame_step, frames", [(0.02, 11), (0.05, 5)])
+def test_the_animation_has_one_frame_per_requested_instant(tmp_path, frame_step, frames):
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("[trajectory]\nduration = 0.2\n")
+    out = tmp_path / "robot.gif"
+    assert main(["animate", str(scenario), "--model", "ked", "--model", "exudyn-ancf", "--out", str(out),
+                 "--frame-step", str(frame_step), "--fps", "10"]) == 0
+    with Image.open(out) as gif:
+        assert gif.n_frames == frames
+        assert gif.info["duration"] == 100
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--frame-step", "0.0015"], "frame-step"),
+    (["--out-suffix", ".avi"], "--out"),
+    (["--scale", "0"], "--scale"),
+    (["--model", "ked", "--model", "rigid"], "at most two"),
+])
+def test_animate_refuses_bad_options_and_writes_nothing(tmp_path, capsys, options, message):
+    scenario = tmp_path / "empty.toml"
+    scenario.write_text("")
+    suffix = ".gif"
+    if options[0] == "--out-suffix":
+        suffix, options = options[1], []
+    out = tmp_path / f"robot{suffix}"
+    assert main(["animate", str(scenario), "--model", "exudyn-ancf", "--out", str(out), *options]) == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [scenario]
+
+
+def test_modes_writes_the_table_and_a_figure_per_mode(tmp_path):
+    scenario = tmp_path / "empty.toml"
+    scenario.write_text("")
+    out = tmp_path / "modes"
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "2", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv"]
+    assert main(["modes", str(scenario), "--model", "ked", "--time", "7", "--out", str(tmp_path / "x")]) == 2
+    assert not (tmp_path / "x").exists()
