@@ -1,7 +1,7 @@
 """The models a run can use, by name, and the one function that runs a scenario on any of them.
 
-Each model is a function `simulate(scenario, joint_motion, progress=False) -> Response`
-(`progress`: a progress bar on a terminal for a long run, where the model has one), and gives
+Each model is a function `simulate(scenario, joint_motion[, progress=False]) -> Response`
+(`progress`, passed only when true: a progress bar on a terminal for a long run), and gives
 its deformed shape by `shapes(scenario, joint_motion, points_per_link, progress) -> LinkShapes`
 and, if its links are flexible, its mode shapes by `mode_shapes(scenario, t, count) ->
 ModeShapes`. The models are imported only when asked for, so a rigid run needs neither Exudyn
@@ -154,7 +154,8 @@ def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = 
               progress: bool = False) -> Response:
     """Run one scenario on the named model (progress: a progress bar on a terminal, if it has one)."""
     check_model(name)
-    return MODELS[name](scenario, joint_motion, progress=progress)
+    # progress only when asked: a model function may take just (scenario, joint_motion)
+    return MODELS[name](scenario, joint_motion, **({"progress": True} if progress else {}))
 
 
 def deformed_shapes(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
