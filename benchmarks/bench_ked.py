@@ -91,7 +91,8 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
                                                        kernel.frame_inputs(model, motion, [None, None]))),
         ("kernel (time loop and moments)", lambda: robot.time_loop(model, motion, t[1] - t[0],
                                                                    np.full(model.size, np.inf))),
-        ("output sampling and errors", lambda: pose_errors(sc, sc.output_times(), motion.pose[::10])),
+        ("output errors", lambda: pose_errors(sc, sc.output_times(),
+                                              motion.pose[::round(sc.discretization.output_step / (t[1] - t[0]))])),
         ("whole ked_method.simulate", lambda: ked_method.simulate(sc)),
     ]
     return [(name, best_time(fn, repeat)[0]) for name, fn in stages]
