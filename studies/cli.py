@@ -11,8 +11,11 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from planar3rrr.joint_motion import read_joint_motion
 from planar3rrr.scenario import ScenarioError, load_scenario
+from studies.inverse import InverseOptionError
 from studies.models import MODELS, run_model
 from studies.runner import DEFAULT_CACHE
 from studies.study import StudyError
@@ -54,21 +57,25 @@ def _frequencies(args: argparse.Namespace) -> int:
 
 
 def _inverse(args: argparse.Namespace) -> int:
-    from studies.inverse import run_inverse
+    from studies.inverse import check_inverse_options, run_inverse
 
+    settings = {k: getattr(args, k) for k in ("model", "tolerance", "max_iterations", "cutoff_ratio", "spacing",
+                                               "max_correction", "time_step")}
+    check_inverse_options(args.method, settings)  # before the scenario is even read
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
-    result = run_inverse(scenario, out, tolerance=args.tolerance, max_iterations=args.max_iterations,
-                         cutoff_ratio=args.cutoff_ratio)
-    last = result.history[-1]
-    print(f"modified driving force method: {result.status} after {len(result.history) - 1} correction(s); "
-          f"predicted peak errors dx {last.max_dx:.3e} m, dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad "
-          f"(driving force method: {result.history[0].max_dx:.3e}, {result.history[0].max_dy:.3e}, "
-          f"{result.history[0].max_dphi:.3e})")
+    result = run_inverse(scenario, out, method=args.method, **settings)
+    first, last = result.history[0], result.history[-1]
+    s = result.smoothness
+    print(f"{result.method} method with {result.model}: {result.status} after {len(result.history) - 1} step(s), "
+          f"{last.model_runs} model runs, {last.wall_time:.1f} s; predicted peak errors dx {last.max_dx:.3e} m, "
+          f"dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad (driving force method: {first.max_dx:.3e}, "
+          f"{first.max_dy:.3e}, {first.max_dphi:.3e}); peak joint correction {np.max(s.peak_correction):.3e} rad "
+          f"(bound {np.min(s.bound):.3e}), its peak angular acceleration {np.max(s.peak_correction_acceleration):.3e} rad/s^2")
     if not result.converged:
-        print(f"error: the iteration {result.status}; history in {out / 'history.csv'}", file=sys.stderr)
+        print(f"error: {result.reason}; history in {out / 'history.csv'}", file=sys.stderr)
         return 3
-    print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}")
+    print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}, {out / 'inverse.json'}")
     return 0
 
 
@@ -114,11 +121,20 @@ def build_parser() -> argparse.ArgumentParser:
     inv = sub.add_parser("inverse", help="modified driving force method: corrected joint motion -> DIR/")
     inv.add_argument("scenario", help="scenario TOML file")
     inv.add_argument("--out", required=True, help="output folder")
-    inv.add_argument("--tolerance", type=float, default=0.01,
-                     help="stop when the corrected error is below this fraction of the first (default 0.01)")
-    inv.add_argument("--max-iterations", type=int, default=12, help="iteration limit (default 12)")
-    inv.add_argument("--cutoff-ratio", type=float, default=0.6,
-                     help="low-pass cutoff of the correction / first natural frequency (default 0.6)")
+    inv.add_argument("--method", default="newton",
+                     help="newton (Newton-Krylov, default), filtered (low-pass fixed point) or plain (the paper's "
+                          "literal iteration, which diverges on the paper case)")
+    inv.add_argument("--model", help="ked or ked2 (default: ked2 when available, else ked)")
+    inv.add_argument("--tolerance", type=float,
+                     help="stop when the corrected error is below this fraction of the first "
+                          "(default 1e-3 newton, 0.01 filtered and plain)")
+    inv.add_argument("--max-iterations", type=int, help="iteration limit (default 8 newton, 12 filtered and plain)")
+    inv.add_argument("--cutoff-ratio", type=float,
+                     help="filtered: low-pass cutoff of the correction / first natural frequency, in (0, 1) (default 0.6)")
+    inv.add_argument("--spacing", type=float, help="newton: knot spacing of the correction's splines, s (default 0.01)")
+    inv.add_argument("--max-correction", type=float,
+                     help="refuse a peak joint correction above this fraction of the rigid joint stroke (default 0.1)")
+    inv.add_argument("--time-step", type=float, help="the inverse's internal KED time step, s (default 1e-3)")
     inv.set_defaults(func=_inverse)
     sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
     sw.add_argument("study", help="study TOML file (see studies/definitions/)")
@@ -146,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, StudyError) as err:
+    except (ScenarioError, StudyError, InverseOptionError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)

@@ -1,9 +1,11 @@
 """Inverse dynamics outputs: the `flex3rrr inverse` command's files and the inverse study, which
 validates the corrected joint motion by driving the Exudyn reference with it.
 
-Files of `inverse SCENARIO --out DIR`: joint_motion.csv (t, theta1..3: the corrected motion),
-moments.csv (t, tau1..3 of the corrected motion, flexible tau1..3 of the driving force method,
-rigid tau1..3), history.csv (one row per iteration) and inverse.json (status and settings).
+Files of `inverse SCENARIO --out DIR`: joint_motion.csv (t, theta1..3: the corrected motion at the
+scenario's output step), moments.csv (t, tau1..3 of the corrected motion, flexible tau1..3 of the
+driving force method, rigid tau1..3), history.csv (one row per iteration: predicted peak errors,
+residual norm, Krylov iterations, model runs, wall time) and inverse.json (status, reason, settings,
+smoothness of the correction).
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import io
 import json
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -21,17 +24,96 @@ from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import Study
 
+# the settings each method takes (beside model, max_correction, time_step)
+METHOD_SETTINGS = {
+    "newton": {"tolerance", "max_iterations", "spacing"},
+    "filtered": {"tolerance", "max_iterations", "cutoff_ratio", "relaxation", "extension"},
+    "plain": {"tolerance", "max_iterations", "relaxation"},
+}
+COMMON_SETTINGS = {"model", "max_correction", "time_step"}
+
+
+class InverseOptionError(ValueError):
+    """A bad option of the inverse (named as the command line spells it)."""
+
+
+def default_model() -> str:
+    from ked_method.inverse import KED2_AVAILABLE
+
+    return "ked2" if KED2_AVAILABLE else "ked"
+
+
+def _option(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, Any]:
+    """The settings of `method`, checked (InverseOptionError naming the first bad one); unset
+    (None) settings are dropped, so the method's defaults apply."""
+    from ked_method.inverse import KED2_AVAILABLE, MODEL_ORDERS
+
+    if method not in METHOD_SETTINGS:
+        raise InverseOptionError(f"--method {method!r}: must be one of {', '.join(METHOD_SETTINGS)}")
+    settings = {k: v for k, v in settings.items() if v is not None}
+    unknown = set(settings) - METHOD_SETTINGS[method] - COMMON_SETTINGS
+    if unknown:
+        raise InverseOptionError(f"{', '.join(_option(k) for k in sorted(unknown))}: not an option of the "
+                                 f"{method} method (it takes {', '.join(_option(k) for k in sorted(METHOD_SETTINGS[method]))})")
+    model = settings.get("model", default_model())
+    if model not in MODEL_ORDERS:
+        raise InverseOptionError(f"--model {model!r}: must be one of {', '.join(MODEL_ORDERS)}")
+    if model == "ked2" and not KED2_AVAILABLE:
+        raise InverseOptionError("--model ked2: the second-order KED model is not available in this build")
+    checks = {
+        "tolerance": (lambda v: v > 0, "must be positive"),
+        "max_iterations": (lambda v: isinstance(v, int) and v >= 1, "must be an integer >= 1"),
+        "cutoff_ratio": (lambda v: 0 < v < 1, "must lie in (0, 1) (a fraction of the first natural frequency)"),
+        "relaxation": (lambda v: 0 < v <= 1, "must lie in (0, 1]"),
+        "extension": (lambda v: v >= 0, "must be >= 0"),
+        "spacing": (lambda v: v > 0, "must be positive"),
+        "max_correction": (lambda v: v > 0, "must be positive (a fraction of the rigid joint stroke)"),
+        "time_step": (lambda v: v > 0, "must be positive"),
+    }
+    for name, value in settings.items():
+        if name in checks:
+            ok, why = checks[name]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or not ok(value):
+                raise InverseOptionError(f"{_option(name)} {value!r}: {why}")
+    return {**settings, "model": model}
+
+
+def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
+    """Run an inverse method (settings already checked)."""
+    from ked_method.inverse import modified_driving_force_method
+    from ked_method.newton_krylov import newton_krylov_method
+
+    if method == "newton":
+        return newton_krylov_method(scenario, **settings)
+    if method == "plain":
+        return modified_driving_force_method(scenario, cutoff_ratio=np.inf, extension=0.0, **settings)
+    return modified_driving_force_method(scenario, **settings)
+
 
 def history_table(result) -> pd.DataFrame:
     return pd.DataFrame([asdict(it) for it in result.history]).rename(columns={"number": "iteration"})
 
 
+def summary_of(result) -> dict[str, Any]:
+    s = result.smoothness
+    last = result.history[-1]
+    return {
+        "status": result.status, "reason": result.reason, "method": result.method, "model": result.model,
+        "iterations": len(result.history) - 1, "model_runs": last.model_runs, "wall_time": last.wall_time,
+        "predicted_peak_errors": [last.max_dx, last.max_dy, last.max_dphi],
+        "peak_correction": s.peak_correction.tolist(),
+        "peak_correction_acceleration": s.peak_correction_acceleration.tolist(),
+        "correction_bound": s.bound.tolist(), "settings": result.settings}
+
+
 def write_inverse(result, out: Path) -> None:
     """Write the history and status always; the joint motion and moments only when converged."""
     write_table(out / "history.csv", history_table(result))
-    write_atomic(out / "inverse.json", json.dumps({
-        "status": result.status, "iterations": len(result.history) - 1, "tolerance": result.tolerance,
-        "max_iterations": result.max_iterations, "cutoff_hz": result.cutoff_hz}, indent=1))
+    write_atomic(out / "inverse.json", json.dumps(summary_of(result), indent=1, default=float))
     if not result.converged:
         for name in ("joint_motion.csv", "moments.csv"):
             (out / name).unlink(missing_ok=True)  # never leave a stale result beside a failed one
@@ -43,52 +125,97 @@ def write_inverse(result, out: Path) -> None:
     write_table(out / "moments.csv", columns)
 
 
-def run_inverse(scenario: Scenario, out: Path, **settings):
-    """The modified driving force method on the scenario, written to `out`."""
-    from ked_method.inverse import modified_driving_force_method
-
-    result = modified_driving_force_method(scenario, **settings)
+def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **settings):
+    """An inverse method on the scenario (default: Newton-Krylov), written to `out`; the options are
+    checked before anything runs (InverseOptionError)."""
+    settings = check_inverse_options(method, settings)
+    result = solve_inverse(scenario, method, **settings)
     write_inverse(result, out)
     return result
 
 
 def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
                   cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
-    """Modified driving force method on the base scenario; Exudyn driven by the rigid-IK and by the
-    corrected joint motion; chain 1's oscillating moment from KED and the reference."""
+    """Every inverse method on the base scenario, side by side; the reference driven by the
+    rigid-IK and by each corrected joint motion; chain 1's oscillating moment from KED and the reference."""
     plt = pyplot()
-    from studies.models import run_model
+    from ked_method.inverse import KED2_AVAILABLE
+    from studies.models import MODELS, run_model
 
     out = results / study.name
     scenario = study.scenario(study.cases[0])
     reference = study.reference or "exudyn-ancf"
-    records = run_study(study, cache, jobs, scheduler, progress)  # both models along the rigid IK
+    options = dict(study.options)
+    methods = options.pop("methods", ["plain", "filtered", "newton"])
+    inverse_models = options.pop("inverse_models", ["ked", "ked2"])
+    runs = [(m, k) for k in inverse_models for m in methods]
+    from ked_method.inverse import MODEL_ORDERS
+
+    for k in inverse_models:  # every option checked before anything runs
+        if k not in MODEL_ORDERS:
+            raise InverseOptionError(f"options.inverse_models: unknown model {k!r}; known: {', '.join(MODEL_ORDERS)}")
+    for m in methods:
+        check_inverse_options(m, {key: v for key, v in options.items() if key in METHOD_SETTINGS.get(m, set())
+                                  | COMMON_SETTINGS} | {"model": "ked"})
+    records = run_study(study, cache, jobs, scheduler, progress)  # the models along the rigid IK
     by_model = {r.model: r.response() for r in records if r.status == "ok"}
-    result = run_inverse(scenario, out, **study.options)
+    before = np.max(np.abs(by_model[reference].errors), axis=0) if reference in by_model else None
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
-    md.write(f"Status: **{result.status}** after {len(result.history) - 1} correction(s); low-pass cutoff "
-             f"{result.cutoff_hz:.2f} Hz; tolerance {result.tolerance} of the first corrected error.\n\n")
-    history = history_table(result)
-    md.write("Iteration history (KED-predicted peak errors over the run, m and rad; band_*: the part "
-             "below the cutoff, which the iteration corrects):\n\n"
-             + markdown_table(history, list(history.columns)) + "\n\n")
-    if result.converged and reference in by_model:
-        corrected = run_model(reference, scenario, result.joint_motion())
-        before = np.max(np.abs(by_model[reference].errors), axis=0)
-        after = np.max(np.abs(corrected.errors), axis=0)
-        predicted = np.array([result.history[-1].max_dx, result.history[-1].max_dy, result.history[-1].max_dphi])
-        frame = pd.DataFrame({
-            "channel": ERRORS, f"{reference}, rigid-IK command": before,
-            f"{reference}, corrected command": after, "reduction factor": before / after,
-            "KED-predicted residual": predicted})
-        write_table(out / "validation.csv", frame)
-        md.write(f"## Validation: `{reference}` driven by the corrected joint motion\n\n"
-                 + markdown_table(frame, list(frame.columns)) + "\n\n")
+    rows, best, skipped = [], None, []
+    for method, model in runs:
+        if model == "ked2" and not KED2_AVAILABLE:
+            skipped.append(f"{method} + ked2")
+            continue
+        settings = {key: v for key, v in options.items() if key in METHOD_SETTINGS[method] | COMMON_SETTINGS}
+        settings = check_inverse_options(method, {**settings, "model": model})
+        folder = out / f"{method}-{model}"
+        result = solve_inverse(scenario, method, **settings)
+        write_inverse(result, folder)
+        last = result.history[-1]
+        row = {"method": method, "model": model, "status": result.status, "iterations": len(result.history) - 1,
+               "model runs": last.model_runs, "wall time [s]": last.wall_time,
+               "KED dx": last.max_dx, "KED dy": last.max_dy, "KED dphi": last.max_dphi}
+        if result.converged and before is not None:
+            from planar3rrr.joint_motion import read_joint_motion
+
+            motion = read_joint_motion(folder / "joint_motion.csv")  # what a user drives the reference with
+            corrected = run_model(reference, scenario, motion)
+            after = np.max(np.abs(corrected.errors), axis=0)
+            row.update({f"reduction {c}": b / a for c, b, a in zip(ERRORS, before, after)})
+            row.update({f"{reference} {c}": a for c, a in zip(ERRORS, after)})
+            if model in MODELS:  # the model the command was made for, driven by the same file
+                mismatch = np.max(np.abs(corrected.errors - run_model(model, scenario, motion).errors), axis=0)
+                row.update({f"mismatch {c}": v for c, v in zip(ERRORS, mismatch)})
+            row.update({"peak correction [mrad]": 1e3 * np.max(result.smoothness.peak_correction),
+                        "peak correction acc. [rad/s2]": np.max(result.smoothness.peak_correction_acceleration)})
+            if method == "newton" and (best is None or model == "ked2"):
+                best = (result, folder, corrected)
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    write_table(out / "methods.csv", table)
+    md.write("## The methods side by side\n\nKED dx, dy, dphi: the residual the model predicts after the "
+             "method (m, rad); reduction: the reference's peak error under the rigid-IK command over its peak "
+             "under the corrected command; mismatch: reference minus the method's model, both driven by the "
+             "same corrected joint motion (the floor a model-based inverse can reach); each method's files in "
+             "its folder `<method>-<model>/`.\n\n" + markdown_table(table, list(table.columns)) + "\n\n")
+    if skipped:
+        md.write(f"Not run: {', '.join(skipped)} (the second-order KED model is not in this build).\n\n")
+    if best is not None:
+        result, folder, corrected = best
+        write_inverse(result, out)  # the best method's files at the top of the study folder
+        history = history_table(result)
+        md.write(f"## Newton-Krylov with `{result.model}`\n\nStatus **{result.status}** after "
+                 f"{len(result.history) - 1} Newton step(s); history (KED-predicted peak errors over the run, "
+                 "band_*: within the correction basis):\n\n" + markdown_table(history, list(history.columns)) + "\n\n")
+        s = result.smoothness
+        md.write(f"Peak joint correction {np.array2string(1e3 * s.peak_correction, precision=2)} mrad (bound "
+                 f"{np.array2string(1e3 * s.bound, precision=1)} mrad), peak angular acceleration of the correction "
+                 f"{np.array2string(s.peak_correction_acceleration, precision=2)} rad/s^2.\n\n")
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
         for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
             ax.plot(corrected.t, scale * getattr(by_model[reference], c), label="rigid-IK command")
-            ax.plot(corrected.t, scale * getattr(corrected, c), label="corrected command (modified driving force)")
+            ax.plot(corrected.t, scale * getattr(corrected, c), label=f"corrected command (Newton, {result.model})")
             ax.set_ylabel(f"{c} [{unit}]")
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
@@ -110,8 +237,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         ax.plot(rigid.t, rigid.tau[:, 0], "k-.", label="rigid robot")
         ax.plot(rigid.t, by_model["ked"].tau[:, 0], label="flexible, KED (driving force method)")
         ax.plot(rigid.t, by_model[reference].tau[:, 0], "--", label=f"flexible, {reference}")
-        if result.converged:
-            ax.plot(result.t, result.tau[:, 0], ":", label="modified driving force method, KED")
+        if best is not None:
+            ax.plot(best[0].t, best[0].tau[:, 0], ":", label="modified driving force (Newton), KED")
         ax.set_xlabel("t [s]")
         ax.set_ylabel("tau1 [N m]")
         ax.grid(True, alpha=0.3)
@@ -119,8 +246,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         ax.set_title("Driving moment of chain 1 (like the paper's Fig. 9)")
         save_figure(fig, out / "fig9_tau1.png")
         md.write("![fig9_tau1.png](fig9_tau1.png)\n\n")
-    md.write("Files: [joint_motion.csv](joint_motion.csv), [moments.csv](moments.csv), "
-             "[history.csv](history.csv), [validation.csv](validation.csv).\n")
+    md.write("Files: [methods.csv](methods.csv), [joint_motion.csv](joint_motion.csv), [moments.csv](moments.csv), "
+             "[history.csv](history.csv), [inverse.json](inverse.json).\n")
     write_atomic(out / "summary.md", md.getvalue())
     write_index(results)
     return records

@@ -31,7 +31,8 @@ STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "base"
 KINDS = {
     "response": {"self_convergence"},
     "frequencies": {"times", "count"},
-    "inverse": {"tolerance", "max_iterations", "cutoff_ratio", "relaxation", "extension"},
+    "inverse": {"methods", "inverse_models", "tolerance", "max_iterations", "cutoff_ratio", "relaxation",
+                "extension", "spacing", "max_correction", "time_step"},
 }
 
 
