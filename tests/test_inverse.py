@@ -1,40 +1,124 @@
-"""Inverse dynamics: the modified driving force method, validated by driving the Exudyn reference
-with the corrected joint motion; the non-converging case is reported as such."""
+"""Inverse dynamics: the Newton-Krylov, filtered and plain modified driving force methods; the
+corrected joint motion validated by driving the Exudyn reference with it; option checks; the
+non-converging and the refused cases are reported as such."""
+import json
+
 import numpy as np
 import pytest
 
+from ked_method.inverse import KED2_AVAILABLE
 from planar3rrr import paper_case
 from studies.cli import main
 
+needs_ked2 = pytest.mark.skipif(not KED2_AVAILABLE, reason="the second-order KED model (simulate_motion(..., "
+                                "order=2)) is not in this build yet")
 
-@pytest.fixture(scope="module")
-def paper_inverse(tmp_path_factory):
+
+def newton(model, tmp_path_factory):
     from studies.inverse import run_inverse
 
-    out = tmp_path_factory.mktemp("inverse")
-    return run_inverse(paper_case(), out), out
+    out = tmp_path_factory.mktemp(f"newton-{model}")
+    return run_inverse(paper_case(), out, method="newton", model=model), out
 
 
-def test_the_iteration_converges_on_the_paper_case(paper_inverse):
-    result, out = paper_inverse
+@pytest.fixture(scope="module")
+def newton_ked(tmp_path_factory):
+    return newton("ked", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def newton_ked2(tmp_path_factory):
+    return newton("ked2", tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def rigid_ik_errors():
+    import reference_exudyn
+
+    return np.max(np.abs(reference_exudyn.simulate(paper_case()).errors), axis=0)
+
+
+def reference_reduction(out, before):
+    import reference_exudyn
+    from planar3rrr.joint_motion import read_joint_motion
+
+    after = reference_exudyn.simulate(paper_case(), read_joint_motion(out / "joint_motion.csv")).errors
+    return before / np.max(np.abs(after), axis=0)
+
+
+def test_newton_converges_on_the_paper_case(newton_ked):
+    """The KED-predicted peak errors drop at least 500x in every channel (measured: 1400x, 1200x,
+    660x after two Newton steps), with the history written."""
+    result, out = newton_ked
+    assert result.converged and result.method == "newton"
+    first, last = result.history[0], result.history[-1]
+    assert np.all(np.array([last.max_dx, last.max_dy, last.max_dphi])
+                  < np.array([first.max_dx, first.max_dy, first.max_dphi]) / 500)
+    assert last.model_runs == sum(h.krylov_iterations for h in result.history) + len(result.history)
+    for name in ("joint_motion.csv", "moments.csv", "history.csv", "inverse.json"):
+        assert (out / name).exists()
+    summary = json.loads((out / "inverse.json").read_text())
+    assert summary["status"] == "converged" and summary["model_runs"] == last.model_runs
+
+
+def test_the_newton_correction_starts_from_rest_and_is_smooth(newton_ked):
+    """The correction is zero with its rates at t = 0 (the robot starts undeformed at rest), peaks
+    like the filtered method's (about 18 mrad), within the bound of 10 % of the joint stroke."""
+    from planar3rrr.kinematics import commanded_motion
+
+    result, _ = newton_ked
+    scenario = paper_case()
+    rigid = commanded_motion(scenario, result.t)
+    corrected = commanded_motion(scenario, result.t, result.joint_motion())
+    assert np.max(np.abs(corrected.theta[:3] - rigid.theta[:3])) < 1e-9
+    s = result.smoothness
+    assert np.all(s.peak_correction <= s.bound) and np.all(s.peak_correction > 5e-3)
+    assert np.all(s.peak_correction_acceleration < 100.0)  # rad/s^2: measured 8-20
+
+
+def test_newton_ked_command_cuts_the_reference_error(newton_ked, rigid_ik_errors):
+    """exudyn-ancf driven by the Newton + ked command: at least 50x, 50x, 10x smaller peak errors
+    than under the rigid-IK command (measured 94x, 80x, 12x: the floor is the reference-minus-KED
+    mismatch at that command)."""
+    _, out = newton_ked
+    reduction = reference_reduction(out, rigid_ik_errors)
+    assert np.all(reduction >= np.array([50.0, 50.0, 10.0])), reduction
+
+
+@needs_ked2
+def test_newton_ked2_converges_on_the_paper_case(newton_ked2):
+    result, _ = newton_ked2
+    assert result.converged and result.model == "ked2"
+
+
+@needs_ked2
+def test_newton_ked2_command_cuts_the_reference_error(newton_ked2, rigid_ik_errors):
+    _, out = newton_ked2
+    reduction = reference_reduction(out, rigid_ik_errors)
+    assert np.all(reduction >= np.array([200.0, 200.0, 50.0])), reduction
+
+
+@pytest.fixture(scope="module")
+def filtered_inverse(tmp_path_factory):
+    from studies.inverse import run_inverse
+
+    out = tmp_path_factory.mktemp("filtered")
+    return run_inverse(paper_case(), out, method="filtered", model="ked"), out
+
+
+def test_the_filtered_iteration_converges_on_the_paper_case(filtered_inverse):
+    result, out = filtered_inverse
     assert result.converged
     first, last = result.history[0], result.history[-1]
     assert last.band_dx <= 0.01 * first.band_dx and last.band_dy <= 0.01 * first.band_dy
     assert (out / "joint_motion.csv").exists() and (out / "moments.csv").exists()
 
 
-def test_the_corrected_joint_motion_shrinks_the_reference_error(paper_inverse):
-    """Exudyn driven by theta*(t): peak x and y errors at least 5 times smaller than under the
-    rigid-IK command (measured: 13x in x, 9x in y; what stays is above the correction's cutoff)."""
-    import reference_exudyn
-    from planar3rrr.joint_motion import read_joint_motion
-
-    result, out = paper_inverse
-    scenario = paper_case()
-    before = np.max(np.abs(reference_exudyn.simulate(scenario).errors), axis=0)
-    after = np.max(np.abs(reference_exudyn.simulate(scenario, read_joint_motion(out / "joint_motion.csv")).errors), axis=0)
-    assert np.all(before[:2] / after[:2] > 5.0), before / after
-    assert after[2] < before[2]
+def test_the_filtered_command_shrinks_the_reference_error(filtered_inverse, rigid_ik_errors):
+    """At least 5x in x and y (measured: 14x, 9x; what stays is above the correction's cutoff)."""
+    _, out = filtered_inverse
+    reduction = reference_reduction(out, rigid_ik_errors)
+    assert np.all(reduction[:2] > 5.0) and reduction[2] > 1.0, reduction
 
 
 def test_the_oscillating_moment_of_chain_1_agrees_with_the_reference():
@@ -50,19 +134,50 @@ def test_the_oscillating_moment_of_chain_1_agrees_with_the_reference():
     assert relative_l2(ked, ref) < 0.10
 
 
-def test_the_plain_iteration_diverges_on_the_paper_case():
+def test_the_plain_iteration_diverges_on_the_paper_case(tmp_path):
     """Without the low-pass filter the paper's literal iteration grows the error in the band of the
     robot's modes; the method must say so rather than return a result."""
-    from ked_method.inverse import modified_driving_force_method
+    out = tmp_path / "plain"
+    (tmp_path / "paper.toml").write_text("")
+    assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--method", "plain", "--model", "ked",
+                 "--max-iterations", "4"]) == 3
+    assert json.loads((out / "inverse.json").read_text())["status"] == "diverged"
+    assert not (out / "joint_motion.csv").exists()
 
-    result = modified_driving_force_method(
-        paper_case().with_values({"discretization.time_step": 2e-4}), cutoff_ratio=np.inf, max_iterations=4)
-    assert result.status == "diverged"
+
+def test_a_correction_beyond_the_bound_is_refused_with_the_reason(tmp_path, capsys):
+    out = tmp_path / "out"
+    (tmp_path / "paper.toml").write_text("")
+    assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--method", "filtered", "--model", "ked",
+                 "--max-correction", "0.01"]) == 3
+    assert "exceeds the bound" in capsys.readouterr().err
+    assert (out / "history.csv").exists() and not (out / "joint_motion.csv").exists()
+    assert json.loads((out / "inverse.json").read_text())["status"] == "correction too large"
 
 
 def test_far_above_the_first_natural_frequency_the_command_fails_with_the_history(tmp_path):
     scenario = tmp_path / "fast.toml"
-    scenario.write_text("[trajectory]\nfrequency = 8.0\nduration = 1.0\n[discretization]\ntime_step = 2e-4\n")
+    scenario.write_text("[trajectory]\nfrequency = 8.0\nduration = 1.0\n")
     out = tmp_path / "out"
-    assert main(["inverse", str(scenario), "--out", str(out)]) == 3
+    assert main(["inverse", str(scenario), "--out", str(out), "--method", "filtered", "--model", "ked"]) == 3
     assert (out / "history.csv").exists() and not (out / "joint_motion.csv").exists()
+
+
+@pytest.mark.parametrize("options, named", [
+    (["--tolerance=-1"], "--tolerance"),
+    (["--tolerance", "nan"], "--tolerance"),
+    (["--max-iterations", "0"], "--max-iterations"),
+    (["--method", "filtered", "--cutoff-ratio", "1.5"], "--cutoff-ratio"),
+    (["--method", "filtered", "--cutoff-ratio", "0"], "--cutoff-ratio"),
+    (["--cutoff-ratio", "0.5"], "--cutoff-ratio"),          # not an option of the newton method
+    (["--method", "filtered", "--spacing", "0.01"], "--spacing"),
+    (["--method", "secant"], "--method"),
+    (["--model", "exudyn-ancf"], "--model"),
+    (["--max-correction", "0"], "--max-correction"),
+    (["--time-step=-1e-3"], "--time-step"),
+])
+def test_a_bad_option_exits_2_naming_it_before_anything_runs(tmp_path, capsys, options, named):
+    out = tmp_path / "out"
+    assert main(["inverse", str(tmp_path / "missing.toml"), "--out", str(out), *options]) == 2
+    assert named in capsys.readouterr().err
+    assert not out.exists()
