@@ -22,7 +22,7 @@ from planar3rrr.response import ERRORS, write_atomic, write_table
 from planar3rrr.scenario import Scenario
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, run_study
-from studies.study import Study
+from studies.study import Study, StudyError
 
 # the settings each method takes (beside model, max_correction, time_step)
 METHOD_SETTINGS = {
@@ -151,12 +151,16 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     runs = [(m, k) for k in inverse_models for m in methods]
     from ked_method.inverse import MODEL_ORDERS
 
-    for k in inverse_models:  # every option checked before anything runs
-        if k not in MODEL_ORDERS:
-            raise InverseOptionError(f"options.inverse_models: unknown model {k!r}; known: {', '.join(MODEL_ORDERS)}")
+    # every option checked before anything runs
+    for key, values, known in (("methods", methods, METHOD_SETTINGS), ("inverse_models", inverse_models, MODEL_ORDERS)):
+        if not isinstance(values, list) or not values or any(v not in known for v in values):
+            raise StudyError(f"options.{key} = {values!r}: a list of {', '.join(known)}")
     for m in methods:
-        check_inverse_options(m, {key: v for key, v in options.items() if key in METHOD_SETTINGS.get(m, set())
-                                  | COMMON_SETTINGS} | {"model": "ked"})
+        try:
+            check_inverse_options(m, {key: v for key, v in options.items() if key in METHOD_SETTINGS[m]
+                                      | COMMON_SETTINGS} | {"model": "ked"})
+        except InverseOptionError as err:
+            raise StudyError(f"options: {err}".replace("--", "").replace("-", "_")) from None
     records = run_study(study, cache, jobs, scheduler, progress)  # the models along the rigid IK
     by_model = {r.model: r.response() for r in records if r.status == "ok"}
     before = np.max(np.abs(by_model[reference].errors), axis=0) if reference in by_model else None

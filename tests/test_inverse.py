@@ -181,3 +181,17 @@ def test_a_bad_option_exits_2_naming_it_before_anything_runs(tmp_path, capsys, o
     assert main(["inverse", str(tmp_path / "missing.toml"), "--out", str(out), *options]) == 2
     assert named in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("options, named", [
+    ('methods = ["newton", "secant"]', "options.methods"),
+    ('inverse_models = ["exudyn-ancf"]', "options.inverse_models"),
+    ("cutoff_ratio = 2.0", "cutoff_ratio"),
+])
+def test_a_bad_inverse_study_option_exits_2_before_anything_runs(tmp_path, capsys, options, named):
+    study = tmp_path / "inv.toml"
+    study.write_text(f'name = "inv"\nkind = "inverse"\nmodels = ["ked", "exudyn-ancf"]\n[options]\n{options}\n')
+    out = tmp_path / "results"
+    assert main(["sweep", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 2
+    assert named in capsys.readouterr().err
+    assert not (out / "inv").exists()
