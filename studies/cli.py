@@ -71,7 +71,8 @@ def _inverse(args: argparse.Namespace) -> int:
           f"{last.model_runs} model runs, {last.wall_time:.1f} s; predicted peak errors dx {last.max_dx:.3e} m, "
           f"dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad (driving force method: {first.max_dx:.3e}, "
           f"{first.max_dy:.3e}, {first.max_dphi:.3e}); peak joint correction {np.max(s.peak_correction):.3e} rad "
-          f"(bound {np.min(s.bound):.3e}), its peak angular acceleration {np.max(s.peak_correction_acceleration):.3e} rad/s^2")
+          f"(bound {np.min(s.bound):.3e}), its peak angular acceleration "
+          f"{np.max(s.peak_correction_acceleration):.3e} rad/s^2")
     if not result.converged:
         print(f"error: {result.reason}; history in {out / 'history.csv'}", file=sys.stderr)
         return 3
@@ -130,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
                           "(default 1e-3 newton, 0.01 filtered and plain)")
     inv.add_argument("--max-iterations", type=int, help="iteration limit (default 8 newton, 12 filtered and plain)")
     inv.add_argument("--cutoff-ratio", type=float,
-                     help="filtered: low-pass cutoff of the correction / first natural frequency, in (0, 1) (default 0.6)")
+                     help="filtered: low-pass cutoff of the correction / first natural frequency, "
+                          "in (0, 1) (default 0.6)")
     inv.add_argument("--spacing", type=float, help="newton: knot spacing of the correction's splines, s (default 0.01)")
     inv.add_argument("--max-correction", type=float,
                      help="refuse a peak joint correction above this fraction of the rigid joint stroke (default 0.1)")

@@ -57,8 +57,9 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
     settings = {k: v for k, v in settings.items() if v is not None}
     unknown = set(settings) - METHOD_SETTINGS[method] - COMMON_SETTINGS
     if unknown:
+        takes = ", ".join(_option(k) for k in sorted(METHOD_SETTINGS[method]))
         raise InverseOptionError(f"{', '.join(_option(k) for k in sorted(unknown))}: not an option of the "
-                                 f"{method} method (it takes {', '.join(_option(k) for k in sorted(METHOD_SETTINGS[method]))})")
+                                 f"{method} method (it takes {takes})")
     model = settings.get("model", default_model())
     if model not in MODEL_ORDERS:
         raise InverseOptionError(f"--model {model!r}: must be one of {', '.join(MODEL_ORDERS)}")
@@ -77,7 +78,8 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
     for name, value in settings.items():
         if name in checks:
             ok, why = checks[name]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or not ok(value):
+            number = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if not number or not np.isfinite(value) or not ok(value):
                 raise InverseOptionError(f"{_option(name)} {value!r}: {why}")
     return {**settings, "model": model}
 
