@@ -22,7 +22,7 @@ from planar3rrr.scenario import Robot, Scenario, ScenarioError
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
 
-# Refuse poses closer than this to a singularity (checked at every output instant):
+# Refuse poses closer than this to a singularity (checked on the integration grid, see check_times):
 SERIAL_TOLERANCE = 0.05  # |sin(beta_i - theta_i)|: active and passive link (nearly) aligned
 PARALLEL_TOLERANCE = 0.02  # inverse condition number of the platform Jacobian (phi column per circumradius)
 
@@ -102,8 +102,25 @@ def _ik_angles(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray
     dist = np.linalg.norm(d, axis=-1)
     cos_g = (l1**2 + dist**2 - l2**2) / (2.0 * l1 * dist)
     branch = np.array(robot.elbow_branches, dtype=float)
+    # clip round-off only: a pose out of reach is refused by the callers, never moved into reach
     theta = np.arctan2(d[..., 1], d[..., 0]) + branch * np.arccos(np.clip(cos_g, -1.0, 1.0))
     return theta, cos_g
+
+
+REACH_ROUNDOFF = 1e-12  # |cos| above 1 by less than this is round-off of a fully stretched chain
+
+
+def _refuse_unreachable(vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | None) -> None:
+    """ScenarioError naming the first instant and chain whose platform joint is out of reach."""
+    out = np.abs(cos_g) > 1.0 + REACH_ROUNDOFF
+    if not out.any():
+        return
+    k = int(np.argmax(out.any(axis=1)))
+    i = int(np.argmax(out[k]))
+    when = f"t = {float(t[k]):.6g} s" if t is not None and np.ndim(t) == 1 and len(t) > k else f"sample {k}"
+    raise ScenarioError(
+        f"pose out of reach at {when}: platform joint {i + 1} at ({vertex[k, i, 0]:.4f}, "
+        f"{vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
 
 
 def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np.ndarray,
@@ -113,7 +130,8 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
     l1, l2 = robot.active_length, robot.passive_length
     vertex, arm = platform_vertices(robot, pose)
     vertex_d, vertex_dd = vertex_rates(pose_d, pose_dd, arm)
-    theta, _ = _ik_angles(robot, vertex)
+    theta, cos_g = _ik_angles(robot, vertex)
+    _refuse_unreachable(vertex, cos_g, np.atleast_1d(np.asarray(t, dtype=float)))
     if len(theta) > 1:
         theta = np.unwrap(theta, axis=0)
     base = robot.base_joints
@@ -209,30 +227,66 @@ def commanded_motion(scenario: Scenario, t: np.ndarray, joint_motion=None) -> Ri
     return motion_from_joints(scenario.robot, t, theta, theta_d, theta_dd, pose)
 
 
-def check_trajectory(scenario: Scenario) -> None:
-    """Refuse a trajectory that leaves the workspace or comes near a singularity, naming the first
-    instant where it does."""
-    from planar3rrr.trajectory import nominal_pose
-
-    robot = scenario.robot
-    t = scenario.output_times()
-    pose, _, _ = nominal_pose(scenario.trajectory, t)
+def singularity_margins(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """At each pose (n,3): the elbow-triangle cosines (n,3) (|.| > 1: out of reach), the serial
+    measure |sin(beta_i - theta_i)| (n,3), the inverse condition number of the platform Jacobian
+    (n,) (orientation column per circumradius) and the platform joints (n,3,2)."""
     vertex, _ = platform_vertices(robot, pose)
     theta, cos_g = _ik_angles(robot, vertex)
     elbow = robot.base_joints[None] + robot.active_length * unit(theta)
     to_vertex = vertex - elbow
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
-    unreachable = np.abs(cos_g) > 1.0
     serial = np.abs(np.sin(beta - theta))
     A = platform_jacobian(robot, pose, beta)
     A[..., 2] /= robot.circumradius
-    with np.errstate(divide="ignore"):
-        inv_cond = 1.0 / np.linalg.cond(A)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv_cond = np.nan_to_num(1.0 / np.linalg.cond(A), nan=0.0)
+    return cos_g, serial, inv_cond, vertex
+
+
+def check_times(scenario: Scenario) -> np.ndarray:
+    """The instants the trajectory is checked at: the finest integration grid any model uses
+    (KED's `discretization.time_step`, Exudyn's `exudyn.time_step`, at least the output grid),
+    refined ten-fold around every local minimum of the margins (the extrema between samples)."""
+    d = scenario.discretization
+    h = min(d.time_step, scenario.exudyn.time_step, d.output_step)
+    return scenario.integration_times(h)
+
+
+def _local_minima(x: np.ndarray) -> np.ndarray:
+    """Interior indices where x (n,) falls and then does not rise (a flat stretch counts once)."""
+    if len(x) < 3:
+        return np.zeros(0, dtype=int)
+    return np.flatnonzero((x[1:-1] < x[:-2]) & (x[1:-1] <= x[2:])) + 1
+
+
+def _refined(t: np.ndarray, margin: np.ndarray, points: int = 10) -> np.ndarray:
+    """t with `points` extra instants in the intervals around each local minimum of margin."""
+    extra = [np.linspace(t[k - 1], t[k + 1], 2 * points + 1)[1:-1] for k in _local_minima(margin)]
+    return np.unique(np.concatenate([t, *extra])) if extra else t
+
+
+def check_trajectory(scenario: Scenario) -> None:
+    """Refuse a trajectory that leaves the workspace or comes near a singularity, naming the first
+    instant where it does; checked on `check_times` (integration grid plus the extrema)."""
+    from planar3rrr.trajectory import nominal_pose
+
+    robot = scenario.robot
+    t = check_times(scenario)
+    pose, _, _ = nominal_pose(scenario.trajectory, t)
+    cos_g, serial, inv_cond, _ = singularity_margins(robot, pose)
+    # margins scaled to their tolerances (< 1: refused); refine around each one's minima
+    margin = np.minimum.reduce([1.0 - np.abs(cos_g).max(axis=1), serial.min(axis=1) / SERIAL_TOLERANCE,
+                                inv_cond / PARALLEL_TOLERANCE])
+    t = _refined(t, margin)
+    pose, _, _ = nominal_pose(scenario.trajectory, t)
+    cos_g, serial, inv_cond, vertex = singularity_margins(robot, pose)
+    unreachable = np.abs(cos_g) > 1.0
     problem = unreachable.any(axis=1) | (serial < SERIAL_TOLERANCE).any(axis=1) | (inv_cond < PARALLEL_TOLERANCE)
     if not problem.any():
         return
     k = int(np.argmax(problem))
-    when = f"t = {t[k]:.4f} s"
+    when = f"t = {t[k]:.6g} s"
     if unreachable[k].any():
         i = int(np.argmax(unreachable[k]))
         raise ScenarioError(

@@ -19,8 +19,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from planar3rrr.errors import InputError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(InputError):
     """A scenario value is missing, of the wrong type, out of range, or gives an impossible motion."""
 
 
@@ -417,8 +419,9 @@ def _multiple(name: str, value: float, of_name: str, of: float) -> None:
 def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenario:
     """Validate a raw mapping (as read from TOML) and build the scenario.
 
-    With `check_motion` (the default) the trajectory is also checked for reachability and
-    distance to singularities at every output instant."""
+    The sizes are checked against `planar3rrr.limits.MEMORY_LIMIT` first. With `check_motion` (the
+    default) the trajectory is also checked for reachability and distance to singularities on the
+    integration grid (`planar3rrr.kinematics.check_times`)."""
     values = _resolve(_section_values(raw))
     typed = {}
     for section, cls in SECTION_TYPES.items():
@@ -431,8 +434,11 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
             v = {k: tuple(x) if isinstance(x, list) else x for k, x in v.items()}
         typed[section] = cls(**v)
     scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
+    from planar3rrr.limits import check_memory, validation_bytes  # both import this module
+
+    check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
-        from planar3rrr.kinematics import check_trajectory  # kinematics imports this module
+        from planar3rrr.kinematics import check_trajectory
 
         check_trajectory(scenario)
     return scenario

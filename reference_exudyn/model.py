@@ -27,7 +27,7 @@ from exudyn.itemInterface import (
 from exudyn.rigidBodyUtilities import RotationMatrixZ
 
 from planar3rrr.kinematics import RigidMotion
-from planar3rrr.scenario import Scenario
+from planar3rrr.scenario import Scenario, ScenarioError
 
 LINK_KINDS = ("ancf", "ge", "rigid")
 OVT = exu.OutputVariableType
@@ -51,16 +51,22 @@ class Model:
     phi0: float = 0.0
 
 
+def check_supported(scenario: Scenario) -> None:
+    """Refuse (ScenarioError) the scenario values the Exudyn models do not support."""
+    if scenario.damping.mass_proportional != 0.0:
+        # Rayleigh alpha on absolute ANCF velocities would also damp the rigid motion (a drag on
+        # the motors), which is not what the KED model's alpha on elastic coordinates means.
+        raise ScenarioError(f"'damping.mass_proportional' = {scenario.damping.mass_proportional!r}: "
+                            "the Exudyn models support 0 only")
+
+
 class _Builder:
     """Adds the items; one instance per model (keeps the ground and bookkeeping together)."""
 
     def __init__(self, scenario: Scenario, links: str, elements_per_link: int) -> None:
         if links not in LINK_KINDS:
             raise ValueError(f"links must be one of {LINK_KINDS}, got {links!r}")
-        if scenario.damping.mass_proportional != 0.0:
-            # Rayleigh alpha on absolute ANCF velocities would also damp the rigid motion (a drag on
-            # the motors), which is not what the KED model's alpha on elastic coordinates means.
-            raise ValueError("the Exudyn models support damping.mass_proportional = 0 only")
+        check_supported(scenario)
         self.s = scenario
         self.links = links
         self.n = int(elements_per_link)

@@ -17,6 +17,7 @@ import numpy as np
 
 import exudyn as exu
 
+from planar3rrr.errors import SolverError  # shared with KED: both models raise the same type
 from planar3rrr.kinematics import commanded_motion
 from planar3rrr.response import Response, pose_errors
 from planar3rrr.scenario import Scenario
@@ -25,14 +26,6 @@ from reference_exudyn.drive import (
     symbolic_available,
 )
 from reference_exudyn.model import Model, build_model, default_elements
-
-
-class SolverError(RuntimeError):
-    """Exudyn did not complete a solve; the message names the time reached."""
-
-    def __init__(self, message: str, time_reached: float | None = None) -> None:
-        super().__init__(message)
-        self.time_reached = time_reached
 
 
 DRIVES = ("auto", "step", "symbolic", "python", "python-ik")

@@ -2,14 +2,20 @@
 
 Each model is a function `simulate(scenario, joint_motion) -> Response`. The models are imported
 only when asked for, so a rigid run needs neither Exudyn nor the KED package loaded.
+
+`check_input(name, scenario)` refuses, before anything runs, what a model cannot take (its memory
+estimate above the limit, values it does not support): an input error (ScenarioError). `run_model`
+refuses a response outside the physically meaningful range (`planar3rrr.limits.check_response`):
+a model failure (SolverError), never a result.
 """
 from __future__ import annotations
 
 from typing import Callable
 
+from planar3rrr import limits
 from planar3rrr.joint_motion import JointMotion
 from planar3rrr.response import Response
-from planar3rrr.scenario import Scenario
+from planar3rrr.scenario import Scenario, ScenarioError
 
 
 def _rigid(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
@@ -69,6 +75,7 @@ MODEL_IGNORES: dict[str, list[str]] = {
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
+    check_input(name, scenario)
     if name == "ked":
         import ked_method
 
@@ -77,15 +84,49 @@ def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
         import reference_exudyn
 
         return reference_exudyn.natural_frequencies(scenario, t=t, links=name.removeprefix("exudyn-"), count=count)
-    raise ValueError(f"model '{name}' has no natural frequencies (its links are rigid)")
+    raise ScenarioError(f"model '{name}' has no natural frequencies (its links are rigid)")
+
+
+def _exudyn_supported(scenario: Scenario) -> None:
+    from reference_exudyn.model import check_supported
+
+    check_supported(scenario)
+
+
+# Per model: its memory estimate (bytes) and the check of the values it supports (raises
+# ScenarioError). A model without an entry is checked for the validation's memory only.
+MODEL_MEMORY: dict[str, Callable[[Scenario], float]] = {
+    "ked": limits.ked_bytes,
+    "exudyn-ancf": limits.exudyn_bytes,
+    "exudyn-ge": limits.exudyn_bytes,
+    "exudyn-rigid": limits.exudyn_bytes,
+    "rigid": limits.validation_bytes,
+}
+MODEL_SUPPORTS: dict[str, Callable[[Scenario], None]] = {
+    "exudyn-ancf": _exudyn_supported,
+    "exudyn-ge": _exudyn_supported,
+    "exudyn-rigid": _exudyn_supported,
+}
 
 
 def check_model(name: str) -> None:
     if name not in MODELS:
-        raise ValueError(f"unknown model '{name}'; known: {', '.join(MODELS)}")
+        raise ScenarioError(f"unknown model '{name}'; known: {', '.join(MODELS)}")
+
+
+def check_input(name: str, scenario: Scenario) -> None:
+    """Refuse (ScenarioError) a scenario the named model cannot run, before anything is allocated."""
+    check_model(name)
+    limits.check_memory(scenario, MODEL_MEMORY.get(name, limits.validation_bytes)(scenario),
+                        f"model '{name}'")
+    if name in MODEL_SUPPORTS:
+        MODEL_SUPPORTS[name](scenario)
 
 
 def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None) -> Response:
-    """Run one scenario on the named model."""
-    check_model(name)
-    return MODELS[name](scenario, joint_motion)
+    """Run one scenario on the named model; a response outside the physically meaningful range
+    raises SolverError naming the first instant."""
+    check_input(name, scenario)
+    response = MODELS[name](scenario, joint_motion)
+    limits.check_response(scenario, response, name)
+    return response
