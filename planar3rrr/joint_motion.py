@@ -60,8 +60,20 @@ def read_joint_motion(path: str | Path) -> JointMotion:
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"joint-motion file not found: {path}")
-    table = pd.read_csv(path)
+    try:
+        table = pd.read_csv(path)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
+        raise ScenarioError(f"joint-motion file {path}: not a readable CSV table ({err})") from None
     missing = [c for c in COLUMNS if c not in table.columns]
     if missing:
         raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
-    return JointMotion(table["t"].to_numpy(float), table[COLUMNS[1:]].to_numpy(float))
+    values = table[COLUMNS].apply(pd.to_numeric, errors="coerce")
+    bad = values.isna() & table[COLUMNS].notna() | table[COLUMNS].isna()
+    if bad.to_numpy().any():
+        row, col = np.argwhere(bad.to_numpy())[0]
+        raise ScenarioError(f"{path}: row {row + 1}, column {COLUMNS[col]}: "
+                            f"{table[COLUMNS].iat[row, col]!r} is not a number")
+    try:
+        return JointMotion(values["t"].to_numpy(float), values[COLUMNS[1:]].to_numpy(float))
+    except ScenarioError as err:
+        raise ScenarioError(f"{path}: {err}") from None

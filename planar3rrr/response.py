@@ -67,14 +67,30 @@ def write_table(path: str | Path, table: pd.DataFrame | dict) -> None:
     write_atomic(path, frame.to_csv(index=False, float_format="%.10e"))
 
 
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+UMASK = _current_umask()
+
+
+def usual_permissions(path: str | Path) -> None:
+    """Give a file made by mkstemp (mode 0600) the mode of an ordinary new file (0666 minus the
+    umask: 0644 by default), so results and a shared cache stay readable by others."""
+    os.chmod(path, 0o666 & ~UMASK)
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write text to path through a temporary file and os.replace."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as f:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        usual_permissions(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

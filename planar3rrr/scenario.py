@@ -447,10 +447,16 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
     """The mapping of a TOML file; a missing or malformed file raises `error` naming it."""
     path = Path(path)
+    if path.is_dir():
+        raise error(f"{what} file {path}: is a folder, not a file")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise error(f"{what} file not found: {path}") from None
+    except UnicodeDecodeError as err:
+        raise error(f"{what} file {path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
+    except OSError as err:
+        raise error(f"{what} file {path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
 

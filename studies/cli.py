@@ -3,28 +3,52 @@
     flex3rrr run SCENARIO.toml --model MODEL --out DIR [--joint-motion FILE.csv]  -> DIR/response.csv
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
-non-zero and writes no file.
+non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
+error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
 
+from planar3rrr.errors import InputError
 from planar3rrr.joint_motion import read_joint_motion
-from planar3rrr.scenario import ScenarioError, load_scenario
-from studies.models import MODELS, run_model
+from planar3rrr.scenario import load_scenario
+from studies.models import MODELS, check_input, run_model
 from studies.runner import DEFAULT_CACHE
-from studies.study import StudyError
+
+
+def out_folder(path: str, option: str = "--out") -> Path:
+    """The output folder, resolved; refused (InputError) if it names an existing file or cannot be
+    created, before any simulation."""
+    out = Path(path).expanduser().resolve()
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {path}: is an existing file, not a folder")
+    for parent in [out, *out.parents]:
+        if parent.exists():
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise InputError(f"{option} {path}: {parent} is not writable")
+            break
+    return out
+
+
+def positive(option: str, value: float, allow_zero: bool = False) -> None:
+    """Refuse (InputError) a non-finite or non-positive option value, naming the option."""
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise InputError(f"{option} {value!r}: must be a finite {'non-negative' if allow_zero else 'positive'} number")
 
 
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    check_input(args.model, scenario)
+    out = out_folder(args.out) / "response.csv"
     joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion)
-    out = Path(args.out) / "response.csv"
     response.write_csv(out)
     print(f"wrote {out}")
     return 0
@@ -33,8 +57,10 @@ def _run(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from studies.sweep import sweep
 
-    records = sweep(Path(args.study), Path(args.out), jobs=args.jobs, scheduler=args.scheduler,
-                    cache=Path(args.cache), retry_failed=args.retry_failed, progress=not args.quiet)
+    positive("--jobs", args.jobs)
+    records = sweep(Path(args.study), out_folder(args.out), jobs=args.jobs, scheduler=args.scheduler,
+                    cache=out_folder(args.cache, "--cache"), retry_failed=args.retry_failed,
+                    progress=not args.quiet)
     failed = sum(r.status != "ok" for r in records)
     print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
     return 0
@@ -43,9 +69,11 @@ def _sweep(args: argparse.Namespace) -> int:
 def _frequencies(args: argparse.Namespace) -> int:
     from studies.models import natural_frequencies
 
+    positive("--count", args.count)
     scenario = load_scenario(args.scenario)
     if not 0.0 <= args.time <= scenario.trajectory.duration:
-        raise ScenarioError(f"--time {args.time} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+        raise InputError(f"--time {args.time} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+    check_input(args.model, scenario)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
@@ -56,8 +84,12 @@ def _frequencies(args: argparse.Namespace) -> int:
 def _inverse(args: argparse.Namespace) -> int:
     from studies.inverse import run_inverse
 
+    positive("--tolerance", args.tolerance)
+    positive("--max-iterations", args.max_iterations)
+    positive("--cutoff-ratio", args.cutoff_ratio)
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
+    check_input("ked", scenario)
+    out = out_folder(args.out)
     result = run_inverse(scenario, out, tolerance=args.tolerance, max_iterations=args.max_iterations,
                          cutoff_ratio=args.cutoff_ratio)
     last = result.history[-1]
@@ -75,7 +107,8 @@ def _inverse(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    positive("--jobs", args.jobs)
+    reproduce(out_folder(args.out), jobs=args.jobs, cache=out_folder(args.cache, "--cache"))
     return 0
 
 
@@ -87,11 +120,13 @@ def _sweep_all(args: argparse.Namespace) -> int:
     from studies.study import load_study, standard_studies
     from studies.sweep import sweep
 
+    positive("--jobs", args.jobs)
+    out, cache = out_folder(args.out), out_folder(args.cache, "--cache")
     start = time.perf_counter()
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    reproduce(out, jobs=args.jobs, cache=cache)
     for path in standard_studies():
         if load_study(path).name not in ("paper", "small_amplitude"):
-            sweep(path, Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+            sweep(path, out, jobs=args.jobs, cache=cache)
     print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
     return 0
 
@@ -143,12 +178,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 130 interrupted."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, StudyError) as err:
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)
+    except KeyboardInterrupt:
+        print("interrupted: nothing of the unfinished work was kept; a rerun resumes from the cache",
+              file=sys.stderr)
+        return 130
+    except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # a file could not be written (disk full, permissions): named by the OS
+        print(f"error: {err}", file=sys.stderr)
+        return 2

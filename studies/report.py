@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.response import ERRORS, Response, write_atomic, write_table
+from planar3rrr.response import ERRORS, Response, usual_permissions, write_atomic, write_table
 from studies.metrics import amplitudes, discrepancies
 from studies.models import FLEXIBLE_MODELS
 from studies.runner import Record
@@ -90,6 +90,7 @@ def save_figure(fig, path: Path) -> None:
     os.close(fd)
     try:
         fig.savefig(tmp, dpi=110, bbox_inches="tight")
+        usual_permissions(tmp)
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)

@@ -6,15 +6,25 @@ runs (so an edit to a model invalidates its entries). An entry holds `response.c
 (or `failure.json` with the reason), each written atomically: an interrupted sweep leaves only
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
+
+Trust in the cache: `meta.json` carries the SHA-256 of `response.csv`; an entry whose files do not
+parse or whose digest does not match is named on stderr and recomputed. An interrupt (Ctrl-C) is
+never a result: it is not cached, it stops the sweep at once (the pool's workers are ended) and a
+rerun resumes. Pool workers end themselves when their parent dies; a Dask sweep warns when the
+cluster has no workers and fails after `NO_WORKER_TIMEOUT` s without one.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import os
+import signal
 import sys
+import threading
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,13 +33,21 @@ import numpy as np
 import pandas as pd
 from threadpoolctl import threadpool_limits
 
+from planar3rrr.errors import InputError
 from planar3rrr.response import read_response, write_atomic, write_table
 from planar3rrr.scenario import ScenarioError, scenario_from_dict
-from studies.models import MODEL_IGNORES, MODEL_PACKAGES, natural_frequencies, run_model
+from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CACHE = ROOT / "cache"
+CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
+NO_WORKER_TIMEOUT = 60.0  # s a Dask sweep waits with no worker before it fails
+PARENT_POLL = 0.5         # s between a pool worker's checks that its parent is alive
+
+
+class ClusterError(RuntimeError):
+    """The Dask cluster cannot run the sweep (no workers)."""
 
 
 @dataclass(frozen=True)
@@ -95,7 +113,8 @@ def frequency_table(frequencies: np.ndarray) -> pd.DataFrame:
 
 
 def plan(study: Study) -> tuple[list[Task], list[Record]]:
-    """Validate every case before anything runs; an invalid case becomes a record with its reason."""
+    """Validate every case, for every model, before anything runs; an invalid (case, model) becomes
+    a record with its reason."""
     versions = {m: code_version(m) for m in study.models}
     tasks, invalid = [], []
     for i, case in enumerate(study.cases):
@@ -106,6 +125,11 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
             invalid += [Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None) for m in study.models]
             continue
         for m in study.models:
+            try:
+                check_input(m, scenario)
+            except ScenarioError as err:
+                invalid.append(Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None))
+                continue
             tasks.append(Task(i, case.label, m, raw, case_key(scenario.to_dict(), m, versions[m])))
     return tasks, invalid
 
@@ -119,35 +143,157 @@ def _compute(task: Task) -> pd.DataFrame:
     return run_model(task.model, scenario).to_frame()
 
 
+def file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
+    """The record of a verified cache entry, or None (missing, or damaged: named on stderr)."""
+    done, failure, table = entry / "meta.json", entry / "failure.json", entry / "response.csv"
+    try:
+        if done.exists():
+            meta = json.loads(done.read_text())
+            if meta.get("digest") != file_digest(table):
+                raise ValueError("response.csv does not match the digest in meta.json")
+            return Record(task.case, task.label, task.model, task.key, "ok", "", float(meta["seconds"]),
+                          True, str(table))
+        if failure.exists() and not retry_failed:
+            meta = json.loads(failure.read_text())
+            return Record(task.case, task.label, task.model, task.key, "failed", str(meta["reason"]),
+                          float(meta["seconds"]), True, None)
+    except (OSError, ValueError, KeyError, TypeError) as err:  # truncated, garbage or missing file
+        print(f"warning: damaged cache entry {entry} ({task.label}, {task.model}): {err}; recomputing it",
+              file=sys.stderr)
+        done.unlink(missing_ok=True)
+        failure.unlink(missing_ok=True)
+    return None
+
+
+@contextmanager
+def noting_interrupts():
+    """Note a SIGINT that arrives while a task runs (Exudyn wraps the KeyboardInterrupt raised in its
+    callbacks in its own error, which must still stop the sweep, not be cached as a failure)."""
+    state = {"interrupted": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield state
+        return
+
+    def on_sigint(signum, frame):
+        state["interrupted"] = True
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield state
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def wraps_interrupt(err: BaseException) -> bool:
+    """True if err is, or was caused by, an interrupt (also when a library kept only its text)."""
+    seen = 0
+    while err is not None and seen < 20:
+        if isinstance(err, KeyboardInterrupt) or "KeyboardInterrupt" in str(err):
+            return True
+        err, seen = err.__cause__ or err.__context__, seen + 1
+    return False
+
+
 def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
-    """Run one task unless its cache entry exists (runs in a worker process)."""
+    """Run one task unless a verified cache entry exists (runs in a worker process)."""
     entry = Path(cache) / task.key
     done, failure = entry / "meta.json", entry / "failure.json"
-    if done.exists():
-        meta = json.loads(done.read_text())
-        return Record(task.case, task.label, task.model, task.key, "ok", "", meta["seconds"], True,
-                      str(entry / "response.csv"))
-    if failure.exists() and not retry_failed:
-        meta = json.loads(failure.read_text())
-        return Record(task.case, task.label, task.model, task.key, "failed", meta["reason"],
-                      meta["seconds"], True, None)
+    record = cached_record(task, entry, retry_failed)
+    if record is not None:
+        return record
     start = time.perf_counter()
-    try:
-        # one BLAS thread per task: parallel tasks on a small machine must not oversubscribe it
-        with threadpool_limits(limits=1):
-            result = _compute(task)
-    except Exception as err:  # a failing case is recorded, the sweep goes on
-        seconds = time.perf_counter() - start
-        reason = f"{type(err).__name__}: {err}"
-        write_atomic(failure, json.dumps({"reason": reason, "seconds": seconds,
-                                          "traceback": traceback.format_exc()}, indent=1))
-        return Record(task.case, task.label, task.model, task.key, "failed", reason, seconds, False, None)
+    with noting_interrupts() as state:
+        try:
+            # one BLAS thread per task: parallel tasks on a small machine must not oversubscribe it
+            with threadpool_limits(limits=1):
+                result = _compute(task)
+        except Exception as err:  # a failing case is recorded, the sweep goes on
+            if state["interrupted"] or wraps_interrupt(err):
+                raise KeyboardInterrupt(f"interrupted during {task.label}, {task.model}") from None
+            seconds = time.perf_counter() - start
+            reason = f"{type(err).__name__}: {err}"
+            write_atomic(failure, json.dumps({"reason": reason, "seconds": seconds,
+                                              "traceback": traceback.format_exc()}, indent=1))
+            return Record(task.case, task.label, task.model, task.key, "failed", reason, seconds, False, None)
     seconds = time.perf_counter() - start
-    write_table(entry / "response.csv", result)
+    table = entry / "response.csv"
+    write_table(table, result)
     failure.unlink(missing_ok=True)
-    write_atomic(done, json.dumps({"model": task.model, "scenario": task.raw, "seconds": seconds}, indent=1))
-    return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False,
-                  str(entry / "response.csv"))
+    write_atomic(done, json.dumps({"model": task.model, "scenario": task.raw, "seconds": seconds,
+                                   "digest": file_digest(table)}, indent=1))
+    return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False, str(table))
+
+
+def _end_with_parent(parent: int) -> None:
+    """Pool-worker initializer: ignore Ctrl-C (the parent ends the workers) and exit as soon as the
+    parent is gone (SIGKILL of a sweep must not leave idle workers behind)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="parent-watch").start()
+
+
+def _end_workers(pool: ProcessPoolExecutor) -> None:
+    """Stop a pool now: cancel what has not started, end the workers running a task."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.terminate()
+
+
+def _dask_client(scheduler: str):
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=CONNECT_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise InputError(f"--scheduler {scheduler}: no Dask scheduler answers there within "
+                         f"{CONNECT_TIMEOUT:g} s ({type(err).__name__}: {err})") from None
+
+
+def _workers(client) -> int:
+    return len(client.scheduler_info().get("workers", {}))
+
+
+def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: bool, bar) -> list[Record]:
+    """Submit every task to the cluster; fail (ClusterError) after NO_WORKER_TIMEOUT s without a worker."""
+    from distributed import wait
+
+    records: list[Record] = []
+    with _dask_client(scheduler) as client:
+        pending = {client.submit(run_task, t, str(cache), retry_failed, pure=False) for t in tasks}
+        alone_since = None
+        try:
+            while pending:
+                try:
+                    finished, pending = wait(list(pending), timeout=min(2.0, NO_WORKER_TIMEOUT),
+                                             return_when="FIRST_COMPLETED")
+                except TimeoutError:  # nothing finished in this interval
+                    finished = set()
+                for f in finished:
+                    records.append(f.result())
+                    bar.update()
+                if _workers(client) > 0:
+                    alone_since = None
+                elif alone_since is None:
+                    alone_since = time.monotonic()
+                    print(f"warning: the Dask cluster at {scheduler} has no workers; waiting up to "
+                          f"{NO_WORKER_TIMEOUT:g} s for one", file=sys.stderr)
+                elif time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
+                    raise ClusterError(f"the Dask cluster at {scheduler} had no workers for "
+                                       f"{NO_WORKER_TIMEOUT:g} s; {len(pending)} task(s) not run")
+        except BaseException:
+            client.cancel(list(pending))
+            raise
+    return records
 
 
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
@@ -155,27 +301,27 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
     from tqdm import tqdm
 
+    cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
     bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
-        from distributed import Client, as_completed as dask_completed
-
-        with Client(scheduler) as client:
-            futures = [client.submit(run_task, t, str(cache), retry_failed, pure=False) for t in tasks]
-            for f in dask_completed(futures):
-                records.append(f.result())
-                bar.update()
+        records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
     elif jobs <= 1:
         for t in tasks:
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
+        try:
             futures = [pool.submit(run_task, t, str(cache), retry_failed) for t in tasks]
             for f in as_completed(futures):
                 records.append(f.result())
                 bar.update()
+        except BaseException:
+            _end_workers(pool)
+            raise
+        pool.shutdown()
     bar.close()
     return sorted(records, key=lambda r: (r.case, r.model))
 

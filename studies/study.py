@@ -19,10 +19,13 @@ A study changes scenario values only; every case is validated before any simulat
 from __future__ import annotations
 
 import itertools
+import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from planar3rrr.errors import InputError
 from planar3rrr.scenario import SCHEMA, Scenario, ScenarioError, merge_values, read_toml, scenario_from_dict
 from studies.models import MODELS
 
@@ -35,8 +38,54 @@ KINDS = {
 }
 
 
-class StudyError(ValueError):
-    """The study file is malformed (unknown key, unknown model or parameter, ...)."""
+class StudyError(InputError):
+    """The study file is malformed (unknown key, wrong type, unknown model or parameter, ...)."""
+
+
+# The type of each option (by kind above): "bool", "int+" (positive integer), "float+" (positive),
+# "float0+" (non-negative), "floats" (a non-empty list of finite numbers).
+OPTION_TYPES = {"self_convergence": "bool", "times": "floats", "count": "int+", "tolerance": "float+",
+                "max_iterations": "int+", "cutoff_ratio": "float+", "relaxation": "float+",
+                "extension": "float0+"}
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # one path component: no '/', '..' or leading '.'
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_option(name: str, value: Any) -> None:
+    kind = OPTION_TYPES[name]
+    ok = {
+        "bool": lambda v: isinstance(v, bool),
+        "int+": lambda v: isinstance(v, int) and not isinstance(v, bool) and v > 0,
+        "float+": lambda v: _is_number(v) and v > 0,
+        "float0+": lambda v: _is_number(v) and v >= 0,
+        "floats": lambda v: isinstance(v, list) and len(v) > 0 and all(_is_number(x) for x in v),
+    }[kind](value)
+    if not ok:
+        expected = {"bool": "true or false", "int+": "a positive integer", "float+": "a positive number",
+                    "float0+": "a non-negative number", "floats": "a non-empty list of numbers"}[kind]
+        raise StudyError(f"options.{name} = {value!r}: expected {expected}")
+
+
+def _string(raw: dict[str, Any], key: str, default: str | None) -> str | None:
+    value = raw.get(key, default)
+    if value is not None and not isinstance(value, str):
+        raise StudyError(f"'{key}' = {value!r}: expected a string")
+    return value
+
+
+def _table(value: Any, where: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise StudyError(f"'{where}' = {value!r}: expected a table")
+    return value
+
+
+def _values_list(value: Any, where: str) -> list:
+    if not isinstance(value, list) or not value:
+        raise StudyError(f"'{where}' = {value!r}: expected a non-empty list of values")
+    return value
 
 
 @dataclass(frozen=True)
@@ -76,45 +125,62 @@ class Study:
         return list(seen)
 
 
-def _check_parameter(name: str) -> None:
-    section, _, key = name.partition(".")
+def _check_parameter(name: Any, where: str = "sweep") -> None:
+    section, _, key = name.partition(".") if isinstance(name, str) else ("", "", "")
     if section not in SCHEMA or key not in SCHEMA[section]:
-        raise StudyError(f"unknown scenario parameter '{name}' in the sweep")
+        raise StudyError(f"unknown scenario parameter {name!r} in the {where}")
 
 
 def _label(values: dict[str, Any]) -> str:
     return ", ".join(f"{k.split('.')[-1]}={v}" for k, v in values.items()) or "base"
 
 
-def _cases(sweep: dict[str, Any]) -> list[Case]:
+def _columns(form: str, table: Any) -> dict[str, list]:
+    """The parameter -> values table of sweep.grid or sweep.zip, every list non-empty."""
+    table = _table(table, f"sweep.{form}")
+    if not table:
+        raise StudyError(f"sweep.{form} is empty: give at least one parameter and its values")
+    for name, values in table.items():
+        _check_parameter(name)
+        _values_list(values, f"sweep.{form}.{name}")
+    return table
+
+
+def _cases(sweep: Any) -> list[Case]:
+    sweep = _table(sweep, "sweep")
     unknown = set(sweep) - {"grid", "zip", "case"}
     if unknown:
         raise StudyError(f"unknown sweep form(s) {sorted(unknown)}; use grid, zip or case")
     if len([k for k in ("grid", "zip", "case") if k in sweep]) > 1:
         raise StudyError("a sweep is one of grid, zip or case")
     if "grid" in sweep:
-        names = list(sweep["grid"])
-        for n in names:
-            _check_parameter(n)
-        combos = itertools.product(*(sweep["grid"][n] for n in names))
+        grid = _columns("grid", sweep["grid"])
+        names = list(grid)
+        combos = itertools.product(*(grid[n] for n in names))
         return [Case(_label(v), v) for v in (dict(zip(names, c)) for c in combos)]
     if "zip" in sweep:
-        names = list(sweep["zip"])
-        for n in names:
-            _check_parameter(n)
-        lengths = {len(sweep["zip"][n]) for n in names}
+        table = _columns("zip", sweep["zip"])
+        names = list(table)
+        lengths = {len(table[n]) for n in names}
         if len(lengths) != 1:
             raise StudyError(f"sweep.zip lists have different lengths {sorted(lengths)}")
-        return [Case(_label(v), v) for v in (dict(zip(names, c)) for c in zip(*sweep["zip"].values()))]
+        return [Case(_label(v), v) for v in (dict(zip(names, c)) for c in zip(*table.values()))]
     if "case" in sweep:
+        entries = sweep["case"]
+        if not isinstance(entries, list) or not entries:
+            raise StudyError(f"sweep.case = {entries!r}: expected one or more [[sweep.case]] tables")
         cases = []
-        for entry in sweep["case"]:
+        for k, entry in enumerate(entries, 1):
+            entry = _table(entry, f"sweep.case #{k}")
             if set(entry) - {"label", "values"}:
                 raise StudyError(f"sweep.case entries take label and values, not {sorted(set(entry) - {'label', 'values'})}")
-            values = dict(entry.get("values", {}))
+            values = dict(_table(entry.get("values", {}), f"sweep.case #{k} values"))
             for n in values:
                 _check_parameter(n)
-            cases.append(Case(entry.get("label", _label(values)), values))
+            label = entry.get("label", _label(values))
+            if not isinstance(label, str):
+                raise StudyError(f"sweep.case #{k} label = {label!r}: expected a string")
+            cases.append(Case(label, values))
         labels = [c.label for c in cases]
         if len(set(labels)) != len(labels):
             raise StudyError("sweep.case labels must be unique")
@@ -122,38 +188,53 @@ def _cases(sweep: dict[str, Any]) -> list[Case]:
     return [Case("base", {})]
 
 
-def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
-    unknown = set(raw) - STUDY_KEYS
-    if unknown:
-        raise StudyError(f"unknown study key(s) {sorted(unknown)}; known: {sorted(STUDY_KEYS)}")
-    kind = raw.get("kind", "response")
-    if kind not in KINDS:
-        raise StudyError(f"kind = {kind!r}: must be one of {sorted(KINDS)}")
-    models = list(raw.get("models", ["ked", "exudyn-ancf"]))
+def _models(raw: dict[str, Any]) -> list[str]:
+    models = raw.get("models", ["ked", "exudyn-ancf"])
+    if not isinstance(models, list) or not models or not all(isinstance(m, str) for m in models):
+        raise StudyError(f"models = {models!r}: expected a non-empty list of model names, e.g. [\"ked\"]")
     for m in models:
         if m not in MODELS:
             raise StudyError(f"unknown model '{m}'; known: {', '.join(MODELS)}")
-    reference = raw.get("reference", "exudyn-ancf" if "exudyn-ancf" in models else None)
+    if len(set(models)) != len(models):
+        raise StudyError(f"models = {models!r}: a model is listed twice")
+    return list(models)
+
+
+def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
+    """Validate a study mapping completely (types of every key, non-empty lists, a name that is one
+    safe path component) before anything runs or is written."""
+    raw = _table(raw, "study")
+    unknown = set(raw) - STUDY_KEYS
+    if unknown:
+        raise StudyError(f"unknown study key(s) {sorted(unknown)}; known: {sorted(STUDY_KEYS)}")
+    name = _string(raw, "name", default_name)
+    if not SAFE_NAME.fullmatch(name):
+        raise StudyError(f"name = {name!r}: must be one folder name (letters, digits, '_', '-', '.'; "
+                         "no '/', no leading '.')")
+    title, description = _string(raw, "title", name), _string(raw, "description", "")
+    kind = _string(raw, "kind", "response")
+    if kind not in KINDS:
+        raise StudyError(f"kind = {kind!r}: must be one of {sorted(KINDS)}")
+    models = _models(raw)
+    reference = _string(raw, "reference", "exudyn-ancf" if "exudyn-ancf" in models else None)
     if reference is not None and reference not in models:
         raise StudyError(f"reference '{reference}' is not among the models {models}")
-    base = raw.get("base", {})
+    base = _table(raw.get("base", {}), "base")
     try:
         scenario_from_dict(base, check_motion=False)
     except ScenarioError as err:
         raise StudyError(f"base scenario: {err}") from None
-    options = dict(raw.get("options", {}))
+    options = dict(_table(raw.get("options", {}), "options"))
     if set(options) - KINDS[kind]:
         raise StudyError(f"unknown option(s) {sorted(set(options) - KINDS[kind])} for a {kind} study; "
                          f"known: {sorted(KINDS[kind])}")
-    x = raw.get("x")
+    for option, value in options.items():
+        _check_option(option, value)
+    x = _string(raw, "x", None)
     if x is not None:
-        _check_parameter(x)
-    study = Study(
-        name=raw.get("name", default_name), title=raw.get("title", raw.get("name", default_name)),
-        description=raw.get("description", ""), kind=kind, models=models, reference=reference,
-        x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options,
-    )
-    return study
+        _check_parameter(x, "study's x")
+    return Study(name=name, title=title, description=description, kind=kind, models=models,
+                 reference=reference, x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options)
 
 
 def load_study(path: str | Path) -> Study:

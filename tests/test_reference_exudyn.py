@@ -10,6 +10,7 @@ from planar3rrr.dynamics import driving_moments, simulate_rigid
 from planar3rrr.joint_motion import JointMotion
 from planar3rrr.kinematics import commanded_motion
 from planar3rrr.response import pose_errors
+from planar3rrr.scenario import ScenarioError
 
 import reference_exudyn as rx
 from reference_exudyn.checks import cantilever_frequencies, static_cantilever
@@ -211,5 +212,5 @@ def test_gravity_loads_match_the_analytic_rigid_dynamics(paper):
 
 
 def test_mass_proportional_damping_is_refused(paper):
-    with pytest.raises(ValueError, match="mass_proportional"):
+    with pytest.raises(ScenarioError, match="damping.mass_proportional"):
         rx.simulate(paper.with_values({"damping.mass_proportional": 1.0}), links="ancf")

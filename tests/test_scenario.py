@@ -41,9 +41,9 @@ BAD = [
     ("[discretization]\noutput_step = 1.5e-4\n", "discretization.output_step"),
     ("[trajectory]\nduration = 1.0005\n", "trajectory.duration"),
     ("[trajectory]\nkind = 'square'\n", "trajectory.kind"),
-    ("[trajectory]\nstart = [0.0, 0.5]\n", "unreachable at t = 0.0000 s"),
-    ("[trajectory]\nradius = 0.2\n", "unreachable at t = "),
-    ("[trajectory]\nstart = {start}\nradius = 0.0\n", "serial singularity at t = 0.0000 s"),
+    ("[trajectory]\nstart = [0.0, 0.5]\n", "unreachable at t = 0 s"),
+    ("[trajectory]\nradius = 0.3\n", "unreachable at t = "),
+    ("[trajectory]\nstart = {start}\nradius = 0.0\n", "serial singularity at t = 0 s"),
     ("[trajectory]\nstart = [0.007, 0.045]\nradius = 0.0\norientation_amplitude = 1.45\nduration = 0.6\n",
      "parallel singularity at t = "),
     ("not toml = = \n", "not valid TOML"),
@@ -108,7 +108,16 @@ def test_run_every_model_from_the_command_line(tmp_path, model):
 
 def test_a_model_failure_is_an_error_and_leaves_no_file(tmp_path, capsys):
     f = tmp_path / "s.toml"
+    f.write_text("[trajectory]\nduration = 0.2\n[robot]\nplatform_mass = 1000.0\n")
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--model", "ked", "--out", str(out)]) == 1
+    assert "at t = " in capsys.readouterr().err and not out.exists()
+
+
+def test_a_value_a_model_does_not_support_is_an_input_error(tmp_path, capsys):
+    """Issue 12, defect 8: mass-proportional damping with the Exudyn models exits 2, naming the key."""
+    f = tmp_path / "s.toml"
     f.write_text("[trajectory]\nduration = 0.2\n[damping]\nmass_proportional = 1.0\n")
     out = tmp_path / "o"
-    assert main(["run", str(f), "--model", "exudyn-ancf", "--out", str(out)]) == 1
-    assert "mass_proportional" in capsys.readouterr().err and not out.exists()
+    assert main(["run", str(f), "--model", "exudyn-ancf", "--out", str(out)]) == 2
+    assert "damping.mass_proportional" in capsys.readouterr().err and not out.exists()

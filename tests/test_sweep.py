@@ -60,7 +60,7 @@ def test_an_invalid_case_is_recorded_before_anything_runs(tmp_path):
     })
     records = run_study(study, tmp_path / "cache", jobs=1, progress=False)
     assert [r.status for r in records] == ["ok", "invalid"]
-    assert "unreachable at t =" in records[1].reason
+    assert records[1].reason.startswith("trajectory ") and " at t = " in records[1].reason
 
 
 SLOW_SWEEP = """
