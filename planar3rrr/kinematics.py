@@ -248,9 +248,9 @@ def check_times(scenario: Scenario) -> np.ndarray:
     """The instants the trajectory is checked at: the finest integration grid any model uses
     (KED's `discretization.time_step`, Exudyn's `exudyn.time_step`, at least the output grid),
     refined ten-fold around every local minimum of the margins (the extrema between samples)."""
-    d = scenario.discretization
-    h = min(d.time_step, scenario.exudyn.time_step, d.output_step)
-    return scenario.integration_times(h)
+    from planar3rrr.limits import finest_step
+
+    return scenario.integration_times(finest_step(scenario))
 
 
 def _local_minima(x: np.ndarray) -> np.ndarray:

@@ -42,10 +42,17 @@ def samples(duration: float, step: float) -> int:
     return int(round(duration / step)) + 1
 
 
+def finest_step(scenario: Scenario) -> float:
+    """The finest time grid any model integrates on (KED's and Exudyn's steps, the output step)."""
+    d = scenario.discretization
+    return min(d.time_step, scenario.exudyn.time_step, d.output_step)
+
+
 def validation_bytes(scenario: Scenario) -> float:
-    """Memory of the trajectory check (integration grid) and of the output table."""
+    """Memory of the trajectory check (on the finest grid, refined around its extrema: twice) and
+    of the output table."""
     tr, d = scenario.trajectory, scenario.discretization
-    return 8.0 * (MOTION_FLOATS * samples(tr.duration, min(d.time_step, d.output_step))
+    return 8.0 * (2 * MOTION_FLOATS * samples(tr.duration, finest_step(scenario))
                   + OUTPUT_FLOATS * samples(tr.duration, d.output_step))
 
 

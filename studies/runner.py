@@ -230,9 +230,11 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
 
 
 def _end_with_parent(parent: int) -> None:
-    """Pool-worker initializer: ignore Ctrl-C (the parent ends the workers) and exit as soon as the
-    parent is gone (SIGKILL of a sweep must not leave idle workers behind)."""
+    """Pool-worker initializer: ignore Ctrl-C (the parent ends the workers with SIGTERM) and exit as
+    soon as the parent is gone (SIGKILL of a sweep must not leave idle workers behind)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # ended by the parent: unwind (atomic writes remove their temporary file), then exit
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(1))
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -242,10 +244,20 @@ def _end_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
+def _pool_task(task: Task, cache: str, retry_failed: bool) -> Record:
+    """run_task in a pool worker; ended by the parent (SIGTERM -> SystemExit), it exits for good
+    once the unwinding has removed any temporary file (the pool would otherwise catch the exit)."""
+    try:
+        return run_task(task, cache, retry_failed)
+    except SystemExit:
+        os._exit(1)
+
+
 def _end_workers(pool: ProcessPoolExecutor) -> None:
     """Stop a pool now: cancel what has not started, end the workers running a task."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
     pool.shutdown(wait=False, cancel_futures=True)
-    for process in list(getattr(pool, "_processes", {}).values()):
+    for process in processes:
         process.terminate()
 
 
@@ -314,7 +326,7 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
     else:
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
-            futures = [pool.submit(run_task, t, str(cache), retry_failed) for t in tasks]
+            futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
             for f in as_completed(futures):
                 records.append(f.result())
                 bar.update()
