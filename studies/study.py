@@ -70,8 +70,10 @@ def _check_option(name: str, value: Any) -> None:
 
 
 def _string(raw: dict[str, Any], key: str, default: str | None) -> str | None:
-    value = raw.get(key, default)
-    if value is not None and not isinstance(value, str):
+    if key not in raw:
+        return default
+    value = raw[key]
+    if not isinstance(value, str):
         raise StudyError(f"'{key}' = {value!r}: expected a string")
     return value
 

@@ -1,0 +1,144 @@
+"""Property-based tests (hypothesis): generated scenario and study files (wrong types, NaN/inf,
+extremes, random keys) give either a clean input error (ScenarioError / StudyError, exit 2) or a
+valid scenario that the cheap checks accept and the rigid model runs; never another exception.
+
+Values are drawn per key of the schema (so keys added to it are fuzzed too) from the key's own type
+and from every other type."""
+import math
+import tomllib
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from planar3rrr.errors import InputError
+from planar3rrr.limits import check_response
+from planar3rrr.scenario import SCHEMA, ScenarioError, scenario_from_dict
+from studies.models import check_input, run_model
+from studies.study import StudyError, study_from_dict
+
+FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+extreme_floats = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 1e-300, 1e300, -1e300, 5e-324, 1e-4, 1e-3, 0.5, 1.0, 2.0]),
+)
+scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**20, 10**20), extreme_floats,
+                    st.text(max_size=8))
+anything = st.recursive(scalars, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=6), inner, max_size=3)), max_leaves=8)
+
+
+def near(default):
+    """Values of the default's type near and far from it (the keys' own type)."""
+    if isinstance(default, bool):
+        return st.booleans()
+    if isinstance(default, int):
+        return st.integers(-3, 2 * default + 3) | st.integers(-10**6, 10**6)
+    if isinstance(default, float):
+        return st.floats(0.5 * default, 1.5 * default) if default else extreme_floats
+    if isinstance(default, list):
+        return st.lists(st.one_of(extreme_floats, st.lists(extreme_floats, max_size=3)), max_size=4)
+    return anything
+
+
+def key_values(section):
+    keys = SCHEMA[section]
+    return st.dictionaries(st.sampled_from(sorted(keys)),
+                           st.one_of(anything, *(near(k.default) for k in keys.values() if k.default is not None)),
+                           max_size=3)
+
+
+scenario_maps = st.one_of(
+    st.fixed_dictionaries({}, optional={s: key_values(s) for s in SCHEMA}),
+    st.dictionaries(st.text(max_size=6), anything, max_size=3),  # random sections and keys
+    anything,
+)
+
+
+def cheap_checks(raw):
+    """Validate; on success the rigid model must run and its response pass the range check."""
+    try:
+        scenario = scenario_from_dict(raw)
+        check_input("rigid", scenario)
+    except ScenarioError:
+        return None
+    short = scenario.with_values({"trajectory.duration": scenario.discretization.output_step
+                                  * max(1, round(0.05 / scenario.discretization.output_step))})
+    response = run_model("rigid", short)
+    assert np.isfinite(response.tau).all()
+    check_response(short, response, "rigid")
+    return scenario
+
+
+@FAST
+@given(scenario_maps)
+def test_a_generated_scenario_is_refused_cleanly_or_runs(raw):
+    cheap_checks(raw)
+
+
+@FAST
+@given(st.fixed_dictionaries({}, optional={s: key_values(s) for s in ("robot", "links", "trajectory", "discretization")}))
+def test_a_generated_scenario_through_toml_is_refused_cleanly_or_runs(raw):
+    """The same through the TOML reader (what a file gives: no None, no NaN keys lost)."""
+    import io
+
+    def toml_value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf") if math.isinf(v) else repr(v)
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, str):
+            return '"' + v.encode("unicode_escape").decode().replace('"', '\\"') + '"'
+        if isinstance(v, list):
+            return "[" + ", ".join(toml_value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{" + ", ".join(f'"{k}" = {toml_value(x)}' for k, x in v.items()) + "}"
+        return "None"  # TOML has no null: such a key is left out
+
+    text = io.StringIO()
+    for section, keys in raw.items():
+        text.write(f"[{section}]\n")
+        for key, value in keys.items():
+            if "None" not in (tv := toml_value(value)):
+                text.write(f"{key} = {tv}\n")
+    try:
+        parsed = tomllib.loads(text.getvalue())
+    except (tomllib.TOMLDecodeError, ValueError):
+        return  # not TOML (e.g. mixed-type arrays refused by the reader): read_toml names the file
+    cheap_checks(parsed)
+
+
+study_maps = st.one_of(
+    st.fixed_dictionaries({}, optional={
+        "name": st.one_of(st.text(max_size=10), anything, st.sampled_from(["../x", "a/b", ".", "ok_name"])),
+        "title": anything, "description": anything, "kind": st.one_of(st.sampled_from(["response", "frequencies", "inverse"]), anything),
+        "models": st.one_of(st.lists(st.sampled_from(["ked", "rigid", "exudyn-ancf", "nope"]), max_size=3), anything),
+        "reference": anything, "x": st.one_of(st.sampled_from(["trajectory.frequency", "links.width"]), anything),
+        "base": st.one_of(st.fixed_dictionaries({}, optional={s: key_values(s) for s in ("links", "trajectory")}), anything),
+        "options": st.one_of(st.dictionaries(st.sampled_from(["times", "count", "tolerance", "self_convergence"]), anything, max_size=2), anything),
+        "sweep": st.one_of(
+            st.fixed_dictionaries({"grid": st.dictionaries(st.sampled_from(["trajectory.frequency", "links.width", "x.y"]), anything, max_size=2)}),
+            st.fixed_dictionaries({"zip": st.dictionaries(st.sampled_from(["trajectory.radius", "links.height"]), anything, max_size=2)}),
+            st.fixed_dictionaries({"case": st.lists(st.dictionaries(st.sampled_from(["label", "values"]), anything, max_size=2), max_size=2)}),
+            anything),
+    }),
+    anything,
+)
+
+
+@FAST
+@given(study_maps)
+def test_a_generated_study_is_refused_cleanly_or_valid(raw):
+    try:
+        study = study_from_dict(raw)
+    except StudyError:
+        return
+    assert study.models and study.cases and "/" not in study.name and not study.name.startswith(".")
+    for case in study.cases[:3]:  # each case: an input error (recorded as invalid) or a scenario
+        try:
+            scenario_from_dict(study.raw(case))
+        except InputError:
+            pass
