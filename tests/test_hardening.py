@@ -18,7 +18,7 @@ import studies.models as models
 import studies.runner as runner
 from planar3rrr import limits
 from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.errors import SolverError
+from planar3rrr.errors import InputError, SolverError
 from planar3rrr.kinematics import inverse_kinematics
 from planar3rrr.response import UMASK, Response
 from planar3rrr.scenario import ScenarioError, paper_case
@@ -262,7 +262,7 @@ def test_sizes_beyond_the_memory_limit_are_refused_up_front(tmp_path, capsys, te
 
 def test_an_unreachable_scheduler_is_an_input_error(tmp_path, monkeypatch):
     monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
-    with pytest.raises(StudyError.__mro__[1], match="--scheduler tcp://127.0.0.1:9"):
+    with pytest.raises(InputError, match="--scheduler tcp://127.0.0.1:9"):
         run_study(demo("rigid", [1.0]), tmp_path / "cache", scheduler="tcp://127.0.0.1:9", progress=False)
 
 
