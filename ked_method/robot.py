@@ -353,24 +353,22 @@ def second_order_switches(ked) -> np.ndarray:
     return np.array([bool(get(name, True)) for name in SECOND_ORDER_TERMS])
 
 
-# The physically meaningful range of a KED solution: elastic translations of the elbows and the
-# platform below this fraction of the shorter link, the platform's elastic rotation below
-# ELASTIC_ROTATION_LIMIT rad. Beyond it a theory linear in the deflections means nothing.
-ELASTIC_TRANSLATION_LIMIT = 0.1
-ELASTIC_ROTATION_LIMIT = 0.2
-
-
 def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
-    """Per coordinate of Q, the largest magnitude of the physically meaningful range (modal
-    coordinates: only finite)."""
+    """Per coordinate of Q, the largest magnitude inside the physically meaningful range that the
+    kernel checks as it goes (`planar3rrr.limits.elastic_range`: no joint moved by more than its
+    fraction of the shorter link): the elbow and platform translations within that distance, the
+    platform's elastic rotation within it over the circumradius; modal coordinates only finite.
+    The response's own check (`limits.check_response`) then applies the exact rule."""
+    from planar3rrr.limits import elastic_range
+
+    reach = elastic_range(scenario).max_joint_displacement
     bound = np.full(model.size, np.inf)
-    length = min(scenario.robot.active_length, scenario.robot.passive_length)
     for lm in model.links:
-        bound[lm.columns[lm.reduced.size - lm.n_boundary:][:2] if lm.active else lm.columns[:2]] = \
-            ELASTIC_TRANSLATION_LIMIT * length
+        d_b = lm.columns[lm.reduced.size - lm.n_boundary:][:2] if lm.active else lm.columns[:2]
+        bound[d_b] = reach
     z = model.z_columns
-    bound[z[:2]] = ELASTIC_TRANSLATION_LIMIT * length
-    bound[z[2]] = ELASTIC_ROTATION_LIMIT
+    bound[z[:2]] = reach
+    bound[z[2]] = reach / np.linalg.norm(scenario.robot.platform_vertices_local, axis=1).max()
     return bound
 
 
@@ -391,10 +389,9 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
     X1, X2, tau, good = kernel.run(model, motion, h, N_left, initial_state(model, motion), bound, second_order)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
-        raise SolverError(f"KED left the physically meaningful range (elastic translations within "
-                          f"{ELASTIC_TRANSLATION_LIMIT:g} of the link length, platform rotation within "
-                          f"{ELASTIC_ROTATION_LIMIT:g} rad, finite) between t = {motion.t[good]:.6g} s and "
-                          f"t = {motion.t[bad]:.6g} s")
+        raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
+                          f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) between "
+                          f"t = {motion.t[good]:.6g} s and t = {motion.t[bad]:.6g} s", float(motion.t[good]))
     return (X1 + X2 if second_order is not None else X1), tau
 
 

@@ -19,8 +19,10 @@ from typing import Any, Callable
 
 import numpy as np
 
+from planar3rrr.errors import InputError
 
-class ScenarioError(ValueError):
+
+class ScenarioError(InputError):
     """A scenario value is missing, of the wrong type, out of range, or gives an impossible motion."""
 
 
@@ -496,8 +498,9 @@ def _multiple(name: str, value: float, of_name: str, of: float) -> None:
 def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenario:
     """Validate a raw mapping (as read from TOML) and build the scenario.
 
-    With `check_motion` (the default) the trajectory is also checked for reachability and
-    distance to singularities at every output instant."""
+    The sizes are checked against `planar3rrr.limits.MEMORY_LIMIT` first. With `check_motion` (the
+    default) the trajectory is also checked for reachability and distance to singularities on the
+    integration grid (`planar3rrr.kinematics.check_times`)."""
     values = _section_values(raw)
     _trajectory_kind(raw.get("trajectory", {}), values["trajectory"])
     values = _resolve(values)
@@ -513,8 +516,11 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
                  for k, x in v.items()}
         typed[section] = cls(**v)
     scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
+    from planar3rrr.limits import check_memory, validation_bytes  # both import this module
+
+    check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
-        from planar3rrr.kinematics import check_trajectory  # kinematics imports this module
+        from planar3rrr.kinematics import check_trajectory
 
         try:
             check_trajectory(scenario)
@@ -528,10 +534,16 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
     """The mapping of a TOML file; a missing or malformed file raises `error` naming it."""
     path = Path(path)
+    if path.is_dir():
+        raise error(f"{what} file {path}: is a folder, not a file")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError:
         raise error(f"{what} file not found: {path}") from None
+    except UnicodeDecodeError as err:
+        raise error(f"{what} file {path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
+    except OSError as err:
+        raise error(f"{what} file {path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
 

@@ -5,26 +5,48 @@
     flex3rrr modes SCENARIO.toml --model ked|exudyn-ancf --out DIR  -> frequencies and mode shapes
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
-non-zero and writes no file.
+non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
+error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from planar3rrr.errors import InputError
 from planar3rrr.joint_motion import read_joint_motion
-from planar3rrr.scenario import ScenarioError, load_scenario
-from studies.inverse import InverseOptionError
-from studies.models import MODELS, run_model
+from planar3rrr.scenario import load_scenario
+from studies.models import MODELS, check_input, run_model
 from studies.runner import DEFAULT_CACHE
-from studies.study import StudyError
 
 
-class OptionError(ValueError):
+class OptionError(InputError):
     """A command-line option with a value the command cannot use (exit code 2)."""
+
+
+def out_folder(path: str, option: str = "--out") -> Path:
+    """The output folder, resolved; refused (InputError) if it names an existing file or cannot be
+    created, before any simulation."""
+    out = Path(path).expanduser().resolve()
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {path}: is an existing file, not a folder")
+    for parent in [out, *out.parents]:
+        if parent.exists():
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise InputError(f"{option} {path}: {parent} is not writable")
+            break
+    return out
+
+
+def positive(option: str, value: float, allow_zero: bool = False) -> None:
+    """Refuse (InputError) a non-finite or non-positive option value, naming the option."""
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise InputError(f"{option} {value!r}: must be a finite {'non-negative' if allow_zero else 'positive'} number")
 
 
 def _progress() -> bool:
@@ -34,16 +56,17 @@ def _progress() -> bool:
 
 def _locked_time(scenario, t: float) -> None:
     if not 0.0 <= t <= scenario.trajectory.duration:
-        raise ScenarioError(f"--time {t} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+        raise InputError(f"--time {t} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
 
 
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    check_input(args.model, scenario)
+    out = out_folder(args.out) / "response.csv"
     joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
-    out = Path(args.out) / "response.csv"
     response.write_csv(out)
     print(f"wrote {out}")
     return 0
@@ -52,8 +75,10 @@ def _run(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from studies.sweep import sweep
 
-    records = sweep(Path(args.study), Path(args.out), jobs=args.jobs, scheduler=args.scheduler,
-                    cache=Path(args.cache), retry_failed=args.retry_failed, progress=not args.quiet)
+    positive("--jobs", args.jobs)
+    records = sweep(Path(args.study), out_folder(args.out), jobs=args.jobs, scheduler=args.scheduler,
+                    cache=out_folder(args.cache, "--cache"), retry_failed=args.retry_failed,
+                    progress=not args.quiet)
     failed = sum(r.status != "ok" for r in records)
     print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
     return 0
@@ -62,8 +87,10 @@ def _sweep(args: argparse.Namespace) -> int:
 def _frequencies(args: argparse.Namespace) -> int:
     from studies.models import natural_frequencies
 
+    positive("--count", args.count)
     scenario = load_scenario(args.scenario)
     _locked_time(scenario, args.time)
+    check_input(args.model, scenario)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
@@ -76,10 +103,14 @@ def _animate(args: argparse.Namespace) -> int:
     from studies.pictures import animate, animation_formats, frame_indices
 
     scenario = load_scenario(args.scenario)
+    for model in args.model:
+        check_input(model, scenario)
     joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())
-    out = Path(args.out)
+    out = Path(args.out).expanduser().resolve()
+    if out.is_dir():
+        raise OptionError(f"--out {args.out}: is a folder; name the animation file")
     if len(args.model) > 2:
         raise OptionError(f"--model given {len(args.model)} times: at most two models are overlaid")
     if len(set(args.model)) < len(args.model):
@@ -110,8 +141,9 @@ def _modes(args: argparse.Namespace) -> int:
     _locked_time(scenario, args.time)
     if args.count < 1:
         raise OptionError(f"--count {args.count} must be at least 1")
+    check_input(args.model, scenario)
+    out = out_folder(args.out)
     modes = mode_shapes(args.model, scenario, args.time, args.count)
-    out = Path(args.out)
     write_table(out / "modes.csv", frequency_table(modes.frequencies))
     figures = mode_figures({args.model: modes}, out)
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
@@ -128,7 +160,8 @@ def _inverse(args: argparse.Namespace) -> int:
                                                "max_correction", "time_step")}
     check_inverse_options(args.method, settings)  # before the scenario is even read
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
+    check_input("ked", scenario)  # both KED orders: the same sizes
+    out = out_folder(args.out)
     result = run_inverse(scenario, out, method=args.method, **settings)
     first, last = result.history[0], result.history[-1]
     s = result.smoothness
@@ -148,7 +181,8 @@ def _inverse(args: argparse.Namespace) -> int:
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    positive("--jobs", args.jobs)
+    reproduce(out_folder(args.out), jobs=args.jobs, cache=out_folder(args.cache, "--cache"))
     return 0
 
 
@@ -160,11 +194,13 @@ def _sweep_all(args: argparse.Namespace) -> int:
     from studies.study import load_study, standard_studies
     from studies.sweep import sweep
 
+    positive("--jobs", args.jobs)
+    out, cache = out_folder(args.out), out_folder(args.cache, "--cache")
     start = time.perf_counter()
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    reproduce(out, jobs=args.jobs, cache=cache)
     for path in standard_studies():
         if load_study(path).name not in ("paper", "small_amplitude"):
-            sweep(path, Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+            sweep(path, out, jobs=args.jobs, cache=cache)
     print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
     return 0
 
@@ -244,12 +280,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 130 interrupted."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, StudyError, OptionError, InverseOptionError) as err:
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)
+    except KeyboardInterrupt:
+        print("interrupted: nothing of the unfinished work was kept; a rerun resumes from the cache",
+              file=sys.stderr)
+        return 130
+    except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # a file could not be written (disk full, permissions): named by the OS
+        print(f"error: {err}", file=sys.stderr)
+        return 2

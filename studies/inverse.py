@@ -20,6 +20,7 @@ import numpy as np
 import pandas as pd
 
 from planar3rrr.response import ERRORS, write_atomic, write_table
+from planar3rrr.errors import InputError
 from planar3rrr.scenario import Scenario
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, run_study
@@ -34,7 +35,7 @@ METHOD_SETTINGS = {
 COMMON_SETTINGS = {"model", "max_correction", "time_step"}
 
 
-class InverseOptionError(ValueError):
+class InverseOptionError(InputError):
     """A bad option of the inverse (named as the command line spells it)."""
 
 

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.response import ERRORS, Response, write_atomic, write_table
+from planar3rrr.response import ERRORS, Response, usual_permissions, write_atomic, write_table
 from planar3rrr.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
@@ -98,6 +98,7 @@ def save_figure(fig, path: Path) -> None:
     try:
         # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
         fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+        usual_permissions(tmp)
         os.replace(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
