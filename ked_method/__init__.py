@@ -34,7 +34,7 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
              terms: Terms | None = None, order: int = 1) -> Response:
     """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
     trajectory or by `joint_motion`; errors are actual minus the nominal trajectory.
-    order: 1 the paper's linear KED (`ked`), 2 the second-order KED (`ked2`)."""
+    order 1: the paper's linear KED (`ked`); 2: the second-order KED (`ked2`)."""
     from planar3rrr.kinematics import commanded_motion
     from planar3rrr.response import Response, pose_errors
 

@@ -28,7 +28,7 @@ from . import matrices as mx
 from . import moving_frame as mf
 from . import newmark
 from . import second_order
-from .terms import Terms, terms_from_section
+from .terms import SECOND_ORDER_TERMS, Terms, terms_from_section
 
 if TYPE_CHECKING:
     from planar3rrr.kinematics import RigidMotion
@@ -101,8 +101,23 @@ def section_of(scenario: Scenario) -> mx.Section:
                       ln.bending_stiffness, ln.shear_stiffness)
 
 
+_BUILT: dict[str, RobotModel] = {}  # the last few robots built: design loops and iterations rerun them
+
+
 def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> RobotModel:
-    """Links with their bases and the layout of the independent coordinates Q."""
+    """Links with their bases and the layout of the independent coordinates Q (cached by the
+    scenario values it reads, the terms and the modes: a model is immutable)."""
+    d = scenario.to_dict()
+    key = repr((d["robot"], d["links"], d["discretization"]["elements_per_link"], d["damping"], d["gravity"],
+                terms, modes))
+    if key not in _BUILT:
+        if len(_BUILT) >= 8:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = _build_robot(scenario, terms, modes)
+    return _BUILT[key]
+
+
+def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotModel:
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
     section = section_of(scenario)
     masses = (r.lumped_mass, r.lumped_mass)
@@ -341,10 +356,13 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
                     modes: int | None = None, order: int = 1) -> KedSolution:
     """Run KED along a given rigid motion (uniform times motion.t, from rest).
 
-    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's);
-    order: 1 the linear KED (`ked`), 2 with the second-order pass (`ked2`, `ked_method.second_order`)."""
+    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
+    order: 1 is the paper's linear KED (`ked`); 2 adds the second pass of `ked2` (the quadratic
+    terms of `ked_method.quadratic` that the scenario's `[ked]` switches keep); the solution is
+    then Q1 + Q2. Raises SolverError naming the time at which the solution left the physically
+    meaningful range (`elastic_bounds`) or stopped being finite."""
     if order not in (1, 2):
-        raise ValueError(f"KED order must be 1 or 2, not {order!r}")
+        raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")
     terms = terms_from_section(scenario.ked) if terms is None else terms
     modes = modes_of(scenario) if modes is None else modes
     model = build_robot(scenario, terms, modes)
@@ -352,16 +370,80 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     h = t[1] - t[0]
     if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
         raise ValueError("simulate_motion needs uniform time steps")
+    second = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS]) if order == 2 else None
+    X, tau = time_loop(model, motion, h, elastic_bounds(scenario, model), second)
+    z = model.z_columns
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0])
+
+
+def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
+    """Per coordinate of Q, the largest magnitude inside the physically meaningful range that the
+    kernel checks as it goes (`planar3rrr.limits.elastic_range`: no joint moved by more than its
+    fraction of the shorter link): the elbow and platform translations within that distance, the
+    platform's elastic rotation within it over the circumradius; modal coordinates only finite.
+    The response's own check (`limits.check_response`) then applies the exact rule."""
+    from planar3rrr.limits import elastic_range
+
+    reach = elastic_range(scenario).max_joint_displacement
+    bound = np.full(model.size, np.inf)
+    for lm in model.links:
+        d_b = lm.columns[lm.reduced.size - lm.n_boundary:][:2] if lm.active else lm.columns[:2]
+        bound[d_b] = reach
+    z = model.z_columns
+    bound[z[:2]] = reach
+    bound[z[2]] = reach / np.linalg.norm(scenario.robot.platform_vertices_local, axis=1).max()
+    return bound
+
+
+def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
+              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, Q', Q'') (3, n, N) and the driving moments (n, 3) at the times of the motion from rest,
+    by the compiled kernel (`ked_method.kernel`); with `second_order` (the switches of its terms)
+    the sum of both passes. SolverError when the solution leaves `bound`."""
+    from planar3rrr.errors import SolverError
+
+    from . import kernel
+
+    idx = np.arange(len(motion.t))
+    N_left = [None, None]
+    if model.terms.geometric_stiffness:
+        N_left = axial_forces(model, motion, idx, [frame_motion(g, motion, idx, model.gravity)
+                                                   for g in link_groups(model)])
+    X1, X2, tau, good = kernel.run(model, motion, h, N_left, initial_state(model, motion), bound, second_order)
+    if good < len(motion.t) - 1:
+        bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
+        raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
+                          f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) between "
+                          f"t = {motion.t[good]:.6g} s and t = {motion.t[bad]:.6g} s", float(motion.t[good]))
+    return (X1 + X2 if second_order is not None else X1), tau
+
+
+def initial_state(model: RobotModel, motion) -> np.ndarray:
+    """(Q, Q', Q'') at t_0: at rest, with the consistent acceleration (least squares: massless
+    coordinates have none); zero when the motion starts at rest and unloaded."""
+    x0 = np.zeros((3, model.size))
+    start = [x[0] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd,
+                            motion.elbow_dd, motion.pose_dd)]
+    if not np.any(model.gravity) and not any(np.any(x) for x in start):
+        return x0
+    M0, C0, K0, f0 = system_equations(model, motion, np.array([0]))
+    x0[2] = np.linalg.lstsq(M0[0], f0[0], rcond=None)[0]
+    return x0
+
+
+def reference_time_loop(model: RobotModel, motion, h: float, order: int = 1
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same time loop in plain numpy (`system_equations` and `newmark.integrate`; order 2 adds
+    the second pass forced by `second_order.forcing_history`): the check of the kernel."""
     def solve(assemble):
-        return newmark.integrate(assemble, len(t) - 1, h, inverse=lambda S: arrow_inverse(model, S))
+        return newmark.integrate(assemble, len(motion.t) - 1, h, inverse=lambda S: arrow_inverse(model, S))
 
     Q, V, A = solve(lambda idx: system_equations(model, motion, idx))
     if order == 2:  # pass 2: the same system, forced by the quadratic terms of pass 1
         f2 = second_order.forcing_history(model, motion, Q, V, A)
         Q2, V2, A2 = solve(lambda idx: (*system_equations(model, motion, idx)[:3], f2[idx]))
         Q, V, A = Q + Q2, V + V2, A + A2
-    z = model.z_columns
-    return KedSolution(t, Q[:, z], V[:, z], A[:, z], driving_moments(model, motion, Q, V), Q)
+    return Q, V, A
 
 
 def modes_of(scenario: Scenario) -> int:
@@ -369,8 +451,10 @@ def modes_of(scenario: Scenario) -> int:
     return int(getattr(scenario.ked, "modes_per_link", DEFAULT_MODES))
 
 
-def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
-    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Natural frequencies (Hz, ascending) and modes of the robot frozen at the pose of time t,
+    motors locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
     from planar3rrr.kinematics import commanded_motion
 
     terms = terms_from_section(scenario.ked) if terms is None else terms
@@ -388,5 +472,10 @@ def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, ter
     M[model.z_columns, model.z_columns] += model.platform_mass
     # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
     count = min(count, model.size)
-    mu = sla.eigh(M, K, eigvals_only=True, subset_by_index=[model.size - count, model.size - 1])[::-1]
-    return 1.0 / np.sqrt(mu) / (2 * np.pi)
+    mu, X = sla.eigh(M, K, subset_by_index=[model.size - count, model.size - 1])
+    return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
+
+
+def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
+    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+    return natural_modes(scenario, t, count, terms)[0]

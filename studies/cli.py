@@ -1,30 +1,72 @@
 """The command line `flex3rrr` (also `python -m studies`): run a scenario on a model.
 
     flex3rrr run SCENARIO.toml --model MODEL --out DIR [--joint-motion FILE.csv]  -> DIR/response.csv
+    flex3rrr animate SCENARIO.toml --model MODEL [--model MODEL2] --out robot.gif  -> the deformed robot
+    flex3rrr modes SCENARIO.toml --model ked|exudyn-ancf --out DIR  -> frequencies and mode shapes
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
-non-zero and writes no file.
+non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
+error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 130 interrupted.
 """
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 from pathlib import Path
 
+import numpy as np
+
+from planar3rrr.errors import InputError
 from planar3rrr.joint_motion import read_joint_motion
-from planar3rrr.scenario import ScenarioError, load_scenario
-from studies.models import MODELS, run_model
+from planar3rrr.scenario import load_scenario
+from studies.models import MODELS, check_input, run_model
 from studies.runner import DEFAULT_CACHE
-from studies.study import StudyError
+
+
+class OptionError(InputError):
+    """A command-line option with a value the command cannot use (exit code 2)."""
+
+
+def out_folder(path: str, option: str = "--out") -> Path:
+    """The output folder, resolved; refused (InputError) if it names an existing file or cannot be
+    created, before any simulation."""
+    out = Path(path).expanduser().resolve()
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{option} {path}: is an existing file, not a folder")
+    for parent in [out, *out.parents]:
+        if parent.exists():
+            if not os.access(parent, os.W_OK | os.X_OK):
+                raise InputError(f"{option} {path}: {parent} is not writable")
+            break
+    return out
+
+
+def positive(option: str, value: float, allow_zero: bool = False) -> None:
+    """Refuse (InputError) a non-finite or non-positive option value, naming the option."""
+    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise InputError(f"{option} {value!r}: must be a finite {'non-negative' if allow_zero else 'positive'} number")
+
+
+def _progress() -> bool:
+    """Progress bars only on a terminal."""
+    return sys.stderr.isatty()
+
+
+def _locked_time(scenario, t: float) -> None:
+    if not 0.0 <= t <= scenario.trajectory.duration:
+        raise InputError(f"--time {t} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
 
 
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    check_input(args.model, scenario)
+    out = out_folder(args.out) / "response.csv"
     joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
-    response = run_model(args.model, scenario, joint_motion)
-    out = Path(args.out) / "response.csv"
+    response = run_model(args.model, scenario, joint_motion, progress=_progress())
     response.write_csv(out)
     print(f"wrote {out}")
     return 0
@@ -33,8 +75,10 @@ def _run(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from studies.sweep import sweep
 
-    records = sweep(Path(args.study), Path(args.out), jobs=args.jobs, scheduler=args.scheduler,
-                    cache=Path(args.cache), retry_failed=args.retry_failed, progress=not args.quiet)
+    positive("--jobs", args.jobs)
+    records = sweep(Path(args.study), out_folder(args.out), jobs=args.jobs, scheduler=args.scheduler,
+                    cache=out_folder(args.cache, "--cache"), retry_failed=args.retry_failed,
+                    progress=not args.quiet)
     failed = sum(r.status != "ok" for r in records)
     print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
     return 0
@@ -43,9 +87,10 @@ def _sweep(args: argparse.Namespace) -> int:
 def _frequencies(args: argparse.Namespace) -> int:
     from studies.models import natural_frequencies
 
+    positive("--count", args.count)
     scenario = load_scenario(args.scenario)
-    if not 0.0 <= args.time <= scenario.trajectory.duration:
-        raise ScenarioError(f"--time {args.time} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+    _locked_time(scenario, args.time)
+    check_input(args.model, scenario)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
@@ -53,29 +98,91 @@ def _frequencies(args: argparse.Namespace) -> int:
     return 0
 
 
-def _inverse(args: argparse.Namespace) -> int:
-    from studies.inverse import run_inverse
+def _animate(args: argparse.Namespace) -> int:
+    from studies.models import deformed_shapes
+    from studies.pictures import animate, animation_formats, frame_indices
 
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
-    result = run_inverse(scenario, out, tolerance=args.tolerance, max_iterations=args.max_iterations,
-                         cutoff_ratio=args.cutoff_ratio)
-    last = result.history[-1]
-    print(f"modified driving force method: {result.status} after {len(result.history) - 1} correction(s); "
-          f"predicted peak errors dx {last.max_dx:.3e} m, dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad "
-          f"(driving force method: {result.history[0].max_dx:.3e}, {result.history[0].max_dy:.3e}, "
-          f"{result.history[0].max_dphi:.3e})")
+    for model in args.model:
+        check_input(model, scenario)
+    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    if joint_motion is not None:
+        joint_motion.evaluate(scenario.output_times())
+    out = Path(args.out).expanduser().resolve()
+    if out.is_dir():
+        raise OptionError(f"--out {args.out}: is a folder; name the animation file")
+    if len(args.model) > 2:
+        raise OptionError(f"--model given {len(args.model)} times: at most two models are overlaid")
+    if len(set(args.model)) < len(args.model):
+        raise OptionError(f"--model {args.model[0]} given twice")
+    if out.suffix not in animation_formats():
+        raise OptionError(f"--out {out}: write the animation as {' or '.join(animation_formats())}"
+                          + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, which is not installed)"))
+    if not args.scale > 0 or not args.fps > 0:
+        raise OptionError(f"--scale ({args.scale}) and --fps ({args.fps}) must be positive")
+    try:
+        frame_indices(scenario, args.frame_step)
+    except ValueError as err:
+        raise OptionError(str(err)) from None
+    shapes = {m: deformed_shapes(m, scenario, joint_motion, progress=_progress()) for m in args.model}
+    frames = animate(scenario, shapes, out, scale=args.scale, fps=args.fps, frame_step=args.frame_step,
+                     progress=_progress(), joint_motion=joint_motion)
+    print(f"wrote {out} ({frames} frames, deformation x {args.scale:g})")
+    return 0
+
+
+def _modes(args: argparse.Namespace) -> int:
+    from planar3rrr.response import write_table
+    from studies.models import mode_shapes
+    from studies.pictures import mode_figures
+    from studies.runner import frequency_table
+
+    scenario = load_scenario(args.scenario)
+    _locked_time(scenario, args.time)
+    if args.count < 1:
+        raise OptionError(f"--count {args.count} must be at least 1")
+    check_input(args.model, scenario)
+    out = out_folder(args.out)
+    modes = mode_shapes(args.model, scenario, args.time, args.count)
+    write_table(out / "modes.csv", frequency_table(modes.frequencies))
+    figures = mode_figures({args.model: modes}, out)
+    print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
+    for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
+        print(f"{k:3d}  {f:12.4f}  {out / name}")
+    print(f"wrote {out / 'modes.csv'}")
+    return 0
+
+
+def _inverse(args: argparse.Namespace) -> int:
+    from studies.inverse import check_inverse_options, run_inverse
+
+    settings = {k: getattr(args, k) for k in ("model", "tolerance", "max_iterations", "cutoff_ratio", "spacing",
+                                               "max_correction", "time_step")}
+    check_inverse_options(args.method, settings)  # before the scenario is even read
+    scenario = load_scenario(args.scenario)
+    check_input("ked", scenario)  # both KED orders: the same sizes
+    out = out_folder(args.out)
+    result = run_inverse(scenario, out, method=args.method, **settings)
+    first, last = result.history[0], result.history[-1]
+    s = result.smoothness
+    print(f"{result.method} method with {result.model}: {result.status} after {len(result.history) - 1} step(s), "
+          f"{last.model_runs} model runs, {last.wall_time:.1f} s; predicted peak errors dx {last.max_dx:.3e} m, "
+          f"dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad (driving force method: {first.max_dx:.3e}, "
+          f"{first.max_dy:.3e}, {first.max_dphi:.3e}); peak joint correction {np.max(s.peak_correction):.3e} rad "
+          f"(bound {np.min(s.bound):.3e}), its peak angular acceleration "
+          f"{np.max(s.peak_correction_acceleration):.3e} rad/s^2")
     if not result.converged:
-        print(f"error: the iteration {result.status}; history in {out / 'history.csv'}", file=sys.stderr)
+        print(f"error: {result.reason}; history in {out / 'history.csv'}", file=sys.stderr)
         return 3
-    print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}")
+    print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}, {out / 'inverse.json'}")
     return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
     from studies.paper import reproduce
 
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    positive("--jobs", args.jobs)
+    reproduce(out_folder(args.out), jobs=args.jobs, cache=out_folder(args.cache, "--cache"))
     return 0
 
 
@@ -87,11 +194,13 @@ def _sweep_all(args: argparse.Namespace) -> int:
     from studies.study import load_study, standard_studies
     from studies.sweep import sweep
 
+    positive("--jobs", args.jobs)
+    out, cache = out_folder(args.out), out_folder(args.cache, "--cache")
     start = time.perf_counter()
-    reproduce(Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+    reproduce(out, jobs=args.jobs, cache=cache)
     for path in standard_studies():
         if load_study(path).name not in ("paper", "small_amplitude"):
-            sweep(path, Path(args.out), jobs=args.jobs, cache=Path(args.cache))
+            sweep(path, out, jobs=args.jobs, cache=cache)
     print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
     return 0
 
@@ -111,14 +220,42 @@ def build_parser() -> argparse.ArgumentParser:
     fr.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
     fr.add_argument("--count", type=int, default=6, help="how many (default 6)")
     fr.set_defaults(func=_frequencies)
+    an = sub.add_parser("animate", help="animation of the deformed robot (GIF; MP4 if ffmpeg is installed)")
+    an.add_argument("scenario", help="scenario TOML file")
+    an.add_argument("--model", required=True, action="append", choices=list(MODELS),
+                    help="model to draw; give it twice to overlay two models")
+    an.add_argument("--out", required=True, help="output file, .gif (or .mp4 with ffmpeg)")
+    an.add_argument("--scale", type=float, default=20.0, help="magnification of the deformation (default 20)")
+    an.add_argument("--fps", type=float, default=25.0, help="frames per second of the file (default 25)")
+    an.add_argument("--frame-step", type=float, default=0.02,
+                    help="simulated time between frames, a multiple of the output step (default 0.02 s)")
+    an.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
+    an.set_defaults(func=_animate)
+    mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, motors locked")
+    mo.add_argument("scenario", help="scenario TOML file")
+    mo.add_argument("--model", default="exudyn-ancf", choices=["ked", "exudyn-ancf", "exudyn-ge"])
+    mo.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
+    mo.add_argument("--count", type=int, default=6, help="how many (default 6)")
+    mo.add_argument("--out", required=True, help="output folder: modes.csv and mode_<k>.png")
+    mo.set_defaults(func=_modes)
     inv = sub.add_parser("inverse", help="modified driving force method: corrected joint motion -> DIR/")
     inv.add_argument("scenario", help="scenario TOML file")
     inv.add_argument("--out", required=True, help="output folder")
-    inv.add_argument("--tolerance", type=float, default=0.01,
-                     help="stop when the corrected error is below this fraction of the first (default 0.01)")
-    inv.add_argument("--max-iterations", type=int, default=12, help="iteration limit (default 12)")
-    inv.add_argument("--cutoff-ratio", type=float, default=0.6,
-                     help="low-pass cutoff of the correction / first natural frequency (default 0.6)")
+    inv.add_argument("--method", default="newton",
+                     help="newton (Newton-Krylov, default), filtered (low-pass fixed point) or plain (the paper's "
+                          "literal iteration, which diverges on the paper case)")
+    inv.add_argument("--model", help="ked or ked2 (default: ked2 when available, else ked)")
+    inv.add_argument("--tolerance", type=float,
+                     help="stop when the corrected error is below this fraction of the first "
+                          "(default 1e-3 newton, 0.01 filtered and plain)")
+    inv.add_argument("--max-iterations", type=int, help="iteration limit (default 8 newton, 12 filtered and plain)")
+    inv.add_argument("--cutoff-ratio", type=float,
+                     help="filtered: low-pass cutoff of the correction / first natural frequency, "
+                          "in (0, 1) (default 0.6)")
+    inv.add_argument("--spacing", type=float, help="newton: knot spacing of the correction's splines, s (default 0.01)")
+    inv.add_argument("--max-correction", type=float,
+                     help="refuse a peak joint correction above this fraction of the rigid joint stroke (default 0.1)")
+    inv.add_argument("--time-step", type=float, help="the inverse's internal KED time step, s (default 1e-3)")
     inv.set_defaults(func=_inverse)
     sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
     sw.add_argument("study", help="study TOML file (see studies/definitions/)")
@@ -143,12 +280,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 130 interrupted."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (ScenarioError, StudyError) as err:
+    except InputError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (RuntimeError, ValueError, ArithmeticError) as err:  # a model failed (e.g. SolverError)
+    except KeyboardInterrupt:
+        print("interrupted: nothing of the unfinished work was kept; a rerun resumes from the cache",
+              file=sys.stderr)
+        return 130
+    except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
+    except OSError as err:  # a file could not be written (disk full, permissions): named by the OS
+        print(f"error: {err}", file=sys.stderr)
+        return 2

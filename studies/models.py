@@ -1,25 +1,37 @@
 """The models a run can use, by name, and the one function that runs a scenario on any of them.
 
-Each model is a function `simulate(scenario, joint_motion) -> Response`. The models are imported
-only when asked for, so a rigid run needs neither Exudyn nor the KED package loaded.
+Each model is a function `simulate(scenario, joint_motion[, progress=False]) -> Response`
+(`progress`, passed only when true: a progress bar on a terminal for a long run), and gives
+its deformed shape by `shapes(scenario, joint_motion, points_per_link, progress) -> LinkShapes`
+and, if its links are flexible, its mode shapes by `mode_shapes(scenario, t, count) ->
+ModeShapes`. The models are imported only when asked for, so a rigid run needs neither Exudyn
+nor the KED package loaded.
+
+`check_input(name, scenario)` refuses, before anything runs, what a model cannot take (its memory
+estimate above the limit, values it does not support): an input error (ScenarioError). `run_model`
+refuses a response outside the physically meaningful range (`planar3rrr.limits.check_response`):
+a model failure (SolverError), never a result.
 """
 from __future__ import annotations
 
 from typing import Callable
 
+from planar3rrr import limits
 from planar3rrr.joint_motion import JointMotion
 from planar3rrr.response import Response
-from planar3rrr.scenario import Scenario
+from planar3rrr.scenario import Scenario, ScenarioError
+from planar3rrr.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes
 
 
-def _rigid(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
     from planar3rrr.dynamics import simulate_rigid
 
     return simulate_rigid(scenario, joint_motion)
 
 
-def _ked(order: int) -> Callable[[Scenario, JointMotion | None], Response]:
-    def simulate(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _ked(order: int) -> Callable[..., Response]:
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
+        # no progress bar: a KED run takes well under the few seconds that would call for one
         import ked_method
 
         return ked_method.simulate(scenario, joint_motion, order=order)
@@ -27,24 +39,85 @@ def _ked(order: int) -> Callable[[Scenario, JointMotion | None], Response]:
     return simulate
 
 
-def _exudyn(links: str) -> Callable[[Scenario, JointMotion | None], Response]:
-    def simulate(scenario: Scenario, joint_motion: JointMotion | None) -> Response:
+def _exudyn(links: str) -> Callable[..., Response]:
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
         import reference_exudyn
 
-        return reference_exudyn.simulate(scenario, joint_motion, links=links)
+        return reference_exudyn.simulate(scenario, joint_motion, links=links, progress=progress)
 
     return simulate
 
 
-MODELS: dict[str, Callable[[Scenario, JointMotion | None], Response]] = {
+def _rigid_shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+                  progress: bool = False) -> LinkShapes:
+    from planar3rrr.shapes import rigid_shapes
+
+    return rigid_shapes(scenario, joint_motion, points_per_link)
+
+
+def _ked_shapes(order: int) -> Callable[..., LinkShapes]:
+    def shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+               progress: bool = False) -> LinkShapes:
+        from ked_method.shapes import deformed_shapes
+
+        return deformed_shapes(scenario, joint_motion, points_per_link, order=order)
+
+    return shapes
+
+
+def _exudyn_shapes(links: str) -> Callable[..., LinkShapes]:
+    def shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
+               progress: bool = False) -> LinkShapes:
+        from reference_exudyn.shapes import deformed_shapes
+
+        return deformed_shapes(scenario, joint_motion, links, points_per_link, progress=progress)
+
+    return shapes
+
+
+def _ked_modes(scenario: Scenario, t: float, count: int) -> ModeShapes:
+    from ked_method.shapes import mode_shapes
+
+    return mode_shapes(scenario, t, count)
+
+
+def _exudyn_modes(links: str) -> Callable[[Scenario, float, int], ModeShapes]:
+    def modes(scenario: Scenario, t: float, count: int) -> ModeShapes:
+        from reference_exudyn.shapes import mode_shapes
+
+        return mode_shapes(scenario, t, links, count)
+
+    return modes
+
+
+MODELS: dict[str, Callable[..., Response]] = {
     "ked": _ked(1),     # the paper's linear KED
-    "ked2": _ked(2),    # second-order KED (ked_method.second_order)
+    "ked2": _ked(2),    # second-order KED (ked_method.quadratic, ked_method.second_order)
     "exudyn-ancf": _exudyn("ancf"),
     "exudyn-ge": _exudyn("ge"),
     "exudyn-rigid": _exudyn("rigid"),
     "rigid": _rigid,
 }
 
+
+# The deformed shape of each model at the output instants (KED by the order of the method: a
+# second-order `ked2` maps to _ked_shapes(2)).
+SHAPES: dict[str, Callable[..., LinkShapes]] = {
+    "ked": _ked_shapes(1),
+    "ked2": _ked_shapes(2),
+    "exudyn-ancf": _exudyn_shapes("ancf"),
+    "exudyn-ge": _exudyn_shapes("ge"),
+    "exudyn-rigid": _exudyn_shapes("rigid"),
+    "rigid": _rigid_shapes,
+}
+
+# Mode shapes of the locked robot, for the models with flexible links.
+MODE_SHAPES: dict[str, Callable[[Scenario, float, int], ModeShapes]] = {
+    "ked": _ked_modes,
+    "ked2": _ked_modes,   # the second-order terms do not change the linear modes
+    "exudyn-ancf": _exudyn_modes("ancf"),
+    "exudyn-ge": _exudyn_modes("ge"),
+}
 
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
 FLEXIBLE_MODELS = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
@@ -77,6 +150,7 @@ MODEL_IGNORES: dict[str, list[str]] = {
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
+    check_input(name, scenario)
     if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
@@ -85,15 +159,67 @@ def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
         import reference_exudyn
 
         return reference_exudyn.natural_frequencies(scenario, t=t, links=name.removeprefix("exudyn-"), count=count)
-    raise ValueError(f"model '{name}' has no natural frequencies (its links are rigid)")
+    raise ScenarioError(f"model '{name}' has no natural frequencies (its links are rigid)")
+
+
+def _exudyn_supported(scenario: Scenario) -> None:
+    from reference_exudyn.model import check_supported
+
+    check_supported(scenario)
+
+
+# Per model: its memory estimate (bytes) and the check of the values it supports (raises
+# ScenarioError). A model without an entry is checked for the validation's memory only.
+MODEL_MEMORY: dict[str, Callable[[Scenario], float]] = {
+    "ked": limits.ked_bytes,
+    "ked2": limits.ked_bytes,
+    "exudyn-ancf": limits.exudyn_bytes,
+    "exudyn-ge": limits.exudyn_bytes,
+    "exudyn-rigid": limits.exudyn_bytes,
+    "rigid": limits.validation_bytes,
+}
+MODEL_SUPPORTS: dict[str, Callable[[Scenario], None]] = {
+    "exudyn-ancf": _exudyn_supported,
+    "exudyn-ge": _exudyn_supported,
+    "exudyn-rigid": _exudyn_supported,
+}
 
 
 def check_model(name: str) -> None:
     if name not in MODELS:
-        raise ValueError(f"unknown model '{name}'; known: {', '.join(MODELS)}")
+        raise ScenarioError(f"unknown model '{name}'; known: {', '.join(MODELS)}")
 
 
-def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None) -> Response:
-    """Run one scenario on the named model."""
+def check_input(name: str, scenario: Scenario) -> None:
+    """Refuse (ScenarioError) a scenario the named model cannot run, before anything is allocated."""
     check_model(name)
-    return MODELS[name](scenario, joint_motion)
+    limits.check_memory(scenario, MODEL_MEMORY.get(name, limits.validation_bytes)(scenario),
+                        f"model '{name}'")
+    if name in MODEL_SUPPORTS:
+        MODEL_SUPPORTS[name](scenario)
+
+
+def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
+              progress: bool = False) -> Response:
+    """Run one scenario on the named model (progress: a progress bar on a terminal, if it has one);
+    a response outside the physically meaningful range raises SolverError naming the first instant."""
+    check_input(name, scenario)
+    # progress only when asked: a model function may take just (scenario, joint_motion)
+    response = MODELS[name](scenario, joint_motion, **({"progress": True} if progress else {}))
+    limits.check_response(scenario, response, name)
+    return response
+
+
+def deformed_shapes(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
+                    points_per_link: int = DEFAULT_POINTS, progress: bool = False) -> LinkShapes:
+    """The named model's centre lines and platform pose at the scenario's output instants."""
+    check_model(name)
+    return SHAPES[name](scenario, joint_motion, points_per_link, progress=progress)
+
+
+def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShapes:
+    """The named model's first `count` mode shapes with the motors locked at the pose of time t."""
+    check_model(name)
+    if name not in MODE_SHAPES:
+        raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
+    return MODE_SHAPES[name](scenario, t, count)

@@ -60,7 +60,7 @@ def test_an_invalid_case_is_recorded_before_anything_runs(tmp_path):
     })
     records = run_study(study, tmp_path / "cache", jobs=1, progress=False)
     assert [r.status for r in records] == ["ok", "invalid"]
-    assert "unreachable at t =" in records[1].reason
+    assert records[1].reason.startswith("trajectory ") and " at t = " in records[1].reason
 
 
 SLOW_SWEEP = """
@@ -99,7 +99,7 @@ def test_an_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
 
 
 def comparable(table):
-    return table.drop(columns=["seconds"]).reset_index(drop=True)
+    return table.reset_index(drop=True)
 
 
 def test_dask_gives_the_same_table_as_local_processes(tmp_path):
