@@ -45,10 +45,12 @@ class StudyError(InputError):
 
 
 # The type of each option (by kind above): "bool", "int+" (positive integer), "float+" (positive),
-# "float0+" (non-negative), "floats" (a non-empty list of finite numbers).
-OPTION_TYPES = {"self_convergence": "bool", "times": "floats", "count": "int+", "tolerance": "float+",
-                "max_iterations": "int+", "cutoff_ratio": "float+", "relaxation": "float+",
-                "extension": "float0+"}
+# "float0+" (non-negative), "floats" (a non-empty list of finite numbers), "strings" (a non-empty
+# list of names; the inverse study checks which, `studies.inverse`).
+OPTION_TYPES = {"self_convergence": "bool", "histories": "bool", "times": "floats", "count": "int+",
+                "tolerance": "float+", "max_iterations": "int+", "cutoff_ratio": "float+",
+                "relaxation": "float+", "extension": "float0+", "spacing": "float+", "max_correction": "float+",
+                "time_step": "float+", "methods": "strings", "inverse_models": "strings"}
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # one path component: no '/', '..' or leading '.'
 
 
@@ -64,10 +66,12 @@ def _check_option(name: str, value: Any) -> None:
         "float+": lambda v: _is_number(v) and v > 0,
         "float0+": lambda v: _is_number(v) and v >= 0,
         "floats": lambda v: isinstance(v, list) and len(v) > 0 and all(_is_number(x) for x in v),
+        "strings": lambda v: isinstance(v, list) and len(v) > 0 and all(isinstance(x, str) for x in v),
     }[kind](value)
     if not ok:
         expected = {"bool": "true or false", "int+": "a positive integer", "float+": "a positive number",
-                    "float0+": "a non-negative number", "floats": "a non-empty list of numbers"}[kind]
+                    "float0+": "a non-negative number", "floats": "a non-empty list of numbers",
+                    "strings": "a non-empty list of names"}[kind]
         raise StudyError(f"options.{name} = {value!r}: expected {expected}")
 
 
