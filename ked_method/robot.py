@@ -390,8 +390,9 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
-                          f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) between "
-                          f"t = {motion.t[good]:.6g} s and t = {motion.t[bad]:.6g} s", float(motion.t[good]))
+                          f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) at t = "
+                          f"{motion.t[bad]:.6g} s (checked inside at t = {motion.t[good]:.6g} s)",
+                          float(motion.t[good]))
     return (X1 + X2 if second_order is not None else X1), tau
 
 
