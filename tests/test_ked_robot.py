@@ -1,7 +1,7 @@
 """The KED model of the robot: independent checks, then the comparison with `exudyn-ancf`.
 
-Independent: stiff links recover the rigid inverse dynamics, energy conservation with the rigid
-motion frozen, the reduced (Craig-Bampton) model against the full FE model, every coupling-term
+Independent: stiff links recover the rigid inverse dynamics, the power balance with the rigid
+motion on, the reduced (Craig-Bampton) model against the full FE model, every coupling-term
 switch acts, a joint-motion file of the rigid IK gives the IK run. Against the Exudyn ANCF
 reference (SPEC section 8): the small-amplitude case within 1 % (peak and relative L2 of dx, dy,
 dphi), the paper case within 10 % (peak of dx, dy), the first three natural frequencies within 1 %.
@@ -9,14 +9,17 @@ dphi), the paper case within 10 % (peak of dx, dy), the first three natural freq
 
 import numpy as np
 import pytest
+from scipy.integrate import cumulative_trapezoid
 
 import ked_method
-from ked_method import newmark, robot
+from ked_method import robot
 from ked_method.terms import TERM_NAMES, Terms
 from planar3rrr import paper_case
 from planar3rrr.dynamics import driving_moments
 from planar3rrr.joint_motion import JointMotion
-from planar3rrr.kinematics import commanded_motion, inverse_kinematics
+from planar3rrr.kinematics import commanded_motion
+
+import ked_field  # tests/ helper: the exact kinetic energy of the model's displacement field
 
 SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}
 CHANNELS = ("dx", "dy", "dphi")
@@ -61,28 +64,32 @@ def test_stiff_links_recover_the_rigid_driving_moments():
     assert np.abs(sol.z[:, :2]).max() < 1e-6
 
 
-def test_energy_is_conserved_with_the_rigid_motion_frozen():
-    sc = paper_case().with_values({"damping.stiffness_proportional": 0.0})
-    model = robot.build_robot(sc, Terms(), modes=None)
-    n, h = 2000, 1e-3
-    t = np.arange(n + 1) * h
-    start = commanded_motion(sc, np.array([0.0]))
-    pose = np.repeat(start.pose, n + 1, axis=0)
-    frozen = inverse_kinematics(sc.robot, t, pose, np.zeros_like(pose), np.zeros_like(pose))
-    M, _, K, _ = robot.system_equations(model, frozen, np.array([0]))
-    z = model.z_columns
-    load = np.zeros(model.size)
-    load[z] = [5.0, -3.0, 0.2]  # released from the static deflection under a platform load
-    q0 = np.linalg.solve(K[0], load)
+def power_balance_residual(sc, terms: Terms) -> tuple[float, float]:
+    """Largest |h(t) - h(0) - int_0^t P| of a KED run, and max |h|: the model's Jacobi energy h
+    against the power P the prescribed rigid motion feeds in minus the damping's
+    (`ked_field.jacobi_power`, from the exact kinetic energy of the links' material points)."""
+    t = sc.integration_times()
+    motion = commanded_motion(sc, t)
+    sol = robot.simulate_motion(sc, motion, terms)
+    model = robot.build_robot(sc, terms, robot.modes_of(sc))
+    h, power = ked_field.jacobi_power(sc, model, t, sol.Q, ked_field.newmark_rates(sol.Q, t[1] - t[0]))
+    fed = cumulative_trapezoid(power, t, initial=0.0)
+    return float(np.abs(h - h[0] - fed).max()), float(np.abs(h).max())
 
-    def unloaded(idx):
-        M_, C_, K_, f_ = robot.system_equations(model, frozen, idx)
-        return M_, C_, K_, 0 * f_
 
-    Q, V, _ = newmark.integrate(unloaded, n, h, q0=q0)
-    energy = 0.5 * np.einsum("ni,ij,nj->n", V, M[0], V) + 0.5 * np.einsum("ni,ij,nj->n", Q, K[0], Q)
-    assert np.abs(energy / energy[0] - 1).max() < 1e-9
-    assert np.abs(Q[:, z[0]]).max() > 0.5 * abs(q0[z[0]])
+def test_power_balance_with_the_rigid_motion_on():
+    # The KED equations are Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with damping, so the
+    # Jacobi energy closes against the power of the rigid motion to the integrator's (second)
+    # order; a term entering with a wrong sign that does work (any but the geometric stiffness,
+    # a potential of its own) breaks it. Geometric stiffness off: it is checked by the rotating
+    # beam (test_ked_element). Measured on 1 s of the paper case: 1.7e-6 J at h = 1e-3, 4.2e-7 J at
+    # 5e-4, for h of 0.044 J.
+    terms = Terms(geometric_stiffness=False)
+    sc = paper_case().with_values({"trajectory.duration": 1.0})
+    coarse, scale = power_balance_residual(sc.with_values({"discretization.time_step": 1e-3}), terms)
+    fine, _ = power_balance_residual(sc.with_values({"discretization.time_step": 5e-4}), terms)
+    assert coarse < 1e-4 * scale
+    assert fine < 0.3 * coarse  # second order: 1/4
 
 
 # With geometric stiffness the reduction's error on z is 1.3e-4 at most (measured, dphi), whatever
