@@ -29,7 +29,7 @@ from ked_method import element as el
 from ked_method import link as lk
 from ked_method import matrices as mx
 from ked_method import robot
-from planar3rrr.kinematics import RigidMotion, commanded_motion
+from planar3rrr.kinematics import RigidMotion, commanded_motion, cross, dot, normal, unit
 
 # five-point central differences: first and second derivative weights for offsets -2..2
 OFFSETS = np.arange(-2, 3)
@@ -307,3 +307,70 @@ def exact_damping(model: robot.RobotModel, scenario, t: np.ndarray, delta: float
         C[ix] += TtK @ Tk
         K[ix] += TtK @ Tk_d
     return C, K
+
+
+def rigid_axial_forces(scenario, terms, motion: RigidMotion, x_active: np.ndarray, x_passive: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Axial force N0 (tension positive) of the rigid motion in the active and passive links at the
+    positions x along them, (n, 3, len(x)), by Newton-Euler from the platform's end: the robot
+    with its motors locked is statically determinate, so the joint forces follow from
+    equilibrium alone. Per chain, the passive link's moment about its elbow gives the platform
+    joint force normal to it, the platform's three equations the three axial components, the
+    passive link's force balance the elbow force; N0(x) is then the axial force carrying the
+    link's part beyond x (its distributed mass, rho A, and the lumped mass at its tip)."""
+    r, ln = scenario.robot, scenario.links
+    l1, l2, rA, rI, m = (r.active_length, r.passive_length, ln.mass_per_length,
+                         ln.rotary_inertia_per_length, r.lumped_mass)
+    rI = rI if terms.rotary_inertia else 0.0
+    m = m if terms.lumped_mass else 0.0
+    e_a, e_b, n_b = unit(motion.theta), unit(motion.beta), normal(motion.beta)
+    td, bd, bdd = motion.theta_d[..., None], motion.beta_d[..., None], motion.beta_dd[..., None]
+    B_dd = motion.elbow_dd                                      # (n, 3, 2)
+    tip_dd = B_dd + l2 * (bdd * n_b - bd**2 * e_b)              # the passive tip's acceleration
+    # passive link with its two end masses: total force and moment about the elbow
+    force = rA * l2 * B_dd + rA * l2**2 / 2 * (bdd * n_b - bd**2 * e_b) + m * (B_dd + tip_dd)
+    moment = ((rA * l2**2 / 2 + m * l2) * cross(e_b, B_dd)
+              + (rA * l2**3 / 3 + m * l2**2 + rI * l2) * motion.beta_dd)
+    normal_part = moment / l2                                   # F_C . n_b, F_C on the link
+    arm = motion.vertex - motion.pose[:, None, :2]
+    # the platform: -sum F_C = m_P P'', -sum arm x F_C = I_P phi'' for the axial parts s_i
+    A = np.concatenate([np.swapaxes(e_b, 1, 2), cross(arm, e_b)[:, None, :]], axis=1)  # (n, 3, 3)
+    rhs = -np.concatenate([r.platform_mass * motion.pose_dd[:, :2], r.platform_inertia * motion.pose_dd[:, 2:]], 1)
+    rhs -= np.concatenate([np.einsum("ni,nia->na", normal_part, n_b), np.sum(normal_part * cross(arm, n_b), 1)[:, None]], 1)
+    axial = np.linalg.solve(A, rhs[..., None])[..., 0]         # F_C . e_b
+    F_C = axial[..., None] * e_b + normal_part[..., None] * n_b
+    F_B = force - F_C                                           # on the passive link at the elbow
+    xp, xa = x_passive[None, None], x_active[None, None]
+    along_b = dot(e_b, B_dd)[..., None]
+    N_passive = (dot(e_b, F_C)[..., None] - rA * ((l2 - xp) * along_b - bd**2 * (l2**2 - xp**2) / 2)
+                 - m * dot(e_b, tip_dd)[..., None])
+    elbow_acc = dot(e_a, B_dd)[..., None]                       # = -l1 theta'^2
+    N_active = (dot(e_a, -F_B)[..., None] + rA * td**2 * (l1**2 - xa**2) / 2 - m * elbow_acc)
+    return N_active, N_passive
+
+
+def geometric_stiffness_reference(scenario, model: robot.RobotModel, t: np.ndarray) -> np.ndarray:
+    """sum_k T_k^T (int N0 v'^T v' dx) T_k (n, N, N) with N0 from `rigid_axial_forces`."""
+    motion = commanded_motion(scenario, t)
+    r, n_e = scenario.robot, scenario.discretization.elements_per_link
+    section = robot.section_of(scenario)
+    phi = mx.shear_flexibility(section, model.terms.shear)
+    slopes, xs, weights = [], [], []
+    for active, length in ((True, r.active_length), (False, r.passive_length)):
+        Phi = next(lm for lm in model.links if lm.active == active).reduced.Phi
+        Le = length / n_e
+        rows = np.zeros((n_e * len(mx.XI), Phi.shape[0]))
+        for e in range(n_e):
+            rows[e * len(mx.XI):(e + 1) * len(mx.XI), lk.element_dofs(e)] = el.shape_v_dx(mx.XI, Le, phi)
+        slopes.append(rows @ Phi)
+        xs.append(np.concatenate([e * Le + mx.XI * Le for e in range(n_e)]))
+        weights.append(np.tile(mx.W * Le, n_e))
+    N_active, N_passive = rigid_axial_forces(scenario, model.terms, motion, xs[0], xs[1])
+    n, N = len(t), model.size
+    K = np.zeros((n, N, N))
+    for lm, _, _, Tk in link_frames(model, motion, np.arange(n)):
+        k = 0 if lm.active else 1
+        N0 = (N_active if lm.active else N_passive)[:, lm.chain]
+        G = np.einsum("p,np,pi,pj->nij", weights[k], N0, slopes[k], slopes[k])
+        K[np.ix_(np.arange(n), lm.columns, lm.columns)] += Tk.transpose(0, 2, 1) @ G @ Tk
+    return K

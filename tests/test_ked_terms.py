@@ -11,9 +11,9 @@ T(t) alone, with every time derivative a finite difference at fixed Q, so each t
 - the stiffness matrix against the elastic T^T K T, sum m A^T A'' and beta T^T K T': the
   centripetal -w^2 Mt, tangential e S, M T'' and C T' terms;
 - f against -sum m A^T r0'': the rigid-body inertia loads (ax, ay, w^2, e; rotary e).
-The geometric stiffness K_g(N0) is checked on a single link (`test_ked_element`: the Southwell
-coefficient of a rotating beam, the spin-up) and, in the robot, against the axial force of the
-rigid motion integrated from the platform's end here. The sign-flip table of issue 9 records which
+The geometric stiffness K_g(N0) = sum T^T (int N0 v'^T v') T is checked against the axial force of
+the rigid motion by Newton-Euler from the platform's end (`ked_field.rigid_axial_forces`), and on
+a single link by `test_ked_element` (the Southwell coefficient of a rotating beam, the spin-up). The sign-flip table of issue 9 records which
 test fails for a flip of each term.
 """
 
@@ -53,6 +53,23 @@ def test_system_equations_are_those_of_the_exact_kinetic_energy(modes, terms):
     assert relative_error(f, f_ref) < RTOL              # rigid-body inertia loads
 
 
+def test_rotary_inertia_terms_are_those_of_the_exact_kinetic_energy():
+    # rho I / rho A = h^2 / 12 makes the section rotation's share of M and f a few 1e-6 of their
+    # largest entries: compared on its own, as the difference with the term switched off
+    sc = paper_case().with_values({"damping.stiffness_proportional": 0.0})
+    motion = commanded_motion(sc, INSTANTS)
+    idx = np.arange(len(INSTANTS))
+    parts = []
+    for rotary in (True, False):
+        model = robot.build_robot(sc, Terms(geometric_stiffness=False, rotary_inertia=rotary), 2)
+        parts.append((robot.system_equations(model, motion, idx), kf.exact_inertia(sc, model, INSTANTS)))
+    (on, on_ref), (off, off_ref) = parts
+    # M, the velocity matrix, f; the stiffness-like part (4e-4 of K's inertia part) is within the
+    # reference's finite-difference error there
+    for j in (0, 1, 3):
+        assert relative_error(on[j] - off[j], on_ref[j] - off_ref[j]) < RTOL, j
+
+
 def test_damping_terms_are_beta_k_on_the_elastic_rates():
     # the Rayleigh force sum T^T beta K (T Q' + T' Q): C T on Q', C T' on Q
     sc = paper_case()
@@ -66,3 +83,17 @@ def test_damping_terms_are_beta_k_on_the_elastic_rates():
     C_ref, K_ref = kf.exact_damping(model, sc, INSTANTS)
     assert relative_error(C - C0, C_ref) < RTOL
     assert relative_error(K - K0, K_ref) < RTOL
+
+
+# The robot with its motors locked is statically determinate, so the quasi-static axial force the
+# model takes for K_g is the rigid Newton-Euler one: exactly with the full FE model; the reduced
+# basis's quasi-static solution is off by 0.13 % of the largest entry (measured).
+@pytest.mark.parametrize("modes, tol", [(-1, 1e-8), (2, 3e-3)])
+def test_geometric_stiffness_of_the_rigid_motions_axial_force(modes, tol):
+    sc = paper_case()
+    motion = commanded_motion(sc, INSTANTS)
+    idx = np.arange(len(INSTANTS))
+    with_kg = robot.build_robot(sc, Terms(), modes)
+    without = robot.build_robot(sc, Terms(geometric_stiffness=False), modes)
+    K_g = robot.system_equations(with_kg, motion, idx)[2] - robot.system_equations(without, motion, idx)[2]
+    assert relative_error(K_g, kf.geometric_stiffness_reference(sc, with_kg, INSTANTS)) < tol
