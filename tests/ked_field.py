@@ -1,5 +1,5 @@
 """The physical motion of the KED model's displacement field, built without its moving-frame algebra
-(a test helper).
+(a test helper for `test_ked_terms` and `test_ked_robot`).
 
 The KED model describes every material point of link k by its rigid frame (origin O, angle a of the
 nominal rigid motion) and its elastic displacement in that frame, y_k = T_k(t) Q:
@@ -10,13 +10,16 @@ and the platform's pose is the nominal pose plus z. Here r = r0(t) + A(t) Q at t
 every element (weights rho A dx) and at the lumped masses, and the section angle is
 angle0(t) + B(t) Q (weights rho I dx). Only the element's shape functions, each link's basis Phi
 and the transformation T(t) itself are taken from `ked_method`; every time derivative is a finite
-difference in time at fixed Q (so neither T', T'' nor any Coriolis, centripetal, tangential or
-rigid-body inertia term of the model is used). From it:
+difference in time at fixed Q, so none of the model's Coriolis, centripetal, tangential,
+rigid-body-load, T' or T'' terms is used. From it:
 
-- `exact_inertia`: the inertia terms of the equations of motion as Lagrange's equations of the
-  exact kinetic energy give them: M = sum m A^T A, G = 2 sum m A^T A', K = sum m A^T A'',
-  f = -sum m A^T r0'' (plus the section rotations and the platform);
-- `kinetic_energy`: 1/2 sum m |r'|^2 + 1/2 sum rho I dx angle'^2 + platform, along a solution.
+- `exact_inertia`: the inertia terms of Lagrange's equations of the exact kinetic energy,
+  M = sum m A^T A, G = 2 sum m A^T A' (on Q'), K = sum m A^T A'' (on Q), f = -sum m A^T r0''
+  (plus the section rotations and the platform);
+- `exact_damping`: the Rayleigh force sum T^T beta K (T Q' + T' Q) as matrices on Q' and Q;
+- `jacobi_power`: the power balance of those equations along a solution;
+- `geometric_stiffness_reference`: sum T^T (int N0 v'^T v') T with the axial force N0 of the rigid
+  motion by Newton-Euler (`rigid_axial_forces`), not by the model's quasi-static solve.
 """
 
 from __future__ import annotations
@@ -110,7 +113,7 @@ def link_frames(model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray):
             yield lm, a[part], np.broadcast_to(origin, (n, 2)), T[part]
 
 
-def placement(scenario, model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray,
+def placement(model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray,
               points: tuple[LinkPoints, LinkPoints]) -> Placement:
     """Where the mass points are for the coordinates Q at the time indices idx of the motion."""
     n, N = len(idx), model.size
@@ -177,7 +180,7 @@ def shifted_placements(scenario, model: robot.RobotModel, t: np.ndarray, delta: 
     out = []
     for k in OFFSETS:
         motion = commanded_motion(scenario, t + k * delta)
-        out.append(placement(scenario, model, motion, np.arange(len(t)), points))
+        out.append(placement(model, motion, np.arange(len(t)), points))
     return out
 
 
@@ -205,27 +208,6 @@ def exact_inertia(scenario, model: robot.RobotModel, t: np.ndarray, delta: float
     K = gram(A, A_dd, B, B_dd)
     f = -np.einsum("p,npai,npa->ni", m, A, r0_dd) - np.einsum("g,ngi,ng->ni", I, B, a0_dd)
     return M, G, K, f
-
-
-def kinetic_energies(scenario, model: robot.RobotModel, t: np.ndarray, Q: np.ndarray, V: np.ndarray,
-                     shifts: np.ndarray = np.zeros(1), delta: float = 1e-4) -> np.ndarray:
-    """Exact kinetic energy (len(shifts), n) of the model's material points for the coordinates Q,
-    Q' = V held fixed, at the times t + s delta for each s in shifts: the velocity of a point is
-    dr/dt at fixed Q (finite differences over t + (s + k) delta, k = -2..2) plus (dr/dQ) V
-    (a directional difference, r being linear in Q)."""
-    points = (link_points(scenario, model, True), link_points(scenario, model, False))
-    mass, inertia = point_masses(model, points)
-    shifts = np.asarray(shifts, int)
-    span = range(shifts.min() - 2, shifts.max() + 3)
-    at = {m: positions(model, commanded_motion(scenario, t + m * delta), Q, points) for m in span}
-    out = np.empty((len(shifts), len(t)))
-    for i, sh in enumerate(shifts):
-        motion = commanded_motion(scenario, t + sh * delta)
-        moved = positions(model, motion, Q + V, points)  # r(Q + V) - r(Q) = (dr/dQ) V
-        vel = _rate([at[sh + k][0] for k in OFFSETS], D1, delta, 1) + moved[0] - at[sh][0]
-        spin = _rate([at[sh + k][1] for k in OFFSETS], D1, delta, 1) + moved[1] - at[sh][1]
-        out[i] = 0.5 * (np.einsum("p,npa,npa->n", mass, vel, vel) + np.einsum("g,ng,ng->n", inertia, spin, spin))
-    return out
 
 
 def elastic_coordinates(model: robot.RobotModel, motion: RigidMotion, Q: np.ndarray) -> list[np.ndarray]:
@@ -294,7 +276,7 @@ def jacobi_power(scenario, model: robot.RobotModel, t: np.ndarray, Q: np.ndarray
     return h, -dT + dU - damping
 
 
-def exact_damping(model: robot.RobotModel, scenario, t: np.ndarray, delta: float = 1e-4):
+def exact_damping(scenario, model: robot.RobotModel, t: np.ndarray, delta: float = 1e-4):
     """The Rayleigh damping force sum_k T_k^T beta K_k y_k' with y_k' = T_k Q' + T_k' Q as the
     matrices on Q' and on Q, (n, N, N) each, T_k' by finite differences in time."""
     n, N = len(t), model.size

@@ -78,12 +78,13 @@ def power_balance_residual(sc, terms: Terms) -> tuple[float, float]:
 
 
 def test_power_balance_with_the_rigid_motion_on():
-    # The KED equations are Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with damping, so the
-    # Jacobi energy closes against the power of the rigid motion to the integrator's (second)
-    # order; a term entering with a wrong sign that does work (any but the geometric stiffness,
-    # a potential of its own) breaks it. Geometric stiffness off: it is checked by the rotating
-    # beam (test_ked_element). Measured on 1 s of the paper case: 1.7e-6 J at h = 1e-3, 4.2e-7 J at
-    # 5e-4, for h of 0.044 J.
+    # The KED equations are Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with damping, T the
+    # exact kinetic energy of the links' material points, so the Jacobi energy closes against the
+    # power of the prescribed rigid motion to the integrator's (second) order. A wrong sign of a
+    # term that does work breaks it: the Coriolis, centripetal, tangential, M T'', C T' terms and
+    # the rigid-body loads do (test_ked_terms checks every term one by one). Geometric stiffness
+    # off: it is a potential of its own, consistent with either sign (checked in test_ked_terms).
+    # Measured on 1 s of the paper case: 1.66e-6 J at h = 1e-3, 4.16e-7 J at 5e-4, max |h| 0.043 J.
     terms = Terms(geometric_stiffness=False)
     sc = paper_case().with_values({"trajectory.duration": 1.0})
     coarse, scale = power_balance_residual(sc.with_values({"discretization.time_step": 1e-3}), terms)

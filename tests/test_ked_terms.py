@@ -80,7 +80,7 @@ def test_damping_terms_are_beta_k_on_the_elastic_rates():
     idx = np.arange(len(INSTANTS))
     _, C, K, _ = robot.system_equations(model, motion, idx)
     _, C0, K0, _ = robot.system_equations(undamped, motion, idx)
-    C_ref, K_ref = kf.exact_damping(model, sc, INSTANTS)
+    C_ref, K_ref = kf.exact_damping(sc, model, INSTANTS)
     assert relative_error(C - C0, C_ref) < RTOL
     assert relative_error(K - K0, K_ref) < RTOL
 
