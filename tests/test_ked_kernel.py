@@ -3,7 +3,8 @@
 `ked_method.kernel` assembles and solves the system step by step with its structure;
 `robot.reference_time_loop` assembles the full matrices (`system_equations`) and integrates them
 with `newmark.integrate`. Both must give the same solution to round-off, for the reduced and the
-full FE model, with every term on and with terms off, and under gravity (a load at rest).
+full FE model, with every term on and with terms off, and under gravity (a load at rest); and
+the same second pass of ked2.
 """
 
 import numpy as np
@@ -40,6 +41,36 @@ def test_kernel_equals_the_numpy_evaluation(modes, values, terms):
     # amplified by the effective matrix's condition (the reference inverts it explicitly), stays in
     # them; the platform's, an output (the inverse dynamics uses z''), agree to 1e-8
     assert np.abs(X[2][:, z] - A[:, z]).max() < 1e-8 * np.abs(A[:, z]).max()  # measured 1.2e-9
+    tau_ref = robot.driving_moments(model, motion, Q, V)
+    assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
+
+
+@pytest.mark.parametrize("modes, terms", [
+    (2, Terms()),
+    (-1, Terms()),
+    (2, Terms().without("foreshortening", "constraint_curvature")),
+    (2, Terms().without("geometric_stiffness", "platform_kinematics")),
+])
+def test_second_pass_equals_the_numpy_evaluation(modes, terms):
+    """ked2: the kernel's in-loop second pass (`ked_method.quadratic`) against the numpy forcing
+    of the whole first-order history (`ked_method.second_order`) integrated by `newmark`."""
+    scenario = paper_case().with_values({"discretization.time_step": 2e-3, "discretization.output_step": 2e-3,
+                                         "discretization.elements_per_link": 2, "trajectory.duration": 0.8})
+    model = robot.build_robot(scenario, terms, modes)
+    t = scenario.integration_times()
+    motion = commanded_motion(scenario, t)
+    from ked_method.terms import SECOND_ORDER_TERMS
+
+    switches = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS])
+    X, tau = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf), switches)
+    X1, _ = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
+    Q, V, A = robot.reference_time_loop(model, motion, t[1] - t[0], order=2)
+    Q1, _, _ = robot.reference_time_loop(model, motion, t[1] - t[0], order=1)
+    z = model.z_columns
+    second, second_ref = X[0][:, z] - X1[0][:, z], Q[:, z] - Q1[:, z]
+    assert np.abs(second_ref).max(axis=0).min() > 1e-3 * np.abs(Q1[:, z]).max(axis=0).min()  # a real second pass
+    assert np.max(np.abs(second - second_ref).max(axis=0) / np.abs(second_ref).max(axis=0)) < 1e-8
+    assert np.abs(X[0] - Q).max() < 1e-9 * np.abs(Q).max()
     tau_ref = robot.driving_moments(model, motion, Q, V)
     assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
 
