@@ -30,12 +30,15 @@ The plain numpy evaluation of the same equations is `robot.system_equations` wit
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numba import njit
 
 from .quadratic import quadratic_forcing
 
 GAMMA, BETA = 0.5, 0.25
+FAST = True  # fast-math on the arithmetic (not on the range check, `within`)
 CHECK_EVERY = 50  # steps between the checks of the solution's range
 
 # columns of the per-step frame array: angle a, w, e, ax, ay
@@ -44,7 +47,7 @@ A_, W_, E_, AX_, AY_ = 0, 1, 2, 3, 4
 
 # --- small dense linear algebra, in place --------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def lu_factor(A, n, piv):
     """LU with partial pivoting of A[:n, :n] in place; pivots in piv[:n]."""
     for k in range(n):
@@ -65,7 +68,7 @@ def lu_factor(A, n, piv):
                 A[i, j] -= lik * A[k, j]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def lu_solve(A, n, piv, b):
     """Solve with the factors of `lu_factor`, b[:n] in place."""
     for k in range(n):
@@ -84,7 +87,7 @@ def lu_solve(A, n, piv, b):
         b[i] = s / A[i, i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def lu_solve_columns(A, n, piv, B, m, col):
     """Solve for the m columns of B[:n, :m] in place (col: scratch of length n)."""
     for c in range(m):
@@ -97,7 +100,7 @@ def lu_solve_columns(A, n, piv, B, m, col):
 
 # --- the link's frame: R^T, its rates, and T_b --------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def rotation_transpose(a, w, e, Rt, Rt_d, Rt_dd):
     """R(a)^T, (R^T)' = -w R^T J, (R^T)'' = -e R^T J - w^2 R^T (2 x 2 each)."""
     c, s = np.cos(a), np.sin(a)
@@ -111,7 +114,7 @@ def rotation_transpose(a, w, e, Rt, Rt_d, Rt_dd):
     Rt_dd[1, 1] = -e * s - w2 * c
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def boundary_transformation(active, a, w, e, arm, Tb, Tb_d, Tb_dd, R):
     """T_b, T_b', T_b'' of a link: rows = its boundary translations in the link frame, columns =
     its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive: [u, v]_root = R^T d_B,
@@ -142,7 +145,7 @@ def boundary_transformation(active, a, w, e, arm, Tb, Tb_d, Tb_dd, R):
 
 # --- the moving-frame link equations -------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def link_matrices(r, M, K, Mt, S, G, n_g, frame, N_left, rho_a, alpha, beta, switches, C_out, K_out):
     """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + sum_e N_e G_e + rho A ax G_a
     + rho A w^2 G_w (the moving-frame terms that `switches` keeps: coriolis, centripetal,
@@ -168,7 +171,7 @@ def link_matrices(r, M, K, Mt, S, G, n_g, frame, N_left, rho_a, alpha, beta, swi
                     K_out[i, j] += c * G[g, i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def inertia_load(r, F, frame, f_out):
     """f_k = -(ax F_u + ay F_v - w^2 F_ux + e F_vx + e F_th)."""
     w, e, ax, ay = frame[W_], frame[E_], frame[AX_], frame[AY_]
@@ -178,7 +181,7 @@ def inertia_load(r, F, frame, f_out):
 
 # --- the time loop ---------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qb, qe, q, v, a, y, yd, ydd):
     """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q."""
     for i in range(r):
@@ -194,7 +197,7 @@ def link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qb, qe, q, v, a, y, yd, ydd):
         y[nb + i], yd[nb + i], ydd[nb + i] = q[c], v[c], a[c]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def link_residual(r, M, Ck, Kk, f, y, yd, ydd, res):
     """res = f - M y'' - C_k y' - K_k y."""
     for i in range(r):
@@ -204,7 +207,7 @@ def link_residual(r, M, Ck, Kk, f, y, yd, ydd, res):
         res[i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def project(nb, cb, ne, Tb, res, rhs):
     """T^T res in the link's [boundary columns, interior] order."""
     for a in range(cb):
@@ -216,7 +219,7 @@ def project(nb, cb, ne, Tb, res, rhs):
         rhs[cb + i] = res[nb + i]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def integrate(h, n_steps, sizes, q_boundary, q_interior, M, K, Mt, S, G, F, rho_a, alpha, beta,
               switches, frames, N_left, arms, platform_mass, platform_load, x0, check_every,
               bound, second_order, quadratic):
@@ -238,7 +241,7 @@ def integrate(h, n_steps, sizes, q_boundary, q_interior, M, K, Mt, S, G, F, rho_
     r_max = M.shape[1]
     n_g = G.shape[1]
     X = np.zeros((3, n_steps + 1, N))
-    X2 = np.zeros((3, n_steps + 1, N))
+    X2 = np.zeros((3, n_steps + 1 if second_order else 1, N))  # the second pass, if any
     for c in range(N):
         X[0, 0, c], X[1, 0, c], X[2, 0, c] = x0[0, c], x0[1, c], x0[2, c]
     gq, gv = BETA * h * h, GAMMA * h
@@ -387,14 +390,22 @@ def integrate(h, n_steps, sizes, q_boundary, q_interior, M, K, Mt, S, G, F, rho_
                 X2[0, i1, c] = qs[c] + gq * acc[c]
                 X2[1, i1, c] = vs[c] + gv * acc[c]
         if i1 % check_every == 0 or i1 == n_steps:
-            for c in range(N):
-                if not (abs(X[0, i1, c] + X2[0, i1, c]) <= bound[c]):  # also catches NaN
-                    return X, X2, last_good
+            if not within(X[0, i1], X2[0, i1 if second_order else 0], bound):
+                return X, X2, last_good
             last_good = i1
     return X, X2, n_steps
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=False)
+def within(q1, q2, bound):
+    """|q1 + q2| <= bound everywhere, and finite (compiled without fast-math: NaN must fail)."""
+    for c in range(len(bound)):
+        if not (abs(q1[c] + q2[c]) <= bound[c]):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=FAST)
 def solve_step(sizes, q_boundary, q_interior, See, piv, Xe, Sbe, D, Y, Czd, schur, zpiv, rhs, rz, rd, acc):
     """Q'' of one step from the step's factorization and right-hand sides (rhs per link in
     [boundary columns, interior] order, rz the platform's own load); rhs is overwritten."""
@@ -434,7 +445,7 @@ def solve_step(sizes, q_boundary, q_interior, See, piv, Xe, Sbe, D, Y, Czd, schu
             acc[q_interior[k, i]] = s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FAST)
 def driving_moments(sizes, q_boundary, q_interior, frames, root_row, EI, beta, X, tau):
     """tau_i = -EI (k + beta k') at the root of active link i (the motor's moment is the opposite
     of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q; tau (n, 3)."""
@@ -460,8 +471,10 @@ def driving_moments(sizes, q_boundary, q_interior, frames, root_row, EI, beta, X
 
 # --- inputs of the kernel from the robot model and the rigid motion (plain numpy) -----------
 
+@lru_cache(maxsize=16)
 def link_constants(model) -> dict[str, np.ndarray]:
-    """The constant per-link arrays of `integrate`, padded to the largest reduced link."""
+    """The constant per-link arrays of `integrate`, padded to the largest reduced link (cached per
+    model: a built model is immutable and itself cached)."""
     links = model.links
     r_max = max(lm.reduced.size for lm in links)
     n_g = links[0].reduced.geometric.shape[0]
@@ -537,7 +550,7 @@ def run(model, motion, h: float, N_left: list[np.ndarray | None], x0: np.ndarray
     switches = np.array([terms.coriolis, terms.centripetal, terms.tangential, geometric], dtype=np.bool_)
     rho_a = model.links[0].reduced.mass_per_length
     two = second_order is not None
-    quad = quadratic_constants(model, second_order if two else np.zeros(4, bool))
+    quad = quadratic_constants(model) + (np.asarray(second_order if two else np.zeros(4), np.bool_),)
     X1, X2, good = integrate(h, len(motion.t) - 1, c["sizes"], c["q_boundary"], c["q_interior"], c["M"],
                              c["K"], c["Mt"], c["S"], c["G"], c["F"], rho_a, model.alpha, model.beta,
                              switches, s["frames"], s["N_left"], s["arms"], model.platform_mass,

@@ -26,6 +26,8 @@ evaluation of the same terms over a whole history is `ked_method.second_order` (
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numba import njit
 
@@ -34,12 +36,13 @@ from .terms import SECOND_ORDER_TERMS  # noqa: F401 (the order of the switches)
 
 
 
-def quadratic_constants(model, switches: np.ndarray) -> tuple:
+@lru_cache(maxsize=16)
+def quadratic_constants(model) -> tuple:
     """Constant arrays of the forcing, per link padded to the largest: the rows giving u' and v' at
     every Gauss point from the link's reduced coordinates, the Gauss weights (times the element
     length), the element of each point, and s, x0 s + s^2/2 (s from the element's left node, for
-    N0 inside the element) -- `second_order.strain_rows` of each link; then EA, rho A and the
-    term switches."""
+    N0 inside the element) -- `second_order.strain_rows` of each link; then EA and rho A (cached
+    per model). The kernel appends the term switches."""
     rows = [strain_rows(lm.reduced) for lm in model.links]
     r_max = max(lm.reduced.size for lm in model.links)
     n_links, n_gp = len(rows), len(rows[0].weight)
@@ -48,10 +51,10 @@ def quadratic_constants(model, switches: np.ndarray) -> tuple:
         Du[k, :, :lm.reduced.size], Dv[k, :, :lm.reduced.size] = rk.du, rk.dv
     stack = lambda name: np.array([getattr(rk, name) for rk in rows], float)  # noqa: E731
     return (Du, Dv, stack("weight"), rows[0].element.astype(np.int64), stack("s"), stack("load_arm"),
-            float(rows[0].axial_stiffness), float(rows[0].mass_per_length), np.asarray(switches, np.bool_))
+            float(rows[0].axial_stiffness), float(rows[0].mass_per_length))
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def quadratic_forcing(k, r, nb, quad, frame, N_left, arm, geometric, beta, M, Ck, Kk,
                       Tb, Tb_d, Tb_dd, q1, v1, a1, qb, y1, yd1, res1, f2, rz):
     """f2 (r) of link k from its first-order state y1, y1' (and the platform's eps1, its rates);

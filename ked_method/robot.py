@@ -76,7 +76,7 @@ def link_model(chain: int, active: bool, reduced: mf.ReducedLink, columns: np.nd
     return LinkModel(chain, active, reduced, columns, 2 if active else 4, column_runs(columns))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared and hashed by identity: kernel inputs are cached per model
 class RobotModel:
     """The assembled robot: its links and the layout of Q ([chain 1, chain 2, chain 3, z])."""
 

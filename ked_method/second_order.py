@@ -40,7 +40,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from . import element as el
-from . import matrices as mx
 from . import moving_frame as mf
 from .link import element_dofs
 
@@ -52,7 +51,7 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True)
 class StrainRows:
-    """Constant arrays of one link at its Gauss points (g = 8 per element, all elements)."""
+    """Constant arrays of one link at its Gauss points (g = 5 per element, all elements)."""
 
     du: np.ndarray          # (g, r): u' at the points from the link coordinates y
     dv: np.ndarray          # (g, r): v' = th + g (centre-line slope)
@@ -64,16 +63,22 @@ class StrainRows:
     mass_per_length: float
 
 
+# Gauss points of the cubic forcing: v' is cubic in an element, N0 quadratic, so every integrand
+# (v'^2 Nu', N1 v' Nv') is a polynomial of degree at most 8: 5 points integrate it exactly.
+_XI5, _W5 = np.polynomial.legendre.leggauss(5)
+XI, W = (_XI5 + 1) / 2, _W5 / 2
+
+
 def strain_rows(rl: mf.ReducedLink) -> StrainRows:
     """Rows of u' and v' at the Gauss points of every element of a reduced link."""
     link = rl.link
     Le, n_e = link.element_length, link.n_elements
-    du = [el.shape_u_dx(mx.XI, Le) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
-    dv = [el.shape_v_dx(mx.XI, Le, link.shear_flexibility) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
-    s = np.tile(mx.XI * Le, n_e)
-    element = np.repeat(np.arange(n_e), len(mx.XI))
+    du = [el.shape_u_dx(XI, Le) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
+    dv = [el.shape_v_dx(XI, Le, link.shear_flexibility) @ rl.Phi[element_dofs(e)] for e in range(n_e)]
+    s = np.tile(XI * Le, n_e)
+    element = np.repeat(np.arange(n_e), len(XI))
     x0 = element * Le
-    return StrainRows(np.vstack(du), np.vstack(dv), np.tile(mx.W * Le, n_e), element, s,
+    return StrainRows(np.vstack(du), np.vstack(dv), np.tile(W * Le, n_e), element, s,
                       ((x0 + s) ** 2 - x0**2) / 2, link.axial_stiffness, link.mass_per_length)
 
 
