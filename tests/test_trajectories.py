@@ -164,8 +164,8 @@ def bad_tables():
         ("short_time", good, "covers t = 0 .. 0.49 s, less than trajectory.duration = 0.6 s"),
         ("moving", table_text(t, np.column_stack([0.01 * t, 0.15 + 0 * t, 0 * t])),
          "does not start at rest: its first samples imply a velocity (X', Y', phi') = (0.01 m/s"),
-        ("unreachable", table_text(*constant([0.0, 0.5, 0.0])), "trajectory unreachable at t = 0.0000 s"),
-        ("singular", table_text(*constant(serial_singular_start() + [0.0])), "serial singularity at t = 0.0000 s"),
+        ("unreachable", table_text(*constant([0.0, 0.5, 0.0])), "trajectory unreachable at t = 0 s"),
+        ("singular", table_text(*constant(serial_singular_start() + [0.0])), "serial singularity at t = 0 s"),
     ]
 
 
@@ -195,7 +195,9 @@ KIND_KEYS = [
     ({**PICK, "segment_times": [0.3]}, "'trajectory.segment_times' has 1 entries; 3 waypoints need 2"),
     ({**PICK, "waypoints": [[0.0, 0.15]]}, "'trajectory.waypoints'"),
     ({**PICK, "segment_times": [0.3, 0.0]}, "'trajectory.segment_times'"),
-    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "trajectory unreachable at t = "),
+    # a continuous path out of the workspace crosses its boundary, where a chain's links align:
+    # on the integration grid the serial singularity is met first
+    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "serial singularity at t = "),
 ]
 
 
