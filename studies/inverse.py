@@ -22,7 +22,7 @@ import pandas as pd
 from planar3rrr.response import ERRORS, write_atomic, write_table
 from planar3rrr.errors import InputError
 from planar3rrr.scenario import Scenario
-from studies.report import markdown_table, pyplot, save_figure, write_index
+from studies.report import TIMINGS, markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import Study, StudyError
 
@@ -98,26 +98,31 @@ def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
     return modified_driving_force_method(scenario, **settings)
 
 
-def history_table(result) -> pd.DataFrame:
-    return pd.DataFrame([asdict(it) for it in result.history]).rename(columns={"number": "iteration"})
+def history_table(result, wall_time: bool = True) -> pd.DataFrame:
+    """The method's iterations (with the wall time so far, unless `wall_time` is false: committed
+    study results hold nothing machine-dependent)."""
+    table = pd.DataFrame([asdict(it) for it in result.history]).rename(columns={"number": "iteration"})
+    return table if wall_time else table.drop(columns="wall_time")
 
 
-def summary_of(result) -> dict[str, Any]:
+def summary_of(result, wall_time: bool = True) -> dict[str, Any]:
     s = result.smoothness
     last = result.history[-1]
     return {
         "status": result.status, "reason": result.reason, "method": result.method, "model": result.model,
-        "iterations": len(result.history) - 1, "model_runs": last.model_runs, "wall_time": last.wall_time,
+        "iterations": len(result.history) - 1, "model_runs": last.model_runs,
+        **({"wall_time": last.wall_time} if wall_time else {}),
         "predicted_peak_errors": [last.max_dx, last.max_dy, last.max_dphi],
         "peak_correction": s.peak_correction.tolist(),
         "peak_correction_acceleration": s.peak_correction_acceleration.tolist(),
         "correction_bound": s.bound.tolist(), "settings": result.settings}
 
 
-def write_inverse(result, out: Path) -> None:
-    """Write the history and status always; the joint motion and moments only when converged."""
-    write_table(out / "history.csv", history_table(result))
-    write_atomic(out / "inverse.json", json.dumps(summary_of(result), indent=1, default=float))
+def write_inverse(result, out: Path, wall_time: bool = True) -> None:
+    """Write the history and status always; the joint motion and moments only when converged
+    (`wall_time` false: no run times, as in the committed study results)."""
+    write_table(out / "history.csv", history_table(result, wall_time))
+    write_atomic(out / "inverse.json", json.dumps(summary_of(result, wall_time), indent=1, default=float))
     if not result.converged:
         for name in ("joint_motion.csv", "moments.csv"):
             (out / name).unlink(missing_ok=True)  # never leave a stale result beside a failed one
@@ -178,7 +183,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     before = np.max(np.abs(by_model[reference].errors), axis=0) if reference in by_model else None
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
-    rows, best, skipped = [], None, []
+    rows, best, skipped, timings = [], None, [], []
     for method, model in runs:
         if model == "ked2" and not KED2_AVAILABLE:
             skipped.append(f"{method} + ked2")
@@ -187,11 +192,11 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         settings = check_inverse_options(method, {**settings, "model": model})
         folder = out / f"{method}-{model}"
         result = solve_inverse(scenario, method, **settings)
-        write_inverse(result, folder)
+        write_inverse(result, folder, wall_time=False)
         last = result.history[-1]
+        timings.append({"method": method, "model": model, "model runs": last.model_runs, "seconds": last.wall_time})
         row = {"method": method, "model": model, "status": result.status, "iterations": len(result.history) - 1,
-               "model runs": last.model_runs, "wall time [s]": last.wall_time,
-               "KED dx": last.max_dx, "KED dy": last.max_dy, "KED dphi": last.max_dphi}
+               "model runs": last.model_runs, "KED dx": last.max_dx, "KED dy": last.max_dy, "KED dphi": last.max_dphi}
         if result.converged and before is not None:
             from planar3rrr.joint_motion import read_joint_motion
 
@@ -210,6 +215,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         rows.append(row)
     table = pd.DataFrame(rows)
     write_table(out / "methods.csv", table)
+    write_table(out / TIMINGS, pd.DataFrame(timings))  # run times: machine-dependent, git-ignored
     md.write("## The methods side by side\n\nKED dx, dy, dphi: the residual the model predicts after the "
              "method (m, rad); reduction: the reference's peak error under the rigid-IK command over its peak "
              "under the corrected command; mismatch: reference minus the method's model, both driven by the "
@@ -219,8 +225,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         md.write(f"Not run: {', '.join(skipped)} (the second-order KED model is not in this build).\n\n")
     if best is not None:
         result, folder, corrected = best
-        write_inverse(result, out)  # the best method's files at the top of the study folder
-        history = history_table(result)
+        write_inverse(result, out, wall_time=False)  # the best method's files at the top of the study folder
+        history = history_table(result, wall_time=False)
         md.write(f"## Newton-Krylov with `{result.model}`\n\nStatus **{result.status}** after "
                  f"{len(result.history) - 1} Newton step(s); history (KED-predicted peak errors over the run, "
                  "band_*: within the correction basis):\n\n" + markdown_table(history, list(history.columns)) + "\n\n")

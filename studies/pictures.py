@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from planar3rrr.kinematics import RigidMotion, commanded_motion, platform_vertices
+from planar3rrr.response import usual_permissions
 from planar3rrr.scenario import Scenario
 from planar3rrr.shapes import ACTIVE, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
 from studies.report import pyplot, save_figure
@@ -70,6 +71,7 @@ class FrameSink:
         else:
             self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
                                 duration=round(1000.0 / self.fps), loop=0, optimize=False)
+        usual_permissions(self.tmp)
         os.replace(self.tmp, self.path)
 
     def discard(self) -> None:
