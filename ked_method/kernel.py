@@ -35,6 +35,8 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from . import numba_cache  # noqa: F401 (before any @njit: the cache folder keyed by the sources)
+
 from .quadratic import quadratic_forcing
 
 GAMMA, BETA = 0.5, 0.25

@@ -31,6 +31,8 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from . import numba_cache  # noqa: F401 (before any @njit: the cache folder keyed by the sources)
+
 from .second_order import strain_rows
 from .terms import SECOND_ORDER_TERMS  # noqa: F401 (the order of the switches)
 
