@@ -58,7 +58,8 @@ def demo(model, frequencies=(0.5, 1.0, 1.5, 2.0)):
     "[gravity]\nvector = [0, -1000]\n",
 ])
 def test_ked_outside_the_elastic_range_is_a_model_failure(tmp_path, capsys, text):
-    f = scenario_file(tmp_path, text + ("" if "[trajectory]" in text else "[trajectory]\n") + "duration = 0.3\n")
+    # 0.5 s: the thin section's deflection grows past a quarter of the link at t = 0.37 s
+    f = scenario_file(tmp_path, text + ("" if "[trajectory]" in text else "[trajectory]\n") + "duration = 0.5\n")
     out = tmp_path / "o"
     assert main(["run", str(f), "--model", "ked", "--out", str(out)]) == 1
     err = capsys.readouterr().err
@@ -81,7 +82,7 @@ def response_with(paper, dx_at: dict[int, float]) -> Response:
 
 def test_the_response_check_names_the_first_instant(paper):
     bound = limits.elastic_range(paper).max_joint_displacement
-    assert bound == pytest.approx(0.1 * 0.2)
+    assert bound == pytest.approx(limits.ELASTIC_FRACTION * 0.2)
     limits.check_response(paper, response_with(paper, {100: 0.9 * bound}), "m")  # inside: accepted
     with pytest.raises(SolverError, match=r"range at t = 0\.2 s") as info:
         limits.check_response(paper, response_with(paper, {200: 1.1 * bound, 300: np.nan}), "m")
