@@ -9,7 +9,7 @@ from studies.study import study_from_dict
 
 STUDY = study_from_dict({
     "name": "bench", "models": ["ked"],
-    "sweep": {"grid": {"trajectory.frequency": [1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0, 4.5]}},
+    "sweep": {"grid": {"trajectory.frequency": [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]}},
 })
 
 
