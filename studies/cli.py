@@ -21,7 +21,7 @@ import numpy as np
 from planar3rrr.errors import InputError
 from planar3rrr.joint_motion import read_joint_motion
 from planar3rrr.scenario import load_scenario
-from studies.models import MODELS, check_input, run_model
+from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies.runner import DEFAULT_CACHE
 
 
@@ -233,7 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     an.set_defaults(func=_animate)
     mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, motors locked")
     mo.add_argument("scenario", help="scenario TOML file")
-    mo.add_argument("--model", default="exudyn-ancf", choices=["ked", "exudyn-ancf", "exudyn-ge"])
+    mo.add_argument("--model", default="exudyn-ancf", choices=list(MODE_SHAPES))
     mo.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
     mo.add_argument("--count", type=int, default=6, help="how many (default 6)")
     mo.add_argument("--out", required=True, help="output folder: modes.csv and mode_<k>.png")
