@@ -256,8 +256,8 @@ def headline(cases: Path, model: str = "ked") -> str:
 
 
 def write_index(results: Path) -> None:
-    """results/README.md: the report page linking every study's summary, with the largest KED
-    discrepancy of each."""
+    """results/README.md: the report page linking every study's summary, with the largest
+    discrepancy of each KED model (ked, ked2) in each."""
     from studies.study import standard_studies, load_study
 
     md = io.StringIO()
@@ -275,17 +275,20 @@ def write_index(results: Path) -> None:
                  + ", ".join(f"[{p.stem.replace('_', ' ')}](frequencies/{p.name})" for p in modes) + ".\n\n")
     md.write("Assumptions: those of the README (vertex angles 250/130/10 deg, branches +1/-1/+1, the "
              "ramped circle, lumped masses 0.04 kg per link end, Rayleigh beta 9e-4 s, no gravity).\n\n")
-    md.write("| study | page | KED against the reference: largest peak discrepancy (case) |\n|---|---|---|\n")
+    md.write("| study | page | against the reference, largest peak discrepancy (case): `ked` (the paper's) | "
+             "`ked2` (second order) |\n|---|---|---|---|\n")
     studies = [load_study(p) for p in standard_studies()]
     for study in studies:
         page = results / study.name / "summary.md"
         if page.exists():
+            cells = [headline(results / study.name / "cases.csv", m) if study.kind == "response" else ""
+                     for m in ("ked", "ked2")]
             md.write(f"| {study.title} | [{study.name}/summary.md]({study.name}/summary.md) | "
-                     f"{headline(results / study.name / 'cases.csv') if study.kind == 'response' else ''} |\n")
+                     f"{cells[0]} | {cells[1]} |\n")
     standard = {study.name for study in studies}
     for extra in sorted(results.iterdir()):
         page = next((extra / f for f in ("summary.md", "README.md") if (extra / f).exists()), None)
         if extra.is_dir() and extra.name not in standard and page is not None:
             title = page.read_text().splitlines()[0].lstrip("# ")
-            md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) | |\n")
+            md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) | | |\n")
     write_atomic(results / "README.md", md.getvalue())
