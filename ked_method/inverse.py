@@ -20,12 +20,11 @@
 Every method ends in `finish`, which checks the corrected joint motion against the bound on the
 correction (a motor must be able to follow it) and reports its smoothness.
 
-The model is KED of order 1 (`ked`, the paper's linear KED) or 2 (`ked2`, when
-`simulate_motion` accepts `order`); every run is counted (`ModelRuns`).
+The model is KED of order 1 (`ked`, the paper's linear KED) or 2 (`ked2`, the second-order KED);
+every run is counted (`ModelRuns`).
 """
 from __future__ import annotations
 
-import inspect
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -45,8 +44,6 @@ from .terms import Terms
 
 MODEL_ORDERS = {"ked": 1, "ked2": 2}
 METHODS = ("newton", "filtered", "plain")
-# the second-order KED model exists once simulate_motion takes an `order`
-KED2_AVAILABLE = "order" in inspect.signature(simulate_motion).parameters
 INVERSE_TIME_STEP = 1e-3  # the inverse's internal KED step: KED is converged to ~0.1 % L2 there
 MAX_CORRECTION_RATIO = 0.1  # default bound: peak joint correction / rigid joint stroke
 
@@ -57,16 +54,12 @@ class ModelRuns:
     def __init__(self, scenario: Scenario, order: int = 1, terms: Terms | None = None):
         if order not in MODEL_ORDERS.values():
             raise ValueError(f"KED order {order!r}: must be one of {sorted(MODEL_ORDERS.values())}")
-        if order != 1 and not KED2_AVAILABLE:
-            raise ValueError("the second-order KED model (ked2) is not available in this build")
         self.scenario, self.order, self.terms = scenario, order, terms
         self.count = 0
         self.start = time.perf_counter()
 
     def __call__(self, motion: RigidMotion) -> KedSolution:
         self.count += 1
-        if self.order == 1:
-            return simulate_motion(self.scenario, motion, self.terms)
         return simulate_motion(self.scenario, motion, self.terms, order=self.order)
 
     @property

@@ -244,7 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     inv.add_argument("--method", default="newton",
                      help="newton (Newton-Krylov, default), filtered (low-pass fixed point) or plain (the paper's "
                           "literal iteration, which diverges on the paper case)")
-    inv.add_argument("--model", help="ked or ked2 (default: ked2 when available, else ked)")
+    inv.add_argument("--model", help="ked or ked2 (default: ked2)")
     inv.add_argument("--tolerance", type=float,
                      help="stop when the corrected error is below this fraction of the first "
                           "(default 1e-3 newton, 0.01 filtered and plain)")

@@ -39,10 +39,7 @@ class InverseOptionError(InputError):
     """A bad option of the inverse (named as the command line spells it)."""
 
 
-def default_model() -> str:
-    from ked_method.inverse import KED2_AVAILABLE
-
-    return "ked2" if KED2_AVAILABLE else "ked"
+DEFAULT_MODEL = "ked2"  # the inverse's KED: the second-order model, the closest to the reference
 
 
 def _option(name: str) -> str:
@@ -52,7 +49,7 @@ def _option(name: str) -> str:
 def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, Any]:
     """The settings of `method`, checked (InverseOptionError naming the first bad one); unset
     (None) settings are dropped, so the method's defaults apply."""
-    from ked_method.inverse import KED2_AVAILABLE, MODEL_ORDERS
+    from ked_method.inverse import MODEL_ORDERS
 
     if method not in METHOD_SETTINGS:
         raise InverseOptionError(f"--method {method!r}: must be one of {', '.join(METHOD_SETTINGS)}")
@@ -62,11 +59,9 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
         takes = ", ".join(_option(k) for k in sorted(METHOD_SETTINGS[method]))
         raise InverseOptionError(f"{', '.join(_option(k) for k in sorted(unknown))}: not an option of the "
                                  f"{method} method (it takes {takes})")
-    model = settings.get("model", default_model())
+    model = settings.get("model", DEFAULT_MODEL)
     if model not in MODEL_ORDERS:
         raise InverseOptionError(f"--model {model!r}: must be one of {', '.join(MODEL_ORDERS)}")
-    if model == "ked2" and not KED2_AVAILABLE:
-        raise InverseOptionError("--model ked2: the second-order KED model is not available in this build")
     checks = {
         "tolerance": (lambda v: v > 0, "must be positive"),
         "max_iterations": (lambda v: isinstance(v, int) and v >= 1, "must be an integer >= 1"),
@@ -156,7 +151,6 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     """Every inverse method on the base scenario, side by side; the reference driven by the
     rigid-IK and by each corrected joint motion; chain 1's oscillating moment from KED and the reference."""
     plt = pyplot()
-    from ked_method.inverse import KED2_AVAILABLE
     from studies.models import MODELS, run_model
 
     out = results / study.name
@@ -183,11 +177,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     before = np.max(np.abs(by_model[reference].errors), axis=0) if reference in by_model else None
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
-    rows, best, skipped, timings = [], None, [], []
+    rows, best, timings = [], None, []
     for method, model in runs:
-        if model == "ked2" and not KED2_AVAILABLE:
-            skipped.append(f"{method} + ked2")
-            continue
         settings = {key: v for key, v in options.items() if key in METHOD_SETTINGS[method] | COMMON_SETTINGS}
         settings = check_inverse_options(method, {**settings, "model": model})
         folder = out / f"{method}-{model}"
@@ -221,8 +212,6 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
              "under the corrected command; mismatch: reference minus the method's model, both driven by the "
              "same corrected joint motion (the floor a model-based inverse can reach); each method's files in "
              "its folder `<method>-<model>/`.\n\n" + markdown_table(table, list(table.columns)) + "\n\n")
-    if skipped:
-        md.write(f"Not run: {', '.join(skipped)} (the second-order KED model is not in this build).\n\n")
     if best is not None:
         result, folder, corrected = best
         write_inverse(result, out, wall_time=False)  # the best method's files at the top of the study folder

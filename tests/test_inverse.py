@@ -6,12 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from ked_method.inverse import KED2_AVAILABLE
 from planar3rrr import paper_case
 from studies.cli import main
 
-needs_ked2 = pytest.mark.skipif(not KED2_AVAILABLE, reason="the second-order KED model (simulate_motion(..., "
-                                "order=2)) is not in this build yet")
 
 
 def newton(model, tmp_path_factory):
@@ -85,13 +82,11 @@ def test_newton_ked_command_cuts_the_reference_error(newton_ked, rigid_ik_errors
     assert np.all(reduction >= np.array([50.0, 50.0, 10.0])), reduction
 
 
-@needs_ked2
 def test_newton_ked2_converges_on_the_paper_case(newton_ked2):
     result, _ = newton_ked2
     assert result.converged and result.model == "ked2"
 
 
-@needs_ked2
 def test_newton_ked2_command_cuts_the_reference_error(newton_ked2, rigid_ik_errors):
     _, out = newton_ked2
     reduction = reference_reduction(out, rigid_ik_errors)
