@@ -86,9 +86,11 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
     frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]
     stages = [
         ("rigid motion (IK, rates)", lambda: commanded_motion(sc, t)),
+        ("link frames (angle, rates, origin acceleration)",
+         lambda: [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]),
         ("axial force N0 of the rigid motion", lambda: robot.axial_forces(model, motion, idx, frames)),
-        ("kernel inputs (frames, constants)", lambda: (kernel.link_constants(model),
-                                                       kernel.frame_inputs(model, motion, [None, None]))),
+        ("kernel inputs (per step, constants)", lambda: (kernel.link_constants(model),
+                                                         kernel.frame_inputs(model, motion, frames, [None, None]))),
         ("kernel (time loop and moments)", lambda: robot.time_loop(model, motion, t[1] - t[0],
                                                                    np.full(model.size, np.inf))),
         ("output errors", lambda: pose_errors(sc, sc.output_times(),

@@ -488,18 +488,16 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "M": np.zeros((n_links, r_max, r_max)), "K": np.zeros((n_links, r_max, r_max)),
         "Mt": np.zeros((n_links, r_max, r_max)), "S": np.zeros((n_links, r_max, r_max)),
         "G": np.zeros((n_links, n_g, r_max, r_max)), "F": np.zeros((n_links, 5, r_max)),
+        "root_row": np.zeros((n_links, r_max)),  # k at the root of an active link from its y
     }
     for k, lm in enumerate(links):
-        rl = lm.reduced
-        r, nb = rl.size, lm.n_boundary
-        ne = r - nb
-        if lm.active:   # columns [eta, d_B]
-            qb, qe = lm.columns[ne:ne + 2], lm.columns[:ne]
-        else:           # columns [d_B, eta, z]
-            qb, qe = np.r_[lm.columns[:2], lm.columns[2 + ne:]], lm.columns[2:2 + ne]
-        out["sizes"][k] = (r, nb, len(qb))
+        rl, r = lm.reduced, lm.reduced.size
+        qb, qe = lm.boundary_columns, lm.interior_columns
+        out["sizes"][k] = (r, lm.n_boundary, len(qb))
         out["q_boundary"][k, :len(qb)] = qb
-        out["q_interior"][k, :ne] = qe
+        out["q_interior"][k, :len(qe)] = qe
+        if lm.active:
+            out["root_row"][k, :r] = model.root_curvature[lm.chain]
         for name in ("M", "K", "Mt", "S"):
             out[name][k, :r, :r] = getattr(rl, name)
         out["G"][k, :, :r, :r] = rl.geometric
@@ -508,20 +506,20 @@ def link_constants(model) -> dict[str, np.ndarray]:
     return out
 
 
-def frame_inputs(model, motion, N_left: list[np.ndarray]) -> dict[str, np.ndarray]:
-    """Per step and link: the frame (a, w, e, ax, ay), N_left per element (zero without the
-    geometric stiffness) and the platform arm C_j - P with its rates; the platform load."""
-    from .robot import frame_motion, link_groups
+def frame_inputs(model, motion, frames_by_group: list[tuple], N_left: list[np.ndarray | None]
+                 ) -> dict[str, np.ndarray]:
+    """Per step and link: the frame (a, w, e, ax, ay) (from `robot.frame_motion` of each link
+    group), N_left per element (zero without the geometric stiffness) and the platform arm
+    C_j - P with its rates; the platform load."""
+    from .robot import link_groups
 
     n = len(motion.t)
-    idx = np.arange(n)
     n_links = len(model.links)
     n_e = model.links[0].reduced.geometric.shape[0] - 2
     frames = np.zeros((n, n_links, 5))
     N = np.zeros((n, n_links, n_e))
     arms = np.zeros((n, n_links, 6))
-    for g, group in enumerate(link_groups(model)):
-        a, w, e, ax, ay = frame_motion(group, motion, idx, model.gravity)
+    for g, (group, (a, w, e, ax, ay)) in enumerate(zip(link_groups(model), frames_by_group)):
         for j, lm in enumerate(group):
             k = model.links.index(lm)
             part = slice(j * n, (j + 1) * n)
@@ -537,16 +535,17 @@ def frame_inputs(model, motion, N_left: list[np.ndarray]) -> dict[str, np.ndarra
     return {"frames": frames, "N_left": N, "arms": arms, "platform_load": -model.platform_mass * pose_dd}
 
 
-def run(model, motion, h: float, N_left: list[np.ndarray | None], x0: np.ndarray, bound: np.ndarray,
-        second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """X1 = (Q1, Q1', Q1'') along the rigid motion (uniform step h) from x0 (3, N); X2 the second
-    pass (zero unless `second_order` gives the switches of its terms, `terms.SECOND_ORDER_TERMS`);
-    the driving moments (n, 3) of Q1 + Q2; and the last step checked good (len(t) - 1 when every
-    step stayed finite and within `bound`)."""
+def run(model, motion, frames_by_group: list[tuple], h: float, N_left: list[np.ndarray | None],
+        x0: np.ndarray, bound: np.ndarray, second_order: np.ndarray | None = None
+        ) -> tuple[np.ndarray, np.ndarray, int]:
+    """X = (Q, Q', Q'') along the rigid motion (uniform step h) from x0 (3, N): the first pass, plus
+    the second when `second_order` gives the switches of its terms (`terms.SECOND_ORDER_TERMS`);
+    the driving moments (n, 3) of X; and the last step checked good (len(t) - 1 when every step
+    stayed finite and within `bound`). frames_by_group: `robot.frame_motion` of each link group."""
     from .quadratic import quadratic_constants
 
     c = link_constants(model)
-    s = frame_inputs(model, motion, N_left)
+    s = frame_inputs(model, motion, frames_by_group, N_left)
     terms = model.terms
     geometric = terms.geometric_stiffness and N_left[0] is not None
     switches = np.array([terms.coriolis, terms.centripetal, terms.tangential, geometric], dtype=np.bool_)
@@ -558,14 +557,11 @@ def run(model, motion, h: float, N_left: list[np.ndarray | None], x0: np.ndarray
                              switches, s["frames"], s["N_left"], s["arms"], model.platform_mass,
                              s["platform_load"], np.ascontiguousarray(x0, float), CHECK_EVERY,
                              np.asarray(bound, float), two, quad)
-    root_row = np.zeros((len(model.links), c["M"].shape[1]))
-    for k, lm in enumerate(model.links):
-        if lm.active:
-            root_row[k, :lm.reduced.size] = model.root_curvature[lm.chain]
+    X = X1 + X2 if two else X1
     tau = np.zeros((len(motion.t), 3))
-    driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["frames"], root_row,
-                    model.bending_stiffness, model.beta, X1 + X2 if two else X1, tau)
-    return X1, X2, tau, good
+    driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["frames"], c["root_row"],
+                    model.bending_stiffness, model.beta, X, tau)
+    return X, tau, good
 
 
 def warm_up() -> None:

@@ -64,6 +64,19 @@ class LinkModel:
 
     runs: tuple[tuple[slice, slice], ...] = ()  # columns as contiguous runs (see `column_runs`)
 
+    @property
+    def boundary_columns(self) -> np.ndarray:
+        """The columns of Q its boundary translations follow through T_b: d_B (active link), or
+        d_B then z (passive link)."""
+        n_eta = self.reduced.size - self.n_boundary
+        return self.columns[n_eta:] if self.active else np.r_[self.columns[:2], self.columns[2 + n_eta:]]
+
+    @property
+    def interior_columns(self) -> np.ndarray:
+        """The columns of Q of its interior coordinates eta (identity rows of T)."""
+        n_eta = self.reduced.size - self.n_boundary
+        return self.columns[:n_eta] if self.active else self.columns[2:2 + n_eta]
+
 
 def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
     """Columns as contiguous runs: (slice in the link's column list, slice in Q)."""
@@ -387,8 +400,7 @@ def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
     reach = elastic_range(scenario).max_joint_displacement
     bound = np.full(model.size, np.inf)
     for lm in model.links:
-        d_b = lm.columns[lm.reduced.size - lm.n_boundary:][:2] if lm.active else lm.columns[:2]
-        bound[d_b] = reach
+        bound[lm.boundary_columns[:2]] = reach  # the elbow translation d_B
     z = model.z_columns
     bound[z[:2]] = reach
     bound[z[2]] = reach / np.linalg.norm(scenario.robot.platform_vertices_local, axis=1).max()
@@ -405,18 +417,16 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
     from . import kernel
 
     idx = np.arange(len(motion.t))
-    N_left = [None, None]
-    if model.terms.geometric_stiffness:
-        N_left = axial_forces(model, motion, idx, [frame_motion(g, motion, idx, model.gravity)
-                                                   for g in link_groups(model)])
-    X1, X2, tau, good = kernel.run(model, motion, h, N_left, initial_state(model, motion), bound, second_order)
+    frames = [frame_motion(g, motion, idx, model.gravity) for g in link_groups(model)]
+    N_left = axial_forces(model, motion, idx, frames) if model.terms.geometric_stiffness else [None, None]
+    X, tau, good = kernel.run(model, motion, frames, h, N_left, initial_state(model, motion), bound, second_order)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
                           f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) at t = "
                           f"{motion.t[bad]:.6g} s (checked inside at t = {motion.t[good]:.6g} s)",
                           float(motion.t[good]))
-    return (X1 + X2 if second_order is not None else X1), tau
+    return X, tau
 
 
 def initial_state(model: RobotModel, motion) -> np.ndarray:
