@@ -135,8 +135,8 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
 
 
 def _compute(task: Task) -> pd.DataFrame:
-    """The result table of one task."""
-    scenario = scenario_from_dict(task.raw)
+    """The result table of one task (its scenario was validated, its trajectory checked, by `plan`)."""
+    scenario = scenario_from_dict(task.raw, check_motion=False)
     if task.action == "frequencies":
         t, count = task.args
         return frequency_table(natural_frequencies(task.model, scenario, t, count))
