@@ -40,7 +40,6 @@ from . import numba_cache  # noqa: F401 (before any @njit: the cache folder keye
 from .quadratic import quadratic_forcing
 
 GAMMA, BETA = 0.5, 0.25
-FAST = True  # fast-math on the arithmetic (not on the range check, `within`)
 CHECK_EVERY = 50  # steps between the checks of the solution's range
 
 # columns of the per-step frame array: angle a, w, e, ax, ay
@@ -49,7 +48,7 @@ A_, W_, E_, AX_, AY_ = 0, 1, 2, 3, 4
 
 # --- small dense linear algebra, in place --------------------------------------------------
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def lu_factor(A, n, piv):
     """LU with partial pivoting of A[:n, :n] in place; pivots in piv[:n]."""
     for k in range(n):
@@ -70,7 +69,7 @@ def lu_factor(A, n, piv):
                 A[i, j] -= lik * A[k, j]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def lu_solve(A, n, piv, b):
     """Solve with the factors of `lu_factor`, b[:n] in place."""
     for k in range(n):
@@ -89,7 +88,7 @@ def lu_solve(A, n, piv, b):
         b[i] = s / A[i, i]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def lu_solve_columns(A, n, piv, B, m, col):
     """Solve for the m columns of B[:n, :m] in place (col: scratch of length n)."""
     for c in range(m):
@@ -102,7 +101,7 @@ def lu_solve_columns(A, n, piv, B, m, col):
 
 # --- the link's frame: R^T, its rates, and T_b --------------------------------------------
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def rotation_transpose(a, w, e, Rt, Rt_d, Rt_dd):
     """R(a)^T, (R^T)' = -w R^T J, (R^T)'' = -e R^T J - w^2 R^T (2 x 2 each)."""
     c, s = np.cos(a), np.sin(a)
@@ -116,7 +115,7 @@ def rotation_transpose(a, w, e, Rt, Rt_d, Rt_dd):
     Rt_dd[1, 1] = -e * s - w2 * c
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def boundary_transformation(active, a, w, e, arm, Tb, Tb_d, Tb_dd, R):
     """T_b, T_b', T_b'' of a link: rows = its boundary translations in the link frame, columns =
     its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive: [u, v]_root = R^T d_B,
@@ -147,7 +146,7 @@ def boundary_transformation(active, a, w, e, arm, Tb, Tb_d, Tb_dd, R):
 
 # --- the moving-frame link equations -------------------------------------------------------
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def link_matrices(r, M, K, Mt, S, G, n_g, frame, N_left, rho_a, alpha, beta, switches, C_out, K_out):
     """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + sum_e N_e G_e + rho A ax G_a
     + rho A w^2 G_w (the moving-frame terms that `switches` keeps: coriolis, centripetal,
@@ -173,7 +172,7 @@ def link_matrices(r, M, K, Mt, S, G, n_g, frame, N_left, rho_a, alpha, beta, swi
                     K_out[i, j] += c * G[g, i, j]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def inertia_load(r, F, frame, f_out):
     """f_k = -(ax F_u + ay F_v - w^2 F_ux + e F_vx + e F_th)."""
     w, e, ax, ay = frame[W_], frame[E_], frame[AX_], frame[AY_]
@@ -183,7 +182,7 @@ def inertia_load(r, F, frame, f_out):
 
 # --- the time loop ---------------------------------------------------------------------------
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qb, qe, q, v, a, y, yd, ydd):
     """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q."""
     for i in range(r):
@@ -199,7 +198,7 @@ def link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qb, qe, q, v, a, y, yd, ydd):
         y[nb + i], yd[nb + i], ydd[nb + i] = q[c], v[c], a[c]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def link_residual(r, M, Ck, Kk, f, y, yd, ydd, res):
     """res = f - M y'' - C_k y' - K_k y."""
     for i in range(r):
@@ -209,7 +208,7 @@ def link_residual(r, M, Ck, Kk, f, y, yd, ydd, res):
         res[i] = s
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def project(nb, cb, ne, Tb, res, rhs):
     """T^T res in the link's [boundary columns, interior] order."""
     for a in range(cb):
@@ -221,7 +220,7 @@ def project(nb, cb, ne, Tb, res, rhs):
         rhs[cb + i] = res[nb + i]
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def integrate(h, n_steps, sizes, q_boundary, q_interior, M, K, Mt, S, G, F, rho_a, alpha, beta,
               switches, frames, N_left, arms, platform_mass, platform_load, x0, check_every,
               bound, second_order, quadratic):
@@ -398,16 +397,16 @@ def integrate(h, n_steps, sizes, q_boundary, q_interior, M, K, Mt, S, G, F, rho_
     return X, X2, n_steps
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True)
 def within(q1, q2, bound):
-    """|q1 + q2| <= bound everywhere, and finite (compiled without fast-math: NaN must fail)."""
+    """|q1 + q2| <= bound everywhere, and finite (a NaN fails the comparison)."""
     for c in range(len(bound)):
         if not (abs(q1[c] + q2[c]) <= bound[c]):
             return False
     return True
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def solve_step(sizes, q_boundary, q_interior, See, piv, Xe, Sbe, D, Y, Czd, schur, zpiv, rhs, rz, rd, acc):
     """Q'' of one step from the step's factorization and right-hand sides (rhs per link in
     [boundary columns, interior] order, rz the platform's own load); rhs is overwritten."""
@@ -447,7 +446,7 @@ def solve_step(sizes, q_boundary, q_interior, See, piv, Xe, Sbe, D, Y, Czd, schu
             acc[q_interior[k, i]] = s
 
 
-@njit(cache=True, fastmath=FAST)
+@njit(cache=True)
 def driving_moments(sizes, q_boundary, q_interior, frames, root_row, EI, beta, X, tau):
     """tau_i = -EI (k + beta k') at the root of active link i (the motor's moment is the opposite
     of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q; tau (n, 3)."""

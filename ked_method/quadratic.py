@@ -56,7 +56,7 @@ def quadratic_constants(model) -> tuple:
             float(rows[0].axial_stiffness), float(rows[0].mass_per_length))
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True)
 def quadratic_forcing(k, r, nb, quad, frame, N_left, arm, geometric, beta, M, Ck, Kk,
                       Tb, Tb_d, Tb_dd, q1, v1, a1, qb, y1, yd1, res1, f2, rz):
     """f2 (r) of link k from its first-order state y1, y1' (and the platform's eps1, its rates);

@@ -83,3 +83,19 @@ def test_a_solution_leaving_the_meaningful_range_raises_naming_the_time():
 
     with pytest.raises(SolverError, match=r"t = \d"):
         ked_method.simulate(scenario)
+
+
+def test_the_kernel_compiled_in_process_and_loaded_from_the_cache_give_the_same_bits(tmp_path):
+    """Committed results must not depend on whether a process compiled the kernel or loaded it
+    from numba's cache (fast-math made them differ at 1e-12): two fresh processes, one cache."""
+    import subprocess
+    import sys
+
+    code = ("import sys, numpy as np, ked_method; from planar3rrr import paper_case; "
+            "r = ked_method.simulate(paper_case().with_values({'trajectory.duration': 0.3, "
+            "'discretization.time_step': 1e-3}), order=2); np.save(sys.argv[1], np.column_stack([r.errors, r.tau]))")
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    for name in ("compiled", "cached"):
+        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{name}.npy")], env=env, check=True)
+    compiled, cached = np.load(tmp_path / "compiled.npy"), np.load(tmp_path / "cached.npy")
+    assert np.abs(compiled).max() > 0 and np.array_equal(compiled, cached)
