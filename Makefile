@@ -6,7 +6,8 @@ PY := $(VENV)/bin/python
 
 .PHONY: reproduce test studies bench
 
-$(VENV)/.installed: pyproject.toml requirements.lock
+# setup.py builds the compiled KED time loop (ked_method/time_loop.pyx): an edit to it reinstalls
+$(VENV)/.installed: pyproject.toml requirements.lock setup.py ked_method/time_loop.pyx
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -c requirements.lock -e ".[test]"
 	touch $@

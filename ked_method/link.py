@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from . import element as el
 from . import matrices as mx
@@ -113,6 +112,24 @@ def assemble_link(section: mx.Section, length: float, n_elements: int, terms: Te
                 section.mass_per_length, np.array(geometric), left, phi)
 
 
+def null_space(A: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of the null space of A, from its SVD (numpy's, so that building a link
+    does not load scipy)."""
+    _, s, vh = np.linalg.svd(A, full_matrices=True)
+    tol = max(A.shape) * np.finfo(float).eps * (s.max() if s.size else 0.0)
+    return vh[int(np.sum(s > tol)):].T.copy()
+
+
+def largest_modes(A: np.ndarray, B: np.ndarray, count: int) -> np.ndarray:
+    """The eigenvectors of A x = mu B x (B symmetric definite) of the `count` largest mu, ascending,
+    B-orthonormal: with B = L L^T, the symmetric problem L^-1 A L^-T y = mu y, x = L^-T y."""
+    L = np.linalg.cholesky(B)
+    Linv_A = np.linalg.solve(L, A)
+    C = np.linalg.solve(L, Linv_A.T).T
+    _, Y = np.linalg.eigh((C + C.T) / 2)
+    return np.linalg.solve(L.T, Y[:, len(A) - count:])
+
+
 def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int | None = None) -> np.ndarray:
     """Phi with q = Phi [b; eta]: b = the boundary DOFs (identity rows), clamped DOFs zero.
 
@@ -130,7 +147,7 @@ def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int |
     if link.constraints.size:
         C = link.constraints @ P
         Cb, Ci = C[:, :nb], C[:, nb:]
-        null = sla.null_space(Ci)
+        null = null_space(Ci)
         particular = -np.linalg.lstsq(Ci, Cb, rcond=None)[0]
         if nb and np.abs(C @ np.vstack([np.eye(nb), particular])).max() > 1e-9 * max(1.0, np.abs(C).max()):
             raise ValueError("boundary translations over-constrained by the Euler-Bernoulli constraint")
@@ -143,6 +160,6 @@ def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int |
     # lowest modes as the largest 1/w^2 of (M, K): K is definite, M may not be (massless shear
     # modes when rotary inertia is off)
     m = len(Kii)
-    fixed = sla.eigh(Mii, Kii, subset_by_index=[m - modes, m - 1])[1] if modes > 0 else np.zeros((m, 0))
+    fixed = largest_modes(Mii, Kii, modes) if modes > 0 else np.zeros((m, 0))
     R = np.block([[np.eye(nb), np.zeros((nb, modes))], [static, fixed]])
     return P @ R

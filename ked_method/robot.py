@@ -21,7 +21,6 @@ from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.linalg as sla
 
 from . import link as lk
 from . import matrices as mx
@@ -416,10 +415,7 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
 
     from . import kernel
 
-    idx = np.arange(len(motion.t))
-    frames = [frame_motion(g, motion, idx, model.gravity) for g in link_groups(model)]
-    N_left = axial_forces(model, motion, idx, frames) if model.terms.geometric_stiffness else [None, None]
-    X, tau, good = kernel.run(model, motion, frames, h, N_left, initial_state(model, motion), bound, second_order)
+    X, tau, good = kernel.run(model, motion, h, initial_state(model, motion), bound, second_order)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
@@ -483,6 +479,8 @@ def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Te
     M[model.z_columns, model.z_columns] += model.platform_mass
     # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
     count = min(count, model.size)
+    import scipy.linalg as sla  # here: a time run does not load scipy
+
     mu, X = sla.eigh(M, K, subset_by_index=[model.size - count, model.size - 1])
     return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
 

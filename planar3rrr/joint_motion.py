@@ -10,8 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
-from scipy.interpolate import CubicSpline
 
 from planar3rrr.scenario import ScenarioError
 
@@ -45,6 +43,8 @@ class JointMotion:
         if t.min() < lo - span or t.max() > hi + span:
             outside = t[(t < lo - span) | (t > hi + span)][0]
             raise ScenarioError(f"joint motion covers t = {lo} .. {hi} s, not t = {outside:.6g} s")
+        from scipy.interpolate import CubicSpline  # here: a run without a joint-motion file does not load it
+
         spline = CubicSpline(self.t, self.theta, axis=0)
         tc = np.clip(t, lo, hi)
         return spline(tc), spline(tc, 1), spline(tc, 2)
@@ -57,6 +57,8 @@ class JointMotion:
 
 def read_joint_motion(path: str | Path) -> JointMotion:
     """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it."""
+    import pandas as pd
+
     path = Path(path)
     if not path.is_file():
         raise ScenarioError(f"joint-motion file not found: {path}")

@@ -9,11 +9,14 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from planar3rrr.scenario import Scenario
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 COLUMNS = ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 ERRORS = ["dx", "dy", "dphi"]
@@ -37,17 +40,41 @@ class Response:
     def errors(self) -> np.ndarray:
         return np.column_stack([self.dx, self.dy, self.dphi])
 
-    def to_frame(self) -> pd.DataFrame:
-        return pd.DataFrame(dict(zip(COLUMNS, [self.t, self.dx, self.dy, self.dphi, *self.tau.T])))
+    @property
+    def columns(self) -> np.ndarray:
+        """(n, 7): t, dx, dy, dphi, tau1, tau2, tau3."""
+        return np.column_stack([self.t, self.dx, self.dy, self.dphi, self.tau])
+
+    def to_frame(self) -> "pd.DataFrame":
+        import pandas as pd
+
+        return pd.DataFrame(dict(zip(COLUMNS, self.columns.T)))
 
     def write_csv(self, path: str | Path) -> None:
-        write_table(path, self.to_frame())
+        write_atomic(path, csv_text(COLUMNS, self.columns))
+
+
+def csv_text(header: list[str], values: np.ndarray) -> str:
+    """A table of floats as CSV text, 11 significant digits ("%.10e"), as `write_table` writes it
+    (the same bytes as pandas' to_csv with that format), without loading pandas."""
+    rows = np.asarray(values, float)
+    if not np.all(np.isfinite(rows)):
+        raise ValueError("csv_text: values must be finite")
+    line = ",".join(["%.10e"] * rows.shape[1])
+    return ",".join(header) + "\n" + "".join(line % tuple(row) + "\n" for row in rows.tolist())
 
 
 def read_response(path: str | Path) -> Response:
-    table = pd.read_csv(path)
-    return Response(table["t"].to_numpy(), table["dx"].to_numpy(), table["dy"].to_numpy(),
-                    table["dphi"].to_numpy(), table[MOMENTS].to_numpy())
+    """A response.csv as `Response.write_csv` writes it (header t, dx, dy, dphi, tau1..3)."""
+    path = Path(path)
+    with open(path, encoding="utf-8") as f:
+        header = f.readline().strip().split(",")
+        if header != COLUMNS:
+            raise ValueError(f"{path}: header {header}, expected {COLUMNS}")
+        table = np.loadtxt(f, delimiter=",", ndmin=2)
+    if table.shape[1] != len(COLUMNS):
+        raise ValueError(f"{path}: {table.shape[1]} columns, expected {len(COLUMNS)}")
+    return Response(table[:, 0], table[:, 1], table[:, 2], table[:, 3], table[:, 4:7])
 
 
 def pose_errors(scenario: Scenario, t: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:
@@ -58,9 +85,11 @@ def pose_errors(scenario: Scenario, t: np.ndarray, actual_pose: np.ndarray) -> n
     return np.asarray(actual_pose) - nominal
 
 
-def write_table(path: str | Path, table: pd.DataFrame | dict) -> None:
+def write_table(path: str | Path, table: "pd.DataFrame | dict") -> None:
     """Write a CSV atomically: a temporary file in the same folder, then a rename, so that no
     partial file is ever left behind."""
+    import pandas as pd
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     frame = table if isinstance(table, pd.DataFrame) else pd.DataFrame(table)

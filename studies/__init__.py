@@ -6,7 +6,11 @@ by name, compare two responses, run a study. The API is loaded on first use, so 
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 from typing import Any
+
+ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CACHE = ROOT / "cache"  # the sweeps' case cache
 
 
 def __getattr__(name: str) -> Any:

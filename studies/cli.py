@@ -22,7 +22,7 @@ from planar3rrr.errors import InputError
 from planar3rrr.joint_motion import read_joint_motion
 from planar3rrr.scenario import load_scenario
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
-from studies.runner import DEFAULT_CACHE
+from studies import DEFAULT_CACHE
 
 
 class OptionError(InputError):

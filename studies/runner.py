@@ -39,8 +39,7 @@ from planar3rrr.scenario import ScenarioError, scenario_from_dict
 from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
 
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CACHE = ROOT / "cache"
+from studies import DEFAULT_CACHE, ROOT  # noqa: E402,F401 (re-exported: where the cache lives)
 CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
 NO_WORKER_TIMEOUT = 60.0  # s a Dask sweep waits with no worker before it fails
 PARENT_POLL = 0.5         # s between a pool worker's checks that its parent is alive
@@ -86,7 +85,7 @@ def code_version(model: str) -> str:
     """Hash of the source of the shared package and of the model's package."""
     h = hashlib.sha256()
     for package in ["planar3rrr", *MODEL_PACKAGES[model]]:
-        for f in sorted((ROOT / package).rglob("*.py")):
+        for f in sorted(p for p in (ROOT / package).rglob("*") if p.suffix in (".py", ".pyx")):
             h.update(f.relative_to(ROOT).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
@@ -324,10 +323,6 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
     else:
-        if any(t.model.startswith("ked") for t in tasks):  # compile KED's kernel once, not per worker
-            from ked_method.kernel import warm_up
-
-            warm_up()
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]

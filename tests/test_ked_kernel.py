@@ -85,17 +85,35 @@ def test_a_solution_leaving_the_meaningful_range_raises_naming_the_time():
         ked_method.simulate(scenario)
 
 
-def test_the_kernel_compiled_in_process_and_loaded_from_the_cache_give_the_same_bits(tmp_path):
-    """Committed results must not depend on whether a process compiled the kernel or loaded it
-    from numba's cache (fast-math made them differ at 1e-12): two fresh processes, one cache."""
+def test_two_fresh_processes_give_the_same_bits(tmp_path):
+    """Committed results must not depend on the process that computed them (a just-in-time kernel
+    with fast-math once differed at 1e-12 between the process that compiled it and one that loaded
+    it): the ahead-of-time loop, run in two fresh processes, gives the same bits."""
     import subprocess
     import sys
 
     code = ("import sys, numpy as np, ked_method; from planar3rrr import paper_case; "
             "r = ked_method.simulate(paper_case().with_values({'trajectory.duration': 0.3, "
             "'discretization.time_step': 1e-3}), order=2); np.save(sys.argv[1], np.column_stack([r.errors, r.tau]))")
-    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
-    for name in ("compiled", "cached"):
-        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{name}.npy")], env=env, check=True)
-    compiled, cached = np.load(tmp_path / "compiled.npy"), np.load(tmp_path / "cached.npy")
-    assert np.abs(compiled).max() > 0 and np.array_equal(compiled, cached)
+    for name in ("first", "second"):
+        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"{name}.npy")], check=True)
+    first, second = np.load(tmp_path / "first.npy"), np.load(tmp_path / "second.npy")
+    assert np.abs(first).max() > 0 and np.array_equal(first, second)
+
+
+def test_a_stale_build_of_the_time_loop_is_refused(monkeypatch):
+    """A checkout whose time_loop.pyx changed since it was compiled must not run the old loop (it
+    would give another model's answers): the build carries its source's digest."""
+    from ked_method import kernel
+
+    loop = kernel.load_time_loop()
+    assert loop.SOURCE_DIGEST == kernel.source_digest()   # this build is current
+    monkeypatch.setattr(kernel, "source_digest", lambda: "0" * 64)
+    with pytest.raises(ImportError, match="out of date"):
+        ked_method_run_short()
+
+
+def ked_method_run_short():
+    import ked_method
+
+    ked_method.simulate(paper_case().with_values({"trajectory.duration": 0.02, "discretization.time_step": 1e-3}))

@@ -1,0 +1,687 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True, initializedcheck=False
+"""The compiled KED time loop (Cython, built ahead of time at install): from the rigid motion and
+the constant link data alone, per step the link frames, the moving-frame link matrices, the
+structured solve and the Newmark update, for both passes of `ked2`.
+
+It integrates, from rest or a given state,
+
+    sum_k T_k^T [ M_k y_k'' + C_k(t) y_k' + K_k(t) y_k - f_k(t) ] + platform terms = 0,
+    y_k = T_k(t) Q,   y_k' = T_k Q' + T_k' Q,   y_k'' = T_k Q'' + 2 T_k' Q' + T_k'' Q,
+
+link by link, with the moving-frame link matrices of `ked_method.moving_frame`
+    C_k = beta K + alpha M + 2 w S                                    (damping, Coriolis)
+    K_k = K - w^2 Mt + e S + sum_e N_left_e G_e + rho A ax G_a + rho A w^2 G_w   (centripetal,
+          tangential, geometric stiffness)
+    f_k = -(ax F_u + ay F_v - w^2 F_ux + e F_vx + e F_th)              (rigid inertia loads)
+and the platform's diag(m, m, I) z'' = -diag(m, m, I) (P'' - g, phi''). The frame of link k at a
+step is its angle a and rates w, e and the acceleration of its origin in its own axes
+(ax, ay) = R(a)^T (O'' - g); the rigid motion's axial force at the left node x0 of each element is
+    N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2]
+(F_tip: the force on the link at its tip joint, from the rigid inverse dynamics). Newmark
+(average acceleration): Q* = Q + h Q' + h^2/4 Q'', Q'* = Q' + h/2 Q'', then
+    [M_Q + h/2 C_Q + h^2/4 K_Q] Q''_{n+1} = f_Q - C_Q Q'* - K_Q Q*,
+    Q_{n+1} = Q* + h^2/4 Q''_{n+1},  Q'_{n+1} = Q'* + h/2 Q''_{n+1}.
+
+Structure used (no global matrix is ever formed): T_k is the identity on the link's interior
+coordinates eta and a small block T_b (rotation R^T, and the platform lever R^T J (C_j - P)) on
+its boundary translations; the effective matrix of a link is condensed onto its boundary columns
+of Q (the elbow translation d_B, and z for a passive link); a chain is condensed onto z through
+its elbow; the platform's 3 x 3 Schur complement is solved, then back-substitution. Scratch
+arrays are allocated once per run; a step allocates nothing.
+
+The second pass (`ked2`) reuses each step's factorization for its right-hand side, the quadratic
+forcing of the first-order solution (`quadratic_forcing`, whose terms `ked_method.quadratic`
+documents and `ked_method.second_order` evaluates in plain numpy for the tests).
+
+Arrays are C-contiguous float64 (int64 for indices); a link's matrices are padded to the largest
+link's size R, so link k's (r x r) block of M starts at M + k R R with leading dimension R.
+This module imports nothing from the model code: it sees arrays only.
+"""
+
+import numpy as np
+
+from libc.math cimport cos, sin, fabs
+
+cdef extern from *:
+    """
+    #ifndef TIME_LOOP_SOURCE_DIGEST
+    #define TIME_LOOP_SOURCE_DIGEST ""
+    #endif
+    """
+    const char* TIME_LOOP_SOURCE_DIGEST
+
+# SHA-256 of this file when it was compiled (setup.py): `ked_method.kernel` refuses a stale build
+SOURCE_DIGEST = TIME_LOOP_SOURCE_DIGEST.decode()
+
+cdef double GAMMA = 0.5
+cdef double BETA = 0.25
+
+# columns of the per-link frame: angle a, w, e, ax, ay
+DEF A_ = 0
+DEF W_ = 1
+DEF E_ = 2
+DEF AX_ = 3
+DEF AY_ = 4
+
+ctypedef long long idx_t
+
+
+# --- small dense linear algebra, in place (leading dimension ld) ------------------------------
+
+cdef inline void lu_factor(double* A, int n, int ld, idx_t* piv) noexcept nogil:
+    """LU with partial pivoting of A[:n, :n] in place; pivots in piv[:n]."""
+    cdef int k, i, j, p
+    cdef double big, d, lik, tmp
+    for k in range(n):
+        p = k
+        big = fabs(A[k * ld + k])
+        for i in range(k + 1, n):
+            if fabs(A[i * ld + k]) > big:
+                big = fabs(A[i * ld + k])
+                p = i
+        piv[k] = p
+        if p != k:
+            for j in range(n):
+                tmp = A[k * ld + j]
+                A[k * ld + j] = A[p * ld + j]
+                A[p * ld + j] = tmp
+        d = A[k * ld + k]
+        for i in range(k + 1, n):
+            A[i * ld + k] /= d
+            lik = A[i * ld + k]
+            for j in range(k + 1, n):
+                A[i * ld + j] -= lik * A[k * ld + j]
+
+
+cdef inline void lu_solve(const double* A, int n, int ld, const idx_t* piv, double* b) noexcept nogil:
+    """Solve with the factors of `lu_factor`, b[:n] in place."""
+    cdef int k, i, j, p
+    cdef double s, tmp
+    for k in range(n):
+        p = <int>piv[k]
+        if p != k:
+            tmp = b[k]
+            b[k] = b[p]
+            b[p] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= A[i * ld + j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= A[i * ld + j] * b[j]
+        b[i] = s / A[i * ld + i]
+
+
+# --- the link's frame: R^T, its rates, T_b, N0 ----------------------------------------------
+
+cdef inline void rotation_transpose(double a, double w, double e, double* Rt, double* Rt_d,
+                                    double* Rt_dd) noexcept nogil:
+    """R(a)^T, (R^T)' = -w R^T J, (R^T)'' = -e R^T J - w^2 R^T (2 x 2 each, row-major)."""
+    cdef double c = cos(a), s = sin(a), w2 = w * w
+    Rt[0] = c
+    Rt[1] = s
+    Rt[2] = -s
+    Rt[3] = c
+    # R^T J = [[s, -c], [c, s]]
+    Rt_d[0] = -w * s
+    Rt_d[1] = w * c
+    Rt_d[2] = -w * c
+    Rt_d[3] = -w * s
+    Rt_dd[0] = -e * s - w2 * c
+    Rt_dd[1] = e * c - w2 * s
+    Rt_dd[2] = -e * c + w2 * s
+    Rt_dd[3] = -e * s - w2 * c
+
+
+cdef inline void link_frame(const double* angle, const double* origin_acc, const double* gravity,
+                            double* fr, double* Rt, double* Rt_d, double* Rt_dd) noexcept nogil:
+    """fr = (a, w, e, ax, ay) of a link from its angle and rates and its origin's acceleration
+    (global), (ax, ay) = R^T (O'' - g); R^T and its rates."""
+    fr[A_] = angle[0]
+    fr[W_] = angle[1]
+    fr[E_] = angle[2]
+    rotation_transpose(angle[0], angle[1], angle[2], Rt, Rt_d, Rt_dd)
+    cdef double gx = origin_acc[0] - gravity[0], gy = origin_acc[1] - gravity[1]
+    fr[AX_] = Rt[0] * gx + Rt[1] * gy
+    fr[AY_] = Rt[2] * gx + Rt[3] * gy
+
+
+cdef inline void axial_force(const double* fr, const double* tip_force, double length, double element_length,
+                             int n_e, double rho_a, double m_tip, double* N_left) noexcept nogil:
+    """N0 at the left node of each element: the tip joint's axial force plus the axial inertia
+    load of the tip mass and of the rod beyond the node."""
+    cdef double w2 = fr[W_] * fr[W_], ax = fr[AX_]
+    cdef double N_tip = tip_force[0] * cos(fr[A_]) + tip_force[1] * sin(fr[A_]) - m_tip * (ax - w2 * length)
+    cdef double x0
+    cdef int j
+    for j in range(n_e):
+        x0 = j * element_length
+        N_left[j] = N_tip - rho_a * (ax * (length - x0) - w2 * ((length * length - x0 * x0) / 2.0))
+
+
+cdef inline void boundary_transformation(bint active, const double* Rt, const double* Rt_d, const double* Rt_dd,
+                                         const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
+    """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
+    frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
+    [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
+    rate, its acceleration)."""
+    cdef int i, j
+    for i in range(20):
+        Tb[i] = 0.0
+        Tb_d[i] = 0.0
+        Tb_dd[i] = 0.0
+    for i in range(2):
+        for j in range(2):
+            Tb[i * 5 + j] = Rt[i * 2 + j]
+            Tb_d[i * 5 + j] = Rt_d[i * 2 + j]
+            Tb_dd[i * 5 + j] = Rt_dd[i * 2 + j]
+    if active:
+        return
+    for i in range(2):
+        for j in range(2):
+            Tb[(2 + i) * 5 + 2 + j] = Rt[i * 2 + j]
+            Tb_d[(2 + i) * 5 + 2 + j] = Rt_d[i * 2 + j]
+            Tb_dd[(2 + i) * 5 + 2 + j] = Rt_dd[i * 2 + j]
+    # lever h = R^T J arm and its rates, J arm = (-arm_y, arm_x)
+    cdef double ja0 = -arm[1], ja1 = arm[0]
+    cdef double jd0 = -arm[3], jd1 = arm[2]
+    cdef double jdd0 = -arm[5], jdd1 = arm[4]
+    for i in range(2):
+        Tb[(2 + i) * 5 + 4] = Rt[i * 2] * ja0 + Rt[i * 2 + 1] * ja1
+        Tb_d[(2 + i) * 5 + 4] = Rt_d[i * 2] * ja0 + Rt_d[i * 2 + 1] * ja1 + Rt[i * 2] * jd0 + Rt[i * 2 + 1] * jd1
+        Tb_dd[(2 + i) * 5 + 4] = (Rt_dd[i * 2] * ja0 + Rt_dd[i * 2 + 1] * ja1
+                                  + 2 * (Rt_d[i * 2] * jd0 + Rt_d[i * 2 + 1] * jd1)
+                                  + Rt[i * 2] * jdd0 + Rt[i * 2 + 1] * jdd1)
+
+
+# --- the moving-frame link equations ---------------------------------------------------------
+
+cdef inline void link_matrices(int r, int R, const double* M, const double* K, const double* Mt, const double* S,
+                               const double* G, int n_g, const double* fr, const double* N_left, double rho_a,
+                               double alpha, double beta, const char* switches,
+                               double* C_out, double* K_out) noexcept nogil:
+    """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + sum_e N_e G_e + rho A ax G_a
+    + rho A w^2 G_w (the moving-frame terms that `switches` keeps: coriolis, centripetal,
+    tangential, geometric)."""
+    cdef double w = fr[W_], e = fr[E_], ax = fr[AX_]
+    cdef double cw = 2.0 * w if switches[0] else 0.0
+    cdef double cc = -w * w if switches[1] else 0.0
+    cdef double ct = e if switches[2] else 0.0
+    cdef double c
+    cdef int i, j, g, ij
+    for i in range(r):
+        for j in range(r):
+            ij = i * R + j
+            C_out[ij] = beta * K[ij] + alpha * M[ij] + cw * S[ij]
+            K_out[ij] = K[ij] + cc * Mt[ij] + ct * S[ij]
+    if switches[3]:
+        for g in range(n_g):
+            if g < n_g - 2:
+                c = N_left[g]
+            elif g == n_g - 2:
+                c = rho_a * ax
+            else:
+                c = rho_a * w * w
+            for i in range(r):
+                for j in range(r):
+                    K_out[i * R + j] += c * G[g * R * R + i * R + j]
+
+
+cdef inline void inertia_load(int r, int R, const double* F, const double* fr, double* f_out) noexcept nogil:
+    """f_k = -(ax F_u + ay F_v - w^2 F_ux + e F_vx + e F_th)."""
+    cdef double w = fr[W_], e = fr[E_], ax = fr[AX_], ay = fr[AY_]
+    cdef int i
+    for i in range(r):
+        f_out[i] = -(ax * F[i] + ay * F[R + i] - w * w * F[2 * R + i] + e * F[3 * R + i] + e * F[4 * R + i])
+
+
+cdef inline void link_state(int r, int nb, int cb, const double* Tb, const double* Tb_d, const double* Tb_dd,
+                            const idx_t* qb, const idx_t* qe, const double* q, const double* v, const double* a,
+                            double* y, double* yd, double* ydd) noexcept nogil:
+    """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q."""
+    cdef int i, j
+    cdef idx_t c
+    for i in range(r):
+        y[i] = 0.0
+        yd[i] = 0.0
+        ydd[i] = 0.0
+    for i in range(nb):
+        for j in range(cb):
+            c = qb[j]
+            y[i] += Tb[i * 5 + j] * q[c]
+            yd[i] += Tb[i * 5 + j] * v[c] + Tb_d[i * 5 + j] * q[c]
+            ydd[i] += Tb[i * 5 + j] * a[c] + 2.0 * Tb_d[i * 5 + j] * v[c] + Tb_dd[i * 5 + j] * q[c]
+    for i in range(r - nb):
+        c = qe[i]
+        y[nb + i] = q[c]
+        yd[nb + i] = v[c]
+        ydd[nb + i] = a[c]
+
+
+cdef inline void link_residual(int r, int R, const double* M, const double* Ck, const double* Kk, const double* f,
+                               const double* y, const double* yd, const double* ydd, double* res) noexcept nogil:
+    """res = f - M y'' - C_k y' - K_k y."""
+    cdef int i, j
+    cdef double s
+    for i in range(r):
+        s = f[i]
+        for j in range(r):
+            s -= M[i * R + j] * ydd[j] + Ck[i * R + j] * yd[j] + Kk[i * R + j] * y[j]
+        res[i] = s
+
+
+cdef inline void project(int nb, int cb, int ne, const double* Tb, const double* res, double* rhs) noexcept nogil:
+    """T^T res in the link's [boundary columns, interior] order."""
+    cdef int a, m, i
+    cdef double s
+    for a in range(cb):
+        s = 0.0
+        for m in range(nb):
+            s += Tb[m * 5 + a] * res[m]
+        rhs[a] = s
+    for i in range(ne):
+        rhs[cb + i] = res[nb + i]
+
+
+cdef inline bint within(int N, const double* q1, const double* q2, const double* bound) noexcept nogil:
+    """|q1 + q2| <= bound everywhere, and finite (a NaN fails the comparison)."""
+    cdef int c
+    for c in range(N):
+        if not (fabs(q1[c] + q2[c]) <= bound[c]):
+            return False
+    return True
+
+
+# --- the second pass's forcing ---------------------------------------------------------------
+
+cdef inline void quadratic_forcing(int r, int R, int nb, int n_gp, const double* Du, const double* Dv,
+                                   const double* weight, const idx_t* elem, const double* s1, const double* s2,
+                                   double EA, double rho_a, const char* on, const double* fr,
+                                   const double* N_left, const double* arm, bint geometric, double beta,
+                                   const double* M, const double* Ck, const double* Kk,
+                                   const double* Tb, const double* Tb_d, const double* Tb_dd,
+                                   const double* q1, const double* v1, const double* a1, const idx_t* qb,
+                                   const double* y1, const double* yd1, const double* res1,
+                                   double* f2, double* rz) noexcept nogil:
+    """f2 (r) of a link from its first-order state y1, y1' (and the platform's eps1, its rates);
+    res1 = f - M y1'' - C y1' - K y1 = -r1; adds the constraint-curvature term to rz[2].
+    The terms (`ked_method.quadratic`): on = foreshortening, axial force on the slope, platform
+    kinematics, constraint curvature."""
+    cdef int i, j, g, m
+    cdef double up, vp, upd, vpd, wg, fu, fv, N0
+    cdef double w = fr[W_], ax = fr[AX_]
+    for i in range(r):
+        f2[i] = 0.0
+    if on[0] or on[1]:
+        for g in range(n_gp):
+            up = 0.0
+            vp = 0.0
+            upd = 0.0
+            vpd = 0.0
+            for j in range(r):
+                up += Du[g * R + j] * y1[j]
+                vp += Dv[g * R + j] * y1[j]
+                upd += Du[g * R + j] * yd1[j]
+                vpd += Dv[g * R + j] * yd1[j]
+            wg = weight[g]
+            if on[0]:   # foreshortening: axial force of v'^2 / 2
+                fu = wg * EA * (0.5 * vp * vp + beta * vp * vpd)
+                for j in range(r):
+                    f2[j] -= Du[g * R + j] * fu
+            if on[1]:   # elastic axial force beyond N0 on the slope
+                N0 = 0.0
+                if geometric:
+                    N0 = N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g]
+                fv = wg * (EA * (up + beta * upd) - N0) * vp
+                for j in range(r):
+                    f2[j] -= Dv[g * R + j] * fv
+    if nb == 2 or not (on[2] or on[3]):
+        return
+    cdef idx_t zc = qb[4]
+    cdef double eps = q1[zc], ed = v1[zc], edd = a1[zc]
+    # g = -eps^2/2 arm (global) and its rates; c = R^T g on the tip rows; R^T etc. sit in Tb
+    cdef double g0 = -0.5 * eps * eps * arm[0], g1 = -0.5 * eps * eps * arm[1]
+    cdef double gd0 = -eps * ed * arm[0] - 0.5 * eps * eps * arm[2]
+    cdef double gd1 = -eps * ed * arm[1] - 0.5 * eps * eps * arm[3]
+    cdef double gdd0 = -(ed * ed + eps * edd) * arm[0] - 2.0 * eps * ed * arm[2] - 0.5 * eps * eps * arm[4]
+    cdef double gdd1 = -(ed * ed + eps * edd) * arm[1] - 2.0 * eps * ed * arm[3] - 0.5 * eps * eps * arm[5]
+    cdef double Rt0, Rt1, c, cd, cdd
+    for m in range(2):
+        i = 2 + m
+        Rt0 = Tb[i * 5 + 2]
+        Rt1 = Tb[i * 5 + 3]
+        c = Rt0 * g0 + Rt1 * g1
+        cd = Tb_d[i * 5 + 2] * g0 + Tb_d[i * 5 + 3] * g1 + Rt0 * gd0 + Rt1 * gd1
+        cdd = (Tb_dd[i * 5 + 2] * g0 + Tb_dd[i * 5 + 3] * g1 + 2.0 * (Tb_d[i * 5 + 2] * gd0 + Tb_d[i * 5 + 3] * gd1)
+               + Rt0 * gdd0 + Rt1 * gdd1)
+        if on[2]:
+            for j in range(r):
+                f2[j] -= M[j * R + i] * cdd + Ck[j * R + i] * cd + Kk[j * R + i] * c
+        if on[3]:   # eps1 (R^T arm) . r1_tip, r1 = -res1
+            rz[2] -= eps * (Rt0 * arm[0] + Rt1 * arm[1]) * res1[i]
+
+
+# --- one step's solve from its factorization --------------------------------------------------
+
+cdef struct Factors:
+    # per link (L links, R the padded size): LU of the interior block and its pivots,
+    # See^-1 S_eb, S_be; per chain: the inverted elbow block D, Y = D^-1 S_dz, C_zd; the Schur
+    # complement on z and its pivots
+    int L
+    int R
+    double* See
+    idx_t* piv
+    double* Xe
+    double* Sbe
+    double* D
+    double* Y
+    double* Czd
+    double* schur
+    idx_t* zpiv
+
+
+cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, const idx_t* q_interior,
+                     double* rhs, double* rz, double* rd, double* acc) noexcept nogil:
+    """Q'' of one step from the step's factorization and right-hand sides (rhs per link in
+    [boundary columns, interior] order, rz the platform's own load); rhs is overwritten."""
+    cdef int L = fa.L, R = fa.R, RB = R + 5
+    cdef int k, r, nb, cb, ne, a, j, i, b, ch, ka, kp
+    cdef double s, r0, r1, ad
+    for k in range(L):
+        r, nb, cb = <int>sizes[3 * k], <int>sizes[3 * k + 1], <int>sizes[3 * k + 2]
+        ne = r - nb
+        lu_solve(fa.See + k * R * R, ne, R, fa.piv + k * R, rhs + k * RB + cb)   # x_e = S_ee^-1 r_e
+        for a in range(cb):
+            s = 0.0
+            for j in range(ne):
+                s += fa.Sbe[k * 5 * R + a * R + j] * rhs[k * RB + cb + j]
+            rhs[k * RB + a] -= s                                                  # r_b - S_be x_e
+    for ch in range(3):
+        ka, kp = 2 * ch, 2 * ch + 1
+        r0 = rhs[ka * RB] + rhs[kp * RB]
+        r1 = rhs[ka * RB + 1] + rhs[kp * RB + 1]
+        rd[2 * ch] = fa.D[4 * ch] * r0 + fa.D[4 * ch + 1] * r1
+        rd[2 * ch + 1] = fa.D[4 * ch + 2] * r0 + fa.D[4 * ch + 3] * r1
+        for a in range(3):
+            rz[a] += (rhs[kp * RB + 2 + a] - fa.Czd[6 * ch + 2 * a] * rd[2 * ch]
+                      - fa.Czd[6 * ch + 2 * a + 1] * rd[2 * ch + 1])
+    lu_solve(fa.schur, 3, 3, fa.zpiv, rz)
+    for ch in range(3):
+        ka, kp = 2 * ch, 2 * ch + 1
+        for a in range(2):
+            ad = (rd[2 * ch + a] - fa.Y[6 * ch + 3 * a] * rz[0] - fa.Y[6 * ch + 3 * a + 1] * rz[1]
+                  - fa.Y[6 * ch + 3 * a + 2] * rz[2])
+            acc[q_boundary[5 * ka + a]] = ad
+            acc[q_boundary[5 * kp + a]] = ad
+    for a in range(3):
+        acc[q_boundary[5 * 1 + 2 + a]] = rz[a]
+    for k in range(L):
+        r, nb, cb = <int>sizes[3 * k], <int>sizes[3 * k + 1], <int>sizes[3 * k + 2]
+        for i in range(r - nb):
+            s = rhs[k * RB + cb + i]
+            for b in range(cb):
+                s -= fa.Xe[k * R * 5 + i * 5 + b] * acc[q_boundary[5 * k + b]]
+            acc[q_interior[k * R + i]] = s
+
+
+# --- the time loop ---------------------------------------------------------------------------
+
+def integrate(double h, int n_steps,
+              const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
+              const double[:, :, ::1] M, const double[:, :, ::1] K, const double[:, :, ::1] Mt,
+              const double[:, :, ::1] S, const double[:, :, :, ::1] G, const double[:, :, ::1] F,
+              const double[::1] length, const double[::1] element_length, double rho_a, double m_tip,
+              double alpha, double beta, const char[::1] switches,
+              const double[:, :, ::1] angles, const double[:, :, ::1] origin_acc, const double[::1] gravity,
+              const double[:, :, ::1] tip_force, const double[:, :, ::1] arms,
+              const double[::1] platform_mass, const double[:, ::1] platform_load,
+              const double[:, ::1] x0, int check_every, const double[::1] bound,
+              bint second_order, const double[:, :, ::1] Du, const double[:, :, ::1] Dv,
+              const double[:, ::1] weight, const idx_t[::1] elem, const double[:, ::1] s1,
+              const double[:, ::1] s2, double EA, const char[::1] on):
+    """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
+
+    Per link k (L = 6: chain i's active link 2i, passive 2i+1): sizes[k] = (r, n_b, c_b) (reduced
+    size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
+    q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), G
+    (L, n_e + 2, R, R), loads F (L, 5, R), length and element length (L,), rho A, the tip mass.
+    The rigid motion, per step and link: angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2)
+    (global, gravity not subtracted), tip_force (n, L, 2) (global, on the link at its tip joint),
+    arms (n, L, 6) = (C_j - P, its rate, its acceleration) (passive links); the platform's mass
+    diagonal and load -m (P'' - g, phi'') (n, 3).
+    second_order: also integrate the second pass L(t) Q2 = f2(Q1, Q1', Q1'') with each step's
+    factorization, from the constant arrays of its forcing (Du, Dv, weight, elem, s1, s2, EA; the
+    term switches `on`). Returns X1, X2 (3, n_steps + 1, N) (X2 one step long without the second
+    pass) and the last step checked good: the solution (Q1 + Q2) is checked every `check_every`
+    steps against bound (|Q_c| <= bound[c], finite); the loop stops at the first failure."""
+    cdef int N = x0.shape[1]
+    cdef int L = sizes.shape[0]
+    cdef int R = M.shape[1]
+    cdef int n_g = G.shape[1]
+    cdef int n_e = n_g - 2
+    cdef int n_gp = Du.shape[1]
+    cdef int RB = R + 5
+    X_arr = np.zeros((3, n_steps + 1, N))
+    X2_arr = np.zeros((3, n_steps + 1 if second_order else 1, N))  # the second pass, if any
+    cdef double[:, :, ::1] X = X_arr
+    cdef double[:, :, ::1] X2 = X2_arr
+    cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
+    cdef double s, d00, d01, d10, d11, det
+    for c in range(N):
+        X[0, 0, c] = x0[0, c]
+        X[1, 0, c] = x0[1, c]
+        X[2, 0, c] = x0[2, c]
+    cdef double gq = BETA * h * h, gv = GAMMA * h
+    # scratch
+    Ck_a = np.zeros((L, R, R)); Kk_a = np.zeros((L, R, R)); Sk_a = np.zeros((R, R))
+    fk_a = np.zeros(R); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
+    Tb_a = np.zeros((L, 3, 20)); E_a = np.zeros((R, 5))
+    See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
+    Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
+    vec_a = np.zeros((6, R)); state_a = np.zeros((4, N))
+    D_a = np.zeros(12); Y_a = np.zeros(18); Czd_a = np.zeros(18); schur_a = np.zeros(9)
+    zpiv_a = np.zeros(3, dtype=np.int64); rz_a = np.zeros(3); rd_a = np.zeros(6)
+    cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
+    cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a
+    cdef double[:, ::1] Sk_v = Sk_a, fr_v = fr_a, Nl_v = Nl_a, E_v = E_a, rhs_v = rhs_a, vec_v = vec_a
+    cdef double[:, ::1] state_v = state_a
+    cdef idx_t[:, ::1] piv_v = piv_a
+    cdef double[::1] fk_v = fk_a, D_v = D_a, Y_v = Y_a, Czd_v = Czd_a, schur_v = schur_a, rz_v = rz_a, rd_v = rd_a
+    cdef idx_t[::1] zpiv_v = zpiv_a
+    cdef double* Sk = &Sk_v[0, 0]
+    cdef double* fk = &fk_v[0]
+    cdef double* E = &E_v[0, 0]
+    cdef double* y = &vec_v[0, 0]
+    cdef double* yd = &vec_v[1, 0]
+    cdef double* ydd = &vec_v[2, 0]
+    cdef double* res = &vec_v[3, 0]
+    cdef double* f2 = &vec_v[4, 0]
+    cdef double* qs = &state_v[0, 0]
+    cdef double* vs = &state_v[1, 0]
+    cdef double* zero = &state_v[2, 0]
+    cdef double* acc = &state_v[3, 0]
+    cdef double* rz = &rz_v[0]
+    cdef double* rd = &rd_v[0]
+    cdef Factors fa
+    fa.L, fa.R = L, R
+    fa.See, fa.piv, fa.Xe, fa.Sbe = &See_v[0, 0, 0], &piv_v[0, 0], &Xe_v[0, 0, 0], &Sbe_v[0, 0, 0]
+    fa.D, fa.Y, fa.Czd, fa.schur, fa.zpiv = &D_v[0], &Y_v[0], &Czd_v[0], &schur_v[0], &zpiv_v[0]
+    cdef double *Mk, *Kc, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *Sck, *fr, *Nl
+    cdef const idx_t* sz = &sizes[0, 0]
+    cdef const idx_t* qbd = &q_boundary[0, 0]
+    cdef const idx_t* qin = &q_interior[0, 0]
+    cdef const char* sw = &switches[0]
+    cdef const char* onq = &on[0]
+    cdef bint geometric = switches[3]
+    cdef int last_good = 0
+    with nogil:
+        for n in range(n_steps):
+            i1 = n + 1
+            for c in range(N):  # predictor
+                qs[c] = X[0, n, c] + h * X[1, n, c] + (0.5 - BETA) * h * h * X[2, n, c]
+                vs[c] = X[1, n, c] + (1.0 - GAMMA) * h * X[2, n, c]
+            for k in range(L):
+                r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
+                ne = r - nb
+                Mk = <double*>&M[k, 0, 0]
+                Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
+                Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
+                Rt, fr, Nl = &Rt_v[k, 0, 0], &fr_v[k, 0], &Nl_v[k, 0]
+                link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], fr, Rt, Rt + 4, Rt + 8)
+                if geometric:
+                    axial_force(fr, &tip_force[i1, k, 0], length[k], element_length[k], n_e, rho_a, m_tip, Nl)
+                boundary_transformation(nb == 2, Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
+                link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G[k, 0, 0, 0], n_g, fr, Nl,
+                              rho_a, alpha, beta, sw, Ckk, Kkk)
+                inertia_load(r, R, &F[k, 0, 0], fr, fk)
+                for i in range(r):
+                    for j in range(r):
+                        Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
+                # the predictor's residual f - M y'' - C y' - K y, with y'' = 2 T' Q'* + T'' Q*
+                link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
+                link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
+                project(nb, cb, ne, Tb, res, &rhs_v[k, 0])
+                # E = S_k T_b + M (2 gv T_b' + gq T_b'') + gq C_k T_b'  on the boundary columns
+                for i in range(r):
+                    for j in range(cb):
+                        s = 0.0
+                        for m in range(nb):
+                            s += (Sk[i * R + m] * Tb[m * 5 + j]
+                                  + Mk[i * R + m] * (2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j])
+                                  + gq * Ckk[i * R + m] * Tb_d[m * 5 + j])
+                        E[i * 5 + j] = s
+                # effective matrix in Q: [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]]
+                Sck = &Sc_v[k, 0, 0]
+                for a in range(cb):
+                    for b in range(cb):
+                        s = 0.0
+                        for m in range(nb):
+                            s += Tb[m * 5 + a] * E[m * 5 + b]
+                        Sck[a * 5 + b] = s
+                    for j in range(ne):
+                        s = 0.0
+                        for m in range(nb):
+                            s += Tb[m * 5 + a] * Sk[m * R + nb + j]
+                        fa.Sbe[k * 5 * R + a * R + j] = s
+                for i in range(ne):
+                    for j in range(ne):
+                        fa.See[k * R * R + i * R + j] = Sk[(nb + i) * R + nb + j]
+                    for b in range(cb):
+                        fa.Xe[k * R * 5 + i * 5 + b] = E[(nb + i) * 5 + b]
+                # condense the interior: Sc -= S_be S_ee^-1 S_eb
+                lu_factor(fa.See + k * R * R, ne, R, fa.piv + k * R)
+                for b in range(cb):
+                    for i in range(ne):
+                        y[i] = fa.Xe[k * R * 5 + i * 5 + b]
+                    lu_solve(fa.See + k * R * R, ne, R, fa.piv + k * R, y)
+                    for i in range(ne):
+                        fa.Xe[k * R * 5 + i * 5 + b] = y[i]
+                for a in range(cb):
+                    for b in range(cb):
+                        s = 0.0
+                        for j in range(ne):
+                            s += fa.Sbe[k * 5 * R + a * R + j] * fa.Xe[k * R * 5 + j * 5 + b]
+                        Sck[a * 5 + b] -= s
+            # chains: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z
+            for a in range(3):
+                for b in range(3):
+                    fa.schur[a * 3 + b] = 0.0
+                fa.schur[a * 3 + a] = platform_mass[a]
+            for ch in range(3):
+                ka, kp = 2 * ch, 2 * ch + 1
+                d00 = Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0]
+                d01 = Sc_v[ka, 0, 1] + Sc_v[kp, 0, 1]
+                d10 = Sc_v[ka, 1, 0] + Sc_v[kp, 1, 0]
+                d11 = Sc_v[ka, 1, 1] + Sc_v[kp, 1, 1]
+                det = d00 * d11 - d01 * d10
+                fa.D[4 * ch] = d11 / det
+                fa.D[4 * ch + 1] = -d01 / det
+                fa.D[4 * ch + 2] = -d10 / det
+                fa.D[4 * ch + 3] = d00 / det
+                for a in range(2):
+                    for b in range(3):
+                        fa.Y[6 * ch + 3 * a + b] = (fa.D[4 * ch + 2 * a] * Sc_v[kp, 0, 2 + b]
+                                                    + fa.D[4 * ch + 2 * a + 1] * Sc_v[kp, 1, 2 + b])
+                for a in range(3):
+                    for b in range(2):
+                        fa.Czd[6 * ch + 2 * a + b] = Sc_v[kp, 2 + a, b]
+                    for b in range(3):
+                        fa.schur[a * 3 + b] += (Sc_v[kp, 2 + a, 2 + b] - fa.Czd[6 * ch + 2 * a] * fa.Y[6 * ch + b]
+                                                - fa.Czd[6 * ch + 2 * a + 1] * fa.Y[6 * ch + 3 + b])
+            lu_factor(fa.schur, 3, 3, fa.zpiv)
+            for c in range(3):
+                rz[c] = platform_load[i1, c]
+            solve_step(&fa, sz, qbd, qin, &rhs_v[0, 0], rz, rd, acc)
+            for c in range(N):
+                X[2, i1, c] = acc[c]
+                X[0, i1, c] = qs[c] + gq * acc[c]
+                X[1, i1, c] = vs[c] + gv * acc[c]
+            if second_order:
+                # second pass: forcing of the quadratic terms of the first-order solution at t_{n+1}
+                for c in range(N):
+                    qs[c] = X2[0, n, c] + h * X2[1, n, c] + (0.5 - BETA) * h * h * X2[2, n, c]
+                    vs[c] = X2[1, n, c] + (1.0 - GAMMA) * h * X2[2, n, c]
+                for c in range(3):
+                    rz[c] = 0.0
+                for k in range(L):
+                    r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
+                    Mk = <double*>&M[k, 0, 0]
+                    Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
+                    Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
+                    fr, Nl = &fr_v[k, 0], &Nl_v[k, 0]
+                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k,
+                               &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], y, yd, ydd)
+                    inertia_load(r, R, &F[k, 0, 0], fr, fk)
+                    link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
+                    quadratic_forcing(r, R, nb, n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
+                                      &s1[k, 0], &s2[k, 0], EA, rho_a, onq, fr, Nl, &arms[i1, k, 0], geometric,
+                                      beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
+                                      &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
+                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
+                    link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
+                    project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
+                solve_step(&fa, sz, qbd, qin, &rhs_v[0, 0], rz, rd, acc)
+                for c in range(N):
+                    X2[2, i1, c] = acc[c]
+                    X2[0, i1, c] = qs[c] + gq * acc[c]
+                    X2[1, i1, c] = vs[c] + gv * acc[c]
+            if i1 % check_every == 0 or i1 == n_steps:
+                if not within(N, &X[0, i1, 0], &X2[0, i1 if second_order else 0, 0], &bound[0]):
+                    break
+                last_good = i1
+    return X_arr, X2_arr, last_good
+
+
+def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
+                    const double[:, :, ::1] angles, const double[:, ::1] root_row, double EI, double beta,
+                    const double[:, :, ::1] X):
+    """tau (n, 3): tau_i = -EI (k + beta k') at the root of active link i (the motor's moment is
+    the opposite of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q."""
+    cdef int n = X.shape[1]
+    tau_arr = np.zeros((n, 3))
+    cdef double[:, ::1] tau = tau_arr
+    cdef double Rm[12]
+    cdef int ch, k, r, nb, i, a, b, j
+    cdef double curv, curv_d, qb, vb
+    with nogil:
+        for ch in range(3):
+            k = 2 * ch
+            r, nb = <int>sizes[k, 0], <int>sizes[k, 1]
+            for i in range(n):
+                rotation_transpose(angles[i, k, 0], angles[i, k, 1], angles[i, k, 2], Rm, Rm + 4, Rm + 8)
+                curv = 0.0
+                curv_d = 0.0
+                for a in range(2):
+                    for b in range(2):
+                        qb = X[0, i, q_boundary[k, b]]
+                        vb = X[1, i, q_boundary[k, b]]
+                        curv += root_row[k, a] * Rm[a * 2 + b] * qb
+                        curv_d += root_row[k, a] * (Rm[a * 2 + b] * vb + Rm[4 + a * 2 + b] * qb)
+                for j in range(r - nb):
+                    curv += root_row[k, nb + j] * X[0, i, q_interior[k, j]]
+                    curv_d += root_row[k, nb + j] * X[1, i, q_interior[k, j]]
+                tau[i, ch] = 0.0 - EI * (curv + beta * curv_d)  # (no -0.0 at rest)
+    return tau_arr
