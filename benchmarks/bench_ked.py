@@ -1,26 +1,21 @@
-"""Benchmark of the KED engine (`ked_method.kernel`): KED and ked2 against exudyn-ancf, and how
-KED's cost grows. Every ratio is measured in this one run, in this process (warm: compiled, best
-of --repeat), on the paper case.
+"""Benchmark of the KED engine (`ked_method.kernel`, the compiled `ked_method.time_loop`): KED and
+ked2 against exudyn-ancf, and how KED's cost grows. Every ratio is measured in this one run, in
+this process (warm, best of --repeat), on the paper case. Whole processes and sweeps, what a user
+waits for, are `benchmarks/bench_end_to_end.py`.
 
-Run:  .venv/bin/python benchmarks/bench_ked.py [--repeat 3] [--quick]
+Run:  .venv/bin/python benchmarks/bench_ked.py [--repeat 3]
 
-1. compile: the kernel's first call in a fresh process with an empty numba cache (compile), and
-   with the on-disk cache filled (what a second CLI run or a sweep worker pays);
-2. paper case: ked and ked2 at h = 1e-3 s (converged to 0.1 % L2) and ked at the scenario's
-   default 1e-4 s, against exudyn-ancf at its converged default; ratios and agreement;
-3. where ked's time goes (rigid motion, axial forces, packing, kernel, output);
-4. the full FE model (modes_per_link = -1) against the reduced model, elements per link 1..16;
-5. cost against the number of time steps;
-6. whole processes: `flex3rrr run` of the paper case with --model ked and with exudyn-ancf.
+1. paper case: ked and ked2 at the scenario's default step and at h = 1e-3 s, against exudyn-ancf
+   at its converged default; ratios and agreement;
+2. where ked's time goes (rigid motion, the kernel's rigid-motion inputs, kernel, output);
+3. the full FE model (modes_per_link = -1) against the reduced model, elements per link 1..16;
+4. cost against the number of time steps.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -57,22 +52,6 @@ def discrepancy(ked, ref) -> str:
     return "; ".join(parts)
 
 
-def first_call(cache_dir: str) -> float:
-    """Wall time of the first KED run in a fresh process (numba cache in cache_dir)."""
-    code = ("import time; t0 = time.perf_counter(); import ked_method; from planar3rrr import paper_case; "
-            "ked_method.simulate(paper_case().with_values({'discretization.time_step': 1e-3}), order=2); "
-            "print(time.perf_counter() - t0)")
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
-    out = subprocess.run([sys.executable, "-c", code], env=env, cwd=ROOT, capture_output=True, text=True, check=True)
-    return float(out.stdout.strip().splitlines()[-1])
-
-
-def process_time(model: str, scenario: Path, out: Path, repeat: int) -> float:
-    """Best wall time of a whole `flex3rrr run` process (imports, cached compile, run, output)."""
-    cmd = [sys.executable, "-m", "studies", "run", str(scenario), "--model", model, "--out", str(out)]
-    return best_time(lambda: subprocess.run(cmd, cwd=ROOT, capture_output=True, check=True), repeat)[0]
-
-
 def profile(sc, repeat: int) -> list[tuple[str, float]]:
     """ked's time by stage on the scenario (best of repeat per stage)."""
     from ked_method import kernel
@@ -82,17 +61,11 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
     terms = ked_method.Terms()
     model = robot.build_robot(sc, terms, robot.modes_of(sc))
     motion = commanded_motion(sc, t)
-    idx = np.arange(len(t))
-    frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]
     stages = [
         ("rigid motion (IK, rates)", lambda: commanded_motion(sc, t)),
-        ("link frames (angle, rates, origin acceleration)",
-         lambda: [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]),
-        ("axial force N0 of the rigid motion", lambda: robot.axial_forces(model, motion, idx, frames)),
-        ("kernel inputs (per step, constants)", lambda: (kernel.link_constants(model),
-                                                         kernel.frame_inputs(model, motion, frames, [None, None]))),
-        ("kernel (time loop and moments)", lambda: robot.time_loop(model, motion, t[1] - t[0],
-                                                                   np.full(model.size, np.inf))),
+        ("the loop's rigid-motion inputs (joint forces)", lambda: kernel.rigid_motion_inputs(model, motion)),
+        ("kernel (inputs, time loop and moments)", lambda: robot.time_loop(model, motion, t[1] - t[0],
+                                                                           np.full(model.size, np.inf))),
         ("output errors", lambda: pose_errors(sc, sc.output_times(),
                                               motion.pose[::round(sc.discretization.output_step / (t[1] - t[0]))])),
         ("whole ked_method.simulate", lambda: ked_method.simulate(sc)),
@@ -103,17 +76,9 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--quick", action="store_true", help="skip the process and compile measurements")
     args = parser.parse_args()
     base = paper_case()
     sc = base.with_values(KED_CONVERGED)
-
-    if not args.quick:
-        with tempfile.TemporaryDirectory() as cache:
-            cold = first_call(cache)
-            warm_start = first_call(cache)
-        print(f"first KED run in a fresh process (imports, ked and ked2 kernels, run): "
-              f"empty numba cache {cold:.2f} s (compile), filled cache {warm_start:.2f} s")
 
     ked_method.simulate(sc)
     ked_method.simulate(sc, order=2)
@@ -124,13 +89,16 @@ def main() -> None:
     t_ked, ked = best_time(lambda: ked_method.simulate(sc), args.repeat)
     t_ked2, ked2 = best_time(lambda: ked_method.simulate(sc, order=2), args.repeat)
     t_fine, _ = best_time(lambda: ked_method.simulate(base), args.repeat)
+    t_fine2, _ = best_time(lambda: ked_method.simulate(base, order=2), args.repeat)
     print(f"\npaper case, warm, best of {args.repeat} (4 elements/link, {sc.ked.modes_per_link} modes/link):")
     print(f"  exudyn-ancf (h = {base.exudyn.time_step:g} s)     {1e3 * t_ref:8.1f} ms")
     print(f"  ked  (h = 1e-3 s)                 {1e3 * t_ked:8.1f} ms   exudyn-ancf / ked  = {t_ref / t_ked:5.1f}")
     print(f"  ked2 (h = 1e-3 s)                 {1e3 * t_ked2:8.1f} ms   exudyn-ancf / ked2 = {t_ref / t_ked2:5.1f}"
           f"   ked2 / ked = {t_ked2 / t_ked:4.2f}")
-    print(f"  ked  (h = {base.discretization.time_step:g} s, the default)   {1e3 * t_fine:8.1f} ms   "
+    print(f"  ked  (h = {base.discretization.time_step:g} s, the default) {1e3 * t_fine:8.1f} ms   "
           f"exudyn-ancf / ked  = {t_ref / t_fine:5.1f}")
+    print(f"  ked2 (h = {base.discretization.time_step:g} s, the default) {1e3 * t_fine2:8.1f} ms   "
+          f"exudyn-ancf / ked2 = {t_ref / t_fine2:5.1f}")
     print(f"  agreement ked  with exudyn-ancf: {discrepancy(ked, ref)}")
     print(f"  agreement ked2 with exudyn-ancf: {discrepancy(ked2, ref)}")
 
@@ -156,15 +124,6 @@ def main() -> None:
         t_h, _ = best_time(lambda: ked_method.simulate(sch), args.repeat)
         steps = int(round(base.trajectory.duration / h))
         print(f"{h:>9.1e} {steps:>7} {1e3 * t_h:>10.1f} {1e6 * t_h / steps:>8.1f}")
-
-    if not args.quick:
-        with tempfile.TemporaryDirectory() as tmp:
-            scenario = Path(tmp) / "paper.toml"
-            scenario.write_text("")
-            p_ked = process_time("ked", scenario, Path(tmp) / "ked", args.repeat)
-            p_ref = process_time("exudyn-ancf", scenario, Path(tmp) / "ref", args.repeat)
-        print(f"\nwhole `flex3rrr run` process, paper case (default KED step 1e-4 s), best of {args.repeat}: "
-              f"ked {p_ked:.2f} s, exudyn-ancf {p_ref:.2f} s")
 
 
 if __name__ == "__main__":

@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.signal import butter, sosfiltfilt
 
 from planar3rrr.dynamics import driving_moments as rigid_moments
 from planar3rrr.errors import SolverError
@@ -184,6 +183,8 @@ def low_pass(cutoff_hz: float, time_step: float):
     """Zero-phase 4th-order Butterworth low-pass along axis 0 (identity for an infinite cutoff)."""
     if not np.isfinite(cutoff_hz):
         return lambda x: x
+    from scipy.signal import butter, sosfiltfilt  # here: scipy.signal takes seconds to import
+
     sos = butter(4, cutoff_hz, fs=1.0 / time_step, output="sos")
     return lambda x: sosfiltfilt(sos, x, axis=0)
 

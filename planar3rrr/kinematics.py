@@ -266,9 +266,28 @@ def _refined(t: np.ndarray, margin: np.ndarray, points: int = 10) -> np.ndarray:
     return np.unique(np.concatenate([t, *extra])) if extra else t
 
 
+_CHECKED: dict[str, None] = {}  # (robot, trajectory, grid) found good: a sweep's cases share them
+
+
 def check_trajectory(scenario: Scenario) -> None:
     """Refuse a trajectory that leaves the workspace or comes near a singularity, naming the first
-    instant where it does; checked on `check_times` (integration grid plus the extrema)."""
+    instant where it does; checked on `check_times` (integration grid plus the extrema). A
+    trajectory found good is remembered by what decides it (the robot's values, the trajectory's
+    content, a table's numbers by their hash, and the grid), so the cases of a sweep that share
+    them are checked once."""
+    from planar3rrr.limits import finest_step
+
+    d = scenario.to_dict()
+    key = repr((d["robot"], d["trajectory"], finest_step(scenario)))
+    if key in _CHECKED:
+        return
+    _check_trajectory(scenario)
+    if len(_CHECKED) >= 256:
+        _CHECKED.pop(next(iter(_CHECKED)))
+    _CHECKED[key] = None
+
+
+def _check_trajectory(scenario: Scenario) -> None:
     from planar3rrr.trajectory import nominal_pose
 
     robot = scenario.robot

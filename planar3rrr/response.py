@@ -88,9 +88,14 @@ def pose_errors(scenario: Scenario, t: np.ndarray, actual_pose: np.ndarray) -> n
 def write_table(path: str | Path, table: "pd.DataFrame | dict") -> None:
     """Write a CSV atomically: a temporary file in the same folder, then a rename, so that no
     partial file is ever left behind."""
+    path = Path(path)
+    if isinstance(table, dict):
+        columns = [np.asarray(v) for v in table.values()]
+        if all(c.dtype == np.float64 and c.ndim == 1 for c in columns) and np.all(np.isfinite(columns)):
+            write_atomic(path, csv_text(list(table), np.column_stack(columns)))  # without pandas: same bytes
+            return
     import pandas as pd
 
-    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     frame = table if isinstance(table, pd.DataFrame) else pd.DataFrame(table)
     write_atomic(path, frame.to_csv(index=False, float_format="%.10e"))

@@ -134,7 +134,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "discretization": {
         "elements_per_link": Key("int", 4, _positive),
-        "time_step": Key("float", 1e-4, _positive),
+        # the KED step: the largest of a halving sequence within 0.1 % of the converged result in every
+        # channel, paper case and 4 Hz (results/ked_step/, tests/test_ked_robot.py)
+        "time_step": Key("float", 2.5e-4, _positive),
         "output_step": Key("float", 1e-3, _positive),
     },
     # Coupling terms of the KED model (switched off one at a time by the ablation study).

@@ -41,6 +41,67 @@ def run(scenario: Scenario, model: str = "ked", joint_motion: JointMotion | str 
     return run_model(model, scenario, joint_motion)
 
 
+def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
+                  on_error: str = "raise") -> list[Response | Exception]:
+    """Run many scenarios on one model, in order; the batch form of `run` for design loops.
+
+    Every scenario is checked first (a `ScenarioError` names the first bad one, before anything
+    runs). What the cases share is built once: the KED robot model (link matrices, reduced basis)
+    for every case with the same robot, links and discretization, and the trajectory check for
+    every case with the same robot geometry and trajectory. jobs > 1 runs the cases in that many
+    worker processes, forked once with the model loaded, each taking a contiguous share of the
+    cases (so cases that share a robot land in one worker). A case that fails raises its error
+    (on_error="raise", naming the case) or takes its place in the list (on_error="return")."""
+    if on_error not in ("raise", "return"):
+        raise ValueError(f"on_error must be 'raise' or 'return', not {on_error!r}")
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
+        raise ValueError(f"jobs must be a positive integer, not {jobs!r}")
+    scenarios = list(scenarios)
+    from studies.models import check_input
+
+    for i, scenario in enumerate(scenarios):
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"scenario {i}: a Scenario, not {type(scenario).__name__}")
+        try:
+            check_input(model, scenario)
+        except ScenarioError as err:
+            raise ScenarioError(f"scenario {i}: {err}") from None
+    if jobs == 1 or len(scenarios) < 2:
+        results = _run_share(model, scenarios)
+    else:
+        import importlib
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        from studies.models import MODEL_PACKAGES
+
+        for package in MODEL_PACKAGES[model]:
+            importlib.import_module(package)   # loaded before the fork: each worker starts warm
+        bounds = [round(k * len(scenarios) / jobs) for k in range(jobs + 1)]
+        shares = [scenarios[a:b] for a, b in zip(bounds, bounds[1:]) if b > a]
+        with ProcessPoolExecutor(len(shares), mp_context=multiprocessing.get_context("fork")) as pool:
+            results = [r for part in pool.map(_run_share, [model] * len(shares), shares) for r in part]
+    if on_error == "raise":
+        for i, r in enumerate(results):
+            if isinstance(r, Exception):
+                raise type(r)(f"scenario {i}: {r}") if isinstance(r, ScenarioError) else r
+    return results
+
+
+def _run_share(model: str, scenarios: list[Scenario]) -> list[Response | Exception]:
+    """Run scenarios in this process, one BLAS thread; a failure is returned in its place."""
+    from studies.runner import one_blas_thread
+
+    out: list[Response | Exception] = []
+    with one_blas_thread():
+        for scenario in scenarios:
+            try:
+                out.append(run_model(model, scenario))
+            except (RuntimeError, ValueError, ArithmeticError) as err:   # the model failed on this case
+                out.append(err)
+    return out
+
+
 def model_names() -> list[str]:
     """The model names `run` accepts."""
     return list(MODELS)
@@ -93,5 +154,5 @@ def run_study(study: Study | dict | str | Path, out: str | Path = "results", job
 __all__ = [
     "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
     "load_scenario", "load_study", "model_names", "nominal", "paper_case", "read_joint_motion", "read_response",
-    "run", "run_study", "scenario_from_dict", "study_from_dict", "summary",
+    "run", "run_study", "scenario_from_dict", "simulate_many", "study_from_dict", "summary",
 ]

@@ -14,17 +14,20 @@ import json
 import math
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from planar3rrr.response import ERRORS, write_atomic, write_table
 from planar3rrr.errors import InputError
 from planar3rrr.scenario import Scenario
-from studies.report import TIMINGS, markdown_table, pyplot, save_figure, write_index
-from studies.runner import DEFAULT_CACHE, Record, run_study
+from studies import DEFAULT_CACHE
 from studies.study import Study, StudyError
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from studies.runner import Record
 
 # the settings each method takes (beside model, max_correction, time_step)
 METHOD_SETTINGS = {
@@ -93,9 +96,11 @@ def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
     return modified_driving_force_method(scenario, **settings)
 
 
-def history_table(result, wall_time: bool = True) -> pd.DataFrame:
+def history_table(result, wall_time: bool = True) -> "pd.DataFrame":
     """The method's iterations (with the wall time so far, unless `wall_time` is false: committed
     study results hold nothing machine-dependent)."""
+    import pandas as pd
+
     table = pd.DataFrame([asdict(it) for it in result.history]).rename(columns={"number": "iteration"})
     return table if wall_time else table.drop(columns="wall_time")
 
@@ -150,8 +155,13 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                   cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
     """Every inverse method on the base scenario, side by side; the reference driven by the
     rigid-IK and by each corrected joint motion; chain 1's oscillating moment from KED and the reference."""
-    plt = pyplot()
+    import pandas as pd
+
     from studies.models import MODELS, run_model
+    from studies.report import TIMINGS, markdown_table, pyplot, save_figure, write_index
+    from studies.runner import run_study
+
+    plt = pyplot()
 
     out = results / study.name
     scenario = study.scenario(study.cases[0])

@@ -181,23 +181,49 @@ def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
     return files
 
 
+CONVERGED = 1e-3  # a case is converged when every channel is within this of the finest case
+
+
+def refinement_groups(study: Study) -> dict[tuple, list[int]]:
+    """The study's cases grouped by their values other than the discretization's and Exudyn's
+    (what a refinement changes), in study order: the last case of a group is its finest."""
+    groups: dict[tuple, list[int]] = {}
+    for i, case in enumerate(study.cases):
+        fixed = tuple(sorted((k, repr(v)) for k, v in case.values.items()
+                             if not k.startswith(("discretization.", "exudyn."))))
+        groups.setdefault(fixed, []).append(i)
+    return groups
+
+
 def self_convergence(study: Study, records: list[Record]) -> str:
-    """Markdown table: each case of each model against that model's last (finest) case."""
+    """Markdown table: each case of each model against that model's finest case of the same
+    refinement group (`refinement_groups`), every channel (the moments by their oscillating part),
+    and the worst of them; a case the model does not tell apart from the finest (same cache entry)
+    is left out."""
+    channels = [f"{kind}_{c}" for c in ("dx", "dy", "dphi", "tau1", "tau2", "tau3") for kind in ("peak", "l2")]
     rows = []
     for model in study.models:
-        ok = [r for r in records if r.model == model and r.status == "ok"]
-        if len(ok) < 2:
-            continue
-        finest = ok[-1].response()
-        rigid = simulate_rigid(study.scenario(study.cases[ok[-1].case]))
-        for r in ok[:-1]:
-            d = discrepancies(r.response(), finest, rigid)
-            rows.append({"model": model, "case": r.label, "against": ok[-1].label,
-                         **{k: d[k] for k in ("peak_dx", "peak_dy", "peak_dphi", "l2_dx", "l2_dy", "l2_dphi")}})
+        for cases in refinement_groups(study).values():
+            ok = [r for r in records if r.model == model and r.status == "ok" and r.case in cases]
+            if len(ok) < 2:
+                continue
+            finest = ok[-1].response()
+            rigid = simulate_rigid(study.scenario(study.cases[ok[-1].case]))
+            for r in ok[:-1]:
+                if r.key == ok[-1].key:
+                    continue
+                d = discrepancies(r.response(), finest, rigid)
+                rows.append({"model": model, "case": r.label, "against": ok[-1].label,
+                             **{k: d[k] for k in channels}, "worst": max(d[k] for k in channels)})
     if not rows:
         return ""
-    frame = percent(pd.DataFrame(rows))
-    return ("Self-convergence: each case against the same model's finest case (per cent).\n\n"
+    frame = pd.DataFrame(rows)
+    frame["converged"] = np.where(frame["worst"] < CONVERGED, "yes", "no")
+    frame = percent(frame)
+    frame["worst"] = 100.0 * frame["worst"]
+    return (f"Self-convergence: each case against the same model's finest case (per cent; the moments "
+            f"tau_i by their oscillating part tau_i - tau_i,rigid; worst: the largest of the channels; "
+            f"converged: worst below {100 * CONVERGED:g} %).\n\n"
             + markdown_table(frame, list(frame.columns)) + "\n\n")
 
 

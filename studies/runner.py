@@ -7,11 +7,18 @@ runs (so an edit to a model invalidates its entries). An entry holds `response.c
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
 
-Trust in the cache: `meta.json` carries the SHA-256 of `response.csv`; an entry whose files do not
-parse or whose digest does not match is named on stderr and recomputed. An interrupt (Ctrl-C) is
-never a result: it is not cached, it stops the sweep at once (the pool's workers are ended) and a
-rerun resumes. Pool workers end themselves when their parent dies; a Dask sweep warns when the
-cluster has no workers and fails after `NO_WORKER_TIMEOUT` s without one.
+Trust in the cache: `meta.json` carries the SHA-256 of `response.csv` and the task's model and
+scenario; an entry whose files do not parse, whose digest does not match or whose meta.json names
+another task is named on stderr and recomputed. A task carries its validated scenario (a pose
+table's numbers included), so a worker never reads an input file again: what runs is what was
+keyed. Only a failure of the case itself is cached (the model failed, `SolverError`, or raised on
+these inputs); one caused by the environment (a missing file, memory, disk, an import, a signal:
+`ENVIRONMENT_ERRORS`) is reported and tried again by the next run. An interrupt (Ctrl-C) is never a
+result: it is not cached, it stops the sweep at once (the pool's workers are ended with SIGTERM,
+which no task outcome survives, whatever a library turns it into) and a rerun resumes. Pool
+workers are forked once per sweep with the model packages already imported, limit BLAS to one
+thread once, and end themselves when their parent dies; a Dask sweep warns when the cluster has no
+workers and fails after `NO_WORKER_TIMEOUT` s without one.
 """
 from __future__ import annotations
 
@@ -25,21 +32,20 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-from threadpoolctl import threadpool_limits
 
 from planar3rrr.errors import InputError
-from planar3rrr.response import read_response, write_atomic, write_table
-from planar3rrr.scenario import ScenarioError, scenario_from_dict
+from planar3rrr.response import Response, read_response, write_atomic, write_table
+from planar3rrr.scenario import Scenario, ScenarioError, scenario_from_dict
+from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
 from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
 
-from studies import DEFAULT_CACHE, ROOT  # noqa: E402,F401 (re-exported: where the cache lives)
 CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
 NO_WORKER_TIMEOUT = 60.0  # s a Dask sweep waits with no worker before it fails
 PARENT_POLL = 0.5         # s between a pool worker's checks that its parent is alive
@@ -49,15 +55,22 @@ class ClusterError(RuntimeError):
     """The Dask cluster cannot run the sweep (no workers)."""
 
 
+# Failures that say nothing about the case: never cached (a rerun tries the task again). An input
+# error at this stage is one too: every input was validated when the sweep was planned.
+ENVIRONMENT_ERRORS = (OSError, MemoryError, ImportError, SystemError, InputError)
+_TERMINATING = {"now": False}  # set by a pool worker's SIGTERM handler: nothing it finishes is kept
+
+
 @dataclass(frozen=True)
 class Task:
     case: int
     label: str
     model: str
-    raw: dict[str, dict[str, Any]]  # the scenario as a raw mapping (pickles to any worker)
+    raw: dict[str, dict[str, Any]]  # the scenario as a raw mapping (written to meta.json)
     key: str
     action: str = "response"  # or "frequencies" (args: t, count)
     args: tuple = ()
+    scenario: Scenario | None = None  # the validated scenario (pickles to any worker), when planned
 
 
 @dataclass(frozen=True)
@@ -129,17 +142,19 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
             except ScenarioError as err:
                 invalid.append(Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None))
                 continue
-            tasks.append(Task(i, case.label, m, raw, case_key(scenario.to_dict(), m, versions[m])))
+            tasks.append(Task(i, case.label, m, raw, case_key(scenario.to_dict(), m, versions[m]),
+                              scenario=scenario))
     return tasks, invalid
 
 
-def _compute(task: Task) -> pd.DataFrame:
-    """The result table of one task (its scenario was validated, its trajectory checked, by `plan`)."""
-    scenario = scenario_from_dict(task.raw, check_motion=False)
+def _compute(task: Task) -> Response | pd.DataFrame:
+    """The result of one task: a response, or a frequency table (its scenario was validated, its
+    trajectory checked, by `plan`; a task built elsewhere without it is validated here)."""
+    scenario = task.scenario if task.scenario is not None else scenario_from_dict(task.raw, check_motion=False)
     if task.action == "frequencies":
         t, count = task.args
         return frequency_table(natural_frequencies(task.model, scenario, t, count))
-    return run_model(task.model, scenario).to_frame()
+    return run_model(task.model, scenario)
 
 
 def file_digest(path: Path) -> str:
@@ -154,6 +169,8 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             meta = json.loads(done.read_text())
             if meta.get("digest") != file_digest(table):
                 raise ValueError("response.csv does not match the digest in meta.json")
+            if meta.get("model") != task.model or meta.get("scenario") != json.loads(json.dumps(task.raw)):
+                raise ValueError("meta.json names another model or scenario than this task")
             return Record(task.case, task.label, task.model, task.key, "ok", "", float(meta["seconds"]),
                           True, str(table))
         if failure.exists() and not retry_failed:
@@ -198,6 +215,22 @@ def wraps_interrupt(err: BaseException) -> bool:
     return False
 
 
+@contextmanager
+def one_blas_thread():
+    """One BLAS thread while a task runs: parallel tasks on a small machine must not oversubscribe
+    it (the libraries are looked up once per process, not per task)."""
+    global _CONTROLLER
+    if _CONTROLLER is None:
+        from threadpoolctl import ThreadpoolController
+
+        _CONTROLLER = ThreadpoolController()
+    with _CONTROLLER.limit(limits=1):
+        yield
+
+
+_CONTROLLER = None
+
+
 def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     """Run one task unless a verified cache entry exists (runs in a worker process)."""
     entry = Path(cache) / task.key
@@ -208,20 +241,30 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     start = time.perf_counter()
     with noting_interrupts() as state:
         try:
-            # one BLAS thread per task: parallel tasks on a small machine must not oversubscribe it
-            with threadpool_limits(limits=1):
+            with one_blas_thread():
                 result = _compute(task)
         except Exception as err:  # a failing case is recorded, the sweep goes on
+            if _TERMINATING["now"]:  # ended by the parent, whatever the exception became on its way
+                raise SystemExit(1) from None
             if state["interrupted"] or wraps_interrupt(err):
                 raise KeyboardInterrupt(f"interrupted during {task.label}, {task.model}") from None
             seconds = time.perf_counter() - start
             reason = f"{type(err).__name__}: {err}"
+            if isinstance(err, ENVIRONMENT_ERRORS):  # not the case's: reported, never cached
+                return Record(task.case, task.label, task.model, task.key, "failed",
+                              f"{reason} (caused by the environment, not cached: a rerun tries it again)",
+                              seconds, False, None)
             write_atomic(failure, json.dumps({"reason": reason, "seconds": seconds,
                                               "traceback": traceback.format_exc()}, indent=1))
             return Record(task.case, task.label, task.model, task.key, "failed", reason, seconds, False, None)
+    if _TERMINATING["now"]:
+        raise SystemExit(1)
     seconds = time.perf_counter() - start
     table = entry / "response.csv"
-    write_table(table, result)
+    if isinstance(result, Response):
+        result.write_csv(table)
+    else:
+        write_table(table, result)
     failure.unlink(missing_ok=True)
     write_atomic(done, json.dumps({"model": task.model, "scenario": task.raw, "seconds": seconds,
                                    "digest": file_digest(table)}, indent=1))
@@ -232,8 +275,14 @@ def _end_with_parent(parent: int) -> None:
     """Pool-worker initializer: ignore Ctrl-C (the parent ends the workers with SIGTERM) and exit as
     soon as the parent is gone (SIGKILL of a sweep must not leave idle workers behind)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # ended by the parent: unwind (atomic writes remove their temporary file), then exit
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(1))
+
+    def on_sigterm(signum, frame):
+        # ended by the parent: unwind (atomic writes remove their temporary file), then exit; the
+        # flag keeps whatever the exit turns into inside a library (SystemError) out of the cache
+        _TERMINATING["now"] = True
+        sys.exit(1)
+
+    signal.signal(signal.SIGTERM, on_sigterm)
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -307,6 +356,14 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
     return records
 
 
+def preload(tasks: list[Task]) -> None:
+    """Import the packages of the tasks' models before the pool's workers are forked."""
+    import importlib
+
+    for package in sorted({p for t in tasks for p in MODEL_PACKAGES.get(t.model, [])}):
+        importlib.import_module(package)
+
+
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
@@ -314,6 +371,7 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
 
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
+    everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
     bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
@@ -323,6 +381,7 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
     else:
+        preload(tasks)  # the workers are forked with the model packages loaded: start-up paid once
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
@@ -334,6 +393,8 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             raise
         pool.shutdown()
     bar.close()
+    by_key = {r.key: r for r in records}
+    records = [replace(by_key[t.key], case=t.case, label=t.label) for t in everything]
     return sorted(records, key=lambda r: (r.case, r.model))
 
 

@@ -153,12 +153,20 @@ def test_an_interrupt_wrapped_by_a_library_is_not_cached(tmp_path, monkeypatch):
     assert not list(tmp_path.rglob("*.json"))
 
 
+# the first case is quick, the others wait for a release file (or, without one, half a second):
+# the sweep cannot finish before the test's signal, however loaded the machine
 SLOW = """
-import time, sys
+import os, time, sys
+from pathlib import Path
 import studies.models as models
 from planar3rrr.dynamics import simulate_rigid
 def slow(scenario, joint_motion):
-    time.sleep(0.5)
+    release = os.environ.get("SLOW_RELEASE")
+    if release and scenario.trajectory.frequency > 0.5:
+        while not Path(release).exists():
+            time.sleep(0.01)
+    elif not release:
+        time.sleep(0.5)
     return simulate_rigid(scenario, joint_motion)
 models.MODELS["slow"] = slow
 models.MODEL_PACKAGES["slow"] = []
@@ -179,8 +187,9 @@ def sweep_script(cache: Path, jobs: int) -> str:
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
-def test_ctrl_c_stops_a_sweep_at_once_and_a_rerun_resumes(tmp_path, jobs):
-    cache = tmp_path / "cache"
+def test_ctrl_c_stops_a_sweep_at_once_and_a_rerun_resumes(tmp_path, jobs, monkeypatch):
+    cache, release = tmp_path / "cache", tmp_path / "release"
+    monkeypatch.setenv("SLOW_RELEASE", str(release))
     proc = subprocess.Popen([sys.executable, "-c", sweep_script(cache, jobs)], cwd=ROOT)
     deadline = time.time() + 60
     while not list(cache.glob("*/meta.json")) and time.time() < deadline:
@@ -191,6 +200,7 @@ def test_ctrl_c_stops_a_sweep_at_once_and_a_rerun_resumes(tmp_path, jobs):
     assert not list(cache.glob("*/failure.json")) and not list(cache.glob("*/.*.tmp"))
     done = len(list(cache.glob("*/meta.json")))
     assert done < 8
+    release.touch()
     exec(SLOW, {})
     records = run_study(demo("slow", [0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0]), cache, jobs=1, progress=False)
     assert all(r.status == "ok" for r in records) and sum(not r.cached for r in records) == 8 - done

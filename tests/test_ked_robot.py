@@ -165,3 +165,22 @@ def test_first_natural_frequencies_agree_with_exudyn(reference):
     ref = reference.natural_frequencies(sc, 0.0, links="ancf", count=3)
     print("natural frequencies KED, Exudyn (Hz):", ked, ref)
     assert ked == pytest.approx(ref, rel=0.01)
+
+
+@pytest.mark.parametrize("frequency", [2.5, 4.0])   # the paper case and the fastest of the speed study
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result(frequency, order):
+    """The default KED step (the largest of a halving sequence that passes, results/ked_step/)
+    against a step four times finer (Newmark converges as h^2: that finer run is 16 times closer to
+    the converged result), every channel, peak and relative L2, moments by their oscillating part."""
+    from planar3rrr.dynamics import simulate_rigid
+    from studies.metrics import discrepancies
+
+    scenario = paper_case().with_values({"trajectory.frequency": frequency})
+    h = scenario.discretization.time_step
+    fine = scenario.with_values({"discretization.time_step": h / 4})
+    d = discrepancies(ked_method.simulate(scenario, order=order), ked_method.simulate(fine, order=order),
+                      simulate_rigid(scenario))
+    channels = {k: v for k, v in d.items() if k.startswith(("peak_", "l2_"))}
+    assert len(channels) == 12 and max(channels.values()) < 1e-3, channels
+    assert max(channels.values()) > 1e-7   # the finer step is a different run (h^2 error visible)

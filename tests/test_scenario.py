@@ -42,7 +42,7 @@ BAD = [
     ("[trajectory]\nduration = 1.0005\n", "trajectory.duration"),
     ("[trajectory]\nkind = 'square'\n", "trajectory.kind"),
     ("[trajectory]\nstart = [0.0, 0.5]\n", "unreachable at t = 0 s"),
-    ("[trajectory]\nradius = 0.3\n", "unreachable at t = "),
+    ("[trajectory]\nstart = [0.0, 0.6]\n", "unreachable at t = 0 s"),
     ("[trajectory]\nstart = {start}\nradius = 0.0\n", "serial singularity at t = 0 s"),
     ("[trajectory]\nstart = [0.007, 0.045]\nradius = 0.0\norientation_amplitude = 1.45\nduration = 0.6\n",
      "parallel singularity at t = "),

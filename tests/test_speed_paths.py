@@ -1,0 +1,77 @@
+"""What keeps the cheap model cheap where users meet it (issue 17), as behaviour: a `run` process
+loads only what its model needs, the batch API reuses the process, a sweep runs a key once.
+(The figures themselves are in benchmarks/bench_end_to_end.py, never asserted as times.)"""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import studies as fx
+import studies.runner as runner
+from planar3rrr.scenario import ScenarioError
+from studies.study import study_from_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("pandas", "scipy", "matplotlib", "numba", "exudyn", "distributed", "tqdm")
+
+
+@pytest.mark.parametrize("model", ["ked", "ked2", "rigid"])
+def test_a_run_process_loads_none_of_the_heavy_packages(tmp_path, model):
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[trajectory]\nduration = 0.2\n")
+    code = ("import sys; from studies.cli import main; "
+            f"rc = main(['run', {str(scenario)!r}, '--model', {model!r}, '--out', {str(tmp_path)!r}]); "
+            f"print(rc, sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 []"
+    assert (tmp_path / "response.csv").exists()
+
+
+def test_the_response_file_has_the_bytes_pandas_wrote():
+    """Writing response.csv without pandas must not change a committed byte."""
+    import pandas as pd
+
+    from planar3rrr.response import COLUMNS, csv_text
+
+    rng = np.random.default_rng(7)
+    values = rng.normal(size=(40, 7)) * 10.0 ** rng.integers(-25, 5, size=(40, 7))
+    values[0, 0], values[1, 1] = 0.0, -0.0
+    frame = pd.DataFrame(dict(zip(COLUMNS, values.T)))
+    assert csv_text(COLUMNS, values) == frame.to_csv(index=False, float_format="%.10e")
+
+
+def short(**values):
+    return fx.paper_case().with_values({"trajectory.duration": 0.3, **values})
+
+
+def test_simulate_many_gives_what_run_gives_in_and_out_of_process():
+    scenarios = [short(**{"links.width": w, "trajectory.frequency": f}) for w in (0.003, 0.004) for f in (1.0, 2.0)]
+    one = [fx.run(s, "ked") for s in scenarios]
+    for jobs in (1, 2):
+        many = fx.simulate_many(scenarios, "ked", jobs=jobs)
+        assert all(np.array_equal(a.errors, b.errors) and np.array_equal(a.tau, b.tau) for a, b in zip(one, many))
+
+
+def test_simulate_many_names_the_bad_scenario_first_and_can_return_failures():
+    good = short()
+    with pytest.raises(ScenarioError, match="scenario 1: "):
+        fx.simulate_many([good, short(**{"discretization.elements_per_link": 100000})], "ked")
+    exploded = short(**{"links.width": 0.0005, "links.height": 0.0005, "trajectory.duration": 1.5})
+    results = fx.simulate_many([good, exploded], "ked", on_error="return")
+    assert isinstance(results[0], fx.Response) and isinstance(results[1], RuntimeError)
+    with pytest.raises(RuntimeError, match="physically meaningful range"):
+        fx.simulate_many([good, exploded], "ked")
+
+
+def test_a_sweep_runs_a_key_once_for_cases_a_model_cannot_tell_apart(tmp_path, monkeypatch):
+    """Exudyn does not read the KED step: a study that varies it runs Exudyn once per frequency."""
+    calls = []
+    original = runner.run_task
+    monkeypatch.setattr(runner, "run_task", lambda t, c, r: calls.append(t.key) or original(t, c, r))
+    study = study_from_dict({"name": "steps", "models": ["rigid"], "base": {"trajectory": {"duration": 0.2}},
+                             "sweep": {"grid": {"discretization.time_step": [1e-3, 5e-4, 2.5e-4]}}})
+    records = runner.run_study(study, tmp_path, jobs=1, progress=False)
+    assert len(records) == 3 and all(r.status == "ok" for r in records) and len(calls) == 1
+    assert [r.case for r in records] == [0, 1, 2] and len({r.label for r in records}) == 3
