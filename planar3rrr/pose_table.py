@@ -27,6 +27,9 @@ MIN_SAMPLES = DEGREE + 1
 # speed (translation and rotation separately).
 REST_TOLERANCE = 1e-3
 ROUND_OFF_SPEED = 1e-9  # m/s or rad/s: a table at rest implies speeds of round-off size only
+# Largest magnitude of a value (s, m, rad): far beyond any robot's reach, turn or run, and far below
+# the 1e154 whose square overflows inside the spline's linear algebra ("SVD did not converge").
+MAX_VALUE = 1e6
 
 
 def _error(message: str) -> Exception:
@@ -85,6 +88,11 @@ def _numbers(path: Path, table: pd.DataFrame) -> np.ndarray:
     if bad.any():
         row, col = (int(x[0]) for x in np.nonzero(bad))
         raise _error(f"{path}: line {row + 2}, column {COLUMNS[col]}: {table.iat[row, col]!r} is not a finite number")
+    huge = np.abs(values) > MAX_VALUE
+    if huge.any():
+        row, col = (int(x[0]) for x in np.nonzero(huge))
+        raise _error(f"{path}: line {row + 2}, column {COLUMNS[col]}: {table.iat[row, col]!r} is out of range "
+                     f"(a pose table's values lie within +-{MAX_VALUE:g} s, m, rad)")
     return values
 
 

@@ -378,11 +378,20 @@ def _convert(where: str, key: Key, value: Any) -> Any:
     def is_num(x: Any) -> bool:
         return isinstance(x, (int, float)) and not isinstance(x, bool)
 
+    def finite(x: Any) -> bool:
+        """A float-representable finite number (a 400-digit TOML integer overflows a float)."""
+        try:
+            return math.isfinite(x)
+        except OverflowError:
+            return False
+
     def bad(expected: str) -> ScenarioError:
-        return ScenarioError(f"'{where}': expected {expected}, got {value!r}")
+        given = repr(value)
+        given = given if len(given) <= 80 else f"{given[:40]}...{given[-20:]} ({len(given)} characters)"
+        return ScenarioError(f"'{where}': expected {expected}, got {given}")
 
     if key.kind == "float":
-        if not is_num(value) or not math.isfinite(value):
+        if not is_num(value) or not finite(value):
             raise bad("a finite number")
         return float(value)
     if key.kind == "int":
@@ -398,7 +407,7 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a string")
         return value
     if key.kind == "floats":
-        if not isinstance(value, list) or not all(is_num(x) and math.isfinite(x) for x in value):
+        if not isinstance(value, list) or not all(is_num(x) and finite(x) for x in value):
             raise bad("a list of numbers")
         return [float(x) for x in value]
     if key.kind == "ints":
@@ -407,7 +416,7 @@ def _convert(where: str, key: Key, value: Any) -> Any:
         return list(value)
     if key.kind == "points":
         if not isinstance(value, list) or not all(
-            isinstance(p, list) and all(is_num(x) and math.isfinite(x) for x in p) for p in value
+            isinstance(p, list) and all(is_num(x) and finite(x) for x in p) for p in value
         ):
             raise bad("a list of [x, y] points")
         return [[float(x) for x in p] for p in value]
@@ -555,6 +564,8 @@ def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] =
         raise error(f"{what} file {path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
+    except RecursionError:  # arrays or inline tables nested thousands deep: no scenario is
+        raise error(f"{path}: not a usable TOML file: arrays or tables nested too deeply") from None
 
 
 def load_scenario(path: str | Path) -> Scenario:

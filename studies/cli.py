@@ -100,7 +100,7 @@ def _frequencies(args: argparse.Namespace) -> int:
 
 def _animate(args: argparse.Namespace) -> int:
     from studies.models import deformed_shapes
-    from studies.pictures import animate, animation_formats, frame_indices
+    from studies.pictures import animate, animation_formats, check_animation_options, frame_indices
 
     scenario = load_scenario(args.scenario)
     for model in args.model:
@@ -118,9 +118,8 @@ def _animate(args: argparse.Namespace) -> int:
     if out.suffix not in animation_formats():
         raise OptionError(f"--out {out}: write the animation as {' or '.join(animation_formats())}"
                           + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, which is not installed)"))
-    if not args.scale > 0 or not args.fps > 0:
-        raise OptionError(f"--scale ({args.scale}) and --fps ({args.fps}) must be positive")
     try:
+        check_animation_options(args.scale, args.fps)
         frame_indices(scenario, args.frame_step)
     except ValueError as err:
         raise OptionError(str(err)) from None

@@ -188,12 +188,34 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
     save_figure(fig, path)
 
 
+# What an animation file can hold: a GIF stores each frame's delay in 1/100 s in 16 bits (0.01 s to
+# 655 s: 100 to 0.0015 frames per second); a magnification beyond a million turns the largest
+# deformation a model accepts (a quarter of a link) into a picture of nothing but it.
+FPS_RANGE = (0.01, 100.0)
+MAX_SCALE = 1e6
+
+
+def check_animation_options(scale: float, fps: float) -> None:
+    """Refuse (ValueError naming the option) a magnification or frame rate an animation cannot use."""
+    if not (np.isfinite(scale) and 0 < scale <= MAX_SCALE):
+        raise ValueError(f"--scale {scale!r}: the magnification must lie in (0, {MAX_SCALE:g}]")
+    low, high = FPS_RANGE
+    if not (np.isfinite(fps) and low <= fps <= high):
+        raise ValueError(f"--fps {fps!r}: must lie in [{low:g}, {high:g}] frames per second (a GIF stores "
+                         "each frame's delay in 1/100 s)")
+
+
 def frame_indices(scenario: Scenario, frame_step: float) -> np.ndarray:
     """Indices of the output instants that are frames: every frame_step from 0 to the duration.
-    Refuses a frame step that is not a positive whole multiple of the output step."""
+    Refuses a frame step that is not a positive whole multiple of the output step, no longer than
+    the run."""
     h = scenario.discretization.output_step
+    if not (np.isfinite(frame_step) and 0 < frame_step <= scenario.trajectory.duration * (1 + 1e-9)):
+        raise ValueError(f"--frame-step {frame_step} s must be a positive whole multiple of "
+                         f"discretization.output_step = {h} s, at most trajectory.duration = "
+                         f"{scenario.trajectory.duration} s")
     ratio = frame_step / h
-    if not frame_step > 0 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or round(ratio) < 1:
+    if abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio) or round(ratio) < 1:
         raise ValueError(f"--frame-step {frame_step} s must be a positive whole multiple of "
                          f"discretization.output_step = {h} s")
     return np.arange(0, len(scenario.output_times()), int(round(ratio)))
@@ -212,6 +234,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     if path.suffix not in animation_formats():
         raise ValueError(f"--out {path}: the animation is written as {' or '.join(animation_formats())} here"
                          + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, not installed)"))
+    check_animation_options(scale, fps)
     frames = frame_indices(scenario, frame_step)
     plt = pyplot()
     first = next(iter(shapes.values()))

@@ -82,6 +82,14 @@ def test_the_animation_has_one_frame_per_requested_instant(tmp_path, frame_step,
     (["--frame-step", "0.0015"], "frame-step"),
     (["--out-suffix", ".avi"], "--out"),
     (["--scale", "0"], "--scale"),
+    # exit 1 (overflow) or accepted before: every one now an input error naming the option
+    (["--scale", "inf"], "--scale inf"),
+    (["--scale", "1e308"], "--scale 1e+308"),
+    (["--fps", "1e-300"], "--fps 1e-300"),
+    (["--fps", "inf"], "--fps inf"),
+    (["--fps", "nan"], "--fps nan"),
+    (["--frame-step", "inf"], "--frame-step inf"),
+    (["--frame-step", "3.0"], "--frame-step 3.0"),
     (["--model", "ked", "--model", "rigid"], "at most two"),
 ])
 def test_animate_refuses_bad_options_and_writes_nothing(tmp_path, capsys, options, message):

@@ -47,6 +47,12 @@ BAD = [
     ("[trajectory]\nstart = [0.007, 0.045]\nradius = 0.0\norientation_amplitude = 1.45\nduration = 0.6\n",
      "parallel singularity at t = "),
     ("not toml = = \n", "not valid TOML"),
+    # a 400-digit integer for a float key overflowed a float (OverflowError: exit 1)
+    ("[links]\nyoungs_modulus = " + "9" * 400 + "\n", "links.youngs_modulus': expected a finite number"),
+    ("[trajectory]\nstart = [0.0, " + "9" * 400 + "]\n", "trajectory.start': expected a list of numbers"),
+    # nesting beyond the TOML reader's recursion (RecursionError: exit 1), and just within it
+    ("[trajectory]\nstart = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
+    ("[trajectory]\nstart = " + "[" * 100 + "]" * 100 + "\n", "trajectory.start': expected a list of numbers"),
 ]
 
 
@@ -121,3 +127,4 @@ def test_a_value_a_model_does_not_support_is_an_input_error(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["run", str(f), "--model", "exudyn-ancf", "--out", str(out)]) == 2
     assert "damping.mass_proportional" in capsys.readouterr().err and not out.exists()
+

@@ -157,6 +157,9 @@ def bad_tables():
         ("columns", table_text(t, np.column_stack([p, p[:, :1]]), "t,X,Y,phi,z"), "found t, X, Y, phi, z"),
         ("text", with_value(lines, 5, 2, "abc"), "line 6, column Y: 'abc' is not a finite number"),
         ("nan", with_value(lines, 8, 3, "nan"), "line 9, column phi: 'nan' is not a finite number"),
+        # 1e154 and above overflowed in the spline's linear algebra: "SVD did not converge", exit 1
+        ("huge", with_value(lines, 7, 1, "1e154"), "line 8, column X: '1e154' is out of range"),
+        ("huge_time", with_value(lines, 50, 0, "1e300"), "line 51, column t: '1e300' is out of range"),
         ("short", table_text(t[:5], p[:5]), "5 sample(s); a quintic spline needs at least 6"),
         ("start", table_text(t + 0.01, p), "t must start at 0, the first sample is at t = 0.01 s"),
         ("order", table_text(np.where(np.arange(len(t)) == 10, t[9], moving), p),
