@@ -53,13 +53,34 @@ class Model:
     phi0: float = 0.0
 
 
-def check_supported(scenario: Scenario) -> None:
-    """Refuse (ScenarioError) the scenario values the Exudyn models do not support."""
+# Where the flexible Exudyn models are valid (measured on the paper case, its section, 0.6 s: the
+# oscillating part of chain 1's moment of exudyn-ancf and exudyn-ge against KED). Beyond these
+# the stiff axial and bending rates (E, and beta E in the damping) drown the moment reactions in
+# the Newton tolerances: at E = 2e12 Pa with beta = 1 s the reference's oscillating moment is 45x
+# KED's, at beta = 1e4 s (paper E) 15 N m instead of 6e-5 N m, at E = 1e20 Pa 1.8e6 N m; within them
+# the three agree to 1 %. The bounds are also physical ones: no solid is stiffer than diamond
+# (about 1.1e12 Pa), and beta = 0.1 s already overdamps the robot's first mode (zeta = beta w / 2
+# = 2 at 7 Hz); the paper's beta is 9e-4 s, the damping study's largest 5e-3 s.
+MAX_YOUNGS_MODULUS = 2e12      # Pa
+MAX_STIFFNESS_DAMPING = 0.1    # s
+
+
+def check_supported(scenario: Scenario, links: str = "ancf") -> None:
+    """Refuse (ScenarioError) the scenario values the Exudyn models do not support (`links`: the
+    link kind; rigid links read neither the stiffness nor its damping)."""
     if scenario.damping.mass_proportional != 0.0:
         # Rayleigh alpha on absolute ANCF velocities would also damp the rigid motion (a drag on
         # the motors), which is not what the KED model's alpha on elastic coordinates means.
         raise ScenarioError(f"'damping.mass_proportional' = {scenario.damping.mass_proportional!r}: "
                             "the Exudyn models support 0 only")
+    if links == "rigid":
+        return
+    for key, value, bound, unit in (
+            ("links.youngs_modulus", scenario.links.youngs_modulus, MAX_YOUNGS_MODULUS, "Pa"),
+            ("damping.stiffness_proportional", scenario.damping.stiffness_proportional, MAX_STIFFNESS_DAMPING, "s")):
+        if value > bound:
+            raise ScenarioError(f"'{key}' = {value!r}: above {bound:g} {unit}, where the flexible Exudyn models "
+                                "are valid (beyond it their driving moments are dominated by solver error)")
 
 
 class _Builder:
@@ -68,7 +89,7 @@ class _Builder:
     def __init__(self, scenario: Scenario, links: str, elements_per_link: int) -> None:
         if links not in LINK_KINDS:
             raise ValueError(f"links must be one of {LINK_KINDS}, got {links!r}")
-        check_supported(scenario)
+        check_supported(scenario, links)
         self.s = scenario
         self.links = links
         self.n = int(elements_per_link)

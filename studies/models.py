@@ -162,10 +162,12 @@ def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     raise ScenarioError(f"model '{name}' has no natural frequencies (its links are rigid)")
 
 
-def _exudyn_supported(scenario: Scenario) -> None:
-    from reference_exudyn.model import check_supported
+def _exudyn_supported(links: str) -> Callable[[Scenario], None]:
+    def check(scenario: Scenario) -> None:
+        from reference_exudyn.model import check_supported
 
-    check_supported(scenario)
+        check_supported(scenario, links)
+    return check
 
 
 # Per model: its memory estimate (bytes) and the check of the values it supports (raises
@@ -179,9 +181,9 @@ MODEL_MEMORY: dict[str, Callable[[Scenario], float]] = {
     "rigid": limits.validation_bytes,
 }
 MODEL_SUPPORTS: dict[str, Callable[[Scenario], None]] = {
-    "exudyn-ancf": _exudyn_supported,
-    "exudyn-ge": _exudyn_supported,
-    "exudyn-rigid": _exudyn_supported,
+    "exudyn-ancf": _exudyn_supported("ancf"),
+    "exudyn-ge": _exudyn_supported("ge"),
+    "exudyn-rigid": _exudyn_supported("rigid"),
 }
 
 

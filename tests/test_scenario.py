@@ -128,3 +128,37 @@ def test_a_value_a_model_does_not_support_is_an_input_error(tmp_path, capsys):
     assert main(["run", str(f), "--model", "exudyn-ancf", "--out", str(out)]) == 2
     assert "damping.mass_proportional" in capsys.readouterr().err and not out.exists()
 
+
+@pytest.mark.parametrize("key, value", [("links.youngs_modulus", "1e20"), ("links.youngs_modulus", "2.1e12"),
+                                        ("damping.stiffness_proportional", "1e4"),
+                                        ("damping.stiffness_proportional", "0.2")])
+@pytest.mark.parametrize("model", ["exudyn-ancf", "exudyn-ge"])
+def test_inputs_beyond_where_the_exudyn_links_are_valid_exit_2_naming_key_and_value(tmp_path, capsys, model, key,
+                                                                                   value):
+    """Issue 20, item 5: E = 1e20 Pa gave moments of 1.8e6 N m, beta = 1e4 s 15 N m (0.4 elsewhere),
+    with exit 0; now refused before the run. The rigid Exudyn links read neither."""
+    section, name = key.split(".")
+    f = tmp_path / "s.toml"
+    f.write_text(f"[trajectory]\nduration = 0.1\n[{section}]\n{name} = {value}\n")
+    out = tmp_path / "o"
+    assert main(["run", str(f), "--model", model, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"'{key}' = {float(value)!r}" in err and "where the flexible Exudyn models are valid" in err
+    assert not out.exists()
+    assert main(["run", str(f), "--model", "exudyn-rigid", "--out", str(out)]) == 0
+
+
+def test_at_the_exudyn_bounds_the_flexible_models_still_agree():
+    """At the largest E and beta the Exudyn models accept, chain 1's oscillating moment tau - tau_rigid
+    of exudyn-ancf and exudyn-ge agrees with KED's within 3 % (measured 0.8 %, 0.8 %; just beyond,
+    beta = 1 s, 45x)."""
+    from planar3rrr.dynamics import simulate_rigid
+    from reference_exudyn.model import MAX_STIFFNESS_DAMPING, MAX_YOUNGS_MODULUS
+    from studies.models import run_model
+
+    s = paper_case().with_values({"trajectory.duration": 0.6, "links.youngs_modulus": MAX_YOUNGS_MODULUS,
+                                  "damping.stiffness_proportional": MAX_STIFFNESS_DAMPING})
+    rigid = simulate_rigid(s).tau[:, 0]
+    ked = np.max(np.abs(run_model("ked", s).tau[:, 0] - rigid))
+    for model in ("exudyn-ancf", "exudyn-ge"):
+        assert np.max(np.abs(run_model(model, s).tau[:, 0] - rigid)) == pytest.approx(ked, rel=0.03), model
