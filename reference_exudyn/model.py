@@ -52,6 +52,15 @@ class Model:
     theta0: np.ndarray | None = None
     phi0: float = 0.0
 
+    def release(self) -> None:
+        """Free the system (items, solver data, recorded sensor data) once its results are read.
+        A symbolic user function is recorded against the MainSystem and the system holds it, a
+        reference cycle through C++ that Python's collector cannot see: without this every run
+        driven symbolically (the default step drive) stayed in memory, about 0.37 MB a short run.
+        The model is unusable afterwards."""
+        self.keep_alive.clear()
+        self.sc.Reset()
+
 
 # Where the flexible Exudyn models are valid (measured on the paper case, its section, 0.6 s: the
 # oscillating part of chain 1's moment of exudyn-ancf and exudyn-ge against KED). Beyond these

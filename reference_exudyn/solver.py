@@ -198,10 +198,11 @@ def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, dr
         model.mbs.SetPreStepUserFunction(pre_step)
     try:
         wall = solve_dynamic(model, settings)
+        return _collect(model, h, holder["drive"], wall)
     finally:
         if bar is not None:
             bar.close()
-    return _collect(model, h, holder["drive"], wall)
+        model.release()  # the symbolic drive's cycle through C++ would otherwise keep the system alive
 
 
 def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:

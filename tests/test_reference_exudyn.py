@@ -214,3 +214,32 @@ def test_gravity_loads_match_the_analytic_rigid_dynamics(paper):
 def test_mass_proportional_damping_is_refused(paper):
     with pytest.raises(ScenarioError, match="damping.mass_proportional"):
         rx.simulate(paper.with_values({"damping.mass_proportional": 1.0}), links="ancf")
+
+
+@pytest.mark.parametrize("drive", ["step", "symbolic"])
+def test_repeated_runs_in_one_process_do_not_grow_its_memory(paper, drive):
+    """Issue 20, item 9: every Exudyn run driven by a symbolic user function stayed in memory (a
+    cycle through C++: 200 short runs grew the process 129 -> 267 MB, 0.37 MB a run); each run now
+    releases its system. 40 runs of 0.05 s after two to warm up: the resident memory grows by less
+    than 3 MB (measured 0.0 MB; 15 MB before). Memory, not time: independent of the machine's speed."""
+    import gc
+    import os
+
+    def resident() -> int:
+        try:
+            return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+        except OSError:  # not Linux
+            import psutil
+
+            return psutil.Process().memory_info().rss
+
+    short = paper.with_values({"trajectory.duration": 0.05})
+    for _ in range(2):
+        rx.simulate(short, drive=drive)
+    gc.collect()
+    before = resident()
+    for _ in range(40):
+        response = rx.simulate(short, drive=drive)
+    gc.collect()
+    assert np.all(np.isfinite(response.tau)) and np.abs(response.dx).max() > 0  # the results outlive the system
+    assert resident() - before < 3 * 2**20
