@@ -111,7 +111,9 @@ class InverseResult:
     tau_flexible: np.ndarray   # driving force method: KED moments along the rigid-IK motion
     tau_rigid: np.ndarray      # rigid-body moments of the desired trajectory
     history: list[Iteration]   # iteration 0 is the driving force method
-    status: str                # "converged", "diverged", "stalled", "iteration limit" or "correction too large"
+    status: str                # "converged", "diverged", "stalled", "iteration limit", "not corrected"
+                               # (newton: the projection solved, the model's actual error not) or
+                               # "correction too large"
     method: str
     model: str
     smoothness: Smoothness
@@ -131,6 +133,11 @@ class InverseResult:
                     f"({self.settings['max_correction']} of the rigid joint stroke)")
         if self.converged:
             return ""
+        if self.status == "not corrected":
+            return (f"the {self.method} method solved its projection, but the model's pose error against the "
+                    f"nominal trajectory is still {self.settings['error_ratio']:.3g} of the driving force method's "
+                    f"(RMS), not below the tolerance {self.settings['tolerance']:g}: the correction basis cannot "
+                    "carry it (a finer --spacing)")
         return f"the {self.method} method stopped: {self.status}"
 
     def joint_motion(self) -> JointMotion:

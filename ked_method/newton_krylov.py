@@ -34,13 +34,26 @@ from planar3rrr.trajectory import nominal_pose
 
 from .inverse import (INVERSE_TIME_STEP, MAX_CORRECTION_RATIO, MODEL_ORDERS, InverseResult, Iteration,
                       ModelRuns, finish, inverse_scenario, peaks)
-from .robot import build_robot, modes_of, system_equations
+from .robot import build_robot, modes_of, natural_frequencies, system_equations
 from .terms import Terms, terms_from_section
 
 DEGREE = 5                 # quintic: the correction's acceleration is C3
 KRYLOV_TOLERANCE = 0.01    # relative linear residual of each Newton step (inexact Newton)
 MAX_KRYLOV = 10            # GMRES iterations per Newton step at most (see `newton_krylov_method`)
 FD_STEP = 1e-7             # peak perturbation of the command in a Jacobian-vector product (m, rad)
+DEFAULT_SPACING = 0.01     # s: the knot spacing of the correction's splines
+KNOT_INTERVALS_PER_PERIOD = 4  # the splines carry a sine whose period spans at least this many knot intervals
+
+
+def spacing_limits(scenario: Scenario, time_step: float) -> tuple[float, float]:
+    """The knot spacings that can represent a correction: at least two KED steps of `time_step`,
+    at most a quarter of the period of the robot's first natural frequency (motors locked at the
+    start pose): the error to correct is that of the robot's modes, and splines of a coarser
+    spacing carry no content there (measured on the paper case, 6.9 Hz: 0.01 s corrects the
+    error 2300x; 0.1 s and 0.5 s correct their projection while the error stays, 0.5 s making it
+    grow)."""
+    first = float(natural_frequencies(scenario, t=0.0, count=1)[0])
+    return 2.0 * time_step, 1.0 / (KNOT_INTERVALS_PER_PERIOD * first)
 
 
 @dataclass(frozen=True)
@@ -105,7 +118,7 @@ def quasi_static_compliance(scenario: Scenario, t: np.ndarray, terms: Terms | No
 
 
 def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterations: int = 8,
-                         spacing: float = 0.01, terms: Terms | None = None, model: str = "ked",
+                         spacing: float = DEFAULT_SPACING, terms: Terms | None = None, model: str = "ked",
                          max_correction: float = MAX_CORRECTION_RATIO,
                          time_step: float = INVERSE_TIME_STEP, extension: float = 0.3) -> InverseResult:
     """Solve R(a) = 0 (module docstring) on the trajectory extended by `extension` seconds until the
@@ -130,6 +143,9 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
         raise ValueError(f"spacing {spacing} s: at least two KED steps ({2 * (t[1] - t[0])} s)")
     desired = nominal_pose(long.trajectory, t)
     N = CorrectionBasis(long.trajectory.duration, spacing).evaluate(t)
+    if N[0].shape[1] == 0:
+        raise ValueError(f"spacing {spacing} s: no spline of the correction fits in the {long.trajectory.duration} s "
+                         "horizon")
     project = Projection(N[0], t)
     within, weights = N[0][keep], trapezoid_weights(t[keep]) / duration  # the norm over the scenario's duration
     S = quasi_static_compliance(long, t, terms)
@@ -154,6 +170,11 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
         """RMS over the scenario's duration of the spline function of R (dphi times the circumradius)."""
         return float(np.sqrt(np.sum(weights[:, None] * (within @ (R * scale)) ** 2)))
 
+    def error_norm(r: np.ndarray) -> float:
+        """RMS over the scenario's duration of the model's whole pose error r = x_cmd + z - x_des
+        (dphi times the circumradius): what the command is for, inside the basis or not."""
+        return float(np.sqrt(np.sum(weights[:, None] * (r[keep] * scale) ** 2)))
+
     def row(number: int, r: np.ndarray, R: np.ndarray, krylov: int) -> Iteration:
         return Iteration(number, *peaks(r[keep]), *peaks(N[0][keep] @ R), norm(R), krylov, run.count, run.wall_time)
 
@@ -161,11 +182,22 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
     solution, r, R = residual(a)
     tau_flexible = solution.tau
     history = [row(0, r, R, 0)]
-    first = history[0].residual_norm
+    first, first_error = history[0].residual_norm, error_norm(r)
+    if not first_error > 0.0:
+        raise ValueError("the driving force method's pose error is zero: there is nothing to correct")
+
+    def judged() -> str | None:
+        """Converged when the Galerkin residual is within the tolerance and the model's actual
+        error against the nominal trajectory is too (a basis too coarse to carry the error solves
+        its projection while the error stays or grows: 'not corrected')."""
+        if history[-1].residual_norm > tolerance * first:
+            return None
+        return "converged" if error_norm(r) <= tolerance * first_error else "not corrected"
+
     status = "iteration limit"
     for number in range(1, max_iterations + 1):
-        if history[-1].residual_norm <= tolerance * first:
-            status = "converged"
+        if (verdict := judged()) is not None:
+            status = verdict
             break
         krylov = [0]
 
@@ -201,9 +233,9 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
         solution, r, R = trial
         history.append(row(number, r, R, krylov[0]))
     else:
-        if history[-1].residual_norm <= tolerance * first:
-            status = "converged"
+        status = judged() or status
     settings = {"tolerance": tolerance, "max_iterations": max_iterations, "spacing": spacing, "extension": extension,
-                "time_step": scenario.discretization.time_step, "krylov_tolerance": KRYLOV_TOLERANCE}
+                "time_step": scenario.discretization.time_step, "krylov_tolerance": KRYLOV_TOLERANCE,
+                "error_ratio": error_norm(r) / first_error}
     return finish(scenario, t, command(a), solution, tau_flexible, history, status, "newton", model,
                   max_correction, settings)

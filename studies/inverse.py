@@ -81,6 +81,33 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
     return {**settings, "model": model}
 
 
+def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, Any]) -> None:
+    """The checks of the options (already checked alone) that need the scenario
+    (InverseOptionError): a --time-step the inverse would not use as given, a --spacing that
+    cannot represent a correction."""
+    from ked_method.inverse import INVERSE_TIME_STEP, inverse_scenario
+    from ked_method.newton_krylov import DEFAULT_SPACING, KNOT_INTERVALS_PER_PERIOD, spacing_limits
+
+    asked = settings.get("time_step")
+    step = inverse_scenario(scenario, INVERSE_TIME_STEP if asked is None else asked).discretization.time_step
+    if asked is not None and abs(step - asked) > 1e-9 * asked:
+        d = scenario.discretization
+        raise InverseOptionError(
+            f"--time-step {asked!r}: the inverse's KED step must be a whole multiple of discretization.time_step "
+            f"= {d.time_step!r} s that divides discretization.output_step = {d.output_step!r} s (the largest such "
+            f"step up to {asked!r} s is {step!r} s)")
+    if method == "newton":
+        spacing = settings.get("spacing", DEFAULT_SPACING)
+        low, high = spacing_limits(scenario, step)
+        if spacing < low:
+            raise InverseOptionError(f"--spacing {spacing!r}: at least two of the inverse's KED steps ({low!r} s)")
+        if spacing > high:
+            raise InverseOptionError(
+                f"--spacing {spacing!r}: too coarse to represent a correction; the splines carry no content at the "
+                f"robot's first natural frequency {1.0 / (KNOT_INTERVALS_PER_PERIOD * high):.3g} Hz, where the error "
+                f"lies: at most {high:.3g} s (1/{KNOT_INTERVALS_PER_PERIOD} of its period)")
+
+
 def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
     """Run an inverse method (settings already checked)."""
     from ked_method.inverse import modified_driving_force_method
@@ -135,6 +162,7 @@ def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **setting
     from planar3rrr.trajectory import end_time
 
     settings = check_inverse_options(method, settings)
+    check_scenario_options(scenario, method, settings)
     if method != "plain":  # the extension stops where the trajectory does (a pose table's last sample)
         available = end_time(scenario.trajectory) - scenario.trajectory.duration
         step = scenario.discretization.output_step
@@ -168,8 +196,9 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
             raise StudyError(f"options.{key} = {values!r}: a list of {', '.join(known)}")
     for m in methods:
         try:
-            check_inverse_options(m, {key: v for key, v in options.items() if key in METHOD_SETTINGS[m]
-                                      | COMMON_SETTINGS} | {"model": "ked"})
+            checked = check_inverse_options(m, {key: v for key, v in options.items() if key in METHOD_SETTINGS[m]
+                                                | COMMON_SETTINGS} | {"model": "ked"})
+            check_scenario_options(scenario, m, checked)
         except InverseOptionError as err:
             raise StudyError(f"options: {err}".replace("--", "").replace("-", "_")) from None
     records = run_study(study, cache, jobs, scheduler, progress)  # the models along the rigid IK

@@ -193,3 +193,61 @@ def test_a_bad_inverse_study_option_exits_2_before_anything_runs(tmp_path, capsy
     assert main(["sweep", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 2
     assert named in capsys.readouterr().err
     assert not (out / "inv").exists()
+
+
+@pytest.mark.parametrize("spacing", ["1e-9", "0.05", "0.5", "2.0", "100"])
+def test_a_spacing_that_cannot_represent_a_correction_exits_2_before_anything_runs(tmp_path, capsys, spacing):
+    """Issue 20, items 4 and 12: --spacing 1e-9 exited 1 (a ValueError); 0.5 reported "converged"
+    with the error grown 4.10 -> 4.39 mm, 1.0, 2.0, 100 "converged" after zero iterations. Finer than
+    two KED steps or coarser than a quarter period of the first natural frequency (6.9 Hz: 36 ms)
+    is refused, naming the option."""
+    (tmp_path / "paper.toml").write_text("")
+    out = tmp_path / "out"
+    assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--model", "ked",
+                 "--spacing", spacing]) == 2
+    err = capsys.readouterr().err
+    assert f"--spacing {float(spacing)!r}" in err and ("at least two" in err or "too coarse" in err), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("time_step", ["3e-4", "1e-5", "7e-4"])
+def test_a_time_step_the_inverse_would_replace_exits_2_naming_it(tmp_path, capsys, time_step):
+    """Issue 20, item 12: --time-step 3e-4 ran at 2e-4, 1e-5 at 1e-4 (the scenario's step), silently."""
+    (tmp_path / "paper.toml").write_text("")
+    out = tmp_path / "out"
+    assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--model", "ked",
+                 "--time-step", time_step]) == 2
+    err = capsys.readouterr().err
+    assert f"--time-step {float(time_step)!r}" in err and "whole multiple of discretization.time_step" in err, err
+    assert not out.exists()
+
+
+def test_a_given_time_step_is_the_one_used(tmp_path):
+    from ked_method.inverse import inverse_scenario
+    from studies.inverse import check_scenario_options
+
+    check_scenario_options(paper_case(), "newton", {"time_step": 5e-4})
+    assert inverse_scenario(paper_case(), 5e-4).discretization.time_step == pytest.approx(5e-4, rel=1e-12)
+
+
+def test_newton_is_converged_only_when_the_models_actual_error_is(tmp_path):
+    """Issue 20, item 4: on splines of 0.5 s spacing (through the API, past the option check) the
+    Galerkin residual drops 1400x while the model's peak dx grows 4.07 -> 4.35 mm; that is 'not
+    corrected', never 'converged'. An empty basis is refused, not 'converged after zero steps'."""
+    from ked_method.newton_krylov import newton_krylov_method
+    from studies.inverse import write_inverse
+
+    result = newton_krylov_method(paper_case(), spacing=0.5, model="ked")
+    first, last = result.history[0], result.history[-1]
+    assert last.residual_norm < 1e-2 * first.residual_norm  # its projection is solved
+    assert not result.converged and result.status == "not corrected"
+    assert result.settings["error_ratio"] > 0.5 and "cannot carry it" in result.reason
+    write_inverse(result, tmp_path)
+    assert not (tmp_path / "joint_motion.csv").exists()
+    with pytest.raises(ValueError, match="no spline"):
+        newton_krylov_method(paper_case(), spacing=2.0, model="ked")
+
+
+def test_newton_reports_its_actual_error_ratio(newton_ked):
+    result, _ = newton_ked
+    assert result.settings["error_ratio"] <= result.settings["tolerance"]
