@@ -228,6 +228,49 @@ def test_joint_forces_give_the_rigid_driving_moments():
     assert np.abs(tau - rigid).max() < 1e-12 * np.abs(rigid).max()
 
 
+@pytest.mark.parametrize("values", [{}, {"gravity.vector": [0.3, -9.81]}])
+def test_the_second_passes_axial_force_is_in_equilibrium_and_continuous_across_elements(values):
+    """N0(x) inside an element, as the second-order forcing evaluates it, is the rigid link's axial
+    equilibrium dN0/dx = rho A a_x(x) with a_x(x) = ax - w^2 x the axial acceleration of the point
+    (ax the frame origin's, gravity included): integrated over an element it must reach the next
+    element's left value, and at the tip the force that accelerates the tip mass plus the joint's.
+    The passive links' frame origin (the elbow) accelerates, so ax matters (issue 20: a sign flip of
+    its part survived every test; it breaks the continuity by 3e-2 of N0's range here)."""
+    from dataclasses import replace
+
+    sc = paper_case().with_values(values)
+    model = robot.build_robot(sc, robot.terms_from_section(sc.ked), modes=-1)
+    motion = commanded_motion(sc, sc.integration_times()[::50])
+    idx = np.arange(len(motion.t))
+    groups = robot.link_groups(model)
+    frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in groups]
+    F, G = joint_forces(model.rigid, motion, rotary_inertia=sc.links.rotary_inertia_per_length)
+    for group, (a, w, e, ax, ay), n_left in zip(groups, frames, robot.axial_forces(model, motion, idx, frames)):
+        link = group[0].reduced.link
+        Le, n_e, L = link.element_length, link.n_elements, link.length
+        x0 = np.arange(n_e) * Le
+        rows = so.strain_rows(group[0].reduced)
+        # every element's right end, through the forcing's own evaluation of N0 inside an element
+        ends = replace(rows, element=np.arange(n_e), s=np.full(n_e, Le), load_arm=((x0 + Le) ** 2 - x0**2) / 2)
+        right = so.axial_force_at_points(ends, n_left, w, ax)
+        tip_force = robot._stack(-G if group[0].active else -F, [lm.chain for lm in group])
+        e1 = np.stack([np.cos(a), np.sin(a)], -1)
+        # the tip mass m (ax - w^2 L) = its joint's pull along the link minus the link's N(L)
+        tip = np.einsum("na,na->n", tip_force, e1) - sc.robot.lumped_mass * (ax - w**2 * L)
+        expected = np.column_stack([n_left[:, 1:], tip])
+        scale = np.abs(n_left).max()
+        if not group[0].active:  # the elbow accelerates: the ax part is not negligible
+            assert np.abs(ax).max() * link.mass_per_length * Le > 1e-2 * scale
+        assert np.abs(right - expected).max() < 1e-9 * scale
+        # and in between, dN0/dx = rho A (ax - w^2 x) (a central difference: exact for the quadratic N0)
+        d = 1e-4 * Le
+        mid = replace(rows, element=np.zeros(2, int), s=np.array([0.5 * Le - d, 0.5 * Le + d]),
+                      load_arm=(np.array([0.5 * Le - d, 0.5 * Le + d]) ** 2) / 2)
+        N_mid = so.axial_force_at_points(mid, n_left, w, ax)
+        slope = (N_mid[:, 1] - N_mid[:, 0]) / (2 * d)
+        assert np.abs(slope - link.mass_per_length * (ax - w**2 * 0.5 * Le)).max() < 1e-6 * scale / Le
+
+
 @pytest.mark.parametrize("values", [{}, {"gravity.vector": [0.3, -9.81]}, {"ked.lumped_mass": False},
                                     {"ked.rotary_inertia": False}])
 def test_axial_force_equals_the_full_fe_quasi_static_one(values):
