@@ -55,6 +55,39 @@ def test_static_cantilever_tip_load(slenderness, shear):
         assert P * L / kGA / deflection > (0.02 if slenderness == 5.0 else 1e-4)  # shear matters when stubby
 
 
+def timoshenko_tip_deflection(E: float, nu: float, b: float, h: float, length: float, P: float) -> tuple[float, float]:
+    """Bending and shear parts of a cantilever's tip deflection under a tip load P, from the
+    material and the rectangle alone: P L^3 / (3 E I) and P L / (kappa G A), with I = b h^3 / 12,
+    A = b h, G = E / (2 (1 + nu)), kappa = 10 (1 + nu) / (12 + 11 nu) (Cowper's, the rectangle's)."""
+    A, I = b * h, b * h**3 / 12
+    G, kappa = E / (2 * (1 + nu)), 10 * (1 + nu) / (12 + 11 * nu)
+    return P * length**3 / (3 * E * I), P * length / (kappa * G * A)
+
+
+def test_stubby_link_built_from_a_scenario_deflects_like_timoshenko():
+    """A link of L/h = 5 (height 0.04 m in the plane, the paper's 0.2 m length) built the way both
+    models build it, from the scenario's keys (`section_of`: its shear stiffness from
+    links.shear_coefficient's default), against the formula from E, nu, b, h alone. The shear part
+    is 3 % of the deflection; with kappa dropped (G A) it would be 0.46 % off (issue 20: that
+    mutant survived, the element tests bring their own section)."""
+    from ked_method.robot import section_of
+    from planar3rrr import paper_case
+
+    scenario = paper_case().with_values({"links.height": 0.04})
+    ln = scenario.links
+    n, P = DEFAULT_ELEMENTS, 3.0
+    link = lk.assemble_link(section_of(scenario), scenario.robot.active_length, n, Terms())
+    Phi = lk.link_basis(link, clamped_root(), [])
+    F = np.zeros(link.n_dof)
+    F[lk.dof(n, "v")] = P
+    q = Phi @ np.linalg.solve(Phi.T @ link.K @ Phi, Phi.T @ F)
+    bending, shear = timoshenko_tip_deflection(2.1e11, 0.3, 0.003, 0.04, 0.2, P)
+    assert (ln.youngs_modulus, ln.poisson_ratio, ln.width, ln.height, scenario.robot.active_length) == (
+        2.1e11, 0.3, 0.003, 0.04, 0.2)
+    assert shear / (bending + shear) > 0.02
+    assert q[lk.dof(n, "v")] == pytest.approx(bending + shear, rel=1e-9)
+
+
 # --- natural frequencies -------------------------------------------------------------------------
 
 def timoshenko_transfer(s: mx.Section, w: float) -> np.ndarray:

@@ -119,6 +119,23 @@ def test_geometrically_exact_cantilever_matches_timoshenko(paper, length):
         assert abs(tip / bending - 1.0) > 0.02
 
 
+def test_stubby_geometrically_exact_link_from_a_scenario_deflects_like_timoshenko(paper):
+    """exudyn-ge's link of L/h = 5 (height 0.04 m in the plane, 0.2 m long) built from the scenario's
+    keys against P L^3 / 3EI + P L / (kappa G A) with kappa, G, A, I computed here from E, nu, b, h
+    (not the project's shear stiffness). The shear part is 3 % of the deflection: kappa dropped
+    (G A) would be 0.45 % off. The linear elements' own error is O(h^2) (default 8 elements:
+    -0.38 %), so a fine mesh: 32 elements, measured -0.024 %, tolerance 0.2 % (issue 20: the
+    dropped kappa survived every test)."""
+    E, nu, b, h, length, P = 2.1e11, 0.3, 0.003, 0.04, 0.2, 1e-1
+    scenario = paper.with_values({"links.height": h})
+    A, I = b * h, b * h**3 / 12
+    G, kappa = E / (2 * (1 + nu)), 10 * (1 + nu) / (12 + 11 * nu)
+    bending, shear = P * length**3 / (3 * E * I), P * length / (kappa * G * A)
+    assert shear / (bending + shear) > 0.02
+    tip = static_cantilever(scenario, "ge", length=length, load=P, elements=32)
+    assert tip == pytest.approx(bending + shear, rel=2e-3)
+
+
 def test_clamped_link_frequencies_match_euler_bernoulli(paper):
     # the eigenvalue path (constraint projection) on one link: beta_k L = 1.8751, 4.6941
     ln, L = paper.links, paper.robot.active_length
