@@ -2,8 +2,9 @@
 (locked) under a static tip load, built by the same code as the robot's links.
 
 Used by the tests against P L^3 / (3 EI) (ANCF, Euler-Bernoulli) and
-P L^3 / (3 EI) + P L / (kappa G A) (geometrically exact, shear-deformable), and against the clamped
-beam's natural frequencies (the eigenvalue path with the constraint projection).
+P L^3 / (3 EI) + P L / (kappa G A) (geometrically exact, shear-deformable), against the clamped
+beam's natural frequencies (the eigenvalue path with the constraint projection), and against the
+creep of a Kelvin-Voigt bar under a ramped axial load (the axial damping beta EA).
 """
 from __future__ import annotations
 
@@ -68,3 +69,39 @@ def cantilever_frequencies(scenario: Scenario, links: str = "ancf", length: floa
     omega2, _ = b.mbs.ComputeODE2Eigenvalues(ignoreAlgebraicEquations=False, useAbsoluteValues=True)
     freq = np.sqrt(np.sort(np.abs(np.asarray(omega2, dtype=float)))) / (2.0 * math.pi)
     return freq[:count]
+
+
+def axial_creep(scenario: Scenario, links: str = "ancf", load: float = 100.0, ramp_time: float = 4.5e-3,
+                time_step: float = 1e-5, elements: int | None = None) -> float:
+    """Axial tip displacement (m) at t = ramp_time of one link clamped at the origin along x under
+    an axial tip load ramped from 0 to `load` (N) over `ramp_time`, by the dynamic solver from rest.
+    With the stiffness-proportional damping each axial mode relaxes with the same time beta
+    (overdamped: at the paper's beta every axial mode has zeta = beta w / 2 > 18), so the tip lags
+    the static displacement F(t) L / EA by (beta / T)(1 - exp(-T / beta)) of the final one."""
+    if links not in ("ancf", "ge"):
+        raise ValueError("axial_creep: links must be 'ancf' or 'ge'")
+    if elements is None:
+        elements = default_elements(scenario, links)
+    b = _Builder(scenario, links, elements)
+    link = b.add_link(np.zeros(2), 0.0, scenario.robot.active_length)
+    b.add_motor(np.zeros(2), 0.0, link["root_rigid"])
+
+    def ramp(mbs, t, load_vector):
+        return [load * min(t / ramp_time, 1.0), 0.0, 0.0]
+
+    b.mbs.AddLoad(LoadForceVector(markerNumber=link["tip_pos"], loadVector=[load, 0.0, 0.0],
+                                  loadVectorUserFunction=ramp))
+    b.mbs.Assemble()
+    from reference_exudyn.solver import SolverError, simulation_settings
+
+    settings = simulation_settings(scenario, time_step, ramp_time, links)
+    try:
+        ok = b.mbs.SolveDynamic(settings)
+    except (exu.SolverError, RuntimeError) as err:
+        raise SolverError(f"Exudyn dynamic solve of the {links} bar failed ({err})") from None
+    if not ok:
+        raise SolverError(f"Exudyn dynamic solve of the {links} bar failed")
+    tip = link["nodes"][-1]
+    displacement = float(np.asarray(b.mbs.GetNodeOutput(tip, exu.OutputVariableType.Displacement))[0])
+    b.sc.Reset()  # the load's user function and the system reference each other (see Model.release)
+    return displacement

@@ -13,7 +13,7 @@ from planar3rrr.response import pose_errors
 from planar3rrr.scenario import ScenarioError
 
 import reference_exudyn as rx
-from reference_exudyn.checks import cantilever_frequencies, static_cantilever
+from reference_exudyn.checks import axial_creep, cantilever_frequencies, static_cantilever
 from reference_exudyn.drive import circle_drive_angles
 from reference_exudyn.solver import resample
 
@@ -134,6 +134,20 @@ def test_stubby_geometrically_exact_link_from_a_scenario_deflects_like_timoshenk
     assert shear / (bending + shear) > 0.02
     tip = static_cantilever(scenario, "ge", length=length, load=P, elements=32)
     assert tip == pytest.approx(bending + shear, rel=2e-3)
+
+
+@pytest.mark.parametrize("links", ["ancf", "ge"])
+def test_the_axial_damping_makes_a_link_creep_like_a_kelvin_voigt_bar(paper, links):
+    """An axial tip load ramped over T = 5 beta: with the damping force beta EA du'/dt every axial mode
+    relaxes with time beta, so the tip lags the static F(t) L / EA by (beta / T)(1 - exp(-T / beta))
+    = 19.9 % of its final value (measured 19.87 % in both link models, 2e-4 off); without the
+    axial damping it lags 1 % (issue 20: the ANCF axial damping dropped survived every test)."""
+    import math
+
+    ln, L, F, beta = paper.links, paper.robot.active_length, 100.0, paper.damping.stiffness_proportional
+    T = 5 * beta
+    lag = 1.0 - axial_creep(paper, links, load=F, ramp_time=T) / (F * L / ln.axial_stiffness)
+    assert lag == pytest.approx(beta / T * (1.0 - math.exp(-T / beta)), rel=5e-3)
 
 
 def test_clamped_link_frequencies_match_euler_bernoulli(paper):
