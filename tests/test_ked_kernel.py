@@ -39,8 +39,18 @@ def test_kernel_equals_the_numpy_evaluation(modes, values, terms):
         assert np.abs(computed - reference).max() < 1e-9 * np.abs(reference).max()
     # accelerations are the solve's direct output: the round-off of the stiff axial coordinates,
     # amplified by the effective matrix's condition (the reference inverts it explicitly), stays in
-    # them; the platform's, an output (the inverse dynamics uses z''), agree to 1e-8
-    assert np.abs(X[2][:, z] - A[:, z]).max() < 1e-8 * np.abs(A[:, z]).max()  # measured 1.2e-9
+    # them, and average-acceleration Newmark keeps it as an undamped mode alternating from step to
+    # step (the acceleration recursion's eigenvalue -1; measured: the raw difference's step-to-step
+    # change is twice its size). Velocities and positions see only the mean of consecutive steps,
+    # (a_n + a_{n+1}) / 2, which cancels that mode and keeps a smooth difference between the two
+    # copies unchanged (at the robot's modes, h = 2 ms: to 1e-3). The platform's z'' (an output: the
+    # inverse dynamics uses it), compared there per channel in relative L2 (scaled to that
+    # channel's signal): measured at most 1.0e-9 (dphi, f = 3 Hz; 1.7e-10 at the paper case), the
+    # bound 1e-8 leaves 10x to round-off; a difference of 1e-8 of the signal fails it as before (the
+    # raw max-norm against the largest channel measured 7.3e-9 there: 1.4x).
+    mean = lambda a: (a[:-1] + a[1:]) / 2  # noqa: E731
+    diff = mean(X[2][:, z]) - mean(A[:, z])
+    assert np.max(np.linalg.norm(diff, axis=0) / np.linalg.norm(mean(A[:, z]), axis=0)) < 1e-8
     tau_ref = robot.driving_moments(model, motion, Q, V)
     assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
 
