@@ -142,3 +142,62 @@ def test_a_generated_study_is_refused_cleanly_or_valid(raw):
             scenario_from_dict(study.raw(case))
         except InputError:
             pass
+
+
+# --- command options (issue 20: inverse and animate options exited 1 or were accepted at extremes) ---
+
+def paper():
+    """The paper case, built once (validating it costs more than an example)."""
+    global _PAPER
+    if _PAPER is None:
+        from planar3rrr import paper_case
+
+        _PAPER = paper_case()
+    return _PAPER
+
+
+_PAPER = None
+option_values = st.one_of(extreme_floats, st.integers(-10**6, 10**6), st.none(), st.booleans(), st.text(max_size=4))
+
+
+@FAST
+@given(st.sampled_from(["newton", "filtered", "plain"]),
+       st.fixed_dictionaries({}, optional={name: option_values for name in (
+           "tolerance", "max_iterations", "cutoff_ratio", "relaxation", "spacing", "max_correction", "time_step")}))
+def test_generated_inverse_options_are_refused_by_name_or_accepted(method, options):
+    """Either an InverseOptionError naming one of the given options, or settings the method takes:
+    a positive spacing within the representable range and the very time step asked for."""
+    from ked_method.inverse import inverse_scenario
+    from ked_method.newton_krylov import spacing_limits
+    from studies.inverse import InverseOptionError, check_inverse_options, check_scenario_options
+
+    scenario = paper()
+    try:
+        settings = check_inverse_options(method, options)
+        check_scenario_options(scenario, method, settings)
+    except InverseOptionError as err:
+        named = {"--" + k.replace("_", "-") for k, v in options.items() if v is not None}
+        assert any(o in str(err) for o in named), (err, options)
+        return
+    if "time_step" in settings:
+        assert inverse_scenario(scenario, settings["time_step"]).discretization.time_step == settings["time_step"]
+    if method == "newton" and "spacing" in settings:
+        low, high = spacing_limits(scenario, inverse_scenario(scenario, settings.get("time_step", 1e-3))
+                                   .discretization.time_step)
+        assert low <= settings["spacing"] <= high
+
+
+@FAST
+@given(extreme_floats, extreme_floats, extreme_floats)
+def test_generated_animation_options_are_refused_by_name_or_drawable(scale, fps, frame_step):
+    from studies.pictures import FPS_RANGE, MAX_SCALE, check_animation_options, frame_indices
+
+    scenario = paper()
+    try:
+        check_animation_options(scale, fps)
+        frames = frame_indices(scenario, frame_step)
+    except ValueError as err:
+        assert any(o in str(err) for o in ("--scale", "--fps", "--frame-step")), err
+        return
+    assert 0 < scale <= MAX_SCALE and FPS_RANGE[0] <= fps <= FPS_RANGE[1] and 1 <= len(frames) <= 1501
+    assert 1 <= round(1000.0 / fps)  # a GIF delay the writer can store
