@@ -13,7 +13,7 @@ from planar3rrr.response import pose_errors
 from planar3rrr.scenario import ScenarioError
 
 import reference_exudyn as rx
-from reference_exudyn.checks import cantilever_frequencies, static_cantilever
+from reference_exudyn.checks import axial_creep, cantilever_frequencies, static_cantilever
 from reference_exudyn.drive import circle_drive_angles
 from reference_exudyn.solver import resample
 
@@ -119,6 +119,37 @@ def test_geometrically_exact_cantilever_matches_timoshenko(paper, length):
         assert abs(tip / bending - 1.0) > 0.02
 
 
+def test_stubby_geometrically_exact_link_from_a_scenario_deflects_like_timoshenko(paper):
+    """exudyn-ge's link of L/h = 5 (height 0.04 m in the plane, 0.2 m long) built from the scenario's
+    keys against P L^3 / 3EI + P L / (kappa G A) with kappa, G, A, I computed here from E, nu, b, h
+    (not the project's shear stiffness). The shear part is 3 % of the deflection: kappa dropped
+    (G A) would be 0.45 % off. The linear elements' own error is O(h^2) (default 8 elements:
+    -0.38 %), so a fine mesh: 32 elements, measured -0.024 %, tolerance 0.2 % (issue 20: the
+    dropped kappa survived every test)."""
+    E, nu, b, h, length, P = 2.1e11, 0.3, 0.003, 0.04, 0.2, 1e-1
+    scenario = paper.with_values({"links.height": h})
+    A, I = b * h, b * h**3 / 12
+    G, kappa = E / (2 * (1 + nu)), 10 * (1 + nu) / (12 + 11 * nu)
+    bending, shear = P * length**3 / (3 * E * I), P * length / (kappa * G * A)
+    assert shear / (bending + shear) > 0.02
+    tip = static_cantilever(scenario, "ge", length=length, load=P, elements=32)
+    assert tip == pytest.approx(bending + shear, rel=2e-3)
+
+
+@pytest.mark.parametrize("links", ["ancf", "ge"])
+def test_the_axial_damping_makes_a_link_creep_like_a_kelvin_voigt_bar(paper, links):
+    """An axial tip load ramped over T = 5 beta: with the damping force beta EA du'/dt every axial mode
+    relaxes with time beta, so the tip lags the static F(t) L / EA by (beta / T)(1 - exp(-T / beta))
+    = 19.9 % of its final value (measured 19.87 % in both link models, 2e-4 off); without the
+    axial damping it lags 1 % (issue 20: the ANCF axial damping dropped survived every test)."""
+    import math
+
+    ln, L, F, beta = paper.links, paper.robot.active_length, 100.0, paper.damping.stiffness_proportional
+    T = 5 * beta
+    lag = 1.0 - axial_creep(paper, links, load=F, ramp_time=T) / (F * L / ln.axial_stiffness)
+    assert lag == pytest.approx(beta / T * (1.0 - math.exp(-T / beta)), rel=5e-3)
+
+
 def test_clamped_link_frequencies_match_euler_bernoulli(paper):
     # the eigenvalue path (constraint projection) on one link: beta_k L = 1.8751, 4.6941
     ln, L = paper.links, paper.robot.active_length
@@ -214,3 +245,32 @@ def test_gravity_loads_match_the_analytic_rigid_dynamics(paper):
 def test_mass_proportional_damping_is_refused(paper):
     with pytest.raises(ScenarioError, match="damping.mass_proportional"):
         rx.simulate(paper.with_values({"damping.mass_proportional": 1.0}), links="ancf")
+
+
+@pytest.mark.parametrize("drive", ["step", "symbolic"])
+def test_repeated_runs_in_one_process_do_not_grow_its_memory(paper, drive):
+    """Issue 20, item 9: every Exudyn run driven by a symbolic user function stayed in memory (a
+    cycle through C++: 200 short runs grew the process 129 -> 267 MB, 0.37 MB a run); each run now
+    releases its system. 40 runs of 0.05 s after two to warm up: the resident memory grows by less
+    than 3 MB (measured 0.0 MB; 15 MB before). Memory, not time: independent of the machine's speed."""
+    import gc
+    import os
+
+    def resident() -> int:
+        try:
+            return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+        except OSError:  # not Linux
+            import psutil
+
+            return psutil.Process().memory_info().rss
+
+    short = paper.with_values({"trajectory.duration": 0.05})
+    for _ in range(2):
+        rx.simulate(short, drive=drive)
+    gc.collect()
+    before = resident()
+    for _ in range(40):
+        response = rx.simulate(short, drive=drive)
+    gc.collect()
+    assert np.all(np.isfinite(response.tau)) and np.abs(response.dx).max() > 0  # the results outlive the system
+    assert resident() - before < 3 * 2**20
