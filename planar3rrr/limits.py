@@ -124,16 +124,32 @@ def joint_displacements(scenario: Scenario, errors: np.ndarray) -> np.ndarray:
 def check_response(scenario: Scenario, response, model: str) -> None:
     """Raise SolverError naming the first instant where `response` is non-finite or outside
     `elastic_range(scenario)`."""
-    values = np.column_stack([response.errors, response.tau])
+    check_range(scenario, response.t, response.errors, response.tau, model)
+
+
+def check_shapes(scenario: Scenario, shapes, model: str) -> None:
+    """The same check (`check_range`) on a model's deformed shapes (`planar3rrr.shapes.LinkShapes`:
+    their platform errors, and every centre-line point finite), so that a picture of a run shows
+    only what `check_response` accepts from the same run."""
+    n = len(shapes.t)
+    check_range(scenario, shapes.t, shapes.errors, np.reshape(shapes.points, (n, -1)), model)
+
+
+def check_range(scenario: Scenario, t: np.ndarray, errors: np.ndarray, others: np.ndarray, model: str) -> None:
+    """Raise SolverError naming the first instant where the platform errors (n, 3) or the other
+    values (n, m: moments, shape points) are non-finite, or the errors are outside
+    `elastic_range(scenario)`."""
+    errors = np.asarray(errors, dtype=float)
+    values = np.column_stack([errors, np.asarray(others, dtype=float)])
     finite = np.isfinite(values).all(axis=1)
     bound = elastic_range(scenario).max_joint_displacement
     with np.errstate(invalid="ignore", over="ignore"):
-        moved = np.where(finite, joint_displacements(scenario, np.where(finite[:, None], response.errors, 0.0)).max(axis=1), np.inf)
+        moved = np.where(finite, joint_displacements(scenario, np.where(finite[:, None], errors, 0.0)).max(axis=1), np.inf)
     bad = ~finite | (moved > bound)
     if not bad.any():
         return
     k = int(np.argmax(bad))
-    t = float(response.t[k])
+    t = float(t[k])
     if not finite[k]:
         raise SolverError(f"{model}: non-finite result at t = {t:.6g} s (model failure)", time_reached=t)
     raise SolverError(

@@ -10,7 +10,8 @@ nor the KED package loaded.
 `check_input(name, scenario)` refuses, before anything runs, what a model cannot take (its memory
 estimate above the limit, values it does not support): an input error (ScenarioError). `run_model`
 refuses a response outside the physically meaningful range (`planar3rrr.limits.check_response`):
-a model failure (SolverError), never a result.
+a model failure (SolverError), never a result; `deformed_shapes` applies the same range check
+(`planar3rrr.limits.check_shapes`) to the shapes it returns.
 """
 from __future__ import annotations
 
@@ -212,9 +213,13 @@ def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = 
 
 def deformed_shapes(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
                     points_per_link: int = DEFAULT_POINTS, progress: bool = False) -> LinkShapes:
-    """The named model's centre lines and platform pose at the scenario's output instants."""
-    check_model(name)
-    return SHAPES[name](scenario, joint_motion, points_per_link, progress=progress)
+    """The named model's centre lines and platform pose at the scenario's output instants; checked
+    like `run_model` (the input first, then the range of the result: SolverError), so a picture
+    never shows a run that `run` refuses."""
+    check_input(name, scenario)
+    shapes = SHAPES[name](scenario, joint_motion, points_per_link, progress=progress)
+    limits.check_shapes(scenario, shapes, name)
+    return shapes
 
 
 def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShapes:
