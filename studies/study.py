@@ -116,10 +116,15 @@ class Study:
     base: dict[str, dict[str, Any]]
     cases: list[Case]
     options: dict[str, Any] = field(default_factory=dict)
+    # the folder a relative `trajectory.file` is relative to (the study file's; None: the current
+    # folder). The base and the cases keep the paths as written, so that nothing written from them
+    # (cases.csv) depends on where the checkout lives; `raw` resolves them.
+    folder: str | None = None
 
     def raw(self, case: Case) -> dict[str, dict[str, Any]]:
-        """The scenario mapping of one case: the base with the case's dotted values set."""
-        return merge_values(self.base, case.values)
+        """The scenario mapping of one case: the base with the case's dotted values set, a relative
+        `trajectory.file` resolved against `folder`."""
+        return _resolved(merge_values(self.base, case.values), self.folder)
 
     def scenario(self, case: Case) -> Scenario:
         """The validated scenario of one case (raises ScenarioError)."""
@@ -208,9 +213,10 @@ def _models(raw: dict[str, Any]) -> list[str]:
     return list(models)
 
 
-def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
+def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: str | Path | None = None) -> Study:
     """Validate a study mapping completely (types of every key, non-empty lists, a name that is one
-    safe path component) before anything runs or is written."""
+    safe path component) before anything runs or is written. `folder`: what a relative
+    `trajectory.file` is relative to (default: the current folder)."""
     raw = _table(raw, "study")
     unknown = set(raw) - STUDY_KEYS
     if unknown:
@@ -229,7 +235,7 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
         raise StudyError(f"reference '{reference}' is not among the models {models}")
     base = _table(raw.get("base", {}), "base")
     try:
-        scenario_from_dict(base, check_motion=False)
+        scenario_from_dict(_resolved(base, folder), check_motion=False)
     except ScenarioError as err:
         raise StudyError(f"base scenario: {err}") from None
     options = dict(_table(raw.get("options", {}), "options"))
@@ -242,37 +248,20 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study") -> Study:
     if x is not None:
         _check_parameter(x, "study's x")
     return Study(name=name, title=title, description=description, kind=kind, models=models,
-                 reference=reference, x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options)
+                 reference=reference, x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options,
+                 folder=None if folder is None else str(Path(folder).resolve()))
 
 
-def _resolve_study_files(raw: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """A study whose relative `trajectory.file` values (base or sweep) are relative to `folder`."""
-    def absolute(v: Any) -> Any:
-        if isinstance(v, list):
-            return [absolute(x) for x in v]
-        return str((folder / v).resolve()) if isinstance(v, str) else v
-
-    out = dict(raw)
-    if isinstance(raw.get("base"), dict):
-        out["base"] = resolve_files(raw["base"], folder)
-    sweep = raw.get("sweep")
-    if isinstance(sweep, dict):
-        out["sweep"] = dict(sweep)
-        for form in ("grid", "zip"):
-            if isinstance(sweep.get(form), dict) and "trajectory.file" in sweep[form]:
-                out["sweep"][form] = {**sweep[form], "trajectory.file": absolute(sweep[form]["trajectory.file"])}
-        if isinstance(sweep.get("case"), list):
-            out["sweep"]["case"] = [
-                {**c, "values": {**c["values"], "trajectory.file": absolute(c["values"]["trajectory.file"])}}
-                if isinstance(c, dict) and isinstance(c.get("values"), dict) and "trajectory.file" in c["values"] else c
-                for c in sweep["case"]]
-    return out
+def _resolved(raw: dict[str, Any], folder: str | Path | None) -> dict[str, Any]:
+    """A scenario mapping whose relative `trajectory.file` is relative to `folder` (if given)."""
+    return raw if folder is None else resolve_files(raw, folder)
 
 
 def load_study(path: str | Path) -> Study:
-    """Read a study file; a relative `trajectory.file` in it is relative to the study file."""
+    """Read a study file; a relative `trajectory.file` in it is relative to the study file (and
+    stays as written in the study's cases and tables)."""
     raw = read_toml(path, "study", StudyError)
-    return study_from_dict(_resolve_study_files(raw, Path(path).parent), default_name=Path(path).stem)
+    return study_from_dict(raw, default_name=Path(path).stem, folder=Path(path).parent)
 
 
 DEFINITIONS = Path(__file__).parent / "definitions"

@@ -51,3 +51,51 @@ def test_deformed_shapes_of_any_model_are_range_checked(tmp_path, monkeypatch, c
     err = capsys.readouterr().err
     assert "exploded: left the physically meaningful range at t = 0.1 s" in err
     assert not out.exists()
+
+
+# --- 10: a committed result does not depend on where the checkout lives ------------------------
+
+def test_a_standard_study_table_holds_the_pose_table_path_as_written(tmp_path):
+    """The trajectories study (its spline case, on the rigid model: the path handling is the
+    same for every model) writes `trajectory.file` relative to the study file, not the checkout's
+    absolute path."""
+    import dataclasses
+
+    from studies.study import load_study
+    from studies.sweep import sweep
+
+    study = load_study(ROOT / "studies" / "definitions" / "12_trajectories.toml")
+    spline = [c for c in study.cases if "trajectory.file" in c.values]
+    assert spline, "the trajectories study has a pose-table case"
+    study = dataclasses.replace(study, models=["rigid"], reference=None, cases=spline)
+    records = sweep(study, tmp_path / "out", jobs=1, cache=tmp_path / "cache", progress=False)
+    assert [r.status for r in records] == ["ok"]
+    text = (tmp_path / "out" / study.name / "cases.csv").read_text()
+    assert str(ROOT) not in text and str(ROOT.parent) not in text
+    assert ",12_spline_path.csv" in text or ",12_spline_path.csv\n" in text
+
+
+def test_sweep_writes_relative_pose_table_paths_relative_to_the_study(tmp_path):
+    import pandas as pd
+
+    study_dir = tmp_path / "my studies"
+    (study_dir / "tables").mkdir(parents=True)
+    table = (ROOT / "studies" / "definitions" / "12_spline_path.csv").read_text()
+    (study_dir / "tables" / "path.csv").write_text(table)
+    study = write(study_dir / "paths.toml", """\
+        name = "paths"
+        models = ["rigid"]
+        [base]
+        trajectory = { kind = "table", file = "tables/path.csv" }
+        [sweep.grid]
+        "trajectory.file" = ["tables/path.csv"]
+        "links.width" = [0.003, 0.004]
+        """)
+    out = tmp_path / "out"
+    assert main(["sweep", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--jobs", "1",
+                 "--quiet"]) == 0
+    text = (out / "paths" / "cases.csv").read_text()
+    assert str(tmp_path) not in text
+    cases = pd.read_csv(out / "paths" / "cases.csv")
+    assert list(cases["trajectory.file"]) == ["tables/path.csv"] * 2
+    assert list(cases.status) == ["ok", "ok"]
