@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from planar3rrr.response import ERRORS, Response
-from studies.report import CHANNEL_UNITS, case_table, markdown_table, pyplot, save_figure, write_index, write_study
+from studies.report import CHANNEL_UNITS, case_table, check_index, markdown_table, pyplot, save_figure, write_index, write_study
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study
 
@@ -122,6 +122,7 @@ def robot_pictures(study: Study, out: Path, reference: str = "exudyn-ancf") -> t
 
 
 def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progress: bool = True) -> None:
+    check_index(results)  # before anything runs (the report page replaces results/README.md)
     for path in [DEFINITIONS / "01_paper.toml", DEFINITIONS / "02_small_amplitude.toml"]:
         study = load_study(path)
         records = run_study(study, cache, jobs=jobs, progress=progress)

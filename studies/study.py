@@ -51,6 +51,7 @@ OPTION_TYPES = {"self_convergence": "bool", "histories": "bool", "times": "float
                 "tolerance": "float+", "max_iterations": "int+", "cutoff_ratio": "float+",
                 "relaxation": "float+", "extension": "float0+", "spacing": "float+", "max_correction": "float+",
                 "time_step": "float+", "methods": "strings", "inverse_models": "strings"}
+RESERVED_NAMES = {"readme.md"}  # files the project writes beside the study folders (casefold: any file system)
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # one path component: no '/', '..' or leading '.'
 
 
@@ -225,6 +226,9 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
     if not SAFE_NAME.fullmatch(name):
         raise StudyError(f"name = {name!r}: must be one folder name (letters, digits, '_', '-', '.'; "
                          "no '/', no leading '.')")
+    if name.casefold() in RESERVED_NAMES:
+        raise StudyError(f"name = {name!r}: the results folder's report page has this name (results/README.md); "
+                         "choose another name")
     title, description = _string(raw, "title", name), _string(raw, "description", "")
     kind = _string(raw, "kind", "response")
     if kind not in KINDS:

@@ -99,3 +99,66 @@ def test_sweep_writes_relative_pose_table_paths_relative_to_the_study(tmp_path):
     cases = pd.read_csv(out / "paths" / "cases.csv")
     assert list(cases["trajectory.file"]) == ["tables/path.csv"] * 2
     assert list(cases.status) == ["ok", "ok"]
+
+
+# --- 7: sweep --out never replaces a README.md the user wrote ----------------------------------
+
+RIGID_STUDY = """\
+    name = "tiny"
+    models = ["rigid"]
+    [base]
+    trajectory = { duration = 0.2 }
+    [sweep.grid]
+    "trajectory.frequency" = [1.0]
+    """
+
+
+def test_sweep_refuses_to_replace_a_users_readme_before_running(tmp_path, capsys, monkeypatch):
+    import studies.runner as runner
+
+    study = write(tmp_path / "tiny.toml", RIGID_STUDY)
+    out = tmp_path / "out"
+    out.mkdir()
+    mine = out / "README.md"
+    mine.write_text("# My notes\n\nNot to be lost.\n")
+    ran = []
+    monkeypatch.setattr(runner, "run_tasks", lambda *a, **k: ran.append(1) or [])
+    args = ["sweep", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--jobs", "1", "--quiet"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert str(mine) in err and "not written by flex3rrr" in err
+    assert mine.read_text() == "# My notes\n\nNot to be lost.\n"
+    assert sorted(p.name for p in out.iterdir()) == ["README.md"] and not ran
+    monkeypatch.undo()
+    # the project's own page (written by a sweep, or the committed one from before the marker) is replaced
+    mine.unlink()
+    assert main(args) == 0
+    from studies.report import INDEX_MARKER
+
+    page = mine.read_text()
+    assert page.splitlines()[0] == INDEX_MARKER and "[tiny/summary.md](tiny/summary.md)" in page
+    assert main(args) == 0
+    mine.write_text((ROOT / "results" / "README.md").read_text())  # the committed page
+    assert main(args) == 0
+    assert mine.read_text() == page
+
+
+def test_reproduce_refuses_a_users_readme_before_running(tmp_path, capsys, monkeypatch):
+    import studies.paper as paper
+
+    monkeypatch.setattr(paper, "run_study", lambda *a, **k: pytest.fail("ran before refusing"))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "README.md").write_text("mine\n")
+    assert main(["reproduce", "--out", str(out), "--cache", str(tmp_path / "cache")]) == 2
+    assert str(out / "README.md") in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["README.md"]
+
+
+@pytest.mark.parametrize("name", ["README.md", "readme.MD"])
+def test_a_study_named_like_the_report_page_is_refused(tmp_path, capsys, name):
+    study = write(tmp_path / "s.toml", RIGID_STUDY.replace('"tiny"', f'"{name}"'))
+    assert main(["sweep", str(study), "--out", str(tmp_path / "out"), "--cache", str(tmp_path / "c"),
+                 "--quiet"]) == 2
+    assert f"name = {name!r}" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
