@@ -6,6 +6,7 @@ so velocities and accelerations are defined everywhere.
 """
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,7 +36,7 @@ class JointMotion:
         steps = np.diff(self.t)
         if np.any(steps <= 0):
             k = int(np.argmax(steps <= 0))
-            raise ScenarioError(f"joint motion: times must increase (at t = {self.t[k + 1]!r} s)")
+            raise ScenarioError(f"joint motion: times must increase (at t = {float(self.t[k + 1])!r} s)")
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """theta, theta', theta'' at times t (each (n,3)); t must lie within the file's span."""
@@ -44,7 +45,7 @@ class JointMotion:
         span = 1e-9 * max(1.0, hi - lo)
         if t.min() < lo - span or t.max() > hi + span:
             outside = t[(t < lo - span) | (t > hi + span)][0]
-            raise ScenarioError(f"joint motion covers t = {lo} .. {hi} s, not t = {outside:.6g} s")
+            raise ScenarioError(f"joint motion covers t = {float(lo)!r} .. {float(hi)!r} s, not t = {outside:.6g} s")
         spline = CubicSpline(self.t, self.theta, axis=0)
         tc = np.clip(t, lo, hi)
         return spline(tc), spline(tc, 1), spline(tc, 2)
@@ -57,11 +58,13 @@ class JointMotion:
 
 def read_joint_motion(path: str | Path) -> JointMotion:
     """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it."""
+    from planar3rrr.files import read_table_bytes
+
     path = Path(path)
-    if not path.is_file():
-        raise ScenarioError(f"joint-motion file not found: {path}")
+    # a regular file, its size and rows bounded, before anything is parsed
+    data = read_table_bytes(path, "joint-motion file", ScenarioError)
     try:
-        table = pd.read_csv(path)
+        table = pd.read_csv(io.BytesIO(data))
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
         raise ScenarioError(f"joint-motion file {path}: not a readable CSV table ({err})") from None
     missing = [c for c in COLUMNS if c not in table.columns]
@@ -71,8 +74,9 @@ def read_joint_motion(path: str | Path) -> JointMotion:
     bad = values.isna() & table[COLUMNS].notna() | table[COLUMNS].isna()
     if bad.to_numpy().any():
         row, col = np.argwhere(bad.to_numpy())[0]
-        raise ScenarioError(f"{path}: row {row + 1}, column {COLUMNS[col]}: "
-                            f"{table[COLUMNS].iat[row, col]!r} is not a number")
+        value = table[COLUMNS].iat[row, col]
+        shown = "an empty cell" if pd.isna(value) else repr(str(value))  # never np.float64(...)
+        raise ScenarioError(f"{path}: row {row + 1}, column {COLUMNS[col]}: {shown} is not a number")
     try:
         return JointMotion(values["t"].to_numpy(float), values[COLUMNS[1:]].to_numpy(float))
     except ScenarioError as err:

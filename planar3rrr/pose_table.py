@@ -13,6 +13,7 @@ start at rest (the velocity the first samples imply, from the unclamped spline).
 from __future__ import annotations
 
 import hashlib
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -120,11 +121,13 @@ def _check_start_at_rest(path: Path, t: np.ndarray, pose: np.ndarray) -> None:
 
 def read_pose_table(path: str | Path, duration: float | None = None) -> PoseTable:
     """Read and check a pose table; `duration` (s), if given, must be covered by it."""
+    from planar3rrr.files import read_table_bytes
+
     path = Path(path)
-    if not path.is_file():
-        raise _error(f"trajectory.file: pose table not found: {path}")
+    # a regular file, its size and rows bounded, before anything is parsed
+    data = read_table_bytes(path, "trajectory.file: pose table", _error)
     try:
-        table = pd.read_csv(path, dtype=str, skipinitialspace=True, keep_default_na=False)
+        table = pd.read_csv(io.BytesIO(data), dtype=str, skipinitialspace=True, keep_default_na=False)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as err:
         raise _error(f"{path}: not a CSV table with columns {', '.join(COLUMNS)}: {err}") from None
     header = [str(c).strip() for c in table.columns]

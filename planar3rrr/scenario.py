@@ -541,18 +541,18 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 
 
 def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
-    """The mapping of a TOML file; a missing or malformed file raises `error` naming it."""
+    """The mapping of a TOML file; a missing, malformed, oversized or non-regular file (a FIFO,
+    a device: `planar3rrr.files.read_input`) raises `error` naming it. A leading UTF-8 byte-order
+    mark is skipped."""
+    from planar3rrr.files import MAX_TOML_BYTES, read_input
+
     path = Path(path)
-    if path.is_dir():
-        raise error(f"{what} file {path}: is a folder, not a file")
+    data = read_input(path, f"{what} file", MAX_TOML_BYTES, error)  # a regular file of bounded size
     try:
-        return tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise error(f"{what} file not found: {path}") from None
+        # a UTF-8 byte-order mark (some editors write one) is not part of the TOML text
+        return tomllib.loads(data.decode("utf-8").removeprefix("\ufeff"))
     except UnicodeDecodeError as err:
         raise error(f"{what} file {path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
-    except OSError as err:
-        raise error(f"{what} file {path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
 

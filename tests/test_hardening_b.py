@@ -162,3 +162,111 @@ def test_a_study_named_like_the_report_page_is_refused(tmp_path, capsys, name):
                  "--quiet"]) == 2
     assert f"name = {name!r}" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+# --- 11: bounded reads: non-regular and oversized inputs are refused before they are read -------
+
+def _fifo(tmp_path, name):
+    import os
+
+    path = tmp_path / name
+    os.mkfifo(path)
+    return path
+
+
+@pytest.mark.parametrize("command", ["run", "animate", "modes", "frequencies", "sweep"])
+def test_a_fifo_or_a_device_as_input_is_refused_at_once(tmp_path, capsys, command):
+    """No writer on the FIFO: a read would block for ever; /dev/zero would never end."""
+    for source in (_fifo(tmp_path, "s.toml"), Path("/dev/zero")):
+        args = {"run": ["--model", "rigid", "--out", str(tmp_path / "o")],
+                "animate": ["--model", "rigid", "--out", str(tmp_path / "a.gif")],
+                "modes": ["--model", "ked", "--out", str(tmp_path / "o")],
+                "frequencies": ["--model", "ked"],
+                "sweep": ["--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c"), "--quiet"]}[command]
+        assert main([command, str(source), *args]) == 2
+        err = capsys.readouterr().err
+        assert str(source) in err and "not a regular file" in err
+        assert not (tmp_path / "o").exists() and not (tmp_path / "a.gif").exists()
+
+
+def test_an_oversized_scenario_file_is_refused_before_it_is_parsed(tmp_path, capsys):
+    from planar3rrr.files import MAX_TOML_BYTES
+
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
+    assert main(["run", str(big), "--model", "rigid", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert str(big) in err and "MiB" in err
+
+
+def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path, capsys, monkeypatch):
+    """A table over the row limit is refused on its bytes, before pandas sees it; so is a FIFO."""
+    import pandas as pd
+
+    from planar3rrr import files
+    from planar3rrr.joint_motion import read_joint_motion
+    from planar3rrr.pose_table import read_pose_table
+    from planar3rrr.scenario import ScenarioError
+
+    monkeypatch.setattr(files, "MAX_TABLE_ROWS", 50)
+    parsed = []
+    real = pd.read_csv
+    monkeypatch.setattr(pd, "read_csv", lambda *a, **k: parsed.append(1) or real(*a, **k))
+    rows = "\n".join(f"{0.01 * k:.2f},0,0.15,0" for k in range(51))
+    poses = tmp_path / "poses.csv"
+    poses.write_text("t,X,Y,phi\n" + rows + "\n")
+    with pytest.raises(ScenarioError, match=r"poses.csv: 51 rows, more than the 50"):
+        read_pose_table(poses)
+    motion = tmp_path / "motion.csv"
+    motion.write_text("t,theta1,theta2,theta3\n" + rows.replace(",0.15,", ",0.1,") + "\n")
+    with pytest.raises(ScenarioError, match=r"motion.csv: 51 rows, more than the 50"):
+        read_joint_motion(motion)
+    assert not parsed
+    poses.write_text("t,X,Y,phi\r" + rows.replace("\n", "\r"))  # old Mac line ends count too
+    with pytest.raises(ScenarioError, match="51 rows"):
+        read_pose_table(poses)
+    for reader, what in ((read_pose_table, "pose table"), (read_joint_motion, "joint-motion file")):
+        with pytest.raises(ScenarioError, match=f"{what} .*FIFO"):
+            reader(_fifo(tmp_path, f"{what.replace(' ', '_')}.csv"))
+    big = tmp_path / "big.csv"
+    with open(big, "wb") as f:
+        f.truncate(files.MAX_TABLE_BYTES + 1)  # sparse: no disk used
+    with pytest.raises(ScenarioError, match="big.csv: is 32 MiB, more than the 32 MiB"):
+        read_pose_table(big)
+    assert not parsed
+
+
+def test_a_pose_table_named_in_a_scenario_is_bounded_too(tmp_path, capsys):
+    fifo = _fifo(tmp_path, "poses.csv")
+    scenario = write(tmp_path / "s.toml", '[trajectory]\nkind = "table"\nfile = "poses.csv"\n')
+    assert main(["run", str(scenario), "--model", "rigid", "--out", str(tmp_path / "o")]) == 2
+    assert f"trajectory.file: pose table {fifo}: is a FIFO" in capsys.readouterr().err
+
+
+# --- 13: messages -----------------------------------------------------------------------------
+
+def test_a_byte_order_mark_in_a_toml_file_is_read_as_utf8(tmp_path):
+    from planar3rrr.scenario import load_scenario
+
+    f = tmp_path / "bom.toml"
+    f.write_bytes("\ufeff[links]\nheight = 0.004\n".encode("utf-8"))
+    assert load_scenario(f).links.height == 0.004
+
+
+def test_joint_motion_messages_show_plain_numbers(tmp_path):
+    from planar3rrr.joint_motion import JointMotion, read_joint_motion
+    from planar3rrr.scenario import ScenarioError
+
+    t = np.array([0.0, 0.1, 0.2, 0.2, 0.3])
+    with pytest.raises(ScenarioError) as err:
+        JointMotion(t, np.zeros((5, 3)))
+    assert "np." not in str(err.value) and "t = 0.2 s" in str(err.value)
+    motion = JointMotion(np.linspace(0.0, 0.3, 5), np.zeros((5, 3)))
+    with pytest.raises(ScenarioError) as err:
+        motion.evaluate(np.array([0.0, 0.5]))
+    assert "np." not in str(err.value) and "covers t = 0.0 .. 0.3 s" in str(err.value)
+    f = tmp_path / "m.csv"
+    f.write_text("t,theta1,theta2,theta3\n0,0,0,0\n0.1,,0,0\n0.2,0,0,0\n0.3,0,0,0\n")
+    with pytest.raises(ScenarioError) as err:
+        read_joint_motion(f)
+    assert "np." not in str(err.value) and "row 2, column theta1: an empty cell" in str(err.value)
