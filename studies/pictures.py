@@ -19,12 +19,17 @@ import numpy as np
 from planar3rrr.kinematics import RigidMotion, commanded_motion, platform_vertices
 from planar3rrr.response import usual_permissions
 from planar3rrr.scenario import Scenario
-from planar3rrr.shapes import ACTIVE, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
+from planar3rrr.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
 from studies.report import pyplot, save_figure
 
 COLOURS = ["C0", "C3", "C2", "C1", "C4"]
 NOMINAL = "0.72"  # grey of the nominal (rigid) robot
 ANIMATION_DPI = 64
+ANIMATION_FIGSIZE = (6.0, 6.2)  # inches: 384 x 397 pixels at ANIMATION_DPI
+# Memory of a GIF animation per pixel of each frame: the 8-bit palette frames are all held until the
+# file is written, and pillow copies them while it writes (measured: 2.15 bytes per pixel, 3001
+# frames of the paper robot took 1.1 GB). An MP4 streams its frames to ffmpeg and holds none.
+GIF_BYTES_PER_PIXEL = 2.5
 
 
 def animation_formats() -> list[str]:
@@ -199,6 +204,28 @@ def frame_indices(scenario: Scenario, frame_step: float) -> np.ndarray:
     return np.arange(0, len(scenario.output_times()), int(round(ratio)))
 
 
+def frame_count(scenario: Scenario, frame_step: float) -> int:
+    """len(frame_indices(scenario, frame_step)), without building them."""
+    from planar3rrr.limits import samples
+
+    ratio = int(round(frame_step / scenario.discretization.output_step))
+    return (samples(scenario.trajectory.duration, scenario.discretization.output_step) - 1) // ratio + 1
+
+
+def animation_bytes(scenario: Scenario, models: int, frame_step: float, suffix: str = ".gif",
+                    points_per_link: int = DEFAULT_POINTS) -> dict[str, float]:
+    """Estimated memory (bytes) of an animation, by part: `frames` (a GIF holds every frame:
+    GIF_BYTES_PER_PIXEL per pixel; an MP4 none) and `shapes` (per model its centre lines and their
+    magnified copy, the nominal robot and the rigid motion, at every output instant)."""
+    from planar3rrr.limits import MOTION_FLOATS, samples
+
+    width, height = (round(ANIMATION_DPI * x) for x in ANIMATION_FIGSIZE)
+    frames = 0.0 if suffix == ".mp4" else frame_count(scenario, frame_step) * width * height * GIF_BYTES_PER_PIXEL
+    n = samples(scenario.trajectory.duration, scenario.discretization.output_step)
+    per_instant = 3 * 2 * points_per_link * 2  # floats of one robot's centre lines
+    return {"frames": frames, "shapes": 8.0 * n * ((2 * models + 1) * per_instant + MOTION_FLOATS)}
+
+
 def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale: float = 20.0,
             fps: float = 25.0, frame_step: float = 0.02, progress: bool = False,
             joint_motion=None) -> int:
@@ -223,7 +250,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
         if len(sh.t) != len(t) or not np.allclose(sh.t, t):
             raise ValueError(f"shapes of '{name}' are not at the output instants of the others")
         drawn_points[name] = magnified(nominal, sh.points, scale)
-    fig = plt.figure(figsize=(6.0, 6.2), dpi=ANIMATION_DPI)
+    fig = plt.figure(figsize=ANIMATION_FIGSIZE, dpi=ANIMATION_DPI)
     grid = fig.add_gridspec(2, 1, height_ratios=[3.2, 1.0], hspace=0.28)
     ax, trace = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
     everything = np.concatenate([nominal.reshape(-1, 2)] + [p[frames].reshape(-1, 2) for p in drawn_points.values()])

@@ -270,3 +270,107 @@ def test_joint_motion_messages_show_plain_numbers(tmp_path):
     with pytest.raises(ScenarioError) as err:
         read_joint_motion(f)
     assert "np." not in str(err.value) and "row 2, column theta1: an empty cell" in str(err.value)
+
+
+# --- 11: animate estimates its memory up front --------------------------------------------------
+
+def test_animate_refuses_an_animation_above_the_memory_limit_before_simulating(tmp_path, capsys, monkeypatch):
+    from planar3rrr.limits import MEMORY_LIMIT
+    from planar3rrr.scenario import load_scenario
+    from studies.pictures import animation_bytes
+
+    monkeypatch.setattr(models, "deformed_shapes", lambda *a, **k: pytest.fail("simulated before refusing"))
+    scenario = write(tmp_path / "long.toml", "[trajectory]\nduration = 15.0\n")
+    out = tmp_path / "robot.gif"
+    need = animation_bytes(load_scenario(scenario), 1, 0.001)
+    assert sum(need.values()) > MEMORY_LIMIT  # 15001 frames
+    assert main(["animate", str(scenario), "--model", "rigid", "--out", str(out), "--frame-step", "0.001"]) == 2
+    err = capsys.readouterr().err
+    for part in ("15001 frames", "--frame-step 0.001 s", "trajectory.duration = 15 s", "limit 4 GiB", "GiB"):
+        assert part in err, part
+    assert list(tmp_path.iterdir()) == [scenario]
+    # the estimate grows with the frames and the models, and an MP4 holds no frame
+    s = load_scenario(scenario)
+    assert animation_bytes(s, 1, 0.002)["frames"] < need["frames"] / 1.9
+    assert animation_bytes(s, 2, 0.001)["shapes"] > need["shapes"]
+    assert animation_bytes(s, 1, 0.001, ".mp4")["frames"] == 0
+
+
+def test_the_frame_count_of_the_estimate_is_that_of_the_animation():
+    from planar3rrr.scenario import paper_case
+    from studies.pictures import frame_count, frame_indices
+
+    for step in (0.001, 0.007, 0.02, 0.5, 1.5):
+        assert frame_count(paper_case(), step) == len(frame_indices(paper_case(), step))
+
+
+# --- 13: animate refuses a read-only --out before simulating; SIGTERM leaves no temporary file ----
+
+def _read_only_folders(tmp_path):
+    """A folder of mode 0555 (not for root, who writes in it anyway) and /sys, a read-only file
+    system in most containers and hosts (if it is one here)."""
+    import os
+    import tempfile
+
+    folders = []
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o555)
+        folders.append(locked)
+    try:
+        fd, probe = tempfile.mkstemp(dir="/sys")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError:
+        folders.append(Path("/sys"))
+    return folders
+
+
+def test_animate_refuses_a_read_only_out_before_simulating(tmp_path, capsys, monkeypatch):
+    folders = _read_only_folders(tmp_path)
+    if not folders:
+        pytest.skip("no read-only folder here")
+    monkeypatch.setattr(models, "deformed_shapes", lambda *a, **k: pytest.fail("simulated before refusing"))
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.2\n")
+    for folder in folders:
+        assert main(["animate", str(scenario), "--model", "rigid", "--out", str(folder / "robot.gif")]) == 2
+        err = capsys.readouterr().err
+        assert f"--out {folder / 'robot.gif'}: cannot write in {folder}" in err
+
+
+def test_sigterm_while_the_animation_is_written_leaves_no_temporary_file(tmp_path):
+    """The child blocks after its first frame (a file tells the test so): the signal then always
+    arrives while the temporary file exists, whatever the machine's speed."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.2\n")
+    ready = tmp_path / "ready"
+    script = textwrap.dedent(f"""
+        import sys, threading
+        import studies.pictures as pictures
+        from studies.cli import main
+        add = pictures.FrameSink.add
+        def blocking_add(self, rgba):
+            add(self, rgba)
+            open({str(ready)!r}, "w").close()
+            threading.Event().wait()  # until the signal
+        pictures.FrameSink.add = blocking_add
+        sys.exit(main(["animate", {str(scenario)!r}, "--model", "rigid", "--out", {str(tmp_path / 'out' / 'robot.gif')!r}]))
+        """)
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, stderr=subprocess.PIPE)
+    try:
+        while not ready.exists():
+            assert proc.poll() is None, proc.stderr.read().decode()
+            time.sleep(0.01)  # polling for the event, not timing it
+        assert [p.name for p in (tmp_path / "out").iterdir()][0].startswith(".robot.")  # the temporary file
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait() == 128 + signal.SIGTERM
+    finally:
+        proc.kill()
+        proc.wait()
+    assert list((tmp_path / "out").iterdir()) == []
