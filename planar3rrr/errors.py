@@ -22,3 +22,14 @@ class SolverError(RuntimeError):
 
     def __reduce__(self):  # keeps time_reached across process boundaries (pool and Dask workers)
         return type(self), (str(self), self.time_reached)
+
+
+def compared(value: float, limit: float, digits: int = 3) -> tuple[str, str]:
+    """`value` and `limit` written with the fewest significant digits (at least `digits`) that keep
+    their order visible: 0.04999 against 0.05 reads "0.04999" and "0.05", never "0.05 < 0.05"."""
+    value, limit = float(value), float(limit)
+    for p in range(digits, 18):
+        a, b = f"{value:.{p}g}", f"{limit:.{p}g}"
+        if (float(a) < float(b)) == (value < limit) and (float(a) > float(b)) == (value > limit):
+            return a, f"{limit:g}" if float(f"{limit:g}") == limit else b
+    return repr(value), repr(limit)

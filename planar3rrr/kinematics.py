@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from planar3rrr.errors import compared
 from planar3rrr.scenario import Robot, Scenario, ScenarioError
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
@@ -294,9 +295,11 @@ def check_trajectory(scenario: Scenario) -> None:
             f"({vertex[k, i, 0]:.4f}, {vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
     if (serial[k] < SERIAL_TOLERANCE).any():
         i = int(np.argmin(serial[k]))
+        value, limit = compared(serial[k, i], SERIAL_TOLERANCE)
         raise ScenarioError(
             f"trajectory too close to a serial singularity at {when}: links of chain {i + 1} "
-            f"nearly aligned (|sin(beta - theta)| = {serial[k, i]:.3g} < {SERIAL_TOLERANCE})")
+            f"nearly aligned (|sin(beta - theta)| = {value} < {limit})")
+    value, limit = compared(inv_cond[k], PARALLEL_TOLERANCE)
     raise ScenarioError(
         f"trajectory too close to a parallel singularity at {when}: inverse condition number of "
-        f"the platform Jacobian {inv_cond[k]:.3g} < {PARALLEL_TOLERANCE}")
+        f"the platform Jacobian {value} < {limit}")

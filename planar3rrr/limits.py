@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planar3rrr.errors import SolverError
+from planar3rrr.errors import SolverError, compared
 from planar3rrr.scenario import Scenario, ScenarioError
 
 GIB = 2.0**30
@@ -152,7 +152,8 @@ def check_range(scenario: Scenario, t: np.ndarray, errors: np.ndarray, others: n
     t = float(t[k])
     if not finite[k]:
         raise SolverError(f"{model}: non-finite result at t = {t:.6g} s (model failure)", time_reached=t)
+    shown, limit = compared(moved[k], bound)
     raise SolverError(
         f"{model}: left the physically meaningful range at t = {t:.6g} s: a platform joint moved "
-        f"{moved[k]:.3g} m from its nominal position, more than {ELASTIC_FRACTION:g} of the shorter "
-        f"link length ({bound:.3g} m)", time_reached=t)
+        f"{shown} m from its nominal position, more than {ELASTIC_FRACTION:g} of the shorter "
+        f"link length ({limit} m)", time_reached=t)

@@ -12,6 +12,7 @@ that every bad input is refused before a simulation starts.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -375,8 +376,11 @@ def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dic
 def _convert(where: str, key: Key, value: Any) -> Any:
     """Type-check one value (TOML ints are accepted where floats are expected)."""
 
-    def is_num(x: Any) -> bool:
-        return isinstance(x, (int, float)) and not isinstance(x, bool)
+    def is_num(x: Any) -> bool:  # numpy scalars too (np.float64, np.int64: what a script computes)
+        return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+    def is_int(x: Any) -> bool:
+        return isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_))
 
     def bad(expected: str) -> ScenarioError:
         return ScenarioError(f"'{where}': expected {expected}, got {value!r}")
@@ -386,9 +390,9 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a finite number")
         return float(value)
     if key.kind == "int":
-        if not isinstance(value, int) or isinstance(value, bool):
+        if not is_int(value):
             raise bad("an integer")
-        return value
+        return int(value)
     if key.kind == "bool":
         if not isinstance(value, bool):
             raise bad("true or false")
@@ -402,14 +406,14 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a list of numbers")
         return [float(x) for x in value]
     if key.kind == "ints":
-        if not isinstance(value, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+        if not isinstance(value, list) or not all(is_int(x) for x in value):
             raise bad("a list of integers")
-        return list(value)
+        return [int(x) for x in value]
     if key.kind == "points":
         if not isinstance(value, list) or not all(
             isinstance(p, list) and all(is_num(x) and math.isfinite(x) for x in p) for p in value
         ):
-            raise bad("a list of [x, y] points")
+            raise bad("a list of [X, Y, phi] poses" if where.endswith("waypoints") else "a list of [x, y] points")
         return [[float(x) for x in p] for p in value]
     raise AssertionError(key.kind)
 

@@ -15,11 +15,15 @@ the key, file or instant) and runs the very code the commands run.
 """
 from __future__ import annotations
 
+import numbers
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
+from planar3rrr.errors import InputError
 from planar3rrr.dynamics import simulate_rigid
 from planar3rrr.joint_motion import JointMotion, read_joint_motion
 from planar3rrr.response import Response, read_response
@@ -31,9 +35,45 @@ from studies.runner import DEFAULT_CACHE
 from studies.study import Study, StudyError, load_study, study_from_dict
 
 
-def run(scenario: Scenario, model: str = "ked", joint_motion: JointMotion | str | Path | None = None) -> Response:
-    """Run a scenario on the named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a
-    `JointMotion` or the path of a joint-motion CSV (t, theta1, theta2, theta3)."""
+def _scenario(scenario: Scenario | Mapping | str | Path) -> Scenario:
+    """A `Scenario` from a scenario, a mapping written like a scenario file, or a TOML file's path."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, Mapping):
+        return scenario_from_dict(dict(scenario))
+    if isinstance(scenario, (str, Path)):
+        return load_scenario(scenario)
+    raise TypeError(f"scenario: expected a Scenario, a mapping like a scenario file or the path of a TOML file, "
+                    f"got {type(scenario).__name__}")
+
+
+def _same_grid(scenario: Scenario, **responses: Response) -> None:
+    """Refuse (InputError) responses that are not sampled at the scenario's output instants (a
+    response of another scenario, or of another output step or duration)."""
+    t = scenario.output_times()
+    for name, response in responses.items():
+        if not isinstance(response, Response):
+            raise TypeError(f"{name}: expected a Response, got {type(response).__name__}")
+        rt = np.asarray(response.t, dtype=float)
+        if rt.shape != t.shape or not np.allclose(rt, t, rtol=0.0, atol=1e-9 * max(1.0, float(t[-1]))):
+            span = f"over t = {rt[0]:g} .. {rt[-1]:g} s" if rt.size else "(none)"
+            raise InputError(
+                f"{name}: sampled at {rt.size} instants {span}, not at the "
+                f"scenario's {len(t)} output instants over 0 .. {t[-1]:g} s (a response of another scenario?)")
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)) or value < 1:
+        raise InputError(f"{name} = {value!r}: must be a positive integer")
+    return int(value)
+
+
+def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
+        joint_motion: JointMotion | str | Path | None = None) -> Response:
+    """Run a scenario (a `Scenario`, a mapping like a scenario file, or a TOML file's path) on the
+    named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a `JointMotion` or the path
+    of a joint-motion CSV (t, theta1, theta2, theta3)."""
+    scenario = _scenario(scenario)
     if isinstance(joint_motion, (str, Path)):
         joint_motion = read_joint_motion(joint_motion)
     if joint_motion is not None:
@@ -46,10 +86,13 @@ def model_names() -> list[str]:
     return list(MODELS)
 
 
-def compare(model: Response, reference: Response, scenario: Scenario) -> dict[str, float]:
+def compare(model: Response, reference: Response, scenario: Scenario | Mapping | str | Path) -> dict[str, float]:
     """Discrepancies of `model` against `reference` on the same scenario: peak_<c> and l2_<c> of
     dx, dy, dphi and the oscillating moments tau_i - tau_rigid_i (fractions, not per cent), and
-    peak_residual_<c> after the stops when the trajectory has any."""
+    peak_residual_<c> after the stops when the trajectory has any. Both responses must be sampled at
+    the scenario's output instants (InputError otherwise)."""
+    scenario = _scenario(scenario)
+    _same_grid(scenario, model=model, reference=reference)
     rigid = simulate_rigid(scenario)
     out = discrepancies(model, reference, rigid)
     windows = rest_windows(scenario.trajectory)
@@ -57,9 +100,11 @@ def compare(model: Response, reference: Response, scenario: Scenario) -> dict[st
     return out
 
 
-def summary(response: Response, scenario: Scenario) -> dict[str, float]:
+def summary(response: Response, scenario: Scenario | Mapping | str | Path) -> dict[str, float]:
     """max_<c> of every channel (the moments' oscillating part) and the residual vibration after
     the stops (residual_<c>), as in a study's cases.csv."""
+    scenario = _scenario(scenario)
+    _same_grid(scenario, response=response)
     return {**amplitudes(response, simulate_rigid(scenario)),
             **residual_vibration(response, rest_windows(scenario.trajectory))}
 
@@ -74,17 +119,21 @@ def nominal(scenario: Scenario, t=None) -> pd.DataFrame:
     return pd.DataFrame(columns)
 
 
-def run_study(study: Study | dict | str | Path, out: str | Path = "results", jobs: int = 2,
+def run_study(study: Study | Mapping | str | Path, out: str | Path = "results", jobs: int = 2,
               cache: str | Path = DEFAULT_CACHE, progress: bool = False) -> pd.DataFrame:
     """Run a study (a file, a mapping as in a study file, or a `Study`) like `flex3rrr sweep`:
     writes `out/<name>/` and returns its case table (cases.csv) as a DataFrame (empty for the
     inverse study, whose files are described in `studies.inverse`)."""
     from studies.sweep import sweep
 
-    if isinstance(study, dict):
-        study = study_from_dict(study)
-    elif not isinstance(study, Study):
+    jobs = _positive_int("jobs", jobs)
+    if isinstance(study, Mapping):
+        study = study_from_dict(dict(study))
+    elif isinstance(study, (str, Path)):
         study = load_study(study)
+    elif not isinstance(study, Study):
+        raise TypeError(f"study: expected a Study, a mapping like a study file or the path of a TOML file, "
+                        f"got {type(study).__name__}")
     sweep(study, Path(out), jobs=jobs, cache=Path(cache), progress=progress)
     cases = Path(out) / study.name / "cases.csv"
     return pd.read_csv(cases) if cases.exists() else pd.DataFrame()

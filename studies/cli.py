@@ -6,7 +6,9 @@
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
 non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
-error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 130 interrupted.
+error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 4 a `sweep` none of
+whose cases ran (every one failed or was invalid), 130 interrupted (143 for SIGTERM while `animate`
+writes its file).
 """
 from __future__ import annotations
 
@@ -23,6 +25,9 @@ from planar3rrr.joint_motion import read_joint_motion
 from planar3rrr.scenario import load_scenario
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies.runner import DEFAULT_CACHE
+
+
+NOTHING_RAN = 4  # exit code of a sweep none of whose cases ran
 
 
 class OptionError(InputError):
@@ -81,6 +86,10 @@ def _sweep(args: argparse.Namespace) -> int:
                     progress=not args.quiet)
     failed = sum(r.status != "ok" for r in records)
     print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
+    if records and failed == len(records):
+        print(f"error: no case of {args.study} ran (every one failed or was invalid: the reasons are in the "
+              "study's cases.csv)", file=sys.stderr)
+        return NOTHING_RAN
     return 0
 
 
@@ -92,10 +101,18 @@ def _frequencies(args: argparse.Namespace) -> int:
     _locked_time(scenario, args.time)
     check_input(args.model, scenario)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
+    _all_modes(args, len(frequencies))
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
         print(f"{k:3d}  {f:12.4f}")
     return 0
+
+
+def _all_modes(args: argparse.Namespace, found: int) -> None:
+    """Refuse (OptionError) a --count above the number of modes the model has."""
+    if found < args.count:
+        raise OptionError(f"--count {args.count}: the {args.model} model has only {found} mode(s) with the motors "
+                          f"locked at t = {args.time:g} s; ask for at most {found}")
 
 
 def _animate(args: argparse.Namespace) -> int:
@@ -208,8 +225,13 @@ def _modes(args: argparse.Namespace) -> int:
     check_input(args.model, scenario)
     out = out_folder(args.out)
     modes = mode_shapes(args.model, scenario, args.time, args.count)
+    _all_modes(args, len(modes.frequencies))  # before anything is written
     write_table(out / "modes.csv", frequency_table(modes.frequencies))
     figures = mode_figures({args.model: modes}, out)
+    for old in out.glob("mode_*.png"):  # the figures of an earlier, larger --count are not of this run
+        k = old.stem.removeprefix("mode_")
+        if k.isdigit() and k.isascii() and old.name == f"mode_{int(k)}.png" and int(k) > len(figures):
+            old.unlink()
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
         print(f"{k:3d}  {f:12.4f}  {out / name}")
@@ -344,7 +366,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 130 interrupted."""
+    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 4 a sweep none
+    of whose cases ran, 130 interrupted."""
+    for stream in (sys.stdout, sys.stderr):  # a path the terminal cannot encode is escaped, not an error
+        try:
+            stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError, OSError):
+            pass
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
@@ -352,8 +380,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print("interrupted: nothing of the unfinished work was kept; a rerun resumes from the cache",
-              file=sys.stderr)
+        cached = args.command in ("sweep", "reproduce", "sweep-all")  # the commands with a case cache
+        print("interrupted: nothing of the unfinished work was kept"
+              + ("; a rerun resumes from the cache" if cached else ""), file=sys.stderr)
         return 130
     except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)

@@ -156,10 +156,25 @@ def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
 LONG_PARAMETERS = {"trajectory.waypoints", "trajectory.file"}
 
 
+def history_names(labels: list[str]) -> list[str]:
+    """The figure file of each case label: errors_<label>.png with every character that is not a
+    letter or digit written '_'; labels that would share a file (also on a case-insensitive file
+    system: "h-3", "h_3", "H 3") each get the first 8 hex digits of their label's SHA-256 added."""
+    import hashlib
+
+    plain = ["errors_" + "".join(ch if ch.isalnum() else "_" for ch in label) for label in labels]
+    counts: dict[str, int] = {}
+    for name in plain:
+        counts[name.casefold()] = counts.get(name.casefold(), 0) + 1
+    return [f"{name}_{hashlib.sha256(label.encode()).hexdigest()[:8]}.png" if counts[name.casefold()] > 1
+            else f"{name}.png" for name, label in zip(plain, labels)]
+
+
 def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
     """Per case: the platform errors against time of every model, the rest windows shaded."""
     plt = pyplot()
     files = []
+    names = history_names([case.label for case in study.cases])
     for i, case in enumerate(study.cases):
         done = {r.model: r.response() for r in records if r.case == i and r.status == "ok"}
         if not done:
@@ -176,7 +191,7 @@ def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"{case.label}: platform errors (shaded: at rest after a stop)")
         axes[-1].set_xlabel("t [s]")
-        name = "errors_" + "".join(ch if ch.isalnum() else "_" for ch in case.label) + ".png"
+        name = names[i]
         save_figure(fig, out / name)
         files.append(name)
     return files

@@ -374,3 +374,210 @@ def test_sigterm_while_the_animation_is_written_leaves_no_temporary_file(tmp_pat
         proc.kill()
         proc.wait()
     assert list((tmp_path / "out").iterdir()) == []
+
+
+@pytest.mark.parametrize("which, text", [("serial", "|sin(beta - theta)| = 0.049995 < 0.05"),
+                                         ("parallel", "Jacobian 0.019999 < 0.02")])
+def test_singularity_messages_never_show_equal_numbers_as_smaller(monkeypatch, which, text):
+    from planar3rrr import kinematics
+    from planar3rrr.scenario import ScenarioError, paper_case
+
+    real = kinematics.singularity_margins
+
+    def near(robot, pose):  # every pose just inside the tolerance
+        cos_g, serial, inv_cond, vertex = real(robot, pose)
+        if which == "serial":
+            serial = np.full_like(serial, 0.9999 * kinematics.SERIAL_TOLERANCE)
+        else:
+            inv_cond = np.full_like(inv_cond, 0.99995 * kinematics.PARALLEL_TOLERANCE)
+        return cos_g, serial, inv_cond, vertex
+
+    monkeypatch.setattr(kinematics, "singularity_margins", near)
+    with pytest.raises(ScenarioError) as err:
+        kinematics.check_trajectory(paper_case())
+    assert text in str(err.value)
+
+
+def test_compared_keeps_the_order_visible():
+    from planar3rrr.errors import compared
+
+    assert compared(0.0499999, 0.05) == ("0.0499999", "0.05")
+    assert compared(0.0502, 0.05) == ("0.0502", "0.05")
+    assert compared(0.01, 0.02) == ("0.01", "0.02")
+    for value in (0.049999999999, 0.0500000001, 1.23456789e-7):
+        a, b = compared(value, 0.05)
+        assert (float(a) < float(b)) == (value < 0.05) and (float(a) > float(b)) == (value > 0.05)
+
+
+def test_waypoints_of_the_wrong_type_are_named_as_poses():
+    from planar3rrr.scenario import ScenarioError, scenario_from_dict
+
+    with pytest.raises(ScenarioError, match=r"trajectory.waypoints.*\[X, Y, phi\] poses"):
+        scenario_from_dict({"trajectory": {"kind": "point_to_point", "waypoints": [[0, "a", 0], [0, 0.15, 0]],
+                                           "segment_times": [0.5]}})
+    with pytest.raises(ScenarioError, match=r"robot.base_joints.*\[x, y\] points"):
+        scenario_from_dict({"robot": {"base_joints": [[0, "a"], [0.15, 0.1], [0.2, 0.0]]}})
+
+
+@pytest.mark.parametrize("command, cached", [("run", False), ("sweep", True)])
+def test_the_interrupt_message_mentions_a_cache_only_for_commands_with_one(tmp_path, capsys, monkeypatch,
+                                                                           command, cached):
+    import studies.cli as cli
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(models, "run_model", interrupted)
+    monkeypatch.setattr(cli, "run_model", interrupted)
+    import studies.sweep
+
+    monkeypatch.setattr(studies.sweep, "sweep", interrupted)
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.2\n")
+    study = write(tmp_path / "tiny.toml", RIGID_STUDY)
+    args = {"run": ["run", str(scenario), "--model", "rigid", "--out", str(tmp_path / "o")],
+            "sweep": ["sweep", str(study), "--out", str(tmp_path / "o"), "--cache", str(tmp_path / "c")]}[command]
+    assert main(args) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and ("resumes from the cache" in err) == cached
+
+
+# --- 13: modes -------------------------------------------------------------------------------
+
+def test_modes_removes_the_figures_of_an_earlier_larger_count_and_refuses_too_many(tmp_path, capsys):
+    scenario = write(tmp_path / "empty.toml", "")
+    out = tmp_path / "modes"
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "3", "--out", str(out)]) == 0
+    (out / "mode_notes.png").write_text("mine")  # not a mode figure: kept
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "1", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_notes.png", "modes.csv"]
+    capsys.readouterr()
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "100000", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--count 100000: the ked model has only" in err
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before  # nothing written
+    assert main(["frequencies", str(scenario), "--model", "ked", "--count", "100000"]) == 2
+    assert "--count 100000: the ked model has only" in capsys.readouterr().err
+
+
+# --- 13: history figure names ----------------------------------------------------------------
+
+def test_history_figures_of_labels_that_sanitise_alike_do_not_collide(tmp_path):
+    from studies.report import history_names
+    from studies.study import load_study
+    from studies.sweep import sweep
+
+    names = history_names(["h-3", "h_3", "H 3", "base"])
+    assert len({n.casefold() for n in names}) == 4 and names[3] == "errors_base.png"
+    study = write(tmp_path / "h.toml", """\
+        name = "h"
+        models = ["rigid"]
+        options = { histories = true }
+        [base]
+        trajectory = { duration = 0.2 }
+        [[sweep.case]]
+        label = "h-3"
+        values = { "trajectory.frequency" = 1.0 }
+        [[sweep.case]]
+        label = "h_3"
+        values = { "trajectory.frequency" = 2.0 }
+        """)
+    sweep(load_study(study), tmp_path / "out", jobs=1, cache=tmp_path / "cache", progress=False)
+    pngs = sorted(p.name for p in (tmp_path / "out" / "h").glob("errors_*.png"))
+    assert len(pngs) == 2
+    summary = (tmp_path / "out" / "h" / "summary.md").read_text()
+    assert all(f"]({p})" in summary for p in pngs)
+
+
+# --- 13: the Python API -------------------------------------------------------------------------
+
+def test_api_run_takes_a_scenario_a_mapping_or_a_path(tmp_path):
+    import studies as fx
+    from planar3rrr.scenario import scenario_from_dict
+
+    values = {"trajectory": {"duration": 0.2}}
+    by_scenario = fx.run(scenario_from_dict(values), "rigid")
+    f = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.2\n")
+    for given in (values, str(f), f):
+        response = fx.run(given, "rigid")
+        assert np.array_equal(response.t, by_scenario.t) and np.array_equal(response.tau, by_scenario.tau)
+    with pytest.raises(TypeError, match="scenario: expected a Scenario, a mapping"):
+        fx.run(42, "rigid")
+    with pytest.raises(fx.ScenarioError, match="unknown"):
+        fx.run({"trajectry": {}}, "rigid")
+
+
+def test_api_compare_refuses_responses_of_another_scenario():
+    import studies as fx
+    from planar3rrr.errors import InputError
+    from planar3rrr.scenario import scenario_from_dict
+
+    short = scenario_from_dict({"trajectory": {"duration": 0.2}})
+    longer = scenario_from_dict({"trajectory": {"duration": 0.3}})
+    a, b = fx.run(short, "rigid"), fx.run(short, "rigid")
+    assert "l2_dx" in fx.compare(a, b, short)  # the same scenario: compared
+    with pytest.raises(InputError, match=r"model: sampled at 201 instants .* not at the scenario's 301"):
+        fx.compare(a, b, longer)
+    with pytest.raises(InputError, match="response: sampled at 201"):
+        fx.summary(a, longer)
+    other_grid = scenario_from_dict({"trajectory": {"duration": 0.2}, "discretization": {"output_step": 0.002}})
+    with pytest.raises(InputError, match="not at the scenario's 101"):
+        fx.compare(a, b, other_grid)
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
+def test_api_run_study_refuses_a_bad_jobs_count(tmp_path, jobs):
+    import studies as fx
+    from planar3rrr.errors import InputError
+
+    with pytest.raises(InputError, match="jobs = "):
+        fx.run_study({"name": "x", "models": ["rigid"]}, out=tmp_path / "o", jobs=jobs, cache=tmp_path / "c")
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(TypeError, match="study: expected a Study"):
+        fx.run_study(42, out=tmp_path / "o", cache=tmp_path / "c")
+
+
+def test_numpy_integers_are_integers_for_integer_keys():
+    from planar3rrr.scenario import ScenarioError, paper_case
+
+    s = paper_case().with_values({"discretization.elements_per_link": np.int64(3),
+                                  "robot.elbow_branches": [np.int64(1), np.int32(-1), 1],
+                                  "links.width": np.float32(0.004), "links.height": np.int64(1) * 0.004})
+    assert s.discretization.elements_per_link == 3 and type(s.discretization.elements_per_link) is int
+    assert s.robot.elbow_branches == (1, -1, 1) and all(type(b) is int for b in s.robot.elbow_branches)
+    with pytest.raises(ScenarioError, match="an integer"):
+        paper_case().with_values({"discretization.elements_per_link": np.bool_(True)})
+    with pytest.raises(ScenarioError, match="an integer"):
+        paper_case().with_values({"discretization.elements_per_link": np.float64(3.0)})
+
+
+# --- 13: exit codes -------------------------------------------------------------------------------
+
+def test_a_path_stdout_cannot_encode_is_escaped_not_an_error(tmp_path, monkeypatch):
+    import io
+    import sys
+
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.2\n")
+    stdout = io.TextIOWrapper(io.BytesIO(), encoding="ascii")
+    monkeypatch.setattr(sys, "stdout", stdout)
+    out = tmp_path / "r\u00e9sultats"
+    assert main(["run", str(scenario), "--model", "rigid", "--out", str(out)]) == 0
+    stdout.flush()
+    assert (out / "response.csv").exists()
+    assert "r\\xe9sultats" in stdout.buffer.getvalue().decode("ascii")
+
+
+def test_a_sweep_none_of_whose_cases_ran_exits_4(tmp_path, capsys):
+    from studies.cli import NOTHING_RAN
+
+    assert NOTHING_RAN == 4
+    bad = write(tmp_path / "bad.toml", RIGID_STUDY.replace('[1.0]', '[1.0, 2.0]').replace(
+        "duration = 0.2", "duration = 0.2, start = [5.0, 5.0]"))  # out of reach: every case invalid
+    args = ["--cache", str(tmp_path / "c"), "--jobs", "1", "--quiet"]
+    assert main(["sweep", str(bad), "--out", str(tmp_path / "o"), *args]) == 4
+    err = capsys.readouterr().err
+    assert "no case of" in err and str(bad) in err
+    good = write(tmp_path / "good.toml", RIGID_STUDY)
+    assert main(["sweep", str(good), "--out", str(tmp_path / "o"), *args]) == 0
+    readme = (ROOT / "README.md").read_text()
+    assert "4 a `sweep` none of whose cases ran" in readme
