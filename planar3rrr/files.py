@@ -53,8 +53,8 @@ def read_input(path: str | Path, what: str, max_bytes: int, error: type[Exceptio
                     stat.S_ISSOCK(info.st_mode) else "not a regular file")
             raise error(f"{what} {path}: is {kind}, not a regular file; give a file")
         if info.st_size > max_bytes:
-            raise error(f"{what} {path}: is {_size(info.st_size)}, more than the {_size(max_bytes)} "
-                        f"a {what} may have")
+            raise error(f"{what} {path}: is {info.st_size} bytes, more than the {max_bytes} bytes "
+                        f"({_size(max_bytes)}) allowed")
         with os.fdopen(os.dup(fd), "rb") as f:
             data = f.read(max_bytes + 1)
     except OSError as err:
@@ -62,7 +62,8 @@ def read_input(path: str | Path, what: str, max_bytes: int, error: type[Exceptio
     finally:
         os.close(fd)
     if len(data) > max_bytes:
-        raise error(f"{what} {path}: more than the {_size(max_bytes)} a {what} may have (it grew while read)")
+        raise error(f"{what} {path}: more than the {max_bytes} bytes ({_size(max_bytes)}) allowed (it grew "
+                    "while it was read)")
     return data
 
 
@@ -73,7 +74,7 @@ def read_table_bytes(path: str | Path, what: str, error: type[Exception]) -> byt
     breaks = max(data.count(b"\n"), data.count(b"\r"))  # lines end in LF, CRLF or CR alone
     rows = breaks + (0 if data.endswith((b"\n", b"\r")) or not data else 1) - 1  # without the header
     if rows > MAX_TABLE_ROWS:
-        raise error(f"{path}: {rows} rows, more than the {MAX_TABLE_ROWS} a {what} may have (parsing takes "
+        raise error(f"{what} {path}: {rows} rows, more than the {MAX_TABLE_ROWS} allowed (parsing takes "
                     f"about {TABLE_ROW_BYTES} bytes a row: {rows * TABLE_ROW_BYTES / 2**30:.2g} GiB); sample it "
                     "more coarsely")
     return data

@@ -196,7 +196,7 @@ def test_an_oversized_scenario_file_is_refused_before_it_is_parsed(tmp_path, cap
     big.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
     assert main(["run", str(big), "--model", "rigid", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
-    assert str(big) in err and "MiB" in err
+    assert f"scenario file {big}: is {MAX_TOML_BYTES + 3} bytes, more than the {MAX_TOML_BYTES} bytes (1 MiB)" in err
 
 
 def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path, capsys, monkeypatch):
@@ -231,7 +231,7 @@ def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path,
     big = tmp_path / "big.csv"
     with open(big, "wb") as f:
         f.truncate(files.MAX_TABLE_BYTES + 1)  # sparse: no disk used
-    with pytest.raises(ScenarioError, match="big.csv: is 32 MiB, more than the 32 MiB"):
+    with pytest.raises(ScenarioError, match=rf"big.csv: is {files.MAX_TABLE_BYTES + 1} bytes, more than the {files.MAX_TABLE_BYTES} bytes \(32 MiB\)"):
         read_pose_table(big)
     assert not parsed
 
