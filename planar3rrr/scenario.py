@@ -12,6 +12,7 @@ that every bad input is refused before a simulation starts.
 from __future__ import annotations
 
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -377,8 +378,11 @@ def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dic
 def _convert(where: str, key: Key, value: Any) -> Any:
     """Type-check one value (TOML ints are accepted where floats are expected)."""
 
-    def is_num(x: Any) -> bool:
-        return isinstance(x, (int, float)) and not isinstance(x, bool)
+    def is_num(x: Any) -> bool:  # numpy scalars too (np.float64, np.int64: what a script computes)
+        return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+    def is_int(x: Any) -> bool:
+        return isinstance(x, numbers.Integral) and not isinstance(x, (bool, np.bool_))
 
     def finite(x: Any) -> bool:
         """A float-representable finite number (a 400-digit TOML integer overflows a float)."""
@@ -397,9 +401,9 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a finite number")
         return float(value)
     if key.kind == "int":
-        if not isinstance(value, int) or isinstance(value, bool):
+        if not is_int(value):
             raise bad("an integer")
-        return value
+        return int(value)
     if key.kind == "bool":
         if not isinstance(value, bool):
             raise bad("true or false")
@@ -413,14 +417,14 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a list of numbers")
         return [float(x) for x in value]
     if key.kind == "ints":
-        if not isinstance(value, list) or not all(isinstance(x, int) and not isinstance(x, bool) for x in value):
+        if not isinstance(value, list) or not all(is_int(x) for x in value):
             raise bad("a list of integers")
-        return list(value)
+        return [int(x) for x in value]
     if key.kind == "points":
         if not isinstance(value, list) or not all(
             isinstance(p, list) and all(is_num(x) and finite(x) for x in p) for p in value
         ):
-            raise bad("a list of [x, y] points")
+            raise bad("a list of [X, Y, phi] poses" if where.endswith("waypoints") else "a list of [x, y] points")
         return [[float(x) for x in p] for p in value]
     raise AssertionError(key.kind)
 
@@ -552,18 +556,18 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 
 
 def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
-    """The mapping of a TOML file; a missing or malformed file raises `error` naming it."""
+    """The mapping of a TOML file; a missing, malformed, oversized or non-regular file (a FIFO,
+    a device: `planar3rrr.files.read_input`) raises `error` naming it. A leading UTF-8 byte-order
+    mark is skipped."""
+    from planar3rrr.files import MAX_TOML_BYTES, read_input
+
     path = Path(path)
-    if path.is_dir():
-        raise error(f"{what} file {path}: is a folder, not a file")
+    data = read_input(path, f"{what} file", MAX_TOML_BYTES, error)  # a regular file of bounded size
     try:
-        return tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise error(f"{what} file not found: {path}") from None
+        # a UTF-8 byte-order mark (some editors write one) is not part of the TOML text
+        return tomllib.loads(data.decode("utf-8").removeprefix("\ufeff"))
     except UnicodeDecodeError as err:
         raise error(f"{what} file {path}: not UTF-8 text (byte {err.start}: {err.reason})") from None
-    except OSError as err:
-        raise error(f"{what} file {path}: cannot be read ({err.strerror})") from None
     except tomllib.TOMLDecodeError as err:
         raise error(f"{path}: not valid TOML: {err}") from None
     except RecursionError:  # arrays or inline tables nested thousands deep: no scenario is
