@@ -53,15 +53,22 @@ def sweep_file(folder: Path, model: str, widths: int, frequencies: int) -> Path:
 
 def run_phase(study_path: Path, jobs: int) -> float:
     """Wall time of planning and running a study's tasks (no report), empty cache, fresh process."""
+    return run_phase_and_models(study_path, jobs)[0]
+
+
+def run_phase_and_models(study_path: Path, jobs: int) -> tuple[float, float, int]:
+    """Wall time of the run phase, the summed time inside the models (each task's own measure), and
+    the number of tasks."""
     code = ("import sys, time, tempfile; from pathlib import Path; from studies.study import load_study; "
             "from studies.runner import run_study; s = load_study(Path(sys.argv[1])); "
             "d = tempfile.mkdtemp(); t = time.perf_counter(); "
             "r = run_study(s, Path(d), jobs=int(sys.argv[2]), progress=False); "
             "assert all(x.status == 'ok' for x in r), [x.reason for x in r if x.status != 'ok']; "
-            "print(time.perf_counter() - t)")
+            "print(time.perf_counter() - t, sum(x.seconds for x in r), len(r))")
     out = subprocess.run([PYTHON, "-c", code, str(study_path), str(jobs)], cwd=ROOT, check=True,
                          capture_output=True, text=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    wall_time, models, count = out.stdout.strip().splitlines()[-1].split()
+    return float(wall_time), float(models), int(count)
 
 
 def warm(repeat: int) -> dict[str, float]:
@@ -141,6 +148,9 @@ def main() -> None:
                   f"{s['exudyn-ancf']:.2f} s / {s['ked']:.2f} s = {s['exudyn-ancf'] / s['ked']:.1f}x", ">= 15x"),
                  ("same, the run phase alone (plan and run the cases, no tables or plots)",
                   f"{p['exudyn-ancf']:.2f} s / {p['ked']:.2f} s = {p['exudyn-ancf'] / p['ked']:.1f}x", "")]
+        phase, inside, count = run_phase_and_models(studies["ked"], 1)
+        rows.append(("per-case work outside the model in a sweep (`ked`, 1 worker: plan, validation, cache "
+                     "read and write)", f"{1e3 * (phase - inside) / count:.1f} ms", "a few ms"))
         if not args.quick:
             big = sweep_file(tmp, "ked", 8, 8)
             t1, t2 = run_phase(big, 1), run_phase(big, 2)

@@ -48,12 +48,16 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "q_interior": np.zeros((n_links, r_max), np.int64),
         "M": np.zeros((n_links, r_max, r_max)), "K": np.zeros((n_links, r_max, r_max)),
         "Mt": np.zeros((n_links, r_max, r_max)), "S": np.zeros((n_links, r_max, r_max)),
-        "G": np.zeros((n_links, n_g, r_max, r_max)), "F": np.zeros((n_links, 5, r_max)),
+        "F": np.zeros((n_links, 5, r_max)), "n_elements": n_g - 2,
         "root_row": np.zeros((n_links, r_max)),  # k at the root of an active link from its y
         "length": np.array([lm.reduced.link.length for lm in links], float),
         "element_length": np.array([lm.reduced.link.element_length for lm in links], float),
         "rho_a": float(links[0].reduced.mass_per_length),
+        "G3": np.zeros((n_links, 3, r_max, r_max)),
     }
+    m_tip = model.rigid.robot.lumped_mass
+    for k, lm in enumerate(links):
+        out["G3"][k, :, :lm.reduced.size, :lm.reduced.size] = combined_geometric_stiffness(lm.reduced, m_tip)
     for k, lm in enumerate(links):
         rl, r = lm.reduced, lm.reduced.size
         qb, qe = lm.boundary_columns, lm.interior_columns
@@ -64,10 +68,24 @@ def link_constants(model) -> dict[str, np.ndarray]:
             out["root_row"][k, :r] = model.root_curvature[lm.chain]
         for name in ("M", "K", "Mt", "S"):
             out[name][k, :r, :r] = getattr(rl, name)
-        out["G"][k, :, :r, :r] = rl.geometric
         for j, name in enumerate(("u", "v", "ux", "vx", "th")):
             out["F"][k, j, :r] = rl.loads[name]
     return out
+
+
+def combined_geometric_stiffness(rl, m_tip: float) -> np.ndarray:
+    """(3, R, R): G_F, G_ax, G_w2 with sum_e N_left_e G_e + rho A ax G_a + rho A w^2 G_w
+    = (F_tip . e1) G_F + ax G_ax + w^2 G_w2, for N_left_e = N_tip - rho A [ax (L - x_e) -
+    w^2 (L^2 - x_e^2) / 2] and N_tip = F_tip . e1 - m_tip (ax - w^2 L) (the exact rigid N0 of
+    `robot.axial_forces`), (3, r, r) for the link's reduced size r."""
+    G = rl.geometric                    # (n_e + 2, r, r): the elements, then G_a and G_w
+    n_e, L, rho_a = G.shape[0] - 2, rl.link.length, rl.mass_per_length
+    x = np.arange(n_e) * rl.link.element_length
+    total = G[:n_e].sum(axis=0)
+    return np.stack([total,
+                     -m_tip * total - rho_a * np.einsum("e,eij->ij", L - x, G[:n_e]) + rho_a * G[n_e],
+                     m_tip * L * total + rho_a * np.einsum("e,eij->ij", (L**2 - x**2) / 2, G[:n_e])
+                     + rho_a * G[n_e + 1]])
 
 
 def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
@@ -119,7 +137,7 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray, second_order
     on = np.asarray(second_order if two else np.zeros(4), np.int8)
     X1, X2, good = loop.integrate(
         h, len(motion.t) - 1, c["sizes"], c["q_boundary"], c["q_interior"], c["M"], c["K"], c["Mt"], c["S"],
-        c["G"], c["F"], c["length"], c["element_length"], c["rho_a"], model.rigid.robot.lumped_mass,
+        c["G3"], c["F"], c["n_elements"], c["length"], c["element_length"], c["rho_a"], model.rigid.robot.lumped_mass,
         model.alpha, model.beta, switches, s["angles"], s["origin_acc"], np.asarray(model.gravity, float),
         s["tip_force"], s["arms"], model.platform_mass, s["platform_load"], np.ascontiguousarray(x0, float),
         CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on)

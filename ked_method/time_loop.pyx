@@ -17,7 +17,10 @@ and the platform's diag(m, m, I) z'' = -diag(m, m, I) (P'' - g, phi''). The fram
 step is its angle a and rates w, e and the acceleration of its origin in its own axes
 (ax, ay) = R(a)^T (O'' - g); the rigid motion's axial force at the left node x0 of each element is
     N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2]
-(F_tip: the force on the link at its tip joint, from the rigid inverse dynamics). Newmark
+(F_tip: the force on the link at its tip joint, from the rigid inverse dynamics). N0 is affine in
+(F_tip . e1, ax, w^2), so the geometric stiffness sum_e N_left_e G_e + rho A ax G_a + rho A w^2 G_w
+is (F_tip . e1) G_F + ax G_ax + w^2 G_w2 with three constant matrices (`ked_method.kernel`
+combines them once per model); N0 itself is evaluated per element only for the second pass. Newmark
 (average acceleration): Q* = Q + h Q' + h^2/4 Q'', Q'* = Q' + h/2 Q'', then
     [M_Q + h/2 C_Q + h^2/4 K_Q] Q''_{n+1} = f_Q - C_Q Q'* - K_Q Q*,
     Q_{n+1} = Q* + h^2/4 Q''_{n+1},  Q'_{n+1} = Q'* + h/2 Q''_{n+1}.
@@ -149,12 +152,12 @@ cdef inline void link_frame(const double* angle, const double* origin_acc, const
     fr[AY_] = Rt[2] * gx + Rt[3] * gy
 
 
-cdef inline void axial_force(const double* fr, const double* tip_force, double length, double element_length,
+cdef inline void axial_force(const double* fr, double tip_axial, double length, double element_length,
                              int n_e, double rho_a, double m_tip, double* N_left) noexcept nogil:
-    """N0 at the left node of each element: the tip joint's axial force plus the axial inertia
-    load of the tip mass and of the rod beyond the node."""
+    """N0 at the left node of each element: the tip joint's axial force F_tip . e1 plus the axial
+    inertia load of the tip mass and of the rod beyond the node."""
     cdef double w2 = fr[W_] * fr[W_], ax = fr[AX_]
-    cdef double N_tip = tip_force[0] * cos(fr[A_]) + tip_force[1] * sin(fr[A_]) - m_tip * (ax - w2 * length)
+    cdef double N_tip = tip_axial - m_tip * (ax - w2 * length)
     cdef double x0
     cdef int j
     for j in range(n_e):
@@ -200,34 +203,25 @@ cdef inline void boundary_transformation(bint active, const double* Rt, const do
 # --- the moving-frame link equations ---------------------------------------------------------
 
 cdef inline void link_matrices(int r, int R, const double* M, const double* K, const double* Mt, const double* S,
-                               const double* G, int n_g, const double* fr, const double* N_left, double rho_a,
-                               double alpha, double beta, const char* switches,
-                               double* C_out, double* K_out) noexcept nogil:
-    """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + sum_e N_e G_e + rho A ax G_a
-    + rho A w^2 G_w (the moving-frame terms that `switches` keeps: coriolis, centripetal,
-    tangential, geometric)."""
+                               const double* G3, const double* fr, double tip_axial, double alpha, double beta,
+                               const char* switches, double* C_out, double* K_out) noexcept nogil:
+    """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
+    + w^2 G_w2 (the moving-frame terms that `switches` keeps: coriolis, centripetal, tangential,
+    geometric; G3 = G_F, G_ax, G_w2)."""
     cdef double w = fr[W_], e = fr[E_], ax = fr[AX_]
     cdef double cw = 2.0 * w if switches[0] else 0.0
     cdef double cc = -w * w if switches[1] else 0.0
     cdef double ct = e if switches[2] else 0.0
-    cdef double c
-    cdef int i, j, g, ij
+    cdef double gF = tip_axial, ga = ax, gw = w * w
+    cdef int i, j, ij, RR = R * R
+    if not switches[3]:
+        gF, ga, gw = 0.0, 0.0, 0.0
     for i in range(r):
         for j in range(r):
             ij = i * R + j
             C_out[ij] = beta * K[ij] + alpha * M[ij] + cw * S[ij]
-            K_out[ij] = K[ij] + cc * Mt[ij] + ct * S[ij]
-    if switches[3]:
-        for g in range(n_g):
-            if g < n_g - 2:
-                c = N_left[g]
-            elif g == n_g - 2:
-                c = rho_a * ax
-            else:
-                c = rho_a * w * w
-            for i in range(r):
-                for j in range(r):
-                    K_out[i * R + j] += c * G[g * R * R + i * R + j]
+            K_out[ij] = (K[ij] + cc * Mt[ij] + ct * S[ij]
+                         + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
 
 
 cdef inline void inertia_load(int r, int R, const double* F, const double* fr, double* f_out) noexcept nogil:
@@ -432,7 +426,7 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
 def integrate(double h, int n_steps,
               const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
               const double[:, :, ::1] M, const double[:, :, ::1] K, const double[:, :, ::1] Mt,
-              const double[:, :, ::1] S, const double[:, :, :, ::1] G, const double[:, :, ::1] F,
+              const double[:, :, ::1] S, const double[:, :, :, ::1] G3, const double[:, :, ::1] F, int n_e,
               const double[::1] length, const double[::1] element_length, double rho_a, double m_tip,
               double alpha, double beta, const char[::1] switches,
               const double[:, :, ::1] angles, const double[:, :, ::1] origin_acc, const double[::1] gravity,
@@ -446,8 +440,9 @@ def integrate(double h, int n_steps,
 
     Per link k (L = 6: chain i's active link 2i, passive 2i+1): sizes[k] = (r, n_b, c_b) (reduced
     size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
-    q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), G
-    (L, n_e + 2, R, R), loads F (L, 5, R), length and element length (L,), rho A, the tip mass.
+    q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), the
+    geometric stiffness combined G3 (L, 3, R, R), loads F (L, 5, R), the elements per link n_e,
+    length and element length (L,), rho A, the tip mass.
     The rigid motion, per step and link: angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2)
     (global, gravity not subtracted), tip_force (n, L, 2) (global, on the link at its tip joint),
     arms (n, L, 6) = (C_j - P, its rate, its acceleration) (passive links); the platform's mass
@@ -460,8 +455,6 @@ def integrate(double h, int n_steps,
     cdef int N = x0.shape[1]
     cdef int L = sizes.shape[0]
     cdef int R = M.shape[1]
-    cdef int n_g = G.shape[1]
-    cdef int n_e = n_g - 2
     cdef int n_gp = Du.shape[1]
     cdef int RB = R + 5
     X_arr = np.zeros((3, n_steps + 1, N))
@@ -469,7 +462,7 @@ def integrate(double h, int n_steps,
     cdef double[:, :, ::1] X = X_arr
     cdef double[:, :, ::1] X2 = X2_arr
     cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
-    cdef double s, d00, d01, d10, d11, det
+    cdef double s, d00, d01, d10, d11, det, tip_axial
     for c in range(N):
         X[0, 0, c] = x0[0, c]
         X[1, 0, c] = x0[1, c]
@@ -494,6 +487,8 @@ def integrate(double h, int n_steps,
     cdef double* Sk = &Sk_v[0, 0]
     cdef double* fk = &fk_v[0]
     cdef double* E = &E_v[0, 0]
+    cdef double Ta[20]
+    cdef double Tc[20]
     cdef double* y = &vec_v[0, 0]
     cdef double* yd = &vec_v[1, 0]
     cdef double* ydd = &vec_v[2, 0]
@@ -531,11 +526,12 @@ def integrate(double h, int n_steps,
                 Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
                 Rt, fr, Nl = &Rt_v[k, 0, 0], &fr_v[k, 0], &Nl_v[k, 0]
                 link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], fr, Rt, Rt + 4, Rt + 8)
-                if geometric:
-                    axial_force(fr, &tip_force[i1, k, 0], length[k], element_length[k], n_e, rho_a, m_tip, Nl)
+                tip_axial = tip_force[i1, k, 0] * Rt[0] + tip_force[i1, k, 1] * Rt[1]   # F_tip . e1
+                if geometric and second_order:
+                    axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a, m_tip, Nl)
                 boundary_transformation(nb == 2, Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
-                link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G[k, 0, 0, 0], n_g, fr, Nl,
-                              rho_a, alpha, beta, sw, Ckk, Kkk)
+                link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
+                              alpha, beta, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
                 for i in range(r):
                     for j in range(r):
@@ -544,14 +540,16 @@ def integrate(double h, int n_steps,
                 link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                 link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
                 project(nb, cb, ne, Tb, res, &rhs_v[k, 0])
-                # E = S_k T_b + M (2 gv T_b' + gq T_b'') + gq C_k T_b'  on the boundary columns
+                # E = S_k T_b + M (2 gv T_b' + gq T_b'') + C_k (gq T_b')  on the boundary columns
+                for m in range(nb):
+                    for j in range(cb):
+                        Ta[m * 5 + j] = 2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j]
+                        Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
                 for i in range(r):
                     for j in range(cb):
                         s = 0.0
                         for m in range(nb):
-                            s += (Sk[i * R + m] * Tb[m * 5 + j]
-                                  + Mk[i * R + m] * (2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j])
-                                  + gq * Ckk[i * R + m] * Tb_d[m * 5 + j])
+                            s += Sk[i * R + m] * Tb[m * 5 + j] + Mk[i * R + m] * Ta[m * 5 + j] + Ckk[i * R + m] * Tc[m * 5 + j]
                         E[i * 5 + j] = s
                 # effective matrix in Q: [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]]
                 Sck = &Sc_v[k, 0, 0]

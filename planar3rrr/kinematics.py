@@ -240,9 +240,26 @@ def singularity_margins(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.
     serial = np.abs(np.sin(beta - theta))
     A = platform_jacobian(robot, pose, beta)
     A[..., 2] /= robot.circumradius
+    return cos_g, serial, inverse_condition(A), vertex
+
+
+def inverse_condition(A: np.ndarray) -> np.ndarray:
+    """s_min / s_max of each 3 x 3 matrix of A (n,3,3) (0 when singular), from the eigenvalues of
+    A^T A in closed form (the trigonometric solution of its characteristic cubic): the check
+    evaluates it at every instant of the finest grid, where a batched SVD costs ten times more.
+    Accurate to about eps cond^2 relative, ample at the tolerance's condition number of 50."""
+    B = np.einsum("nki,nkj->nij", A, A)
+    q = np.trace(B, axis1=1, axis2=2) / 3.0
+    off = B[:, 0, 1] ** 2 + B[:, 0, 2] ** 2 + B[:, 1, 2] ** 2
+    p = np.sqrt(((B[:, 0, 0] - q) ** 2 + (B[:, 1, 1] - q) ** 2 + (B[:, 2, 2] - q) ** 2 + 2.0 * off) / 6.0)
     with np.errstate(divide="ignore", invalid="ignore"):
-        inv_cond = np.nan_to_num(1.0 / np.linalg.cond(A), nan=0.0)
-    return cos_g, serial, inv_cond, vertex
+        C = (B - q[:, None, None] * np.eye(3)) / p[:, None, None]
+        half_det = np.clip(np.linalg.det(C) / 2.0, -1.0, 1.0)
+        angle = np.arccos(half_det) / 3.0
+        largest = q + 2.0 * p * np.cos(angle)
+        smallest = np.maximum(q + 2.0 * p * np.cos(angle + 2.0 * np.pi / 3.0), 0.0)
+        ratio = np.where(p > 1e-12 * q, np.sqrt(smallest / largest), np.where(q > 0.0, 1.0, 0.0))  # p = 0: q I
+    return np.nan_to_num(ratio, nan=0.0)
 
 
 def check_times(scenario: Scenario) -> np.ndarray:

@@ -54,13 +54,15 @@ class Response:
         write_atomic(path, csv_text(COLUMNS, self.columns))
 
 
-def csv_text(header: list[str], values: np.ndarray) -> str:
-    """A table of floats as CSV text, 11 significant digits ("%.10e"), as `write_table` writes it
-    (the same bytes as pandas' to_csv with that format), without loading pandas."""
+def csv_text(header: list[str], values: np.ndarray, integer: list[bool] | None = None) -> str:
+    """A table of finite floats (and integer columns, `integer`) as CSV text, floats with 11
+    significant digits ("%.10e"), as `write_table` writes it (the same bytes as pandas' to_csv with
+    that format), without loading pandas."""
     rows = np.asarray(values, float)
     if not np.all(np.isfinite(rows)):
         raise ValueError("csv_text: values must be finite")
-    line = ",".join(["%.10e"] * rows.shape[1])
+    integer = integer or [False] * rows.shape[1]
+    line = ",".join("%d" if i else "%.10e" for i in integer)
     return ",".join(header) + "\n" + "".join(line % tuple(row) + "\n" for row in rows.tolist())
 
 
@@ -91,8 +93,12 @@ def write_table(path: str | Path, table: "pd.DataFrame | dict") -> None:
     path = Path(path)
     if isinstance(table, dict):
         columns = [np.asarray(v) for v in table.values()]
-        if all(c.dtype == np.float64 and c.ndim == 1 for c in columns) and np.all(np.isfinite(columns)):
-            write_atomic(path, csv_text(list(table), np.column_stack(columns)))  # without pandas: same bytes
+        kinds = [c.dtype.kind for c in columns]
+        if (all(k in "fi" and c.ndim == 1 for k, c in zip(kinds, columns))
+                and all(np.all(np.isfinite(c)) for c in columns)
+                and all(np.all(np.abs(c) < 2**53) for c, k in zip(columns, kinds) if k == "i")):
+            # without pandas, the same bytes
+            write_atomic(path, csv_text(list(table), np.column_stack(columns), [k == "i" for k in kinds]))
             return
     import pandas as pd
 

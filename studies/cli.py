@@ -386,6 +386,9 @@ def main(argv: list[str] | None = None) -> int:
     except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
+    except ImportError as err:  # the compiled KED loop not built, or built from another source: said so
+        print(f"error: {err}", file=sys.stderr)
+        return 1
     except OSError as err:  # a file could not be written (disk full, permissions): named by the OS
         print(f"error: {err}", file=sys.stderr)
         return 2

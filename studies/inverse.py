@@ -123,13 +123,12 @@ def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
     return modified_driving_force_method(scenario, **settings)
 
 
-def history_table(result, wall_time: bool = True) -> "pd.DataFrame":
-    """The method's iterations (with the wall time so far, unless `wall_time` is false: committed
-    study results hold nothing machine-dependent)."""
-    import pandas as pd
-
-    table = pd.DataFrame([asdict(it) for it in result.history]).rename(columns={"number": "iteration"})
-    return table if wall_time else table.drop(columns="wall_time")
+def history_table(result, wall_time: bool = True) -> dict[str, np.ndarray]:
+    """The method's iterations as columns (with the wall time so far, unless `wall_time` is false:
+    committed study results hold nothing machine-dependent)."""
+    rows = [asdict(it) for it in result.history]
+    names = [n for n in rows[0] if wall_time or n != "wall_time"]
+    return {("iteration" if n == "number" else n): np.array([row[n] for row in rows]) for n in names}
 
 
 def summary_of(result, wall_time: bool = True) -> dict[str, Any]:
@@ -254,7 +253,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     if best is not None:
         result, folder, corrected = best
         write_inverse(result, out, wall_time=False)  # the best method's files at the top of the study folder
-        history = history_table(result, wall_time=False)
+        history = pd.DataFrame(history_table(result, wall_time=False))
         md.write(f"## Newton-Krylov with `{result.model}`\n\nStatus **{result.status}** after "
                  f"{len(result.history) - 1} Newton step(s); history (KED-predicted peak errors over the run, "
                  "band_*: within the correction basis):\n\n" + markdown_table(history, list(history.columns)) + "\n\n")

@@ -394,8 +394,17 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
         pool.shutdown()
     bar.close()
     by_key = {r.key: r for r in records}
-    records = [replace(by_key[t.key], case=t.case, label=t.label) for t in everything]
+    records = [still_there(replace(by_key[t.key], case=t.case, label=t.label)) for t in everything]
     return sorted(records, key=lambda r: (r.case, r.model))
+
+
+def still_there(record: Record) -> Record:
+    """The record, or a failure saying so when its cache entry was removed while the sweep ran (the
+    report reads every response from the cache: the sweep goes on without it)."""
+    if record.response_path is None or Path(record.response_path).is_file():
+        return record
+    return replace(record, status="failed", response_path=None,
+                   reason="its cache entry was removed while the sweep ran (not cached: a rerun computes it again)")
 
 
 def run_study(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,

@@ -67,13 +67,20 @@ def test_ending_the_workers_of_an_interrupted_sweep_caches_nothing_whatever_the_
         except KeyboardInterrupt:
             sys.exit(130)
     """)
-    proc = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, env={**os.environ, "RELEASE": str(release)})
-    deadline = time.time() + 120
-    while not list(cache.glob("*/meta.json")) and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    time.sleep(0.2)  # let the second worker enter the waiting case
-    proc.send_signal(signal.SIGINT)
-    assert proc.wait(timeout=60) == 130
+    proc = subprocess.Popen([sys.executable, "-c", script], cwd=ROOT, env={**os.environ, "RELEASE": str(release)},
+                            start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while not list(cache.glob("*/meta.json")) and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.02)
+        time.sleep(0.2)  # let the second worker enter the waiting case
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 130
+    finally:
+        release.touch()   # whatever happened, nothing is left waiting
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        release.unlink()
     assert not list(cache.glob("*/failure.json")), "a task ended by the interrupt was cached as a failure"
     assert len(list(cache.glob("*/meta.json"))) == 1
     # a plain rerun runs what is missing and gives every case
@@ -146,3 +153,37 @@ def test_a_cache_entry_whose_meta_names_another_task_is_recomputed(tmp_path, cap
     assert not again[0].cached and again[0].status == "ok"
     assert "another model or scenario" in capsys.readouterr().err
     assert json.loads(meta_file.read_text())["model"] == "rigid"
+
+
+def test_deleting_the_cache_mid_sweep_records_the_lost_case_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    from studies.report import write_study
+
+    cache = tmp_path / "cache"
+    original = runner.run_task
+    calls = []
+
+    def deleting(task, folder, retry=False):
+        calls.append(task.key)
+        if len(calls) == 2:
+            shutil.rmtree(cache)   # removed by hand while the sweep runs
+        return original(task, folder, retry)
+
+    monkeypatch.setattr(runner, "run_task", deleting)
+    study = demo("rigid", [0.5, 1.0, 1.5])
+    records = run_study(study, cache, jobs=1, progress=False)
+    assert [r.status for r in records] == ["failed", "ok", "ok"]
+    assert "removed while the sweep ran" in records[0].reason
+    table = write_study(study, records, tmp_path / "out" / "demo")
+    assert list(table.status) == ["failed", "ok", "ok"]
+
+
+def test_a_stale_compiled_loop_is_a_clear_error_not_a_traceback(tmp_path, monkeypatch, capsys):
+    from ked_method import kernel
+    from studies.cli import main
+
+    monkeypatch.setattr(kernel, "source_digest", lambda: "0" * 64)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[trajectory]\nduration = 0.1\n")
+    assert main(["run", str(scenario), "--model", "ked", "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert "out of date" in err and "Traceback" not in err and not (tmp_path / "out" / "response.csv").exists()

@@ -82,3 +82,16 @@ def test_inverse_kinematics_branches(paper, paper_motion):
     assert np.all(side == np.array(r.elbow_branches))
     single = inverse_kinematics(r, m.t[:1], m.pose[:1], m.pose_d[:1], m.pose_dd[:1])
     assert np.allclose(single.theta[0] % (2 * np.pi), m.theta[0] % (2 * np.pi))
+
+
+def test_the_inverse_condition_number_in_closed_form_is_the_svd_one():
+    """The singularity check's s_min / s_max (closed-form eigenvalues of A^T A) against numpy's SVD,
+    on random matrices up to condition number 1e3 and on exact cases."""
+    from planar3rrr.kinematics import inverse_condition
+
+    A = np.random.default_rng(3).normal(size=(5000, 3, 3))
+    svd = 1.0 / np.linalg.cond(A)
+    fine = svd > 1e-3
+    assert np.abs(inverse_condition(A) - svd)[fine].max() < 1e-8 * svd[fine].min()
+    exact = np.array([np.eye(3), np.diag([2.0, 1.0, 0.5]), np.diag([1.0, 1.0, 0.0]), np.zeros((3, 3))])
+    assert np.allclose(inverse_condition(exact), [1.0, 0.25, 0.0, 0.0], atol=1e-12)
