@@ -185,6 +185,8 @@ def test_a_bad_option_exits_2_naming_it_before_anything_runs(tmp_path, capsys, o
     ('methods = ["newton", "secant"]', "options.methods"),
     ('inverse_models = ["exudyn-ancf"]', "options.inverse_models"),
     ("cutoff_ratio = 2.0", "cutoff_ratio"),
+    ("spacing = 0.5", "options: spacing 0.5: too coarse"),  # needs the scenario: checked before anything runs too
+    ("time_step = 3e-4", "options: time_step 0.0003"),
 ])
 def test_a_bad_inverse_study_option_exits_2_before_anything_runs(tmp_path, capsys, options, named):
     study = tmp_path / "inv.toml"
