@@ -92,7 +92,9 @@ def check_memory(scenario: Scenario, need: float, what: str) -> None:
             f"{what} would need about {need / GIB:.3g} GiB (limit {MEMORY_LIMIT / GIB:.3g} GiB): "
             f"trajectory.duration = {tr.duration!r} s, discretization.time_step = {d.time_step!r} s, "
             f"discretization.output_step = {d.output_step!r} s, exudyn.time_step = "
-            f"{scenario.exudyn.time_step!r} s, discretization.elements_per_link = {d.elements_per_link}")
+            f"{scenario.exudyn.time_step!r} s, discretization.elements_per_link = {d.elements_per_link}"
+            + (f", ked.modes_per_link = {scenario.ked.modes_per_link}" if "'ked" in what else "")
+            + (f", exudyn.ge_element_factor = {scenario.exudyn.ge_element_factor}" if "exudyn" in what else ""))
 
 
 # --- range -------------------------------------------------------------------------------------

@@ -395,8 +395,9 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a finite number")
         return float(value)
     if key.kind == "int":
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise bad("an integer")
+        # beyond 2^53 an integer has no exact float, and the size estimates are floats
+        if not isinstance(value, int) or isinstance(value, bool) or abs(value) > 2**53:
+            raise bad("an integer (of magnitude at most 2^53)")
         return value
     if key.kind == "bool":
         if not isinstance(value, bool):

@@ -50,6 +50,9 @@ BAD = [
     # a 400-digit integer for a float key overflowed a float (OverflowError: exit 1)
     ("[links]\nyoungs_modulus = " + "9" * 400 + "\n", "links.youngs_modulus': expected a finite number"),
     ("[trajectory]\nstart = [0.0, " + "9" * 400 + "]\n", "trajectory.start': expected a list of numbers"),
+    # and for integer keys: the size estimates overflowed (exit 1 with ked, exudyn-ancf)
+    ("[discretization]\nelements_per_link = " + "9" * 400 + "\n", "discretization.elements_per_link': expected an integer"),
+    ("[ked]\nmodes_per_link = " + "9" * 30 + "\n", "ked.modes_per_link': expected an integer"),
     # nesting beyond the TOML reader's recursion (RecursionError: exit 1), and just within it
     ("[trajectory]\nstart = " + "[" * 5000 + "]" * 5000 + "\n", "nested too deeply"),
     ("[trajectory]\nstart = " + "[" * 100 + "]" * 100 + "\n", "trajectory.start': expected a list of numbers"),
@@ -162,3 +165,18 @@ def test_at_the_exudyn_bounds_the_flexible_models_still_agree():
     ked = np.max(np.abs(run_model("ked", s).tau[:, 0] - rigid))
     for model in ("exudyn-ancf", "exudyn-ge"):
         assert np.max(np.abs(run_model(model, s).tau[:, 0] - rigid)) == pytest.approx(ked, rel=0.03), model
+
+
+@pytest.mark.parametrize("model, section, key", [("ked2", "ked", "modes_per_link"),
+                                                 ("exudyn-ge", "exudyn", "ge_element_factor"),
+                                                 ("ked", "discretization", "elements_per_link")])
+def test_a_huge_integer_size_is_refused_naming_its_key(tmp_path, capsys, model, section, key):
+    """Issue 20, item 12: a 400-digit integer for a size exited 1 (OverflowError in the memory
+    estimate); 2^53 and below reach the estimate, which names the key that set it."""
+    f = tmp_path / "s.toml"
+    out = tmp_path / "o"
+    for value, named in ((10**400, f"'{section}.{key}': expected an integer"), (2**53, f"{section}.{key} = {2**53}")):
+        f.write_text(f"[{section}]\n{key} = {value}\n")
+        assert main(["run", str(f), "--model", model, "--out", str(out)]) == 2
+        assert named in capsys.readouterr().err
+        assert not out.exists()
