@@ -215,7 +215,7 @@ def test_a_spacing_that_cannot_represent_a_correction_exits_2_before_anything_ru
 @pytest.mark.parametrize("time_step", ["3e-4", "1e-5", "7e-4"])
 def test_a_time_step_the_inverse_would_replace_exits_2_naming_it(tmp_path, capsys, time_step):
     """Issue 20, item 12: --time-step 3e-4 ran at 2e-4, 1e-5 at 1e-4 (the scenario's step), silently."""
-    (tmp_path / "paper.toml").write_text("")
+    (tmp_path / "paper.toml").write_text("[discretization]\ntime_step = 1e-4\n")
     out = tmp_path / "out"
     assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--model", "ked",
                  "--time-step", time_step]) == 2
@@ -228,8 +228,9 @@ def test_a_given_time_step_is_the_one_used(tmp_path):
     from ked_method.inverse import inverse_scenario
     from studies.inverse import check_scenario_options
 
-    check_scenario_options(paper_case(), "newton", {"time_step": 5e-4})
-    assert inverse_scenario(paper_case(), 5e-4).discretization.time_step == pytest.approx(5e-4, rel=1e-12)
+    scenario = paper_case().with_values({"discretization.time_step": 1e-4})  # not the default: it may change
+    check_scenario_options(scenario, "newton", {"time_step": 5e-4})
+    assert inverse_scenario(scenario, 5e-4).discretization.time_step == pytest.approx(5e-4, rel=1e-12)
 
 
 def test_newton_is_converged_only_when_the_models_actual_error_is(tmp_path):
