@@ -167,7 +167,7 @@ option_values = st.one_of(extreme_floats, st.integers(-10**6, 10**6), st.none(),
 def test_generated_inverse_options_are_refused_by_name_or_accepted(method, options):
     """Either an InverseOptionError naming one of the given options, or settings the method takes:
     a positive spacing within the representable range and the very time step asked for."""
-    from ked_method.inverse import inverse_scenario
+    from ked_method.inverse import INVERSE_TIME_STEP, inverse_scenario
     from ked_method.newton_krylov import spacing_limits
     from studies.inverse import InverseOptionError, check_inverse_options, check_scenario_options
 
@@ -182,7 +182,7 @@ def test_generated_inverse_options_are_refused_by_name_or_accepted(method, optio
     if "time_step" in settings:
         assert inverse_scenario(scenario, settings["time_step"]).discretization.time_step == settings["time_step"]
     if method == "newton" and "spacing" in settings:
-        low, high = spacing_limits(scenario, inverse_scenario(scenario, settings.get("time_step", 1e-3))
+        low, high = spacing_limits(scenario, inverse_scenario(scenario, settings.get("time_step", INVERSE_TIME_STEP))
                                    .discretization.time_step)
         assert low <= settings["spacing"] <= high
 
