@@ -401,8 +401,9 @@ def _convert(where: str, key: Key, value: Any) -> Any:
             raise bad("a finite number")
         return float(value)
     if key.kind == "int":
-        if not is_int(value):
-            raise bad("an integer")
+        # beyond 2^53 an integer has no exact float, and the size estimates are floats
+        if not is_int(value) or abs(int(value)) > 2**53:
+            raise bad("an integer (of magnitude at most 2^53)")
         return int(value)
     if key.kind == "bool":
         if not isinstance(value, bool):

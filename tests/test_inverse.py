@@ -185,6 +185,8 @@ def test_a_bad_option_exits_2_naming_it_before_anything_runs(tmp_path, capsys, o
     ('methods = ["newton", "secant"]', "options.methods"),
     ('inverse_models = ["exudyn-ancf"]', "options.inverse_models"),
     ("cutoff_ratio = 2.0", "cutoff_ratio"),
+    ("spacing = 0.5", "options: spacing 0.5: too coarse"),  # needs the scenario: checked before anything runs too
+    ("time_step = 3e-4", "options: time_step 0.0003"),
 ])
 def test_a_bad_inverse_study_option_exits_2_before_anything_runs(tmp_path, capsys, options, named):
     study = tmp_path / "inv.toml"
@@ -213,7 +215,7 @@ def test_a_spacing_that_cannot_represent_a_correction_exits_2_before_anything_ru
 @pytest.mark.parametrize("time_step", ["3e-4", "1e-5", "7e-4"])
 def test_a_time_step_the_inverse_would_replace_exits_2_naming_it(tmp_path, capsys, time_step):
     """Issue 20, item 12: --time-step 3e-4 ran at 2e-4, 1e-5 at 1e-4 (the scenario's step), silently."""
-    (tmp_path / "paper.toml").write_text("")
+    (tmp_path / "paper.toml").write_text("[discretization]\ntime_step = 1e-4\n")
     out = tmp_path / "out"
     assert main(["inverse", str(tmp_path / "paper.toml"), "--out", str(out), "--model", "ked",
                  "--time-step", time_step]) == 2
@@ -226,8 +228,9 @@ def test_a_given_time_step_is_the_one_used(tmp_path):
     from ked_method.inverse import inverse_scenario
     from studies.inverse import check_scenario_options
 
-    check_scenario_options(paper_case(), "newton", {"time_step": 5e-4})
-    assert inverse_scenario(paper_case(), 5e-4).discretization.time_step == pytest.approx(5e-4, rel=1e-12)
+    scenario = paper_case().with_values({"discretization.time_step": 1e-4})  # not the default: it may change
+    check_scenario_options(scenario, "newton", {"time_step": 5e-4})
+    assert inverse_scenario(scenario, 5e-4).discretization.time_step == pytest.approx(5e-4, rel=1e-12)
 
 
 def test_newton_is_converged_only_when_the_models_actual_error_is(tmp_path):
