@@ -117,7 +117,7 @@ def _all_modes(args: argparse.Namespace, found: int) -> None:
 
 def _animate(args: argparse.Namespace) -> int:
     from studies.models import deformed_shapes
-    from studies.pictures import animate, animation_formats, frame_indices
+    from studies.pictures import animate, animation_formats, check_animation, frame_indices
 
     scenario = load_scenario(args.scenario)
     for model in args.model:
@@ -141,75 +141,12 @@ def _animate(args: argparse.Namespace) -> int:
         frame_indices(scenario, args.frame_step)
     except ValueError as err:
         raise OptionError(str(err)) from None
-    _animation_memory(scenario, args, out)
-    _writable_file(out, args.out)
+    check_animation(scenario, len(args.model), args.frame_step, out, args.out)  # memory, a writable --out
     shapes = {m: deformed_shapes(m, scenario, joint_motion, progress=_progress()) for m in args.model}
-    with _terminate_as_exit():  # SIGTERM while the frames are written: the temporary file is removed
-        frames = animate(scenario, shapes, out, scale=args.scale, fps=args.fps, frame_step=args.frame_step,
-                         progress=_progress(), joint_motion=joint_motion)
+    frames = animate(scenario, shapes, out, scale=args.scale, fps=args.fps, frame_step=args.frame_step,
+                     progress=_progress(), joint_motion=joint_motion)
     print(f"wrote {out} ({frames} frames, deformation x {args.scale:g})")
     return 0
-
-
-def _animation_memory(scenario, args: argparse.Namespace, out: Path) -> None:
-    """Refuse (OptionError) an animation whose estimated memory exceeds the project's limit, naming
-    the sizes and the options that set them."""
-    from planar3rrr.limits import GIB, MEMORY_LIMIT
-    from studies.pictures import animation_bytes, animation_formats, frame_count
-
-    need = animation_bytes(scenario, len(args.model), args.frame_step, out.suffix)
-    total = sum(need.values())
-    if total > MEMORY_LIMIT:
-        d = scenario.discretization
-        raise OptionError(
-            f"the animation would need about {total / GIB:.3g} GiB (limit {MEMORY_LIMIT / GIB:.3g} GiB): "
-            f"{frame_count(scenario, args.frame_step)} frames held for the GIF ({need['frames'] / GIB:.3g} GiB; "
-            f"--frame-step {args.frame_step:g} s over trajectory.duration = {scenario.trajectory.duration:g} s) "
-            f"and the shapes of {len(args.model)} model(s) at every output instant ({need['shapes'] / GIB:.3g} GiB; "
-            f"discretization.output_step = {d.output_step:g} s): raise --frame-step or shorten the trajectory"
-            + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
-
-
-def _writable_file(out: Path, given: str) -> None:
-    """Refuse (OptionError) an output file that cannot be created: its nearest existing folder is
-    probed with a temporary file (removed at once), so that a read-only place is refused before
-    anything is simulated (also for root, and on a read-only file system)."""
-    import tempfile
-
-    folder = next(p for p in out.parents if p.exists())
-    if not folder.is_dir():
-        raise OptionError(f"--out {given}: {folder} is a file, not a folder")
-    try:
-        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{out.stem}.", suffix=".probe")
-    except OSError as err:
-        raise OptionError(f"--out {given}: cannot write in {folder} ({err.strerror})") from None
-    os.close(fd)
-    os.unlink(probe)
-
-
-class _terminate_as_exit:
-    """Within the block, SIGTERM raises SystemExit(143) (128 + SIGTERM) in the main thread, so that
-    the unwinding removes temporary files; the previous handler is restored after."""
-
-    def __enter__(self):
-        import signal
-        import threading
-
-        self.previous = None
-        if threading.current_thread() is threading.main_thread():
-            self.previous = signal.signal(signal.SIGTERM, self._raise)
-        return self
-
-    @staticmethod
-    def _raise(signum, frame):
-        raise SystemExit(128 + signum)
-
-    def __exit__(self, *exc):
-        import signal
-
-        if self.previous is not None:
-            signal.signal(signal.SIGTERM, self.previous)
-        return False
 
 
 def _modes(args: argparse.Namespace) -> int:
@@ -227,11 +164,7 @@ def _modes(args: argparse.Namespace) -> int:
     modes = mode_shapes(args.model, scenario, args.time, args.count)
     _all_modes(args, len(modes.frequencies))  # before anything is written
     write_table(out / "modes.csv", frequency_table(modes.frequencies))
-    figures = mode_figures({args.model: modes}, out)
-    for old in out.glob("mode_*.png"):  # the figures of an earlier, larger --count are not of this run
-        k = old.stem.removeprefix("mode_")
-        if k.isdigit() and k.isascii() and old.name == f"mode_{int(k)}.png" and int(k) > len(figures):
-            old.unlink()
+    figures = mode_figures({args.model: modes}, out)  # removes those of an earlier, larger --count
     print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
     for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
         print(f"{k:3d}  {f:12.4f}  {out / name}")

@@ -44,13 +44,20 @@ class FrameSink:
     (ffmpeg, through a pipe); GIF frames are kept as 8-bit palette images (one byte per pixel)."""
 
     def __init__(self, path: Path, fps: float, size: tuple[int, int]) -> None:
-        import subprocess
-
         self.path, self.fps, self.frames = Path(path), float(fps), []
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.stem}.", suffix=self.path.suffix)
         os.close(fd)
         self.proc = None
+        try:
+            self._start(size)
+        except BaseException:  # ffmpeg did not start, or a signal: no temporary file left
+            Path(self.tmp).unlink(missing_ok=True)
+            raise
+
+    def _start(self, size: tuple[int, int]) -> None:
+        import subprocess
+
         if self.path.suffix == ".mp4":
             w, h = size
             self.proc = subprocess.Popen(
@@ -226,6 +233,65 @@ def animation_bytes(scenario: Scenario, models: int, frame_step: float, suffix: 
     return {"frames": frames, "shapes": 8.0 * n * ((2 * models + 1) * per_instant + MOTION_FLOATS)}
 
 
+def check_animation(scenario: Scenario, models: int, frame_step: float, path: Path, given: str | None = None) -> None:
+    """Refuse (InputError), before anything is simulated, an animation whose estimated memory
+    (`animation_bytes`) exceeds `planar3rrr.limits.MEMORY_LIMIT`, naming the sizes and the options
+    that set them, and an output file that cannot be created: its nearest existing folder is probed
+    with a temporary file, removed at once (so a read-only place is found also for root and on a
+    read-only file system). `given`: --out as the user wrote it."""
+    from planar3rrr.errors import InputError
+    from planar3rrr.limits import GIB, MEMORY_LIMIT
+
+    path = Path(path)
+    given = str(path) if given is None else given
+    need = animation_bytes(scenario, models, frame_step, path.suffix)
+    total = sum(need.values())
+    if total > MEMORY_LIMIT:
+        raise InputError(
+            f"the animation would need about {total / GIB:.3g} GiB (limit {MEMORY_LIMIT / GIB:.3g} GiB): "
+            f"{frame_count(scenario, frame_step)} frames held for the GIF ({need['frames'] / GIB:.3g} GiB; "
+            f"--frame-step {frame_step:g} s over trajectory.duration = {scenario.trajectory.duration:g} s) "
+            f"and the shapes of {models} model(s) at every output instant ({need['shapes'] / GIB:.3g} GiB; "
+            f"discretization.output_step = {scenario.discretization.output_step:g} s): raise --frame-step or "
+            "shorten the trajectory" + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
+    folder = next(p for p in path.parents if p.exists())
+    if not folder.is_dir():
+        raise InputError(f"--out {given}: {folder} is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=f".{path.stem}.", suffix=".probe")
+    except OSError as err:
+        raise InputError(f"--out {given}: cannot write in {folder} ({err.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+class _TerminateAsExit:
+    """Within the block, SIGTERM raises SystemExit(128 + SIGTERM) so that the unwinding removes the
+    temporary file; only in the main thread and only where SIGTERM has its default action (a
+    program's own handler is left alone). The previous handler is restored after."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.installed = (threading.current_thread() is threading.main_thread()
+                          and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL)
+        if self.installed:
+            signal.signal(signal.SIGTERM, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum, frame):
+        raise SystemExit(128 + signum)
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self.installed:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        return False
+
+
 def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale: float = 20.0,
             fps: float = 25.0, frame_step: float = 0.02, progress: bool = False,
             joint_motion=None) -> int:
@@ -289,28 +355,30 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
-    sink = FrameSink(path, fps, canvas.get_width_height())
-    bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
-               disable=not (progress and sys.stderr.isatty()), leave=False)
     try:
-        for n in bar:
-            canvas.restore_region(background)
-            for line, pts in zip(moving[:6], nominal[n].reshape(6, -1, 2)):  # the grey links
-                line.set_data(pts[:, 0], pts[:, 1])
-            grey_platform.set_xy(motion.vertex[n])
-            for name, (lines, patch, vertices) in drawn.items():
-                for line, p in zip(lines, drawn_points[name][n].reshape(6, -1, 2)):
-                    line.set_data(p[:, 0], p[:, 1])
-                patch.set_xy(vertices[n])
-            clock.set_text(f"t = {t[n]:.3f} s")
-            cursor.set_xdata([t[n], t[n]])
-            for artist in moving:
-                artist.axes.draw_artist(artist)
-            sink.add(np.asarray(canvas.buffer_rgba()))
-        sink.close()
-    except BaseException:
-        sink.discard()
-        raise
+        with _TerminateAsExit():  # SIGTERM from here on: the temporary file is removed
+            sink = FrameSink(path, fps, canvas.get_width_height())
+            bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
+                       disable=not (progress and sys.stderr.isatty()), leave=False)
+            try:
+                for n in bar:
+                    canvas.restore_region(background)
+                    for line, pts in zip(moving[:6], nominal[n].reshape(6, -1, 2)):  # the grey links
+                        line.set_data(pts[:, 0], pts[:, 1])
+                    grey_platform.set_xy(motion.vertex[n])
+                    for name, (lines, patch, vertices) in drawn.items():
+                        for line, p in zip(lines, drawn_points[name][n].reshape(6, -1, 2)):
+                            line.set_data(p[:, 0], p[:, 1])
+                        patch.set_xy(vertices[n])
+                    clock.set_text(f"t = {t[n]:.3f} s")
+                    cursor.set_xdata([t[n], t[n]])
+                    for artist in moving:
+                        artist.axes.draw_artist(artist)
+                    sink.add(np.asarray(canvas.buffer_rgba()))
+                sink.close()
+            except BaseException:
+                sink.discard()
+                raise
     finally:
         plt.close(fig)
     return len(frames)
@@ -319,7 +387,8 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
 def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float = 0.02,
                  prefix: str = "mode") -> list[str]:
     """One figure per mode: the locked robot in grey and each model's mode shape, its largest link
-    displacement drawn as `magnification` metres. Returns the file names written."""
+    displacement drawn as `magnification` metres. Returns the file names written; removes the
+    `<prefix>_<k>.png` of higher k that an earlier, larger set left in `out`."""
     plt = pyplot()
     first = next(iter(modes.values()))
     count = min(len(m.frequencies) for m in modes.values())
@@ -351,6 +420,10 @@ def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float =
         name = f"{prefix}_{k + 1}.png"
         save_figure(fig, out / name)
         files.append(name)
+    for old in Path(out).glob(f"{prefix}_*.png"):  # the figures of an earlier, larger count: not of these modes
+        k = old.stem.removeprefix(f"{prefix}_")
+        if k.isascii() and k.isdigit() and old.name == f"{prefix}_{int(k)}.png" and int(k) > count:
+            old.unlink()
     return files
 
 
