@@ -72,7 +72,9 @@ def test_a_standard_study_table_holds_the_pose_table_path_as_written(tmp_path):
     assert [r.status for r in records] == ["ok"]
     text = (tmp_path / "out" / study.name / "cases.csv").read_text()
     assert str(ROOT) not in text and str(ROOT.parent) not in text
-    assert ",12_spline_path.csv" in text or ",12_spline_path.csv\n" in text
+    import pandas as pd
+
+    assert list(pd.read_csv(tmp_path / "out" / study.name / "cases.csv")["trajectory.file"]) == ["12_spline_path.csv"]
 
 
 def test_sweep_writes_relative_pose_table_paths_relative_to_the_study(tmp_path):
@@ -166,18 +168,36 @@ def test_a_study_named_like_the_report_page_is_refused(tmp_path, capsys, name):
 
 # --- 11: bounded reads: non-regular and oversized inputs are refused before they are read -------
 
-def _fifo(tmp_path, name):
+@pytest.fixture
+def fifos(tmp_path):
+    """make(name) -> a FIFO in tmp_path. Each has a writer that opens it, then closes it at once:
+    should a reader ever block on it (the defect), it reads an empty file instead of hanging the
+    test run. At the end the writers still waiting (the reader refused the FIFO without opening
+    it, or before the writer came) are released."""
     import os
+    import threading
 
-    path = tmp_path / name
-    os.mkfifo(path)
-    return path
+    made = []
+
+    def make(name):
+        path = tmp_path / name
+        os.mkfifo(path)
+        writer = threading.Thread(target=lambda: open(path, "wb").close(), daemon=True)
+        writer.start()
+        made.append((path, writer))
+        return path
+
+    yield make
+    for path, writer in made:
+        while writer.is_alive():  # a non-blocking reader releases a writer waiting in open()
+            os.close(os.open(path, os.O_RDONLY | os.O_NONBLOCK))
+            writer.join(0.01)
 
 
 @pytest.mark.parametrize("command", ["run", "animate", "modes", "frequencies", "sweep"])
-def test_a_fifo_or_a_device_as_input_is_refused_at_once(tmp_path, capsys, command):
+def test_a_fifo_or_a_device_as_input_is_refused_at_once(tmp_path, capsys, fifos, command):
     """No writer on the FIFO: a read would block for ever; /dev/zero would never end."""
-    for source in (_fifo(tmp_path, "s.toml"), Path("/dev/zero")):
+    for source in (fifos("s.toml"), Path("/dev/zero")):
         args = {"run": ["--model", "rigid", "--out", str(tmp_path / "o")],
                 "animate": ["--model", "rigid", "--out", str(tmp_path / "a.gif")],
                 "modes": ["--model", "ked", "--out", str(tmp_path / "o")],
@@ -199,7 +219,7 @@ def test_an_oversized_scenario_file_is_refused_before_it_is_parsed(tmp_path, cap
     assert f"scenario file {big}: is {MAX_TOML_BYTES + 3} bytes, more than the {MAX_TOML_BYTES} bytes (1 MiB)" in err
 
 
-def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path, capsys, monkeypatch):
+def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path, capsys, monkeypatch, fifos):
     """A table over the row limit is refused on its bytes, before pandas sees it; so is a FIFO."""
     import pandas as pd
 
@@ -227,7 +247,7 @@ def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path,
         read_pose_table(poses)
     for reader, what in ((read_pose_table, "pose table"), (read_joint_motion, "joint-motion file")):
         with pytest.raises(ScenarioError, match=f"{what} .*FIFO"):
-            reader(_fifo(tmp_path, f"{what.replace(' ', '_')}.csv"))
+            reader(fifos(f"{what.replace(' ', '_')}.csv"))
     big = tmp_path / "big.csv"
     with open(big, "wb") as f:
         f.truncate(files.MAX_TABLE_BYTES + 1)  # sparse: no disk used
@@ -236,8 +256,8 @@ def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path,
     assert not parsed
 
 
-def test_a_pose_table_named_in_a_scenario_is_bounded_too(tmp_path, capsys):
-    fifo = _fifo(tmp_path, "poses.csv")
+def test_a_pose_table_named_in_a_scenario_is_bounded_too(tmp_path, capsys, fifos):
+    fifo = fifos("poses.csv")
     scenario = write(tmp_path / "s.toml", '[trajectory]\nkind = "table"\nfile = "poses.csv"\n')
     assert main(["run", str(scenario), "--model", "rigid", "--out", str(tmp_path / "o")]) == 2
     assert f"trajectory.file: pose table {fifo}: is a FIFO" in capsys.readouterr().err
