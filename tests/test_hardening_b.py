@@ -5,6 +5,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import studies.models as models
 from planar3rrr.shapes import rigid_shapes
@@ -601,3 +603,27 @@ def test_a_sweep_none_of_whose_cases_ran_exits_4(tmp_path, capsys):
     assert main(["sweep", str(good), "--out", str(tmp_path / "o"), *args]) == 0
     readme = (ROOT / "README.md").read_text()
     assert "4 a `sweep` none of whose cases ran" in readme
+
+
+# --- 11: any bytes as an input file: an input error or a result, never a crash -------------------
+
+CSV_LINES = st.lists(st.sampled_from(["t,X,Y,phi", "t,theta1,theta2,theta3", "0,0,0.15,0", "0.1,0,0.15,0",
+                                      "nan", ",,,", "\x00", "1e400,0,0,0", '"a,b",1,2,3', "\ufeff", "t,X,Y",
+                                      "0.2,0,0.15,0,5", "\r", "[links]", "height = 0.004", "x = ["]), max_size=12)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
+@given(data=st.one_of(st.binary(max_size=200), CSV_LINES.map(lambda lines: "\n".join(lines).encode())))
+def test_any_bytes_as_an_input_file_are_an_input_error_or_read(tmp_path_factory, data):
+    from planar3rrr.errors import InputError
+    from planar3rrr.joint_motion import read_joint_motion
+    from planar3rrr.pose_table import read_pose_table
+    from planar3rrr.scenario import read_toml
+
+    f = tmp_path_factory.mktemp("bytes") / "input"
+    f.write_bytes(data)
+    for reader in (read_pose_table, read_joint_motion, read_toml):
+        try:
+            reader(f)
+        except InputError:
+            pass
