@@ -415,6 +415,7 @@ def test_singularity_messages_never_show_equal_numbers_as_smaller(monkeypatch, w
         return cos_g, serial, inv_cond, vertex
 
     monkeypatch.setattr(kinematics, "singularity_margins", near)
+    monkeypatch.setattr(kinematics, "_CHECKED", {})  # the paper case was found good before: check it anew
     with pytest.raises(ScenarioError) as err:
         kinematics.check_trajectory(paper_case())
     assert text in str(err.value)
