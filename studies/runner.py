@@ -7,9 +7,10 @@ runs (so an edit to a model invalidates its entries). An entry holds `response.c
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
 
-Trust in the cache: `meta.json` carries the SHA-256 of `response.csv` and the task's model and
-scenario; an entry whose files do not parse, whose digest does not match or whose meta.json names
-another task is named on stderr and recomputed. A task carries its validated scenario (a pose
+Trust in the cache: `meta.json` carries the SHA-256 of `response.csv`, the model and the content
+the key stands for (the scenario values the model reads, the code version, what is computed); an
+entry whose files do not parse, whose digest does not match, or whose meta.json does not hash to
+the entry's key or names another model is named on stderr and recomputed. A task carries its validated scenario (a pose
 table's numbers included), so a worker never reads an input file again: what runs is what was
 keyed. Only a failure of the case itself is cached (the model failed, `SolverError`, or raised on
 these inputs); one caused by the environment (a missing file, memory, disk, an import, a signal:
@@ -71,6 +72,7 @@ class Task:
     action: str = "response"  # or "frequencies" (args: t, count)
     args: tuple = ()
     scenario: Scenario | None = None  # the validated scenario (pickles to any worker), when planned
+    content: dict[str, Any] | None = None  # what the key stands for (`case_content`), for meta.json
 
 
 @dataclass(frozen=True)
@@ -108,6 +110,17 @@ def case_key(scenario_dict: dict[str, dict[str, Any]], model: str, version: str,
              action: str = "response", args: tuple = ()) -> str:
     """Content hash of a task: the scenario values this model reads, the model, the code, and what
     is computed (a response, or frequencies at an instant)."""
+    return content_key(case_content(scenario_dict, model, version, action, args))
+
+
+def content_key(content: dict[str, Any]) -> str:
+    """The cache key of a task's content (`case_content`)."""
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def case_content(scenario_dict: dict[str, dict[str, Any]], model: str, version: str,
+                 action: str = "response", args: tuple = ()) -> dict[str, Any]:
+    """What a task's key stands for (written to its meta.json, which is checked against the key)."""
     content = {s: dict(v) for s, v in scenario_dict.items()}
     for dotted in MODEL_IGNORES[model]:
         section, _, key = dotted.partition(".")
@@ -115,9 +128,8 @@ def case_key(scenario_dict: dict[str, dict[str, Any]], model: str, version: str,
             content.get(section, {}).pop(key, None)
         else:
             content.pop(section, None)
-    blob = json.dumps({"scenario": content, "model": model, "code": version, "action": action,
-                       "args": list(args)}, sort_keys=True)
-    return hashlib.sha256(blob.encode()).hexdigest()[:24]
+    return json.loads(json.dumps({"scenario": content, "model": model, "code": version, "action": action,
+                                  "args": list(args)}))
 
 
 def frequency_table(frequencies: np.ndarray) -> pd.DataFrame:
@@ -142,8 +154,8 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
             except ScenarioError as err:
                 invalid.append(Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None))
                 continue
-            tasks.append(Task(i, case.label, m, raw, case_key(scenario.to_dict(), m, versions[m]),
-                              scenario=scenario))
+            content = case_content(scenario.to_dict(), m, versions[m])
+            tasks.append(Task(i, case.label, m, raw, content_key(content), scenario=scenario, content=content))
     return tasks, invalid
 
 
@@ -169,7 +181,9 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             meta = json.loads(done.read_text())
             if meta.get("digest") != file_digest(table):
                 raise ValueError("response.csv does not match the digest in meta.json")
-            if meta.get("model") != task.model or meta.get("scenario") != json.loads(json.dumps(task.raw)):
+            # the entry's name is the hash of what meta.json says it holds: a model or scenario
+            # edited in it, or another task's meta.json, no longer hashes to it
+            if meta.get("model") != task.model or content_key(meta.get("content")) != entry.name:
                 raise ValueError("meta.json names another model or scenario than this task")
             return Record(task.case, task.label, task.model, task.key, "ok", "", float(meta["seconds"]),
                           True, str(table))
@@ -266,7 +280,7 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     else:
         write_table(table, result)
     failure.unlink(missing_ok=True)
-    write_atomic(done, json.dumps({"model": task.model, "scenario": task.raw, "seconds": seconds,
+    write_atomic(done, json.dumps({"model": task.model, "content": task.content, "seconds": seconds,
                                    "digest": file_digest(table)}, indent=1))
     return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False, str(table))
 

@@ -9,7 +9,7 @@ import pandas as pd
 
 from planar3rrr.response import write_atomic, write_table
 from studies.report import markdown_table, pyplot, save_figure, write_index
-from studies.runner import DEFAULT_CACHE, Record, Task, case_key, code_version, run_tasks
+from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, content_key, run_tasks
 from studies.study import Study, StudyError
 
 
@@ -27,8 +27,8 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     tasks = []
     for i, t in enumerate(times):
         for m in study.models:
-            key = case_key(content, m, versions[m], "frequencies", (t, count))
-            tasks.append(Task(i, f"t={t:g}", m, raw, key, "frequencies", (t, count)))
+            what = case_content(content, m, versions[m], "frequencies", (t, count))
+            tasks.append(Task(i, f"t={t:g}", m, raw, content_key(what), "frequencies", (t, count), content=what))
     records = run_tasks(tasks, cache, jobs, scheduler, progress, desc=study.name)
     rows = []
     for r in records:

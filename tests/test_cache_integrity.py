@@ -142,17 +142,37 @@ def test_a_pose_table_edited_after_planning_does_not_change_what_runs(tmp_path):
         assert np.allclose(r.response().tau, e.tau, rtol=1e-10, atol=0)
 
 
-def test_a_cache_entry_whose_meta_names_another_task_is_recomputed(tmp_path, capsys):
-    study = demo("rigid", [1.0])
+@pytest.mark.parametrize("tamper", ["model", "scenario", "another entry"])
+def test_a_cache_entry_whose_meta_names_another_task_is_recomputed(tmp_path, capsys, tamper):
+    study = demo("rigid", [1.0, 2.0])
     first = run_study(study, tmp_path, jobs=1, progress=False)
     meta_file = Path(first[0].response_path).parent / "meta.json"
     meta = json.loads(meta_file.read_text())
-    meta["model"] = "ked"
+    if tamper == "model":
+        meta["model"] = "ked"
+    elif tamper == "scenario":
+        meta["content"]["scenario"]["links"]["height"] = 0.004
+    else:   # the other case's meta.json and response.csv put under this key
+        other = Path(first[1].response_path).parent
+        meta = json.loads((other / "meta.json").read_text())
+        shutil.copy(other / "response.csv", meta_file.parent / "response.csv")
     meta_file.write_text(json.dumps(meta))
     again = run_study(study, tmp_path, jobs=1, progress=False)
-    assert not again[0].cached and again[0].status == "ok"
+    assert not again[0].cached and again[0].status == "ok" and again[1].cached
     assert "another model or scenario" in capsys.readouterr().err
-    assert json.loads(meta_file.read_text())["model"] == "rigid"
+    assert np.array_equal(again[0].response().errors, first[0].response().errors)
+
+
+def test_cases_of_two_studies_with_the_same_values_share_an_entry(tmp_path, capsys):
+    """The key stands for the values a model reads, not how a study wrote them: a default given
+    explicitly and the default left out are one entry, read back without complaint."""
+    implicit = demo("rigid", [1.0])
+    explicit = study_from_dict({"name": "demo", "models": ["rigid"],
+                                "base": {"trajectory": {"duration": 0.3}, "robot": {"lumped_mass": 0.04}},
+                                "sweep": {"grid": {"trajectory.frequency": [1.0]}}})
+    run_study(implicit, tmp_path, jobs=1, progress=False)
+    again = run_study(explicit, tmp_path, jobs=1, progress=False)
+    assert again[0].cached and "damaged" not in capsys.readouterr().err
 
 
 def test_deleting_the_cache_mid_sweep_records_the_lost_case_and_the_sweep_goes_on(tmp_path, monkeypatch):
