@@ -212,7 +212,7 @@ def test_a_spacing_that_cannot_represent_a_correction_exits_2_before_anything_ru
     assert not out.exists()
 
 
-@pytest.mark.parametrize("time_step", ["3e-4", "1e-5", "7e-4"])
+@pytest.mark.parametrize("time_step", ["3e-4", "1e-5", "7e-4", "3.3e10"])  # 3.3e10: found by the fuzz test
 def test_a_time_step_the_inverse_would_replace_exits_2_naming_it(tmp_path, capsys, time_step):
     """Issue 20, item 12: --time-step 3e-4 ran at 2e-4, 1e-5 at 1e-4 (the scenario's step), silently."""
     (tmp_path / "paper.toml").write_text("[discretization]\ntime_step = 1e-4\n")
