@@ -10,6 +10,9 @@ PY := $(VENV)/bin/python
 $(VENV)/.installed: pyproject.toml requirements.lock setup.py ked_method/time_loop.pyx
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -c requirements.lock -e ".[test]"
+	# byte-compile the project's sources (an editable install does not): a process then loads them
+	# rather than compiling them, also where PYTHONDONTWRITEBYTECODE is set
+	$(PY) -m compileall -q planar3rrr ked_method reference_exudyn studies
 	touch $@
 
 reproduce: $(VENV)/.installed

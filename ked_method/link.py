@@ -120,14 +120,15 @@ def null_space(A: np.ndarray) -> np.ndarray:
     return vh[int(np.sum(s > tol)):].T.copy()
 
 
-def largest_modes(A: np.ndarray, B: np.ndarray, count: int) -> np.ndarray:
-    """The eigenvectors of A x = mu B x (B symmetric definite) of the `count` largest mu, ascending,
-    B-orthonormal: with B = L L^T, the symmetric problem L^-1 A L^-T y = mu y, x = L^-T y."""
+def largest_modes(A: np.ndarray, B: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The `count` largest eigenvalues mu of A x = mu B x (A symmetric, B symmetric definite),
+    ascending, and their B-orthonormal eigenvectors: with B = L L^T, the symmetric problem
+    L^-1 A L^-T y = mu y, x = L^-T y (numpy's, so that building a link does not load scipy)."""
     L = np.linalg.cholesky(B)
     Linv_A = np.linalg.solve(L, A)
     C = np.linalg.solve(L, Linv_A.T).T
-    _, Y = np.linalg.eigh((C + C.T) / 2)
-    return np.linalg.solve(L.T, Y[:, len(A) - count:])
+    mu, Y = np.linalg.eigh((C + C.T) / 2)
+    return mu[len(A) - count:], np.linalg.solve(L.T, Y[:, len(A) - count:])
 
 
 def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int | None = None) -> np.ndarray:
@@ -160,6 +161,6 @@ def link_basis(link: Link, clamped: list[int], boundary: list[int], modes: int |
     # lowest modes as the largest 1/w^2 of (M, K): K is definite, M may not be (massless shear
     # modes when rotary inertia is off)
     m = len(Kii)
-    fixed = largest_modes(Mii, Kii, modes) if modes > 0 else np.zeros((m, 0))
+    fixed = largest_modes(Mii, Kii, modes)[1] if modes > 0 else np.zeros((m, 0))
     R = np.block([[np.eye(nb), np.zeros((nb, modes))], [static, fixed]])
     return P @ R

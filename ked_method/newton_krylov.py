@@ -23,10 +23,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from typing import Callable
+
 import numpy as np
-import scipy.linalg as sla
-from scipy.interpolate import BSpline
-from scipy.sparse.linalg import LinearOperator, gmres
 
 from planar3rrr.kinematics import inverse_kinematics
 from planar3rrr.scenario import Scenario
@@ -76,8 +75,33 @@ class CorrectionBasis:
         count = len(knots) - DEGREE - 1
         starts = knots[:count]
         keep = (starts >= -1e-12 * self.spacing) & (starts <= self.duration - self.spacing * (3 - 1e-9))
-        spline = BSpline(knots, np.eye(count)[:, keep], DEGREE)
-        return tuple(spline(t, k) for k in range(4))
+        return tuple(N[:, keep] for N in bspline_basis(knots, DEGREE, t, 3))
+
+
+def bspline_basis(knots: np.ndarray, degree: int, t: np.ndarray, derivatives: int = 0) -> list[np.ndarray]:
+    """Every B-spline N_{j,degree} of the knots and its derivatives up to `derivatives` at the
+    times t, each (len(t), len(knots) - degree - 1): Cox-de Boor's recursion from the indicators
+    of the knot intervals [t_j, t_{j+1}), and for the k-th derivative the recursion
+    N'_{j,q} = q (N_{j,q-1} / (t_{j+q} - t_j) - N_{j+1,q-1} / (t_{j+q+1} - t_{j+1})) applied k times
+    from degree - k. (In numpy: it spares the inverse command the import of scipy.interpolate.)"""
+    t = np.asarray(t, float)[:, None]
+
+    def spans(q: int) -> tuple[np.ndarray, ...]:
+        return knots[:-q - 1], knots[q:-1], knots[1:-q], knots[q + 1:]   # t_j, t_{j+q}, t_{j+1}, t_{j+q+1}
+
+    by_degree = [((knots[:-1] <= t) & (t < knots[1:])).astype(float)]   # degree 0: the intervals
+    for q in range(1, degree + 1):
+        tj, tjq, tj1, tjq1 = spans(q)
+        N = by_degree[-1]
+        by_degree.append((t - tj) / (tjq - tj) * N[:, :-1] + (tjq1 - t) / (tjq1 - tj1) * N[:, 1:])
+    out = []
+    for k in range(derivatives + 1):
+        D = by_degree[degree - k]
+        for q in range(degree - k + 1, degree + 1):
+            tj, tjq, tj1, tjq1 = spans(q)
+            D = q * (D[:, :-1] / (tjq - tj) - D[:, 1:] / (tjq1 - tj1))
+        out.append(D)
+    return out
 
 
 def trapezoid_weights(t: np.ndarray) -> np.ndarray:
@@ -94,10 +118,46 @@ class Projection:
     def __init__(self, N: np.ndarray, t: np.ndarray):
         self.NtW = N.T * trapezoid_weights(t)
         self.gram = self.NtW @ N
-        self.factor = sla.cho_factor(self.gram)
+        self.cholesky = np.linalg.cholesky(self.gram)   # G = L L^T
 
     def __call__(self, r: np.ndarray) -> np.ndarray:
-        return sla.cho_solve(self.factor, self.NtW @ r)
+        L = self.cholesky
+        return np.linalg.solve(L.T, np.linalg.solve(L, self.NtW @ r))
+
+
+def gmres_cycle(matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, rtol: float, iterations: int
+                ) -> np.ndarray:
+    """x with |b - A x| <= rtol |b| from one GMRES cycle started at x = 0 (no restart): Arnoldi
+    with modified Gram-Schmidt, the least-squares problem on the Hessenberg matrix kept triangular
+    by Givens rotations, at most `iterations` products A v (each one KED run here, so no product is
+    spent on the true residual, which only a restart would use)."""
+    beta = float(np.linalg.norm(b))
+    if beta == 0.0:
+        return np.zeros_like(b)
+    V = [b / beta]
+    H = np.zeros((iterations + 1, iterations))
+    cs, sn = np.zeros(iterations), np.zeros(iterations)
+    g = np.zeros(iterations + 1)
+    g[0] = beta
+    k = 0
+    for k in range(iterations):
+        w = matvec(V[k])
+        for i in range(k + 1):
+            H[i, k] = V[i] @ w
+            w = w - H[i, k] * V[i]
+        H[k + 1, k] = norm_w = float(np.linalg.norm(w))
+        for i in range(k):   # the earlier rotations on the new column
+            H[i, k], H[i + 1, k] = cs[i] * H[i, k] + sn[i] * H[i + 1, k], -sn[i] * H[i, k] + cs[i] * H[i + 1, k]
+        rho = np.hypot(H[k, k], H[k + 1, k])
+        cs[k], sn[k] = H[k, k] / rho, H[k + 1, k] / rho
+        H[k, k], H[k + 1, k] = rho, 0.0
+        g[k], g[k + 1] = cs[k] * g[k], -sn[k] * g[k]
+        if abs(g[k + 1]) <= rtol * beta or norm_w == 0.0:   # converged, or the exact solution found
+            break
+        V.append(w / norm_w)
+    m = k + 1
+    y = np.linalg.solve(np.triu(H[:m, :m]), g[:m])
+    return np.array(V[:m]).T @ y
 
 
 def quasi_static_compliance(scenario: Scenario, t: np.ndarray, terms: Terms | None = None) -> np.ndarray:
@@ -212,8 +272,7 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
             eps = FD_STEP / size
             return (((residual(a + eps * d)[2] - R) / eps) * scale).ravel()
 
-        J = LinearOperator((a.size, a.size), matvec=jacobian_vector_product, dtype=float)
-        y, _ = gmres(J, -(R * scale).ravel(), rtol=KRYLOV_TOLERANCE, atol=0.0, restart=MAX_KRYLOV, maxiter=1)
+        y = gmres_cycle(jacobian_vector_product, -(R * scale).ravel(), KRYLOV_TOLERANCE, MAX_KRYLOV)
         delta = precondition(y.reshape(-1, 3) / scale)
         step, accepted = 1.0, False
         for _ in range(4):  # backtrack when the full step does not reduce the residual

@@ -479,9 +479,7 @@ def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Te
     M[model.z_columns, model.z_columns] += model.platform_mass
     # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
     count = min(count, model.size)
-    import scipy.linalg as sla  # here: a time run does not load scipy
-
-    mu, X = sla.eigh(M, K, subset_by_index=[model.size - count, model.size - 1])
+    mu, X = lk.largest_modes(M, K, count)
     return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
 
 

@@ -62,8 +62,8 @@ def csv_text(header: list[str], values: np.ndarray, integer: list[bool] | None =
     if not np.all(np.isfinite(rows)):
         raise ValueError("csv_text: values must be finite")
     integer = integer or [False] * rows.shape[1]
-    line = ",".join("%d" if i else "%.10e" for i in integer)
-    return ",".join(header) + "\n" + "".join(line % tuple(row) + "\n" for row in rows.tolist())
+    line = ",".join("%d" if i else "%.10e" for i in integer) + "\n"
+    return ",".join(header) + "\n" + (line * len(rows)) % tuple(rows.ravel().tolist())  # one format: fast
 
 
 def read_response(path: str | Path) -> Response:

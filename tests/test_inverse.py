@@ -254,3 +254,18 @@ def test_newton_is_converged_only_when_the_models_actual_error_is(tmp_path):
 def test_newton_reports_its_actual_error_ratio(newton_ked):
     result, _ = newton_ked
     assert result.settings["error_ratio"] <= result.settings["tolerance"]
+
+
+def test_the_correction_basis_is_scipys_b_splines():
+    """The Newton method's quintic B-splines and their first three derivatives (own Cox-de Boor, so
+    that the command does not import scipy.interpolate) against scipy's BSpline."""
+    from scipy.interpolate import BSpline
+
+    from ked_method.newton_krylov import DEGREE, bspline_basis
+
+    knots = 0.01 * np.arange(-DEGREE, 60)
+    t = np.linspace(0.0, 0.5, 777)
+    splines = BSpline(knots, np.eye(len(knots) - DEGREE - 1), DEGREE)
+    for k, basis in enumerate(bspline_basis(knots, DEGREE, t, 3)):
+        expected = splines(t, k)
+        assert np.abs(basis - expected).max() < 1e-12 * np.abs(expected).max()

@@ -29,6 +29,18 @@ def test_a_run_process_loads_none_of_the_heavy_packages(tmp_path, model):
     assert (tmp_path / "response.csv").exists()
 
 
+def test_the_inverse_command_loads_none_of_the_heavy_packages(tmp_path):
+    """The Newton inverse with ked2 (B-splines, Cholesky, GMRES in numpy; the frequencies of its
+    spacing check too) loads neither scipy nor pandas."""
+    scenario = tmp_path / "s.toml"
+    scenario.write_text("[trajectory]\nduration = 0.5\n")
+    code = ("import sys; from studies.cli import main; "
+            f"rc = main(['inverse', {str(scenario)!r}, '--out', {str(tmp_path / 'inv')!r}]); "
+            f"print(rc, sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "0 []"
+
+
 def test_the_response_file_has_the_bytes_pandas_wrote():
     """Writing response.csv without pandas must not change a committed byte."""
     import pandas as pd
