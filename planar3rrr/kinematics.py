@@ -73,9 +73,10 @@ class RigidMotion:
 def platform_vertices(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Global positions C_i (n,3,2) of the platform joints and their arms R(phi) c_i."""
     phi = pose[:, 2]
-    c, s = np.cos(phi), np.sin(phi)
-    R = np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)  # (n,2,2)
-    arm = np.einsum("nab,ib->nia", R, robot.platform_vertices_local)
+    c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    local = robot.platform_vertices_local
+    # R(phi) c_i written out (an einsum over 2 x 2 blocks costs six times as much, same bits)
+    arm = np.stack([c * local[:, 0] - s * local[:, 1], s * local[:, 0] + c * local[:, 1]], -1)
     return pose[:, None, :2] + arm, arm
 
 
@@ -248,7 +249,7 @@ def inverse_condition(A: np.ndarray) -> np.ndarray:
     A^T A in closed form (the trigonometric solution of its characteristic cubic): the check
     evaluates it at every instant of the finest grid, where a batched SVD costs ten times more.
     Accurate to about eps cond^2 relative, ample at the tolerance's condition number of 50."""
-    B = np.einsum("nki,nkj->nij", A, A)
+    B = np.matmul(A.transpose(0, 2, 1), A)
     q = np.trace(B, axis1=1, axis2=2) / 3.0
     off = B[:, 0, 1] ** 2 + B[:, 0, 2] ** 2 + B[:, 1, 2] ** 2
     p = np.sqrt(((B[:, 0, 0] - q) ** 2 + (B[:, 1, 1] - q) ** 2 + (B[:, 2, 2] - q) ** 2 + 2.0 * off) / 6.0)
