@@ -8,7 +8,7 @@ import math
 import tomllib
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from planar3rrr.errors import InputError
@@ -201,3 +201,36 @@ def test_generated_animation_options_are_refused_by_name_or_drawable(scale, fps,
         return
     assert 0 < scale <= MAX_SCALE and FPS_RANGE[0] <= fps <= FPS_RANGE[1] and 1 <= len(frames) <= 1501
     assert 1 <= round(1000.0 / fps)  # a GIF delay the writer can store
+
+
+reachable_pose = st.tuples(st.floats(-0.03, 0.03), st.floats(0.13, 0.17), st.floats(-0.02, 0.02)).map(list)
+waypoint = st.one_of(reachable_pose, reachable_pose, st.lists(extreme_floats, min_size=1, max_size=4))
+
+
+@FAST
+@given(st.data())
+def test_generated_waypoints_are_refused_by_key_or_followed(data):
+    """A point-to-point trajectory of generated waypoints (mostly reachable poses, some garbage),
+    segment times (mostly one per segment) and dwell: either refused naming a trajectory key, or a
+    trajectory that passes through every waypoint at the end of its segment, at rest there."""
+    from planar3rrr.trajectory import nominal_pose
+
+    points = data.draw(st.one_of(st.lists(reachable_pose, min_size=2, max_size=4), st.lists(waypoint, max_size=5)))
+    count = data.draw(st.sampled_from([max(len(points) - 1, 0)] * 3 + [len(points), 0]))
+    in_ms = st.integers(50, 600).map(lambda k: k / 1000)   # whole milliseconds: the output grid
+    segment_times = data.draw(st.lists(st.one_of(in_ms, in_ms, extreme_floats), min_size=count, max_size=count))
+    dwell = data.draw(st.one_of(st.integers(0, 300).map(lambda k: k / 1000), extreme_floats))
+    raw = {"trajectory": {"kind": "point_to_point", "waypoints": points, "segment_times": segment_times,
+                          "dwell": dwell}}
+    try:
+        scenario = scenario_from_dict(raw)
+    except ScenarioError as err:
+        assert "trajectory" in str(err), err
+        return
+    event("followed")
+    ends = np.cumsum([t + scenario.trajectory.dwell for t in scenario.trajectory.segment_times])
+    starts = np.r_[0.0, ends[:-1]]
+    arrivals = starts + np.array(scenario.trajectory.segment_times)
+    pose, velocity, _ = nominal_pose(scenario.trajectory, np.r_[0.0, arrivals])
+    assert np.allclose(pose, np.array(scenario.trajectory.waypoints), atol=1e-12)
+    assert np.abs(velocity).max() < 1e-9
