@@ -19,6 +19,18 @@ from planar3rrr.scenario import Scenario
 from reference_exudyn.model import _Builder, default_elements
 
 
+def solve(solver, settings, what: str) -> None:
+    """Run one of Exudyn's solvers; a failure is a SolverError naming `what`."""
+    from reference_exudyn.solver import SolverError
+
+    try:
+        ok = solver(settings)
+    except (exu.SolverError, RuntimeError) as err:
+        raise SolverError(f"Exudyn {what} failed ({err})") from None
+    if not ok:
+        raise SolverError(f"Exudyn {what} failed")
+
+
 def static_cantilever(scenario: Scenario, links: str = "ancf", length: float | None = None,
                       load: float = 1e-3, elements: int | None = None, angle: float = 0.0) -> float:
     """Tip deflection (m, along the load) of one link clamped at the origin at `angle`, under a
@@ -40,14 +52,7 @@ def static_cantilever(scenario: Scenario, links: str = "ancf", length: float | N
     settings.staticSolver.newton.relativeTolerance = scenario.exudyn.newton_relative_tolerance
     settings.staticSolver.verboseMode = 0
     settings.solution.file.write = False  # no solution/ folder in the working directory
-    from reference_exudyn.solver import SolverError
-
-    try:
-        ok = b.mbs.SolveStatic(settings)
-    except (exu.SolverError, RuntimeError) as err:
-        raise SolverError(f"Exudyn static solve of the {links} cantilever failed ({err})") from None
-    if not ok:
-        raise SolverError(f"Exudyn static solve of the {links} cantilever failed")
+    solve(b.mbs.SolveStatic, settings, f"static solve of the {links} cantilever")
     tip = link["nodes"][-1]
     displacement = np.asarray(b.mbs.GetNodeOutput(tip, exu.OutputVariableType.Displacement))[:2]
     return float(displacement @ normal)
@@ -92,15 +97,10 @@ def axial_creep(scenario: Scenario, links: str = "ancf", load: float = 100.0, ra
     b.mbs.AddLoad(LoadForceVector(markerNumber=link["tip_pos"], loadVector=[load, 0.0, 0.0],
                                   loadVectorUserFunction=ramp))
     b.mbs.Assemble()
-    from reference_exudyn.solver import SolverError, simulation_settings
+    from reference_exudyn.solver import simulation_settings
 
-    settings = simulation_settings(scenario, time_step, ramp_time, links)
-    try:
-        ok = b.mbs.SolveDynamic(settings)
-    except (exu.SolverError, RuntimeError) as err:
-        raise SolverError(f"Exudyn dynamic solve of the {links} bar failed ({err})") from None
-    if not ok:
-        raise SolverError(f"Exudyn dynamic solve of the {links} bar failed")
+    solve(b.mbs.SolveDynamic, simulation_settings(scenario, time_step, ramp_time, links),
+          f"dynamic solve of the {links} bar")
     tip = link["nodes"][-1]
     displacement = float(np.asarray(b.mbs.GetNodeOutput(tip, exu.OutputVariableType.Displacement))[0])
     b.sc.Reset()  # the load's user function and the system reference each other (see Model.release)

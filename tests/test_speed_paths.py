@@ -17,15 +17,20 @@ ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("pandas", "scipy", "matplotlib", "numba", "exudyn", "distributed", "tqdm")
 
 
+def heavy_packages_loaded(argv: list[str]) -> tuple[int, list[str]]:
+    """Run the command line in a fresh process: its exit code and the heavy packages it loaded."""
+    code = ("import sys; from studies.cli import main; "
+            f"rc = main({argv!r}); print(rc, *sorted(m for m in {HEAVY!r} if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    rc, *loaded = out.stdout.strip().splitlines()[-1].split()
+    return int(rc), loaded
+
+
 @pytest.mark.parametrize("model", ["ked", "ked2", "rigid"])
 def test_a_run_process_loads_none_of_the_heavy_packages(tmp_path, model):
     scenario = tmp_path / "s.toml"
     scenario.write_text("[trajectory]\nduration = 0.2\n")
-    code = ("import sys; from studies.cli import main; "
-            f"rc = main(['run', {str(scenario)!r}, '--model', {model!r}, '--out', {str(tmp_path)!r}]); "
-            f"print(rc, sorted(m for m in {HEAVY!r} if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "0 []"
+    assert heavy_packages_loaded(["run", str(scenario), "--model", model, "--out", str(tmp_path)]) == (0, [])
     assert (tmp_path / "response.csv").exists()
 
 
@@ -34,11 +39,7 @@ def test_the_inverse_command_loads_none_of_the_heavy_packages(tmp_path):
     spacing check too) loads neither scipy nor pandas."""
     scenario = tmp_path / "s.toml"
     scenario.write_text("[trajectory]\nduration = 0.5\n")
-    code = ("import sys; from studies.cli import main; "
-            f"rc = main(['inverse', {str(scenario)!r}, '--out', {str(tmp_path / 'inv')!r}]); "
-            f"print(rc, sorted(m for m in {HEAVY!r} if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "0 []"
+    assert heavy_packages_loaded(["inverse", str(scenario), "--out", str(tmp_path / "inv")]) == (0, [])
 
 
 def test_the_response_file_has_the_bytes_pandas_wrote():
