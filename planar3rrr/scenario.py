@@ -468,9 +468,18 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     if ln["shear_coefficient"] is None:
         nu = ln["poisson_ratio"]
         ln["shear_coefficient"] = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
-    duration = values["trajectory"]["duration"]
+    tr = values["trajectory"]
+    duration = tr["duration"]
+    if tr["kind"] == "point_to_point":
+        # a segment shorter than the output step is a jump between two samples, not a motion
+        short = [T for T in tr["segment_times"] if T < d["output_step"]]
+        if short:
+            raise ScenarioError(f"'trajectory.segment_times' = {tr['segment_times']!r}: each segment must last at "
+                                f"least the output step (discretization.output_step = {d['output_step']!r} s), "
+                                f"not {short[0]!r} s")
     _multiple("discretization.output_step", d["output_step"], "discretization.time_step", d["time_step"])
-    _multiple("trajectory.duration", duration, "discretization.output_step", d["output_step"])
+    _multiple("trajectory.duration", duration, "discretization.output_step", d["output_step"],
+              "" if tr["kind"] != "point_to_point" else " (the cycle of trajectory.segment_times and dwell)")
     _multiple("discretization.output_step", d["output_step"], "exudyn.time_step",
               values["exudyn"]["time_step"])
     return values
@@ -514,8 +523,14 @@ def resolve_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
     return out
 
 
-def _multiple(name: str, value: float, of_name: str, of: float) -> None:
+MAX_STEPS = 1e12  # grid points of any run beyond which no run fits in memory (checked before the estimate)
+
+
+def _multiple(name: str, value: float, of_name: str, of: float, what: str = "") -> None:
     ratio = value / of
+    if not ratio <= MAX_STEPS:   # inf or nan included: the estimates below would overflow
+        raise ScenarioError(f"'{name}' = {value!r}{what} is {ratio:.3g} times '{of_name}' = {of!r}: more than "
+                            f"{MAX_STEPS:.0e} steps, far beyond what any run can hold")
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * max(1.0, ratio):
         raise ScenarioError(f"'{name}' = {value!r} is not a whole multiple of '{of_name}' = {of!r}")
 

@@ -17,7 +17,7 @@ from planar3rrr.scenario import SCHEMA, ScenarioError, scenario_from_dict
 from studies.models import check_input, run_model
 from studies.study import StudyError, study_from_dict
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 extreme_floats = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),

@@ -42,7 +42,14 @@ BAD = [
     ("[trajectory]\nduration = 1.0005\n", "trajectory.duration"),
     ("[trajectory]\nkind = 'square'\n", "trajectory.kind"),
     ("[trajectory]\nstart = [0.0, 0.5]\n", "unreachable at t = 0 s"),
-    ("[trajectory]\nstart = [0.0, 0.6]\n", "unreachable at t = 0 s"),
+    # found by the waypoint fuzz test: a segment below the output step is a jump, not a motion;
+    # a cycle too long for any run overflowed the memory estimate (OverflowError: exit 1)
+    ("[trajectory]\nkind = 'point_to_point'\nwaypoints = [[0, 0.15, 0], [0, 0.14, 0]]\nsegment_times = [1e-9]\n",
+     "trajectory.segment_times"),
+    ("[trajectory]\nkind = 'point_to_point'\nwaypoints = [[0, 0.15625, 0], [0, 0.15625, 0]]\nsegment_times = [0.05]\n"
+     "dwell = 3.3045829684969043e+302\n", "trajectory.duration"),
+    ("[trajectory]\nkind = 'point_to_point'\nwaypoints = [[0, 0.15, 0], [0, 0.14, 0]]\nsegment_times = [1e308]\n"
+     "dwell = 1e308\n", "trajectory.duration"),
     ("[trajectory]\nstart = {start}\nradius = 0.0\n", "serial singularity at t = 0 s"),
     ("[trajectory]\nstart = [0.007, 0.045]\nradius = 0.0\norientation_amplitude = 1.45\nduration = 0.6\n",
      "parallel singularity at t = "),
