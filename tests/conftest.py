@@ -1,5 +1,17 @@
-"""Shared fixtures: the paper case and its rigid motion at the output instants."""
+"""Shared fixtures: the paper case and its rigid motion at the output instants; hypothesis's profile.
+
+Property-based tests explore new examples on every local run (they found real defects that way);
+under CI (the environment variable CI set, as `.ci/run` is run) they replay a fixed set
+(`derandomize`), so that a submission's verdict does not depend on the draw. FUZZ_EXAMPLES raises
+the count of examples for a longer local search."""
+import os
+
 import pytest
+from hypothesis import settings
+
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 
 from planar3rrr import paper_case
 from planar3rrr.kinematics import commanded_motion

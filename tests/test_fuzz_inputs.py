@@ -5,6 +5,7 @@ valid scenario that the cheap checks accept and the rigid model runs; never anot
 Values are drawn per key of the schema (so keys added to it are fuzzed too) from the key's own type
 and from every other type."""
 import math
+import os
 import tomllib
 
 import numpy as np
@@ -17,7 +18,8 @@ from planar3rrr.scenario import SCHEMA, ScenarioError, scenario_from_dict
 from studies.models import check_input, run_model
 from studies.study import StudyError, study_from_dict
 
-FAST = settings(max_examples=int(__import__("os").environ.get("FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+FAST = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 60)), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
 
 extreme_floats = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
