@@ -8,7 +8,8 @@ Run:  .venv/bin/python benchmarks/bench_end_to_end.py [--repeat 5] [--quick]
 2. warm, in one process, each model at its default step (best of --repeat);
 3. a 16-case sweep (`links.width` x `trajectory.frequency`, `--jobs 2`, empty cache), whole
    `flex3rrr sweep` processes, ked against exudyn-ancf; and the same sweep's run phase alone;
-4. the sweep runner's parallel efficiency with ked, 64 cases, 2 workers against 1 (run phase);
+4. the sweep runner's parallel efficiency with ked, 64 cases, 2 workers against 1 (run phase, medians
+   of alternated pairs: one pair alone varies by 10 points on this machine);
 5. one `flex3rrr inverse` process (newton, ked2) on the paper case;
 6. the default KED step's largest discrepancy from a step 8 times finer, every channel.
 """
@@ -153,9 +154,12 @@ def main() -> None:
                      "read and write)", f"{1e3 * (phase - inside) / count:.1f} ms", "a few ms"))
         if not args.quick:
             big = sweep_file(tmp, "ked", 8, 8)
-            t1, t2 = run_phase(big, 1), run_phase(big, 2)
-            rows.append(("sweep parallel efficiency with `ked`, 64 cases, 2 workers (run phase: T1 / 2 T2)",
-                         f"{t1:.2f} s / (2 x {t2:.2f} s) = {100 * t1 / (2 * t2):.0f} %", ">= 85 %"))
+            pairs = [(run_phase(big, 1), run_phase(big, 2)) for _ in range(max(3, repeat - 1))]  # alternated
+            t1, t2 = statistics.median(p[0] for p in pairs), statistics.median(p[1] for p in pairs)
+            each = ", ".join(f"{100 * a / (2 * b):.0f}" for a, b in pairs)
+            rows.append(("sweep parallel efficiency with `ked`, 64 cases, 2 workers (run phase: T1 / 2 T2, medians "
+                         f"of {len(pairs)} alternated pairs)",
+                         f"{t1:.2f} s / (2 x {t2:.2f} s) = {100 * t1 / (2 * t2):.0f} % (pairs: {each} %)", ">= 85 %"))
         inverse = statistics.median(wall([FLEX, "inverse", str(empty), "--out", str(tmp / f"inv{k}")])
                                     for k in range(max(1, repeat // 2)))
         rows.append(("`flex3rrr inverse` (newton, ked2), paper case, whole process", f"{inverse:.2f} s", "<= 1 s"))
