@@ -279,10 +279,11 @@ def _local_minima(x: np.ndarray) -> np.ndarray:
     return np.flatnonzero((x[1:-1] < x[:-2]) & (x[1:-1] <= x[2:])) + 1
 
 
-def _refined(t: np.ndarray, margin: np.ndarray, points: int = 10) -> np.ndarray:
-    """t with `points` extra instants in the intervals around each local minimum of margin."""
+def _extra_instants(t: np.ndarray, margin: np.ndarray, points: int = 10) -> np.ndarray:
+    """`points` extra instants in each interval around a local minimum of margin (sorted, none of
+    them already in t)."""
     extra = [np.linspace(t[k - 1], t[k + 1], 2 * points + 1)[1:-1] for k in _local_minima(margin)]
-    return np.unique(np.concatenate([t, *extra])) if extra else t
+    return np.setdiff1d(np.concatenate(extra), t) if extra else np.zeros(0)
 
 
 _CHECKED: dict[str, None] = {}  # (robot, trajectory, grid) found good: a sweep's cases share them
@@ -312,13 +313,19 @@ def _check_trajectory(scenario: Scenario) -> None:
     robot = scenario.robot
     t = check_times(scenario)
     pose, _, _ = nominal_pose(scenario.trajectory, t)
-    cos_g, serial, inv_cond, _ = singularity_margins(robot, pose)
-    # margins scaled to their tolerances (< 1: refused); refine around each one's minima
+    margins = singularity_margins(robot, pose)
+    cos_g, serial, inv_cond, _ = margins
+    # margins scaled to their tolerances (< 1: refused); refine around each one's minima, evaluating
+    # only the new instants (the margins are pointwise) and merging them in time order
     margin = np.minimum.reduce([1.0 - np.abs(cos_g).max(axis=1), serial.min(axis=1) / SERIAL_TOLERANCE,
                                 inv_cond / PARALLEL_TOLERANCE])
-    t = _refined(t, margin)
-    pose, _, _ = nominal_pose(scenario.trajectory, t)
-    cos_g, serial, inv_cond, vertex = singularity_margins(robot, pose)
+    extra = _extra_instants(t, margin)
+    if extra.size:
+        more = singularity_margins(robot, nominal_pose(scenario.trajectory, extra)[0])
+        order = np.argsort(np.concatenate([t, extra]), kind="stable")
+        t = np.concatenate([t, extra])[order]
+        margins = tuple(np.concatenate([a, b])[order] for a, b in zip(margins, more))
+    cos_g, serial, inv_cond, vertex = margins
     unreachable = np.abs(cos_g) > 1.0
     problem = unreachable.any(axis=1) | (serial < SERIAL_TOLERANCE).any(axis=1) | (inv_cond < PARALLEL_TOLERANCE)
     if not problem.any():
