@@ -57,8 +57,6 @@ def link_constants(model) -> dict[str, np.ndarray]:
     }
     m_tip = model.rigid.robot.lumped_mass
     for k, lm in enumerate(links):
-        out["G3"][k, :, :lm.reduced.size, :lm.reduced.size] = combined_geometric_stiffness(lm.reduced, m_tip)
-    for k, lm in enumerate(links):
         rl, r = lm.reduced, lm.reduced.size
         qb, qe = lm.boundary_columns, lm.interior_columns
         out["sizes"][k] = (r, lm.n_boundary, len(qb))
@@ -68,6 +66,7 @@ def link_constants(model) -> dict[str, np.ndarray]:
             out["root_row"][k, :r] = model.root_curvature[lm.chain]
         for name in ("M", "K", "Mt", "S"):
             out[name][k, :r, :r] = getattr(rl, name)
+        out["G3"][k, :, :r, :r] = combined_geometric_stiffness(rl, m_tip)
         for j, name in enumerate(("u", "v", "ux", "vx", "th")):
             out["F"][k, j, :r] = rl.loads[name]
     return out

@@ -504,7 +504,7 @@ def integrate(double h, int n_steps,
     fa.L, fa.R = L, R
     fa.See, fa.piv, fa.Xe, fa.Sbe = &See_v[0, 0, 0], &piv_v[0, 0], &Xe_v[0, 0, 0], &Sbe_v[0, 0, 0]
     fa.D, fa.Y, fa.Czd, fa.schur, fa.zpiv = &D_v[0], &Y_v[0], &Czd_v[0], &schur_v[0], &zpiv_v[0]
-    cdef double *Mk, *Kc, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *Sck, *fr, *Nl
+    cdef double *Mk, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *Sck, *fr, *Nl
     cdef const idx_t* sz = &sizes[0, 0]
     cdef const idx_t* qbd = &q_boundary[0, 0]
     cdef const idx_t* qin = &q_interior[0, 0]

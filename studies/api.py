@@ -94,8 +94,7 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     (on_error="raise", naming the case) or takes its place in the list (on_error="return")."""
     if on_error not in ("raise", "return"):
         raise ValueError(f"on_error must be 'raise' or 'return', not {on_error!r}")
-    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
-        raise ValueError(f"jobs must be a positive integer, not {jobs!r}")
+    jobs = _positive_int("jobs", jobs)
     scenarios = list(scenarios)
     from studies.models import check_input
 
@@ -109,14 +108,12 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     if jobs == 1 or len(scenarios) < 2:
         results = _run_share(model, scenarios)
     else:
-        import importlib
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
-        from studies.models import MODEL_PACKAGES
+        from studies.runner import preload
 
-        for package in MODEL_PACKAGES[model]:
-            importlib.import_module(package)   # loaded before the fork: each worker starts warm
+        preload([model])
         bounds = [round(k * len(scenarios) / jobs) for k in range(jobs + 1)]
         shares = [scenarios[a:b] for a, b in zip(bounds, bounds[1:]) if b > a]
         with ProcessPoolExecutor(len(shares), mp_context=multiprocessing.get_context("fork")) as pool:

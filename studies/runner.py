@@ -34,6 +34,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +43,7 @@ import pandas as pd
 
 from planar3rrr.errors import InputError
 from planar3rrr.response import Response, read_response, write_atomic, write_table
-from planar3rrr.scenario import Scenario, ScenarioError, scenario_from_dict
+from planar3rrr.scenario import Scenario, ScenarioError
 from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
 from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
@@ -67,12 +68,15 @@ class Task:
     case: int
     label: str
     model: str
-    raw: dict[str, dict[str, Any]]  # the scenario as a raw mapping (written to meta.json)
-    key: str
-    action: str = "response"  # or "frequencies" (args: t, count)
+    scenario: Scenario          # validated (pickles to any worker, a pose table's numbers included)
+    content: dict[str, Any]     # what the key stands for (`case_content`), written to meta.json
+    action: str = "response"    # or "frequencies" (args: t, count)
     args: tuple = ()
-    scenario: Scenario | None = None  # the validated scenario (pickles to any worker), when planned
-    content: dict[str, Any] | None = None  # what the key stands for (`case_content`), for meta.json
+
+    @cached_property
+    def key(self) -> str:
+        """The cache key: the hash of the content."""
+        return content_key(self.content)
 
 
 @dataclass(frozen=True)
@@ -142,31 +146,29 @@ def plan(study: Study) -> tuple[list[Task], list[Record]]:
     versions = {m: code_version(m) for m in study.models}
     tasks, invalid = [], []
     for i, case in enumerate(study.cases):
-        raw = study.raw(case)
         try:
-            scenario = scenario_from_dict(raw)
+            scenario = study.scenario(case)
         except ScenarioError as err:
             invalid += [Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None) for m in study.models]
             continue
+        values = scenario.to_dict()
         for m in study.models:
             try:
                 check_input(m, scenario)
             except ScenarioError as err:
                 invalid.append(Record(i, case.label, m, "", "invalid", str(err), 0.0, False, None))
                 continue
-            content = case_content(scenario.to_dict(), m, versions[m])
-            tasks.append(Task(i, case.label, m, raw, content_key(content), scenario=scenario, content=content))
+            tasks.append(Task(i, case.label, m, scenario, case_content(values, m, versions[m])))
     return tasks, invalid
 
 
 def _compute(task: Task) -> Response | pd.DataFrame:
     """The result of one task: a response, or a frequency table (its scenario was validated, its
-    trajectory checked, by `plan`; a task built elsewhere without it is validated here)."""
-    scenario = task.scenario if task.scenario is not None else scenario_from_dict(task.raw, check_motion=False)
+    trajectory checked, when the task was made)."""
     if task.action == "frequencies":
         t, count = task.args
-        return frequency_table(natural_frequencies(task.model, scenario, t, count))
-    return run_model(task.model, scenario)
+        return frequency_table(natural_frequencies(task.model, task.scenario, t, count))
+    return run_model(task.model, task.scenario)
 
 
 def file_digest(path: Path) -> str:
@@ -370,11 +372,12 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
     return records
 
 
-def preload(tasks: list[Task]) -> None:
-    """Import the packages of the tasks' models before the pool's workers are forked."""
+def preload(models) -> None:
+    """Import the packages of the models (names) before a pool's workers are forked: each worker
+    starts with them loaded."""
     import importlib
 
-    for package in sorted({p for t in tasks for p in MODEL_PACKAGES.get(t.model, [])}):
+    for package in sorted({p for m in models for p in MODEL_PACKAGES.get(m, [])}):
         importlib.import_module(package)
 
 
@@ -395,7 +398,7 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
     else:
-        preload(tasks)  # the workers are forked with the model packages loaded: start-up paid once
+        preload({t.model for t in tasks})  # the workers are forked with the model packages loaded: start-up paid once
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]

@@ -9,7 +9,7 @@ import pandas as pd
 
 from planar3rrr.response import write_atomic, write_table
 from studies.report import markdown_table, pyplot, save_figure, write_index
-from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, content_key, run_tasks
+from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
 from studies.study import Study, StudyError
 
 
@@ -21,14 +21,13 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     scenario = study.scenario(study.cases[0])
     if max(times) > scenario.trajectory.duration or min(times) < 0:
         raise StudyError(f"options.times must lie in [0, {scenario.trajectory.duration}] s")
-    raw = study.raw(study.cases[0])
     versions = {m: code_version(m) for m in study.models}
     content = scenario.to_dict()
     tasks = []
     for i, t in enumerate(times):
         for m in study.models:
-            what = case_content(content, m, versions[m], "frequencies", (t, count))
-            tasks.append(Task(i, f"t={t:g}", m, raw, content_key(what), "frequencies", (t, count), content=what))
+            tasks.append(Task(i, f"t={t:g}", m, scenario, case_content(content, m, versions[m], "frequencies",
+                                                                           (t, count)), "frequencies", (t, count)))
     records = run_tasks(tasks, cache, jobs, scheduler, progress, desc=study.name)
     rows = []
     for r in records:
