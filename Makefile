@@ -12,7 +12,7 @@ $(VENV)/.installed: pyproject.toml requirements.lock setup.py ked_method/time_lo
 	$(PY) -m pip install --quiet -c requirements.lock -e ".[test]"
 	# byte-compile the project's sources (an editable install does not): a process then loads them
 	# rather than compiling them, also where PYTHONDONTWRITEBYTECODE is set
-	$(PY) -m compileall -q planar3rrr ked_method reference_exudyn studies
+	$(PY) -m compileall -q planar_robot ked_method reference_exudyn studies flex3rrr
 	touch $@
 
 reproduce: $(VENV)/.installed

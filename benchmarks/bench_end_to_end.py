@@ -74,7 +74,7 @@ def run_phase_and_models(study_path: Path, jobs: int) -> tuple[float, float, int
 
 def warm(repeat: int) -> dict[str, float]:
     sys.path.insert(0, str(ROOT))
-    import studies as fx
+    import flex3rrr as fx
 
     scenario = fx.paper_case()
     out = {}
@@ -92,8 +92,8 @@ def warm(repeat: int) -> dict[str, float]:
 def default_step_error() -> float:
     sys.path.insert(0, str(ROOT))
     import ked_method
-    from planar3rrr import paper_case
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot import paper_case
+    from planar_robot.dynamics import simulate_rigid
     from studies.metrics import discrepancies
 
     worst = 0.0

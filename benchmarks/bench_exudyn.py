@@ -22,7 +22,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout, installed or not
 
-from planar3rrr.scenario import paper_case  # noqa: E402
+from planar_robot.scenario import paper_case  # noqa: E402
 from reference_exudyn import simulate  # noqa: E402
 from reference_exudyn.solver import default_time_step  # noqa: E402
 

@@ -26,8 +26,8 @@ sys.path.insert(0, str(ROOT))  # run from a checkout, installed or not
 
 import ked_method  # noqa: E402
 from ked_method import robot  # noqa: E402
-from planar3rrr import paper_case  # noqa: E402
-from planar3rrr.kinematics import commanded_motion  # noqa: E402
+from planar_robot import paper_case  # noqa: E402
+from planar_robot.kinematics import commanded_motion  # noqa: E402
 
 KED_CONVERGED = {"discretization.time_step": 1e-3}
 
@@ -55,7 +55,7 @@ def discrepancy(ked, ref) -> str:
 def profile(sc, repeat: int) -> list[tuple[str, float]]:
     """ked's time by stage on the scenario (best of repeat per stage)."""
     from ked_method import kernel
-    from planar3rrr.response import pose_errors
+    from planar_robot.response import pose_errors
 
     t = sc.integration_times()
     terms = ked_method.Terms()

@@ -4,9 +4,9 @@ import time
 
 import numpy as np
 
-from planar3rrr import paper_case
-from planar3rrr.dynamics import driving_moments
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.dynamics import driving_moments
+from planar_robot.kinematics import commanded_motion
 
 
 def best_of(f, repeat: int) -> float:

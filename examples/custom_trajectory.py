@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-import studies as fx
+import flex3rrr as fx
 
 coarse = {"discretization.time_step": 1e-3}
 

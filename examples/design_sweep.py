@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pandas as pd
 
-import studies as fx
+import flex3rrr as fx
 
 base = fx.paper_case().with_values({
     "discretization.time_step": 1e-3,

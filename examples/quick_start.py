@@ -2,7 +2,7 @@
 
     .venv/bin/python examples/quick_start.py
 """
-import studies as fx
+import flex3rrr as fx
 
 # The paper case (an empty scenario file); KED at h = 1e-3 s, converged to 0.1 % (README, speed).
 scenario = fx.paper_case().with_values({"discretization.time_step": 1e-3})

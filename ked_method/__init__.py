@@ -23,9 +23,9 @@ from .robot import KedSolution, natural_frequencies, simulate_motion
 from .terms import Terms
 
 if TYPE_CHECKING:
-    from planar3rrr.joint_motion import JointMotion
-    from planar3rrr.response import Response
-    from planar3rrr.scenario import Scenario
+    from planar_robot.joint_motion import JointMotion
+    from planar_robot.response import Response
+    from planar_robot.scenario import Scenario
 
 __all__ = ["simulate", "simulate_motion", "natural_frequencies", "KedSolution", "Terms"]
 
@@ -35,8 +35,8 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
     trajectory or by `joint_motion`; errors are actual minus the nominal trajectory.
     order 1: the paper's linear KED (`ked`); 2: the second-order KED (`ked2`)."""
-    from planar3rrr.kinematics import commanded_motion
-    from planar3rrr.response import Response, pose_errors
+    from planar_robot.kinematics import commanded_motion
+    from planar_robot.response import Response, pose_errors
 
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t, joint_motion)

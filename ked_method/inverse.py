@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
-from planar3rrr.dynamics import driving_moments as rigid_moments
-from planar3rrr.errors import SolverError
-from planar3rrr.joint_motion import JointMotion
-from planar3rrr.kinematics import RigidMotion, inverse_kinematics
-from planar3rrr.scenario import Scenario
-from planar3rrr.trajectory import nominal_pose
+from planar_robot.dynamics import driving_moments as rigid_moments
+from planar_robot.errors import SolverError
+from planar_robot.joint_motion import JointMotion
+from planar_robot.kinematics import RigidMotion, inverse_kinematics
+from planar_robot.scenario import Scenario
+from planar_robot.trajectory import nominal_pose
 
 from .robot import KedSolution, natural_frequencies, simulate_motion
 from .terms import Terms

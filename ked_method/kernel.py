@@ -101,7 +101,7 @@ def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
     origin_acc[:, :, 1] = motion.elbow_dd
     tip_force = np.zeros((n, 3, 2, 2))
     if model.terms.geometric_stiffness:
-        from planar3rrr.dynamics import joint_forces
+        from planar_robot.dynamics import joint_forces
 
         rho_i = model.rigid.links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
         F, G = joint_forces(model.rigid, motion, rotary_inertia=rho_i)

@@ -27,9 +27,9 @@ from typing import Callable
 
 import numpy as np
 
-from planar3rrr.kinematics import inverse_kinematics
-from planar3rrr.scenario import Scenario
-from planar3rrr.trajectory import nominal_pose
+from planar_robot.kinematics import inverse_kinematics
+from planar_robot.scenario import Scenario
+from planar_robot.trajectory import nominal_pose
 
 from .inverse import (INVERSE_TIME_STEP, MAX_CORRECTION_RATIO, MODEL_ORDERS, InverseResult, Iteration,
                       ModelRuns, finish, inverse_scenario, peaks)

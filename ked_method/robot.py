@@ -30,8 +30,8 @@ from . import second_order
 from .terms import SECOND_ORDER_TERMS, Terms, terms_from_section
 
 if TYPE_CHECKING:
-    from planar3rrr.kinematics import RigidMotion
-    from planar3rrr.scenario import Scenario
+    from planar_robot.kinematics import RigidMotion
+    from planar_robot.scenario import Scenario
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
@@ -308,7 +308,7 @@ def axial_forces(model: RobotModel, motion, idx: np.ndarray, frames) -> list[np.
     the axial inertia load of the part of the link beyond each element's left node x0,
         N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2].
     """
-    from planar3rrr.dynamics import joint_forces
+    from planar_robot.dynamics import joint_forces
 
     rho_i = model.rigid.links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
     F, G = joint_forces(model.rigid, motion_at(motion, idx), rotary_inertia=rho_i)
@@ -390,11 +390,11 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
 
 def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
     """Per coordinate of Q, the largest magnitude inside the physically meaningful range that the
-    kernel checks as it goes (`planar3rrr.limits.elastic_range`: no joint moved by more than its
+    kernel checks as it goes (`planar_robot.limits.elastic_range`: no joint moved by more than its
     fraction of the shorter link): the elbow and platform translations within that distance, the
     platform's elastic rotation within it over the circumradius; modal coordinates only finite.
     The response's own check (`limits.check_response`) then applies the exact rule."""
-    from planar3rrr.limits import elastic_range
+    from planar_robot.limits import elastic_range
 
     reach = elastic_range(scenario).max_joint_displacement
     bound = np.full(model.size, np.inf)
@@ -411,7 +411,7 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
     """(Q, Q', Q'') (3, n, N) and the driving moments (n, 3) at the times of the motion from rest,
     by the compiled kernel (`ked_method.kernel`); with `second_order` (the switches of its terms)
     the sum of both passes. SolverError when the solution leaves `bound`."""
-    from planar3rrr.errors import SolverError
+    from planar_robot.errors import SolverError
 
     from . import kernel
 
@@ -462,7 +462,7 @@ def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Te
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Natural frequencies (Hz, ascending) and modes of the robot frozen at the pose of time t,
     motors locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
-    from planar3rrr.kinematics import commanded_motion
+    from planar_robot.kinematics import commanded_motion
 
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes=None)

@@ -44,7 +44,7 @@ from . import moving_frame as mf
 from .link import element_dofs
 
 if TYPE_CHECKING:
-    from planar3rrr.kinematics import RigidMotion
+    from planar_robot.kinematics import RigidMotion
 
     from .robot import LinkModel, RobotModel
 

@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planar3rrr.kinematics import commanded_motion
-from planar3rrr.response import pose_errors
-from planar3rrr.shapes import (
+from planar_robot.kinematics import commanded_motion
+from planar_robot.response import pose_errors
+from planar_robot.shapes import (
     ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, arc_coordinates, in_link_frames,
     normalise_modes, sample_motion,
 )
@@ -37,9 +37,9 @@ from .robot import (
 from .terms import Terms, terms_from_section
 
 if TYPE_CHECKING:
-    from planar3rrr.joint_motion import JointMotion
-    from planar3rrr.kinematics import RigidMotion
-    from planar3rrr.scenario import Scenario
+    from planar_robot.joint_motion import JointMotion
+    from planar_robot.kinematics import RigidMotion
+    from planar_robot.scenario import Scenario
 
 
 

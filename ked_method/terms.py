@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
-from planar3rrr.scenario import SCHEMA
+from planar_robot.scenario import SCHEMA
 
 _DEFAULT = {name: key.default for name, key in SCHEMA["ked"].items()}
 

@@ -15,7 +15,7 @@ import numpy as np
 import exudyn as exu
 from exudyn.itemInterface import LoadForceVector
 
-from planar3rrr.scenario import Scenario
+from planar_robot.scenario import Scenario
 from reference_exudyn.model import _Builder, default_elements
 
 

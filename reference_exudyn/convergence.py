@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from planar3rrr.response import write_atomic, write_table
-from planar3rrr.scenario import Scenario, paper_case
+from planar_robot.response import write_atomic, write_table
+from planar_robot.scenario import Scenario, paper_case
 from reference_exudyn.solver import simulate
 
 # (elements per link, time step): three chains, each level the previous refined by 2 in both
@@ -33,7 +33,7 @@ CRITERION = 0.005
 def study(scenario: Scenario | None = None, levels: list | None = None) -> pd.DataFrame:
     """One row per (n, h): peaks of dx, dy, dphi and tau1, and the changes from the previous
     (coarser) level of the same chain."""
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot.dynamics import simulate_rigid
 
     scenario = paper_case() if scenario is None else scenario
     levels = LEVELS if levels is None else levels

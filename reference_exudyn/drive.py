@@ -1,7 +1,7 @@
 """The motor drive of the Exudyn models: the prescribed active-link angle theta_i(t) as the rotation
 offset of the base joint (a `GenericJoint`), in four interchangeable ways.
 
-Step drive (`step`, the default): theta_i is tabulated by `planar3rrr.kinematics.commanded_motion`
+Step drive (`step`, the default): theta_i is tabulated by `planar_robot.kinematics.commanded_motion`
 on the integration grid; a pre-step function (Python, once per step) writes theta_i(t_end) -
 theta_i(0) into the joint's offset parameters, and the joint's offset function, recorded with
 `exudyn.symbolic`, only returns them. Generalized-alpha evaluates the constraints at the end of the
@@ -11,7 +11,7 @@ inside the Newton loop.
 Symbolic drive (`symbolic`, circle trajectory only): the rigid inverse kinematics of the ramped
 circle (SPEC section 2) in closed form, recorded by `exudyn.symbolic` and evaluated in C++ at every
 evaluation of the joint. The same expression builder also runs on numpy (`circle_drive_angles`),
-which lets tests compare it with `planar3rrr.kinematics`, and on the math module (`python-ik`: the
+which lets tests compare it with `planar_robot.kinematics`, and on the math module (`python-ik`: the
 same closed form as a plain Python callback, the benchmark's callback model).
 
 Table drive (`python`): the table above read by a Python callback (linear between grid points).
@@ -24,7 +24,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from planar3rrr.scenario import Scenario
+from planar_robot.scenario import Scenario
 
 
 @dataclass(frozen=True)

@@ -27,8 +27,8 @@ from exudyn.itemInterface import (
 )
 from exudyn.rigidBodyUtilities import RotationMatrixZ
 
-from planar3rrr.kinematics import RigidMotion
-from planar3rrr.scenario import Scenario, ScenarioError
+from planar_robot.kinematics import RigidMotion
+from planar_robot.scenario import Scenario, ScenarioError
 
 LINK_KINDS = ("ancf", "ge", "rigid")
 OVT = exu.OutputVariableType

@@ -12,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from planar3rrr.kinematics import commanded_motion
-from planar3rrr.scenario import Scenario
+from planar_robot.kinematics import commanded_motion
+from planar_robot.scenario import Scenario
 from reference_exudyn.model import build_model
 
 

@@ -17,10 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from planar3rrr.kinematics import commanded_motion
-from planar3rrr.response import pose_errors
-from planar3rrr.scenario import Scenario
-from planar3rrr.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes, arc_coordinates, normalise_modes
+from planar_robot.kinematics import commanded_motion
+from planar_robot.response import pose_errors
+from planar_robot.scenario import Scenario
+from planar_robot.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes, arc_coordinates, normalise_modes
 from reference_exudyn.model import build_model
 from reference_exudyn.solver import resample, run
 

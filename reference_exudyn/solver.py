@@ -17,10 +17,10 @@ import numpy as np
 
 import exudyn as exu
 
-from planar3rrr.errors import SolverError  # shared with KED: both models raise the same type
-from planar3rrr.kinematics import commanded_motion
-from planar3rrr.response import Response, pose_errors
-from planar3rrr.scenario import Scenario
+from planar_robot.errors import SolverError  # shared with KED: both models raise the same type
+from planar_robot.kinematics import commanded_motion
+from planar_robot.response import Response, pose_errors
+from planar_robot.scenario import Scenario
 from reference_exudyn.drive import (
     StepDrive, TableDrive, make_parameter_offset, make_python_ik_offset, make_symbolic_offset,
     symbolic_available,

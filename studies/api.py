@@ -1,6 +1,6 @@
-"""The Python API: what the command line does, as functions (re-exported by `import studies`).
+"""The Python API: what the command line does, as functions (users import it as `import flex3rrr as fx`).
 
-    import studies as fx
+    import flex3rrr as fx
     scenario = fx.load_scenario("my.toml")                     # or fx.paper_case()
     scenario = scenario.with_values({"links.height": 0.004})   # a validated copy
     ked = fx.run(scenario, "ked")                              # any model by name -> Response
@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planar3rrr.errors import InputError
-from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.joint_motion import JointMotion, read_joint_motion
-from planar3rrr.response import Response, read_response
-from planar3rrr.scenario import Scenario, ScenarioError, load_scenario, paper_case, scenario_from_dict
-from planar3rrr.trajectory import nominal_pose, rest_windows
+from planar_robot.errors import InputError
+from planar_robot.dynamics import simulate_rigid
+from planar_robot.joint_motion import JointMotion, read_joint_motion
+from planar_robot.response import Response, read_response
+from planar_robot.scenario import Scenario, ScenarioError, load_scenario, paper_case, scenario_from_dict
+from planar_robot.trajectory import nominal_pose, rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import MODELS, run_model
 from studies.runner import DEFAULT_CACHE

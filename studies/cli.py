@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from planar3rrr.errors import InputError
-from planar3rrr.joint_motion import read_joint_motion
-from planar3rrr.scenario import load_scenario
+from planar_robot.errors import InputError
+from planar_robot.joint_motion import read_joint_motion
+from planar_robot.scenario import load_scenario
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies import DEFAULT_CACHE
 
@@ -149,7 +149,7 @@ def _animate(args: argparse.Namespace) -> int:
 
 
 def _modes(args: argparse.Namespace) -> int:
-    from planar3rrr.response import write_table
+    from planar_robot.response import write_table
     from studies.models import mode_shapes
     from studies.pictures import mode_figures
     from studies.runner import frequency_table

@@ -18,9 +18,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planar3rrr.response import ERRORS, write_atomic, write_table
-from planar3rrr.errors import InputError
-from planar3rrr.scenario import Scenario
+from planar_robot.response import ERRORS, write_atomic, write_table
+from planar_robot.errors import InputError
+from planar_robot.scenario import Scenario
 from studies import DEFAULT_CACHE
 from studies.study import Study, StudyError
 
@@ -163,7 +163,7 @@ def write_inverse(result, out: Path, wall_time: bool = True) -> None:
 def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **settings):
     """An inverse method on the scenario (default: Newton-Krylov), written to `out`; the options are
     checked before anything runs (InverseOptionError)."""
-    from planar3rrr.trajectory import end_time
+    from planar_robot.trajectory import end_time
 
     settings = check_inverse_options(method, settings)
     check_scenario_options(scenario, method, settings)
@@ -227,7 +227,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         row = {"method": method, "model": model, "status": result.status, "iterations": len(result.history) - 1,
                "model runs": last.model_runs, "KED dx": last.max_dx, "KED dy": last.max_dy, "KED dphi": last.max_dphi}
         if result.converged and before is not None:
-            from planar3rrr.joint_motion import read_joint_motion
+            from planar_robot.joint_motion import read_joint_motion
 
             motion = read_joint_motion(folder / "joint_motion.csv")  # what a user drives the reference with
             corrected = run_model(reference, scenario, motion)
@@ -273,7 +273,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         save_figure(fig, out / "errors_corrected.png")
         md.write("![errors_corrected.png](errors_corrected.png)\n\n")
     if "ked" in by_model and reference in by_model:
-        from planar3rrr.dynamics import simulate_rigid
+        from planar_robot.dynamics import simulate_rigid
         from studies.metrics import relative_l2
 
         rigid = simulate_rigid(scenario)

@@ -5,13 +5,13 @@
 
 for the platform errors dx, dy, dphi and for the oscillating part of each driving moment,
 tau - tau_rigid; and the residual vibration after each stop: max|c| of the platform errors over
-the windows where the nominal motion stands still (`planar3rrr.trajectory.rest_windows`).
+the windows where the nominal motion stands still (`planar_robot.trajectory.rest_windows`).
 """
 from __future__ import annotations
 
 import numpy as np
 
-from planar3rrr.response import ERRORS, MOMENTS, Response
+from planar_robot.response import ERRORS, MOMENTS, Response
 
 
 def peak(model: np.ndarray, reference: np.ndarray) -> float:

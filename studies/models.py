@@ -9,23 +9,23 @@ nor the KED package loaded.
 
 `check_input(name, scenario)` refuses, before anything runs, what a model cannot take (its memory
 estimate above the limit, values it does not support): an input error (ScenarioError). `run_model`
-refuses a response outside the physically meaningful range (`planar3rrr.limits.check_response`):
+refuses a response outside the physically meaningful range (`planar_robot.limits.check_response`):
 a model failure (SolverError), never a result; `deformed_shapes` applies the same range check
-(`planar3rrr.limits.check_shapes`) to the shapes it returns.
+(`planar_robot.limits.check_shapes`) to the shapes it returns.
 """
 from __future__ import annotations
 
 from typing import Callable
 
-from planar3rrr import limits
-from planar3rrr.joint_motion import JointMotion
-from planar3rrr.response import Response
-from planar3rrr.scenario import Scenario, ScenarioError
-from planar3rrr.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes
+from planar_robot import limits
+from planar_robot.joint_motion import JointMotion
+from planar_robot.response import Response
+from planar_robot.scenario import Scenario, ScenarioError
+from planar_robot.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes
 
 
 def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot.dynamics import simulate_rigid
 
     return simulate_rigid(scenario, joint_motion)
 
@@ -51,7 +51,7 @@ def _exudyn(links: str) -> Callable[..., Response]:
 
 def _rigid_shapes(scenario: Scenario, joint_motion: JointMotion | None, points_per_link: int = DEFAULT_POINTS,
                   progress: bool = False) -> LinkShapes:
-    from planar3rrr.shapes import rigid_shapes
+    from planar_robot.shapes import rigid_shapes
 
     return rigid_shapes(scenario, joint_motion, points_per_link)
 
@@ -123,7 +123,7 @@ MODE_SHAPES: dict[str, Callable[[Scenario, float, int], ModeShapes]] = {
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
 FLEXIBLE_MODELS = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
 
-# The source packages each model runs (besides planar3rrr), for the cache key of a case.
+# The source packages each model runs (besides planar_robot), for the cache key of a case.
 MODEL_PACKAGES: dict[str, list[str]] = {
     "ked": ["ked_method"],
     "ked2": ["ked_method"],

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from planar3rrr.response import ERRORS, Response
+from planar_robot.response import ERRORS, Response
 from studies.report import CHANNEL_UNITS, case_table, check_index, markdown_table, pyplot, save_figure, write_index, write_study
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study

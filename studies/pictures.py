@@ -1,7 +1,7 @@
 """Pictures of the robot: the robot figure, the animation of the deformed robot, mode-shape
 figures and the link-deflection plot.
 
-All take the models' shapes in the shared form of `planar3rrr.shapes` (centre lines in global
+All take the models' shapes in the shared form of `planar_robot.shapes` (centre lines in global
 coordinates), so one drawing serves every model. Deformations are magnified linearly: a point
 drawn at nominal + scale (actual - nominal), the platform too (through its magnified vertices),
 with the scale written in the picture. Every file is written atomically, with no metadata that
@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from planar3rrr.kinematics import RigidMotion, commanded_motion, platform_vertices
-from planar3rrr.response import usual_permissions
-from planar3rrr.scenario import Scenario
-from planar3rrr.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
+from planar_robot.kinematics import RigidMotion, commanded_motion, platform_vertices
+from planar_robot.response import usual_permissions
+from planar_robot.scenario import Scenario
+from planar_robot.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
 from studies.report import pyplot, save_figure
 
 COLOURS = ["C0", "C3", "C2", "C1", "C4"]
@@ -127,7 +127,7 @@ def draw_bases(ax, bases: np.ndarray, size: float) -> None:
 
 def nominal_path(scenario: Scenario) -> np.ndarray:
     """The nominal path of P over the run (n, 2)."""
-    from planar3rrr.trajectory import nominal_pose
+    from planar_robot.trajectory import nominal_pose
 
     return nominal_pose(scenario.trajectory, scenario.output_times())[0][:, :2]
 
@@ -235,7 +235,7 @@ def frame_indices(scenario: Scenario, frame_step: float) -> np.ndarray:
 
 def frame_count(scenario: Scenario, frame_step: float) -> int:
     """len(frame_indices(scenario, frame_step)), without building them."""
-    from planar3rrr.limits import samples
+    from planar_robot.limits import samples
 
     ratio = int(round(frame_step / scenario.discretization.output_step))
     return (samples(scenario.trajectory.duration, scenario.discretization.output_step) - 1) // ratio + 1
@@ -246,7 +246,7 @@ def animation_bytes(scenario: Scenario, models: int, frame_step: float, suffix: 
     """Estimated memory (bytes) of an animation, by part: `frames` (a GIF holds every frame:
     GIF_BYTES_PER_PIXEL per pixel; an MP4 none) and `shapes` (per model its centre lines and their
     magnified copy, the nominal robot and the rigid motion, at every output instant)."""
-    from planar3rrr.limits import MOTION_FLOATS, samples
+    from planar_robot.limits import MOTION_FLOATS, samples
 
     width, height = (round(ANIMATION_DPI * x) for x in ANIMATION_FIGSIZE)
     frames = 0.0 if suffix == ".mp4" else frame_count(scenario, frame_step) * width * height * GIF_BYTES_PER_PIXEL
@@ -257,12 +257,12 @@ def animation_bytes(scenario: Scenario, models: int, frame_step: float, suffix: 
 
 def check_animation(scenario: Scenario, models: int, frame_step: float, path: Path, given: str | None = None) -> None:
     """Refuse (InputError), before anything is simulated, an animation whose estimated memory
-    (`animation_bytes`) exceeds `planar3rrr.limits.MEMORY_LIMIT`, naming the sizes and the options
+    (`animation_bytes`) exceeds `planar_robot.limits.MEMORY_LIMIT`, naming the sizes and the options
     that set them, and an output file that cannot be created: its nearest existing folder is probed
     with a temporary file, removed at once (so a read-only place is found also for root and on a
     read-only file system). `given`: --out as the user wrote it."""
-    from planar3rrr.errors import InputError
-    from planar3rrr.limits import GIB, MEMORY_LIMIT
+    from planar_robot.errors import InputError
+    from planar_robot.limits import GIB, MEMORY_LIMIT
 
     path = Path(path)
     given = str(path) if given is None else given

@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.errors import InputError
-from planar3rrr.response import ERRORS, Response, usual_permissions, write_atomic, write_table
-from planar3rrr.trajectory import rest_windows
+from planar_robot.dynamics import simulate_rigid
+from planar_robot.errors import InputError
+from planar_robot.response import ERRORS, Response, usual_permissions, write_atomic, write_table
+from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
 from studies.runner import Record

@@ -41,9 +41,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planar3rrr.errors import InputError
-from planar3rrr.response import Response, read_response, write_atomic, write_table
-from planar3rrr.scenario import Scenario, ScenarioError
+from planar_robot.errors import InputError
+from planar_robot.response import Response, read_response, write_atomic, write_table
+from planar_robot.scenario import Scenario, ScenarioError
 from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
 from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
@@ -103,7 +103,7 @@ class Record:
 def code_version(model: str) -> str:
     """Hash of the source of the shared package and of the model's package."""
     h = hashlib.sha256()
-    for package in ["planar3rrr", *MODEL_PACKAGES[model]]:
+    for package in ["planar_robot", *MODEL_PACKAGES[model]]:
         for f in sorted(p for p in (ROOT / package).rglob("*") if p.suffix in (".py", ".pyx")):
             h.update(f.relative_to(ROOT).as_posix().encode())
             h.update(f.read_bytes())

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from planar3rrr.response import write_atomic, write_table
+from planar_robot.response import write_atomic, write_table
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
 from studies.study import Study, StudyError

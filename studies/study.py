@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planar3rrr.errors import InputError
-from planar3rrr.scenario import (SCHEMA, Scenario, ScenarioError, merge_values, read_toml, resolve_files,
+from planar_robot.errors import InputError
+from planar_robot.scenario import (SCHEMA, Scenario, ScenarioError, merge_values, read_toml, resolve_files,
                                  scenario_from_dict)
 from studies.models import MODELS
 

@@ -13,8 +13,8 @@ settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
 
-from planar3rrr import paper_case
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.kinematics import commanded_motion
 
 
 @pytest.fixture(scope="session")

@@ -32,7 +32,7 @@ from ked_method import element as el
 from ked_method import link as lk
 from ked_method import matrices as mx
 from ked_method import robot
-from planar3rrr.kinematics import RigidMotion, commanded_motion, cross, dot, normal, unit
+from planar_robot.kinematics import RigidMotion, commanded_motion, cross, dot, normal, unit
 
 # five-point central differences: first and second derivative weights for offsets -2..2
 OFFSETS = np.arange(-2, 3)

@@ -15,8 +15,8 @@ import pytest
 
 import studies.models as models
 import studies.runner as runner
-from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.errors import SolverError
+from planar_robot.dynamics import simulate_rigid
+from planar_robot.errors import SolverError
 from studies.runner import run_study, run_tasks
 from studies.study import study_from_dict
 
@@ -41,7 +41,7 @@ WRAPPING = """
 import os, sys, time
 from pathlib import Path
 import studies.models as models
-from planar3rrr.dynamics import simulate_rigid
+from planar_robot.dynamics import simulate_rigid
 def wrapping(scenario, joint_motion):
     if scenario.trajectory.frequency > 0.5:
         try:

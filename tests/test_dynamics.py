@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from planar3rrr import paper_case
-from planar3rrr.dynamics import driving_moments, kinetic_energy, potential_energy, simulate_rigid
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.dynamics import driving_moments, kinetic_energy, potential_energy, simulate_rigid
+from planar_robot.kinematics import commanded_motion
 
 H = 1e-4
 T = np.linspace(0.01, 1.49, 297)

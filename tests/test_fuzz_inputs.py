@@ -12,9 +12,9 @@ import numpy as np
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from planar3rrr.errors import InputError
-from planar3rrr.limits import check_response
-from planar3rrr.scenario import SCHEMA, ScenarioError, scenario_from_dict
+from planar_robot.errors import InputError
+from planar_robot.limits import check_response
+from planar_robot.scenario import SCHEMA, ScenarioError, scenario_from_dict
 from studies.models import check_input, run_model
 from studies.study import StudyError, study_from_dict
 
@@ -152,7 +152,7 @@ def paper():
     """The paper case, built once (validating it costs more than an example)."""
     global _PAPER
     if _PAPER is None:
-        from planar3rrr import paper_case
+        from planar_robot import paper_case
 
         _PAPER = paper_case()
     return _PAPER
@@ -215,7 +215,7 @@ def test_generated_waypoints_are_refused_by_key_or_followed(data):
     """A point-to-point trajectory of generated waypoints (mostly reachable poses, some garbage),
     segment times (mostly one per segment) and dwell: either refused naming a trajectory key, or a
     trajectory that passes through every waypoint at the end of its segment, at rest there."""
-    from planar3rrr.trajectory import nominal_pose
+    from planar_robot.trajectory import nominal_pose
 
     points = data.draw(st.one_of(st.lists(reachable_pose, min_size=2, max_size=4), st.lists(waypoint, max_size=5)))
     count = data.draw(st.sampled_from([max(len(points) - 1, 0)] * 3 + [len(points), 0]))

@@ -16,13 +16,13 @@ import pytest
 
 import studies.models as models
 import studies.runner as runner
-from planar3rrr import limits
-from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.errors import InputError, SolverError
-from planar3rrr.kinematics import inverse_kinematics
-from planar3rrr.response import UMASK, Response
-from planar3rrr.scenario import ScenarioError, paper_case
-from planar3rrr.trajectory import nominal_pose
+from planar_robot import limits
+from planar_robot.dynamics import simulate_rigid
+from planar_robot.errors import InputError, SolverError
+from planar_robot.kinematics import inverse_kinematics
+from planar_robot.response import UMASK, Response
+from planar_robot.scenario import ScenarioError, paper_case
+from planar_robot.trajectory import nominal_pose
 from studies.cli import main
 from studies.report import write_study
 from studies.runner import run_study, run_task
@@ -159,7 +159,7 @@ SLOW = """
 import os, time, sys
 from pathlib import Path
 import studies.models as models
-from planar3rrr.dynamics import simulate_rigid
+from planar_robot.dynamics import simulate_rigid
 def slow(scenario, joint_motion):
     release = os.environ.get("SLOW_RELEASE")
     if release and scenario.trajectory.frequency > 0.5:
@@ -383,7 +383,7 @@ def test_a_dask_cluster_without_workers_warns_and_fails(tmp_path, monkeypatch, c
 def test_the_reference_leaving_the_elastic_range_is_a_failure_not_a_result(tmp_path, capsys):
     """At orientation_amplitude = 1 the path is far from any singularity (the check passes rightly),
     but the Exudyn links leave the elastic range (the platform turns by radians): exit 1."""
-    from planar3rrr.kinematics import PARALLEL_TOLERANCE, SERIAL_TOLERANCE, check_times, singularity_margins
+    from planar_robot.kinematics import PARALLEL_TOLERANCE, SERIAL_TOLERANCE, check_times, singularity_margins
 
     sc = paper_case().with_values({"trajectory.orientation_amplitude": 1.0})
     pose, _, _ = nominal_pose(sc.trajectory, check_times(sc))

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import studies.models as models
-from planar3rrr.shapes import rigid_shapes
+from planar_robot.shapes import rigid_shapes
 from studies.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -212,7 +212,7 @@ def test_a_fifo_or_a_device_as_input_is_refused_at_once(tmp_path, capsys, fifos,
 
 
 def test_an_oversized_scenario_file_is_refused_before_it_is_parsed(tmp_path, capsys):
-    from planar3rrr.files import MAX_TOML_BYTES
+    from planar_robot.files import MAX_TOML_BYTES
 
     big = tmp_path / "big.toml"
     big.write_bytes(b"# " + b"x" * MAX_TOML_BYTES + b"\n")
@@ -225,10 +225,10 @@ def test_pose_tables_and_joint_motion_files_are_bounded_before_parsing(tmp_path,
     """A table over the row limit is refused on its bytes, before pandas sees it; so is a FIFO."""
     import pandas as pd
 
-    from planar3rrr import files
-    from planar3rrr.joint_motion import read_joint_motion
-    from planar3rrr.pose_table import read_pose_table
-    from planar3rrr.scenario import ScenarioError
+    from planar_robot import files
+    from planar_robot.joint_motion import read_joint_motion
+    from planar_robot.pose_table import read_pose_table
+    from planar_robot.scenario import ScenarioError
 
     monkeypatch.setattr(files, "MAX_TABLE_ROWS", 50)
     parsed = []
@@ -268,7 +268,7 @@ def test_a_pose_table_named_in_a_scenario_is_bounded_too(tmp_path, capsys, fifos
 # --- 13: messages -----------------------------------------------------------------------------
 
 def test_a_byte_order_mark_in_a_toml_file_is_read_as_utf8(tmp_path):
-    from planar3rrr.scenario import load_scenario
+    from planar_robot.scenario import load_scenario
 
     f = tmp_path / "bom.toml"
     f.write_bytes("\ufeff[links]\nheight = 0.004\n".encode("utf-8"))
@@ -276,8 +276,8 @@ def test_a_byte_order_mark_in_a_toml_file_is_read_as_utf8(tmp_path):
 
 
 def test_joint_motion_messages_show_plain_numbers(tmp_path):
-    from planar3rrr.joint_motion import JointMotion, read_joint_motion
-    from planar3rrr.scenario import ScenarioError
+    from planar_robot.joint_motion import JointMotion, read_joint_motion
+    from planar_robot.scenario import ScenarioError
 
     t = np.array([0.0, 0.1, 0.2, 0.2, 0.3])
     with pytest.raises(ScenarioError) as err:
@@ -297,8 +297,8 @@ def test_joint_motion_messages_show_plain_numbers(tmp_path):
 # --- 11: animate estimates its memory up front --------------------------------------------------
 
 def test_animate_refuses_an_animation_above_the_memory_limit_before_simulating(tmp_path, capsys, monkeypatch):
-    from planar3rrr.limits import MEMORY_LIMIT
-    from planar3rrr.scenario import load_scenario
+    from planar_robot.limits import MEMORY_LIMIT
+    from planar_robot.scenario import load_scenario
     from studies.pictures import animation_bytes
 
     monkeypatch.setattr(models, "deformed_shapes", lambda *a, **k: pytest.fail("simulated before refusing"))
@@ -319,7 +319,7 @@ def test_animate_refuses_an_animation_above_the_memory_limit_before_simulating(t
 
 
 def test_the_frame_count_of_the_estimate_is_that_of_the_animation():
-    from planar3rrr.scenario import paper_case
+    from planar_robot.scenario import paper_case
     from studies.pictures import frame_count, frame_indices
 
     for step in (0.001, 0.007, 0.02, 0.5, 1.5):
@@ -401,8 +401,8 @@ def test_sigterm_while_the_animation_is_written_leaves_no_temporary_file(tmp_pat
 @pytest.mark.parametrize("which, text", [("serial", "|sin(beta - theta)| = 0.049995 < 0.05"),
                                          ("parallel", "Jacobian 0.019999 < 0.02")])
 def test_singularity_messages_never_show_equal_numbers_as_smaller(monkeypatch, which, text):
-    from planar3rrr import kinematics
-    from planar3rrr.scenario import ScenarioError, paper_case
+    from planar_robot import kinematics
+    from planar_robot.scenario import ScenarioError, paper_case
 
     real = kinematics.singularity_margins
 
@@ -422,7 +422,7 @@ def test_singularity_messages_never_show_equal_numbers_as_smaller(monkeypatch, w
 
 
 def test_compared_keeps_the_order_visible():
-    from planar3rrr.errors import compared
+    from planar_robot.errors import compared
 
     assert compared(0.0499999, 0.05) == ("0.0499999", "0.05")
     assert compared(0.0502, 0.05) == ("0.0502", "0.05")
@@ -433,7 +433,7 @@ def test_compared_keeps_the_order_visible():
 
 
 def test_waypoints_of_the_wrong_type_are_named_as_poses():
-    from planar3rrr.scenario import ScenarioError, scenario_from_dict
+    from planar_robot.scenario import ScenarioError, scenario_from_dict
 
     with pytest.raises(ScenarioError, match=r"trajectory.waypoints.*\[X, Y, phi\] poses"):
         scenario_from_dict({"trajectory": {"kind": "point_to_point", "waypoints": [[0, "a", 0], [0, 0.15, 0]],
@@ -515,8 +515,8 @@ def test_history_figures_of_labels_that_sanitise_alike_do_not_collide(tmp_path):
 # --- 13: the Python API -------------------------------------------------------------------------
 
 def test_api_run_takes_a_scenario_a_mapping_or_a_path(tmp_path):
-    import studies as fx
-    from planar3rrr.scenario import scenario_from_dict
+    import flex3rrr as fx
+    from planar_robot.scenario import scenario_from_dict
 
     values = {"trajectory": {"duration": 0.2}}
     by_scenario = fx.run(scenario_from_dict(values), "rigid")
@@ -531,9 +531,9 @@ def test_api_run_takes_a_scenario_a_mapping_or_a_path(tmp_path):
 
 
 def test_api_compare_refuses_responses_of_another_scenario():
-    import studies as fx
-    from planar3rrr.errors import InputError
-    from planar3rrr.scenario import scenario_from_dict
+    import flex3rrr as fx
+    from planar_robot.errors import InputError
+    from planar_robot.scenario import scenario_from_dict
 
     short = scenario_from_dict({"trajectory": {"duration": 0.2}})
     longer = scenario_from_dict({"trajectory": {"duration": 0.3}})
@@ -550,8 +550,8 @@ def test_api_compare_refuses_responses_of_another_scenario():
 
 @pytest.mark.parametrize("jobs", [0, -1, 1.5, True, "2"])
 def test_api_run_study_refuses_a_bad_jobs_count(tmp_path, jobs):
-    import studies as fx
-    from planar3rrr.errors import InputError
+    import flex3rrr as fx
+    from planar_robot.errors import InputError
 
     with pytest.raises(InputError, match="jobs = "):
         fx.run_study({"name": "x", "models": ["rigid"]}, out=tmp_path / "o", jobs=jobs, cache=tmp_path / "c")
@@ -561,7 +561,7 @@ def test_api_run_study_refuses_a_bad_jobs_count(tmp_path, jobs):
 
 
 def test_numpy_integers_are_integers_for_integer_keys():
-    from planar3rrr.scenario import ScenarioError, paper_case
+    from planar_robot.scenario import ScenarioError, paper_case
 
     s = paper_case().with_values({"discretization.elements_per_link": np.int64(3),
                                   "robot.elbow_branches": [np.int64(1), np.int32(-1), 1],
@@ -616,10 +616,10 @@ CSV_LINES = st.lists(st.sampled_from(["t,X,Y,phi", "t,theta1,theta2,theta3", "0,
 @settings(max_examples=150, deadline=None, suppress_health_check=list(HealthCheck))
 @given(data=st.one_of(st.binary(max_size=200), CSV_LINES.map(lambda lines: "\n".join(lines).encode())))
 def test_any_bytes_as_an_input_file_are_an_input_error_or_read(tmp_path_factory, data):
-    from planar3rrr.errors import InputError
-    from planar3rrr.joint_motion import read_joint_motion
-    from planar3rrr.pose_table import read_pose_table
-    from planar3rrr.scenario import read_toml
+    from planar_robot.errors import InputError
+    from planar_robot.joint_motion import read_joint_motion
+    from planar_robot.pose_table import read_pose_table
+    from planar_robot.scenario import read_toml
 
     f = tmp_path_factory.mktemp("bytes") / "input"
     f.write_bytes(data)

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from planar3rrr import paper_case
+from planar_robot import paper_case
 from studies.cli import main
 
 
@@ -37,7 +37,7 @@ def rigid_ik_errors():
 
 def reference_reduction(out, before):
     import reference_exudyn
-    from planar3rrr.joint_motion import read_joint_motion
+    from planar_robot.joint_motion import read_joint_motion
 
     after = reference_exudyn.simulate(paper_case(), read_joint_motion(out / "joint_motion.csv")).errors
     return before / np.max(np.abs(after), axis=0)
@@ -61,7 +61,7 @@ def test_newton_converges_on_the_paper_case(newton_ked):
 def test_the_newton_correction_starts_from_rest_and_is_smooth(newton_ked):
     """The correction is zero with its rates at t = 0 (the robot starts undeformed at rest), peaks
     like the filtered method's (about 18 mrad), within the bound of 10 % of the joint stroke."""
-    from planar3rrr.kinematics import commanded_motion
+    from planar_robot.kinematics import commanded_motion
 
     result, _ = newton_ked
     scenario = paper_case()
@@ -119,7 +119,7 @@ def test_the_filtered_command_shrinks_the_reference_error(filtered_inverse, rigi
 def test_the_oscillating_moment_of_chain_1_agrees_with_the_reference():
     import ked_method
     import reference_exudyn
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot.dynamics import simulate_rigid
     from studies.metrics import relative_l2
 
     scenario = paper_case()

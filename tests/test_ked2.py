@@ -18,9 +18,9 @@ from ked_method import moving_frame as mf
 from ked_method import newmark, robot
 from ked_method import second_order as so
 from ked_method.terms import SECOND_ORDER_TERMS, Terms
-from planar3rrr import paper_case
-from planar3rrr.dynamics import body_accelerations, driving_moments, joint_forces, simulate_rigid
-from planar3rrr.kinematics import commanded_motion, cross, inverse_kinematics
+from planar_robot import paper_case
+from planar_robot.dynamics import body_accelerations, driving_moments, joint_forces, simulate_rigid
+from planar_robot.kinematics import commanded_motion, cross, inverse_kinematics
 from studies.metrics import discrepancies
 
 SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}

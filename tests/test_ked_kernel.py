@@ -12,8 +12,8 @@ import pytest
 
 from ked_method import robot
 from ked_method.terms import Terms
-from planar3rrr import paper_case
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.kinematics import commanded_motion
 
 
 @pytest.mark.parametrize("modes, values, terms", [
@@ -86,7 +86,7 @@ def test_second_pass_equals_the_numpy_evaluation(modes, terms):
 
 
 def test_a_solution_leaving_the_meaningful_range_raises_naming_the_time():
-    from planar3rrr.errors import SolverError
+    from planar_robot.errors import SolverError
 
     scenario = paper_case().with_values({"links.width": 0.0005, "links.height": 0.0005})
     import ked_method
@@ -102,7 +102,7 @@ def test_two_fresh_processes_give_the_same_bits(tmp_path):
     import subprocess
     import sys
 
-    code = ("import sys, numpy as np, ked_method; from planar3rrr import paper_case; "
+    code = ("import sys, numpy as np, ked_method; from planar_robot import paper_case; "
             "r = ked_method.simulate(paper_case().with_values({'trajectory.duration': 0.3, "
             "'discretization.time_step': 1e-3}), order=2); np.save(sys.argv[1], np.column_stack([r.errors, r.tau]))")
     for name in ("first", "second"):

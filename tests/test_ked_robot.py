@@ -14,10 +14,10 @@ from scipy.integrate import cumulative_trapezoid
 import ked_method
 from ked_method import robot
 from ked_method.terms import LINEAR_TERMS, Terms
-from planar3rrr import paper_case
-from planar3rrr.dynamics import driving_moments
-from planar3rrr.joint_motion import JointMotion
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.dynamics import driving_moments
+from planar_robot.joint_motion import JointMotion
+from planar_robot.kinematics import commanded_motion
 
 import ked_field  # tests/ helper: the exact kinetic energy of the model's displacement field
 
@@ -173,7 +173,7 @@ def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result
     """The default KED step (the largest of a halving sequence that passes, results/ked_step/)
     against a step four times finer (Newmark converges as h^2: that finer run is 16 times closer to
     the converged result), every channel, peak and relative L2, moments by their oscillating part."""
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot.dynamics import simulate_rigid
     from studies.metrics import discrepancies
 
     scenario = paper_case().with_values({"trajectory.frequency": frequency})

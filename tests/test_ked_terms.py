@@ -23,8 +23,8 @@ import pytest
 import ked_field as kf
 from ked_method import robot
 from ked_method.terms import Terms
-from planar3rrr import paper_case
-from planar3rrr.kinematics import commanded_motion
+from planar_robot import paper_case
+from planar_robot.kinematics import commanded_motion
 
 INSTANTS = np.array([0.3, 0.77, 1.2])  # in the ramp and on the circle
 RTOL = 1e-6  # finite differences of the reference (measured: 1e-8 of each matrix's largest entry)

@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from planar3rrr.kinematics import (
+from planar_robot.kinematics import (
     commanded_motion, forward_kinematics, inverse_kinematics, motion_from_joints, unit,
 )
-from planar3rrr.joint_motion import JointMotion
-from planar3rrr.trajectory import nominal_pose
+from planar_robot.joint_motion import JointMotion
+from planar_robot.trajectory import nominal_pose
 
 H = 1e-4  # step of the fourth-order central differences
 
@@ -87,7 +87,7 @@ def test_inverse_kinematics_branches(paper, paper_motion):
 def test_the_inverse_condition_number_in_closed_form_is_the_svd_one():
     """The singularity check's s_min / s_max (closed-form eigenvalues of A^T A) against numpy's SVD,
     on random matrices up to condition number 1e3 and on exact cases."""
-    from planar3rrr.kinematics import inverse_condition
+    from planar_robot.kinematics import inverse_condition
 
     A = np.random.default_rng(3).normal(size=(5000, 3, 3))
     svd = 1.0 / np.linalg.cond(A)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from planar3rrr.response import Response
+from planar_robot.response import Response
 from studies.metrics import discrepancies, peak, relative_l2
 
 t = np.linspace(0.0, 1.0, 1001)

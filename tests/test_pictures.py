@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from planar3rrr.kinematics import J, commanded_motion, platform_vertices
-from planar3rrr.shapes import PASSIVE, straight_links, tip_deflection
+from planar_robot.kinematics import J, commanded_motion, platform_vertices
+from planar_robot.shapes import PASSIVE, straight_links, tip_deflection
 from studies.cli import main
 from studies.models import deformed_shapes, mode_shapes, run_model
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planar3rrr.dynamics import driving_moments, simulate_rigid
-from planar3rrr.joint_motion import JointMotion
-from planar3rrr.kinematics import commanded_motion
-from planar3rrr.response import pose_errors
-from planar3rrr.scenario import ScenarioError
+from planar_robot.dynamics import driving_moments, simulate_rigid
+from planar_robot.joint_motion import JointMotion
+from planar_robot.kinematics import commanded_motion
+from planar_robot.response import pose_errors
+from planar_robot.scenario import ScenarioError
 
 import reference_exudyn as rx
 from reference_exudyn.checks import axial_creep, cantilever_frequencies, static_cantilever

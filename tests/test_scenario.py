@@ -3,8 +3,8 @@ by the command line with a non-zero exit and no output file."""
 import numpy as np
 import pytest
 
-from planar3rrr import ScenarioError, load_scenario, paper_case
-from planar3rrr.kinematics import unit
+from planar_robot import ScenarioError, load_scenario, paper_case
+from planar_robot.kinematics import unit
 from studies.cli import main
 
 
@@ -162,7 +162,7 @@ def test_at_the_exudyn_bounds_the_flexible_models_still_agree():
     """At the largest E and beta the Exudyn models accept, chain 1's oscillating moment tau - tau_rigid
     of exudyn-ancf and exudyn-ge agrees with KED's within 3 % (measured 0.8 %, 0.8 %; just beyond,
     beta = 1 s, 45x)."""
-    from planar3rrr.dynamics import simulate_rigid
+    from planar_robot.dynamics import simulate_rigid
     from reference_exudyn.model import MAX_STIFFNESS_DAMPING, MAX_YOUNGS_MODULUS
     from studies.models import run_model
 

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import studies as fx
+import flex3rrr as fx
 import studies.runner as runner
-from planar3rrr.scenario import ScenarioError
+from planar_robot.scenario import ScenarioError
 from studies.study import study_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,7 +46,7 @@ def test_the_response_file_has_the_bytes_pandas_wrote():
     """Writing response.csv without pandas must not change a committed byte."""
     import pandas as pd
 
-    from planar3rrr.response import COLUMNS, csv_text
+    from planar_robot.response import COLUMNS, csv_text
 
     rng = np.random.default_rng(7)
     values = rng.normal(size=(40, 7)) * 10.0 ** rng.integers(-25, 5, size=(40, 7))

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 import studies.models as models
-from planar3rrr.dynamics import simulate_rigid
+from planar_robot.dynamics import simulate_rigid
 from studies.runner import run_study
 from studies.report import case_table
 from studies.study import StudyError, study_from_dict
@@ -66,7 +66,7 @@ def test_an_invalid_case_is_recorded_before_anything_runs(tmp_path):
 SLOW_SWEEP = """
 import sys, time
 import studies.models as models
-from planar3rrr.dynamics import simulate_rigid
+from planar_robot.dynamics import simulate_rigid
 def slow(scenario, joint_motion):
     time.sleep(0.4)
     return simulate_rigid(scenario, joint_motion)

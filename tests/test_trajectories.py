@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planar3rrr import ScenarioError, load_scenario, paper_case, scenario_from_dict
-from planar3rrr.dynamics import simulate_rigid
-from planar3rrr.trajectory import nominal_pose, rest_to_rest, rest_windows
+from planar_robot import ScenarioError, load_scenario, paper_case, scenario_from_dict
+from planar_robot.dynamics import simulate_rigid
+from planar_robot.trajectory import nominal_pose, rest_to_rest, rest_windows
 from studies.cli import main
 from studies.metrics import discrepancies, relative_l2, residual_vibration
 from studies.models import run_model

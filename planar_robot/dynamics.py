@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from planar3rrr.kinematics import (
+from planar_robot.kinematics import (
     RigidMotion, commanded_motion, cross, normal, platform_vertices, solve_link_rates, unit, vertex_rates,
 )
-from planar3rrr.response import Response, pose_errors
-from planar3rrr.scenario import Scenario
+from planar_robot.response import Response, pose_errors
+from planar_robot.scenario import Scenario
 
 
 def body_inertia(scenario: Scenario) -> list[tuple[float, float]]:

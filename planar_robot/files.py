@@ -10,7 +10,7 @@ Limits (far above any real input, far below what would strain memory):
 - `MAX_TABLE_BYTES` and `MAX_TABLE_ROWS`: pose tables and joint-motion files, 32 MiB and 250,000
   rows (e.g. 250 s sampled every 1 ms). Parsing and fitting a table takes about `TABLE_ROW_BYTES`
   a row (measured: 1.7-2.2 KiB for a pose table, the pandas strings and the quintic spline), so the
-  largest table accepted needs about 0.5 GiB, an eighth of `planar3rrr.limits.MEMORY_LIMIT`. The
+  largest table accepted needs about 0.5 GiB, an eighth of `planar_robot.limits.MEMORY_LIMIT`. The
   rows are counted on the bytes read, before any parsing.
 """
 from __future__ import annotations

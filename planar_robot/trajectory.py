@@ -4,7 +4,7 @@ for each trajectory kind, and the windows where it stands still after a stop.
 - `circle` (SPEC section 2): the circle entered smoothly from rest through the phase
   psi(t) = w Tr (2.5 s^4 - 3 s^5 + s^6), s = t / Tr, for t < Tr, and psi = w (Tr/2 + t - Tr) after,
   so that velocity and acceleration start at zero and are continuous at t = Tr.
-- `table`: a quintic spline through the samples of a CSV file (`planar3rrr.pose_table`).
+- `table`: a quintic spline through the samples of a CSV file (`planar_robot.pose_table`).
 - `point_to_point`: rest-to-rest segments between waypoints W_k, each
   x = W_k + (W_k+1 - W_k) s(tau), tau = (t - t_k) / T_k, with the 7th-order profile
   s = 35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7 (velocity, acceleration and jerk zero at both ends:
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planar3rrr.scenario import Trajectory
+from planar_robot.scenario import Trajectory
 
 
 def phase(trajectory: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planar3rrr.errors import compared
-from planar3rrr.scenario import Robot, Scenario, ScenarioError
+from planar_robot.errors import compared
+from planar_robot.scenario import Robot, Scenario, ScenarioError
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
 
@@ -216,7 +216,7 @@ def motion_from_joints(robot: Robot, t: np.ndarray, theta: np.ndarray, theta_d: 
 def commanded_motion(scenario: Scenario, t: np.ndarray, joint_motion=None) -> RigidMotion:
     """The rigid motion the motors are driven along at times t: the rigid inverse kinematics of the
     scenario's trajectory, or the given `JointMotion` (then the pose follows by forward kinematics)."""
-    from planar3rrr.trajectory import nominal_pose
+    from planar_robot.trajectory import nominal_pose
 
     t = np.asarray(t, dtype=float)
     pose, pose_d, pose_dd = nominal_pose(scenario.trajectory, t)
@@ -267,7 +267,7 @@ def check_times(scenario: Scenario) -> np.ndarray:
     """The instants the trajectory is checked at: the finest integration grid any model uses
     (KED's `discretization.time_step`, Exudyn's `exudyn.time_step`, at least the output grid),
     refined ten-fold around every local minimum of the margins (the extrema between samples)."""
-    from planar3rrr.limits import finest_step
+    from planar_robot.limits import finest_step
 
     return scenario.integration_times(finest_step(scenario))
 
@@ -295,7 +295,7 @@ def check_trajectory(scenario: Scenario) -> None:
     trajectory found good is remembered by what decides it (the robot's values, the trajectory's
     content, a table's numbers by their hash, and the grid), so the cases of a sweep that share
     them are checked once."""
-    from planar3rrr.limits import finest_step
+    from planar_robot.limits import finest_step
 
     d = scenario.to_dict()
     key = repr((d["robot"], d["trajectory"], finest_step(scenario)))
@@ -308,7 +308,7 @@ def check_trajectory(scenario: Scenario) -> None:
 
 
 def _check_trajectory(scenario: Scenario) -> None:
-    from planar3rrr.trajectory import nominal_pose
+    from planar_robot.trajectory import nominal_pose
 
     robot = scenario.robot
     t = check_times(scenario)

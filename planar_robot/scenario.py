@@ -6,7 +6,7 @@ check it must pass. Everything a model needs is read from the resulting frozen `
 changes a scenario's values (`Scenario.with_values`), never a model.
 
 Validation of the trajectory itself (reachability, distance to singularities) lives in
-`planar3rrr.kinematics.check_trajectory`, called by `load_scenario` / `scenario_from_dict`, so
+`planar_robot.kinematics.check_trajectory`, called by `load_scenario` / `scenario_from_dict`, so
 that every bad input is refused before a simulation starts.
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from planar3rrr.errors import InputError
+from planar_robot.errors import InputError
 
 
 class ScenarioError(InputError):
@@ -242,7 +242,7 @@ class Links:
 
 @dataclass(frozen=True)
 class Trajectory:
-    """The nominal motion of P (`planar3rrr.trajectory`); the keys of other kinds are None."""
+    """The nominal motion of P (`planar_robot.trajectory`); the keys of other kinds are None."""
 
     kind: str
     start: tuple[float, float] | None
@@ -506,7 +506,7 @@ def _trajectory_kind(given: dict[str, Any], values: dict[str, Any]) -> None:
         if "duration" not in given:
             values["duration"] = sum(values["segment_times"]) + values["dwell"] * len(values["segment_times"])
     if kind == "table":
-        from planar3rrr.pose_table import read_pose_table  # pose_table imports this module
+        from planar_robot.pose_table import read_pose_table  # pose_table imports this module
 
         table = read_pose_table(values["file"], values["duration"] if "duration" in given else None)
         if "duration" not in given:
@@ -538,9 +538,9 @@ def _multiple(name: str, value: float, of_name: str, of: float, what: str = "") 
 def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenario:
     """Validate a raw mapping (as read from TOML) and build the scenario.
 
-    The sizes are checked against `planar3rrr.limits.MEMORY_LIMIT` first. With `check_motion` (the
+    The sizes are checked against `planar_robot.limits.MEMORY_LIMIT` first. With `check_motion` (the
     default) the trajectory is also checked for reachability and distance to singularities on the
-    integration grid (`planar3rrr.kinematics.check_times`)."""
+    integration grid (`planar_robot.kinematics.check_times`)."""
     values = _section_values(raw)
     _trajectory_kind(raw.get("trajectory", {}), values["trajectory"])
     values = _resolve(values)
@@ -556,11 +556,11 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
                  for k, x in v.items()}
         typed[section] = cls(**v)
     scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
-    from planar3rrr.limits import check_memory, validation_bytes  # both import this module
+    from planar_robot.limits import check_memory, validation_bytes  # both import this module
 
     check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
-        from planar3rrr.kinematics import check_trajectory
+        from planar_robot.kinematics import check_trajectory
 
         try:
             check_trajectory(scenario)
@@ -573,9 +573,9 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
 
 def read_toml(path: str | Path, what: str = "scenario", error: type[Exception] = ScenarioError) -> dict:
     """The mapping of a TOML file; a missing, malformed, oversized or non-regular file (a FIFO,
-    a device: `planar3rrr.files.read_input`) raises `error` naming it. A leading UTF-8 byte-order
+    a device: `planar_robot.files.read_input`) raises `error` naming it. A leading UTF-8 byte-order
     mark is skipped."""
-    from planar3rrr.files import MAX_TOML_BYTES, read_input
+    from planar_robot.files import MAX_TOML_BYTES, read_input
 
     path = Path(path)
     data = read_input(path, f"{what} file", MAX_TOML_BYTES, error)  # a regular file of bounded size

@@ -34,7 +34,7 @@ MAX_VALUE = 1e6
 
 
 def _error(message: str) -> Exception:
-    from planar3rrr.scenario import ScenarioError  # scenario.py imports this module lazily
+    from planar_robot.scenario import ScenarioError  # scenario.py imports this module lazily
 
     return ScenarioError(message)
 
@@ -129,7 +129,7 @@ def _check_start_at_rest(path: Path, t: np.ndarray, pose: np.ndarray) -> None:
 
 def read_pose_table(path: str | Path, duration: float | None = None) -> PoseTable:
     """Read and check a pose table; `duration` (s), if given, must be covered by it."""
-    from planar3rrr.files import read_table_bytes
+    from planar_robot.files import read_table_bytes
 
     path = Path(path)
     # a regular file, its size and rows bounded, before anything is parsed

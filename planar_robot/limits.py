@@ -28,8 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planar3rrr.errors import SolverError, compared
-from planar3rrr.scenario import Scenario, ScenarioError
+from planar_robot.errors import SolverError, compared
+from planar_robot.scenario import Scenario, ScenarioError
 
 GIB = 2.0**30
 MEMORY_LIMIT = 4.0 * GIB  # a quarter of a small workstation's memory: several runs fit side by side
@@ -130,7 +130,7 @@ def check_response(scenario: Scenario, response, model: str) -> None:
 
 
 def check_shapes(scenario: Scenario, shapes, model: str) -> None:
-    """The same check (`check_range`) on a model's deformed shapes (`planar3rrr.shapes.LinkShapes`:
+    """The same check (`check_range`) on a model's deformed shapes (`planar_robot.shapes.LinkShapes`:
     their platform errors, and every centre-line point finite), so that a picture of a run shows
     only what `check_response` accepts from the same run."""
     n = len(shapes.t)

@@ -3,7 +3,7 @@
 - `InputError` (exit 2): a file, key, option or value given by the user is wrong; raised before any
   simulation starts (`ScenarioError` and `studies.study.StudyError` are its kinds).
 - `SolverError` (exit 1): a model failed, or returned a result outside the physically meaningful
-  range (`planar3rrr.limits.check_response`); the message names the time reached.
+  range (`planar_robot.limits.check_response`); the message names the time reached.
 """
 from __future__ import annotations
 

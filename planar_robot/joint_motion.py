@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planar3rrr.scenario import ScenarioError
+from planar_robot.scenario import ScenarioError
 
 COLUMNS = ["t", "theta1", "theta2", "theta3"]
 
@@ -51,7 +51,7 @@ class JointMotion:
         return spline(tc), spline(tc, 1), spline(tc, 2)
 
     def write_csv(self, path: str | Path) -> None:
-        from planar3rrr.response import write_table
+        from planar_robot.response import write_table
 
         write_table(path, dict(zip(COLUMNS, [self.t, *self.theta.T])))
 
@@ -60,7 +60,7 @@ def read_joint_motion(path: str | Path) -> JointMotion:
     """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it."""
     import pandas as pd
 
-    from planar3rrr.files import read_table_bytes
+    from planar_robot.files import read_table_bytes
 
     path = Path(path)
     # a regular file, its size and rows bounded, before anything is parsed

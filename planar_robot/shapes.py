@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planar3rrr.kinematics import RigidMotion, commanded_motion, unit, normal
-from planar3rrr.response import pose_errors
-from planar3rrr.scenario import Robot, Scenario
+from planar_robot.kinematics import RigidMotion, commanded_motion, unit, normal
+from planar_robot.response import pose_errors
+from planar_robot.scenario import Robot, Scenario
 
 ACTIVE, PASSIVE = 0, 1
 DEFAULT_POINTS = 21  # points per link: smooth enough to see the bending of four cubic elements

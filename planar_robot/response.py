@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planar3rrr.scenario import Scenario
+from planar_robot.scenario import Scenario
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -81,7 +81,7 @@ def read_response(path: str | Path) -> Response:
 
 def pose_errors(scenario: Scenario, t: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:
     """Actual minus nominal pose of P (n,3) at times t."""
-    from planar3rrr.trajectory import nominal_pose
+    from planar_robot.trajectory import nominal_pose
 
     nominal, _, _ = nominal_pose(scenario.trajectory, t)
     return np.asarray(actual_pose) - nominal
