@@ -175,13 +175,13 @@ def finish(scenario: Scenario, t: np.ndarray, command: list[np.ndarray], solutio
     desired = nominal_pose(scenario.trajectory, t_out)
     rigid = inverse_kinematics(scenario.robot, t_out, *desired)
     corrected = inverse_kinematics(scenario.robot, t_out, *(x[at] for x in command))
-    stroke = np.ptp(rigid.theta, axis=0)
-    smooth = Smoothness(peaks(corrected.theta - rigid.theta), peaks(corrected.theta_dd - rigid.theta_dd),
+    stroke = np.ptp(rigid.joint, axis=0)
+    smooth = Smoothness(peaks(corrected.joint - rigid.joint), peaks(corrected.joint_dd - rigid.joint_dd),
                         max_correction * stroke)
     if status == "converged" and not smooth.within_bound:
         status = "correction too large"
     return InverseResult(
-        t=t_out, theta=corrected.theta, tau=solution.tau[at], tau_flexible=tau_flexible[at],
+        t=t_out, theta=corrected.joint, tau=solution.tau[at], tau_flexible=tau_flexible[at],
         tau_rigid=rigid_moments(scenario, rigid), history=history, status=status, method=method,
         model=model, smoothness=smooth, settings={**settings, "max_correction": max_correction})
 

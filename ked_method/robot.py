@@ -28,10 +28,11 @@ from . import moving_frame as mf
 from . import newmark
 from . import second_order
 from .terms import SECOND_ORDER_TERMS, Terms, terms_from_section
+from planar_robot.errors import ScenarioError
 
 if TYPE_CHECKING:
     from planar_robot.kinematics import RigidMotion
-    from planar_robot.scenario import Scenario
+    from planar_robot.description import Scenario
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
@@ -106,6 +107,23 @@ class RobotModel:
     rigid: Scenario                   # the rigid robot of the links' masses (its joint forces give N0)
 
 
+def check_supported(scenario: Scenario) -> None:
+    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it models
+    three RRR legs with flexible links of one length pair and one section (the paper's robot);
+    PRR legs and rigid links are the next step (SPEC section 10)."""
+    legs = scenario.robot.legs
+    for i, leg in enumerate(legs, 1):
+        if leg.kind != "RRR":
+            raise ScenarioError(f"'robot.legs' leg {i} is {leg.kind}: the KED models (ked, ked2) build RRR legs "
+                                "only so far; run it with exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
+        if not all(leg.flexible):
+            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
+                                "flexible links only so far")
+        if leg.link_lengths != legs[0].link_lengths or leg.links != legs[0].links:
+            raise ScenarioError(f"'robot.legs' leg {i}: its link lengths or sections differ from leg 1's: the KED "
+                                "models build legs of one length pair and one section only so far")
+
+
 def section_of(scenario: Scenario) -> mx.Section:
     """The link section from the scenario's derived properties."""
     ln = scenario.links
@@ -133,8 +151,10 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
     section = section_of(scenario)
     masses = (r.lumped_mass, r.lumped_mass)
-    active = lk.assemble_link(section, r.active_length, n_e, terms, masses)
-    passive = lk.assemble_link(section, r.passive_length, n_e, terms, masses)
+    check_supported(scenario)
+    active_length, passive_length = r.legs[0].link_lengths
+    active = lk.assemble_link(section, active_length, n_e, terms, masses)
+    passive = lk.assemble_link(section, passive_length, n_e, terms, masses)
     tip = n_e
     ra = mf.reduce_link(active, lk.link_basis(
         active, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],

@@ -70,7 +70,7 @@ def link_displacements(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, i
     idx = np.asarray(idx)
     n, n_e = len(idx), scenario.discretization.elements_per_link
     local = np.zeros((n, 3, 2, points_per_link, 2))
-    lengths = {True: scenario.robot.active_length, False: scenario.robot.passive_length}
+    lengths = dict(zip((True, False), scenario.robot.legs[0].link_lengths))  # one pair (robot.check_supported)
     for group in link_groups(model):
         a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
         T = transformation(group, motion, idx, a, w, e)[0]

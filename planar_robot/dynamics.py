@@ -1,71 +1,94 @@
-"""Rigid-body inverse dynamics of the 3-RRR: driving moments, kinetic and potential energy.
+"""Rigid-body inverse dynamics of the robot on any legs: driving forces and moments, kinetic and
+potential energy, the joint forces of the rigid motion.
 
-Bodies: per chain, the active link (uniform rod about A_i), the elbow lumped mass (one lumped mass
-from each link end meeting there), the passive link (uniform rod), the lumped mass at the platform
-joint; and the platform (mass m_P at P, inertia I_P). The lumped mass on a base axis does not move.
+Bodies, per leg: the proximal body (an RRR leg's active link, a uniform rod about A_i; none on a
+PRR leg), the mass at the joint point B_i (an RRR leg's elbow: one lumped mass from each link end
+meeting there; a PRR leg's slider: its mass and the lumped mass of the link end it carries), the
+distal link (uniform rod), the lumped mass at the platform joint; and the platform (mass m_P at P,
+inertia I_P). The lumped mass on a base axis does not move.
 
-Driving moments by virtual power: for every virtual platform velocity x*, the motors' power
-tau . theta* equals the power of the inertia and gravity forces of all bodies,
+Driving forces by virtual power: for every virtual platform velocity x*, the actuators' power
+tau . q* equals the power of the inertia and gravity forces of all bodies,
 
-    sum_i tau_i theta*_i = sum_b [m_b (a_b - g) . v*_b + I_b alpha_b omega*_b],
+    sum_i tau_i q*_i = sum_b [m_b (a_b - g) . v*_b + I_b alpha_b omega*_b],
 
-where every body velocity is linear in x*. Taking x* along X, Y, phi gives J_theta^T tau = Q.
+where every body velocity is linear in x*. Taking x* along X, Y, phi gives J_q^T tau = Q. tau_i is
+a moment (N m) on an RRR leg's active link, a force (N) along a PRR leg's rail.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
-    RigidMotion, commanded_motion, cross, normal, platform_vertices, solve_link_rates, unit, vertex_rates,
+    RigidMotion, commanded_motion, cross, joint_axis, normal, per_leg, platform_vertices, solve_link_rates, unit,
+    vertex_rates,
 )
 from planar_robot.response import Response, pose_errors
-from planar_robot.scenario import Scenario
 
 
-def body_inertia(scenario: Scenario) -> list[tuple[float, float]]:
-    """(mass, inertia about the centre of mass) of the moving bodies, in the order of `body_states`."""
-    r, ln = scenario.robot, scenario.links
-    m1 = ln.mass_per_length * r.active_length
-    m2 = ln.mass_per_length * r.passive_length
+def link_masses(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """Mass (3,) of each leg's proximal link (0 on a PRR leg) and of its distal link."""
+    proximal = [0.0 if leg.prismatic else leg.links[0].mass_per_length * leg.link_lengths[0] for leg in robot.legs]
+    distal = [leg.links[-1].mass_per_length * leg.distal_length for leg in robot.legs]
+    return np.array(proximal), np.array(distal)
+
+
+def body_inertia(scenario: Scenario) -> list[tuple[np.ndarray | float, np.ndarray | float]]:
+    """(mass, inertia about the centre of mass) of the moving bodies, in the order of
+    `body_states`: per leg (arrays (3,)) and the platform."""
+    r = scenario.robot
+    m1, m2 = link_masses(r)
+    l1, l2 = r.proximal_lengths, r.distal_lengths
+    joint_mass = np.array([leg.slider_mass + r.lumped_mass if leg.prismatic else 2.0 * r.lumped_mass
+                           for leg in r.legs])
     return [
-        (m1, m1 * r.active_length**2 / 12.0),   # active link
-        (2.0 * r.lumped_mass, 0.0),             # elbow: one lumped mass from each link
-        (m2, m2 * r.passive_length**2 / 12.0),  # passive link
+        (m1, m1 * l1**2 / 12.0),                # active link (none on a PRR leg)
+        (joint_mass, 0.0),                      # elbow: one lumped mass from each link; or the slider
+        (m2, m2 * l2**2 / 12.0),                # passive link
         (r.lumped_mass, 0.0),                   # platform joint
         (r.platform_mass, r.platform_inertia),  # platform
     ]
 
 
+def _leg_lengths(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """l1, l2 shaped (3, 1) to scale (n, 3, 2) vectors."""
+    return robot.proximal_lengths[:, None], robot.distal_lengths[:, None]
+
+
 def body_states(scenario: Scenario, motion: RigidMotion, pose_d: np.ndarray | None = None):
     """Centre-of-mass position, velocity and angular velocity of each body, (n,k,2) and (n,k)
-    with k = 3 chains (k = 1 for the platform). With `pose_d` the velocities are those of that
-    (virtual) platform velocity instead of the motion's own."""
+    with k = 3 legs (k = 1 for the platform), and the rates q' (n,3) of the actuated coordinates.
+    With `pose_d` the velocities are those of that (virtual) platform velocity instead of the
+    motion's own."""
     r = scenario.robot
-    l1, l2 = r.active_length, r.passive_length
+    l1, l2 = _leg_lengths(r)
     if pose_d is None:
-        pose_d, theta_d, beta_d = motion.pose_d, motion.theta_d, motion.beta_d
+        pose_d, joint_d, beta_d = motion.pose_d, motion.joint_d, motion.beta_d
     else:
         _, arm = platform_vertices(r, motion.pose)
         vertex_d, _ = vertex_rates(pose_d, np.zeros_like(pose_d), arm)
-        theta_d, beta_d = solve_link_rates(r, motion.theta, motion.beta, vertex_d)
+        joint_d, beta_d = solve_link_rates(r, motion.theta, motion.beta, vertex_d)
     nt, nb = normal(motion.theta), normal(motion.beta)
     et, eb = unit(motion.theta), unit(motion.beta)
-    v_elbow = l1 * theta_d[..., None] * nt
+    v_elbow = per_leg(r, l1 * joint_d[..., None] * nt, lambda: joint_d[..., None] * r.rail_directions)
     v_vertex = v_elbow + l2 * beta_d[..., None] * nb
-    zero = np.zeros_like(theta_d)
-    return [
+    zero = np.zeros_like(joint_d)
+    theta_d = per_leg(r, joint_d, lambda: zero)
+    states = [
         (motion.base[None] + 0.5 * l1 * et, 0.5 * l1 * theta_d[..., None] * nt, theta_d),
         (motion.elbow, v_elbow, zero),
         (motion.elbow + 0.5 * l2 * eb, v_elbow + 0.5 * l2 * beta_d[..., None] * nb, beta_d),
         (motion.vertex, v_vertex, zero),
         (motion.pose[:, None, :2], pose_d[:, None, :2], pose_d[:, None, 2]),
     ]
+    return states, joint_d
 
 
 def body_accelerations(scenario: Scenario, motion: RigidMotion):
     """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body."""
     r = scenario.robot
-    l1, l2 = r.active_length, r.passive_length
+    l1, l2 = _leg_lengths(r)
     td, tdd, bd, bdd = (x[..., None] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd))
     nt, nb = normal(motion.theta), normal(motion.beta)
     et, eb = unit(motion.theta), unit(motion.beta)
@@ -80,27 +103,28 @@ def body_accelerations(scenario: Scenario, motion: RigidMotion):
 
 
 def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
-    """Moments (n,3) the motors apply to the active links (counter-clockwise positive)."""
+    """Driving forces (n,3): the moment the motor applies to an RRR leg's active link
+    (counter-clockwise positive), the force along the rail on a PRR leg's slider."""
     g = np.asarray(scenario.gravity.vector, dtype=float)
     inertia = body_inertia(scenario)
     accel = body_accelerations(scenario, motion)
     n = len(motion.t)
     Q = np.zeros((n, 3))
-    J_theta = np.zeros((n, 3, 3))  # J_theta[:, i, k] = theta*_i for the unit virtual velocity k
+    J_q = np.zeros((n, 3, 3))  # J_q[:, i, k] = q*_i for the unit virtual velocity k
     for k in range(3):
         virtual = np.zeros((n, 3))
         virtual[:, k] = 1.0
-        states = body_states(scenario, motion, virtual)
+        states, joint_d = body_states(scenario, motion, virtual)
         for (m, I), (_, v, w), (a, alpha) in zip(inertia, states, accel):
             Q[:, k] += np.sum(m * np.einsum("nbk,nbk->nb", a - g, v) + I * alpha * w, axis=1)
-        J_theta[:, :, k] = states[0][2]
-    return np.linalg.solve(np.swapaxes(J_theta, 1, 2), Q[..., None])[..., 0]
+        J_q[:, :, k] = joint_d
+    return np.linalg.solve(np.swapaxes(J_q, 1, 2), Q[..., None])[..., 0]
 
 
 def kinetic_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
     """Kinetic energy (n,) of the rigid robot."""
     total = 0.0
-    for (m, I), (_, v, w) in zip(body_inertia(scenario), body_states(scenario, motion)):
+    for (m, I), (_, v, w) in zip(body_inertia(scenario), body_states(scenario, motion)[0]):
         total = total + np.sum(0.5 * m * np.einsum("nbk,nbk->nb", v, v) + 0.5 * I * w**2, axis=1)
     return total
 
@@ -109,7 +133,7 @@ def potential_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
     """Potential energy (n,) of gravity, -sum m g . r."""
     g = np.asarray(scenario.gravity.vector, dtype=float)
     total = 0.0
-    for (m, _), (r, _, _) in zip(body_inertia(scenario), body_states(scenario, motion)):
+    for (m, _), (r, _, _) in zip(body_inertia(scenario), body_states(scenario, motion)[0]):
         total = total - np.sum(m * (r @ g), axis=1)
     return total
 
@@ -124,19 +148,21 @@ def simulate_rigid(scenario: Scenario, joint_motion=None) -> Response:
 def joint_forces(scenario: Scenario, motion: RigidMotion, rotary_inertia: float = 0.0
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Forces of the rigid motion at the joints, each (n, 3, 2) global: F on the platform from
-    passive link i at C_i, and G on passive link i from active link i at the elbow B_i.
+    distal link i at C_i, and G on distal link i at B_i (from the active link of an RRR leg, from
+    the slider of a PRR leg).
 
     The end lumped masses belong to the links (as in the KED links): active link with its elbow mass,
-    passive link with its elbow and platform-joint masses. Unknowns F_i from the platform's
+    distal link with the masses at both its ends. Unknowns F_i from the platform's
     Newton-Euler equations and each passive link's moment balance about its elbow (a pin):
         sum_i F_i = m_P (a_P - g),   sum_i (C_i - P) x F_i = I_P phi'',
         (C_i - B_i) x F_i = -(moment about B_i of the passive link's inertia and gravity forces);
-    then G_i from the passive link's Newton equation. rotary_inertia: rho I per unit length of the
-    links' sections, added to the rods' inertia (the KED links carry it)."""
+    then G_i from the distal link's Newton equation. rotary_inertia: rho I per unit length of the
+    distal links' sections (a number or one per leg), added to the rods' inertia (the KED links
+    carry it)."""
     r = scenario.robot
     g = np.asarray(scenario.gravity.vector, dtype=float)
-    l2, m_l = r.passive_length, r.lumped_mass
-    m2 = scenario.links.mass_per_length * l2
+    l2, m_l = r.distal_lengths, r.lumped_mass
+    m2 = link_masses(r)[1]
     I2 = m2 * l2**2 / 12.0 + rotary_inertia * l2
     _, (a_b, _), (a_cm, beta_dd), (a_c, _), _ = body_accelerations(scenario, motion)
     n = len(motion.t)
@@ -157,5 +183,5 @@ def joint_forces(scenario: Scenario, motion: RigidMotion, rotary_inertia: float 
     b[:, :2] = r.platform_mass * (motion.pose_dd[:, :2] - g)
     b[:, 2] = r.platform_inertia * motion.pose_dd[:, 2]
     F = np.linalg.solve(A, b[..., None])[..., 0].reshape(n, 3, 2)
-    G = F + m2 * (a_cm - g) + m_l * (a_b - g) + m_l * (a_c - g)
+    G = F + m2[:, None] * (a_cm - g) + m_l * (a_b - g) + m_l * (a_c - g)
     return F, G

@@ -12,6 +12,10 @@ class InputError(ValueError):
     """Bad input: the message names the file, key, option or instant (exit code 2)."""
 
 
+class ScenarioError(InputError):
+    """A scenario value is missing, of the wrong type, out of range, or gives an impossible motion."""
+
+
 class SolverError(RuntimeError):
     """A model did not complete a run, or left the physically meaningful range; the message names
     the time reached (`time_reached`, s, when known). Exit code 1."""

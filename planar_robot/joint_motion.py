@@ -1,4 +1,6 @@
-"""Joint-motion files: a given motor motion theta_i(t) (CSV with columns t, theta1, theta2, theta3).
+"""Joint-motion files: a given motion of the actuated coordinates q_i(t), CSV with columns t and one
+per leg: `theta_i` (rad) for an RRR leg, `s_i` (m, along the rail) for a PRR leg (SPEC section 10);
+the legacy `theta1, theta2, theta3` still mean three RRR legs.
 
 Used to drive the models with a corrected joint motion (inverse dynamics) instead of the rigid
 inverse kinematics of the trajectory. Between the file's samples the motion is a C2 cubic spline,
@@ -12,17 +14,42 @@ from pathlib import Path
 
 import numpy as np
 
-from planar_robot.scenario import ScenarioError
+from planar_robot.errors import ScenarioError
 
-COLUMNS = ["t", "theta1", "theta2", "theta3"]
+COLUMNS = ["t", "theta1", "theta2", "theta3"]  # three RRR legs (the legacy names)
+
+
+def leg_columns(robot) -> list[str]:
+    """The columns of a joint-motion file for this robot: t and theta_i / s_i per leg (the legacy
+    theta1..3 for three RRR legs)."""
+    if robot.all_revolute:
+        return list(COLUMNS)
+    return ["t"] + [f"{'s' if leg.prismatic else 'theta'}_{i + 1}" for i, leg in enumerate(robot.legs)]
+
+
+def _accepted(names: list[str]) -> list[list[str]]:
+    """The column sets a file may carry: the legacy one, or theta_i / s_i per leg."""
+    per_leg = [["t"]]
+    for i in range(1, 4):
+        per_leg = [c + [f"{kind}_{i}"] for c in per_leg for kind in ("theta", "s")]
+    return [list(COLUMNS)] + per_leg
 
 
 @dataclass(frozen=True)
 class JointMotion:
-    """Sampled motor angles theta (n,3) at times t (n,)."""
+    """Sampled actuated coordinates theta (n,3) at times t (n,): per leg an angle (RRR) or a slider
+    position (PRR), named by `names` (the file's columns)."""
 
     t: np.ndarray
     theta: np.ndarray
+    names: tuple[str, ...] = tuple(COLUMNS)
+
+    def check(self, robot) -> None:
+        """Refuse a file whose columns do not match the legs' kinds (s_i for an RRR leg, ...)."""
+        expected = leg_columns(robot)
+        if list(self.names) != expected and not (robot.all_revolute and list(self.names) == _accepted([])[1]):
+            raise ScenarioError(f"joint motion: columns {', '.join(self.names)} do not match this robot's legs; "
+                                f"expected {', '.join(expected)}")
 
     def __post_init__(self) -> None:
         if self.t.ndim != 1 or self.theta.shape != (len(self.t), 3):
@@ -53,7 +80,7 @@ class JointMotion:
     def write_csv(self, path: str | Path) -> None:
         from planar_robot.response import write_table
 
-        write_table(path, dict(zip(COLUMNS, [self.t, *self.theta.T])))
+        write_table(path, dict(zip(self.names, [self.t, *self.theta.T])))
 
 
 def read_joint_motion(path: str | Path) -> JointMotion:
@@ -69,17 +96,19 @@ def read_joint_motion(path: str | Path) -> JointMotion:
         table = pd.read_csv(io.BytesIO(data))
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
         raise ScenarioError(f"joint-motion file {path}: not a readable CSV table ({err})") from None
-    missing = [c for c in COLUMNS if c not in table.columns]
-    if missing:
-        raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
-    values = table[COLUMNS].apply(pd.to_numeric, errors="coerce")
-    bad = values.isna() & table[COLUMNS].notna() | table[COLUMNS].isna()
+    columns = next((c for c in _accepted([]) if all(name in table.columns for name in c)), None)
+    if columns is None:
+        missing = [c for c in COLUMNS if c not in table.columns]
+        raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)} "
+                            "(or t and theta_i / s_i per leg: theta for an RRR leg, s for a PRR leg)")
+    values = table[columns].apply(pd.to_numeric, errors="coerce")
+    bad = values.isna() & table[columns].notna() | table[columns].isna()
     if bad.to_numpy().any():
         row, col = np.argwhere(bad.to_numpy())[0]
-        value = table[COLUMNS].iat[row, col]
+        value = table[columns].iat[row, col]
         shown = "an empty cell" if pd.isna(value) else repr(str(value))  # never np.float64(...)
-        raise ScenarioError(f"{path}: row {row + 1}, column {COLUMNS[col]}: {shown} is not a number")
+        raise ScenarioError(f"{path}: row {row + 1}, column {columns[col]}: {shown} is not a number")
     try:
-        return JointMotion(values["t"].to_numpy(float), values[COLUMNS[1:]].to_numpy(float))
+        return JointMotion(values["t"].to_numpy(float), values[columns[1:]].to_numpy(float), tuple(columns))
     except ScenarioError as err:
         raise ScenarioError(f"{path}: {err}") from None

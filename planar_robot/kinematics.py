@@ -1,16 +1,22 @@
-"""Rigid-body kinematics of the planar 3-RRR: inverse and forward kinematics, link rates.
+"""Rigid-body kinematics of a planar parallel robot on three legs (RRR or PRR, any mix): inverse
+and forward kinematics, the rates of every link.
 
-Chain i: base hinge A_i, active link (length l1, angle theta_i) to the elbow B_i, passive link
-(length l2, angle beta_i) to the platform joint C_i = P + R(phi) c_i. Loop closure:
+Leg i reaches its platform joint C_i = P + R(phi) c_i through a joint point B_i(q_i) moved by the
+actuated coordinate q_i, and a distal link (length l2, angle beta_i) from B_i to C_i:
 
-    A_i + l1 e(theta_i) + l2 e(beta_i) = C_i,      e(a) = (cos a, sin a), n(a) = J e(a).
+    RRR: q = theta (the active link's angle), B = A + l1 e(theta) (the elbow),
+    PRR: q = s (the slider along its rail),   B = R0 + s d        (the slider's pin),
 
-Its first and second time derivatives are linear in the link rates and give them analytically:
+with e(a) = (cos a, sin a), n(a) = J e(a), d the rail's direction. Loop closure B(q) + l2 e(beta) = C;
+its time derivatives are linear in the rates (B_q = dB/dq: l1 n(theta) or d) and give them
+analytically:
 
-    l1 theta' n(theta) + l2 beta' n(beta) = C'
-    l1 theta'' n(theta) + l2 beta'' n(beta) = C'' + l1 theta'^2 e(theta) + l2 beta'^2 e(beta).
+    B_q q' + l2 beta' n(beta) = C'
+    B_q q'' + l2 beta'' n(beta) = C'' + [RRR: l1 theta'^2 e(theta)] + l2 beta'^2 e(beta).
 
-All functions are vectorised over time (leading axis n).
+A PRR leg's "theta" is its rail's angle (constant): the slider translates without turning. Each
+leg's kind picks its formula (`per_leg`); a robot of three RRR legs evaluates exactly the 3-RRR's
+expressions. All functions are vectorised over time (leading axis n) and legs (next axis).
 """
 from __future__ import annotations
 
@@ -18,8 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planar_robot.errors import compared
-from planar_robot.scenario import Robot, Scenario, ScenarioError
+from planar_robot.description import Robot, Scenario
+from planar_robot.errors import ScenarioError, compared
+from planar_robot.limits import finest_step
+from planar_robot.trajectory import nominal_pose
 
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
 
@@ -47,14 +55,36 @@ def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("...k,...k->...", a, b)
 
 
+def per_leg(robot: Robot, revolute: np.ndarray, prismatic) -> np.ndarray:
+    """Each leg's value by its kind: `revolute` (n,3,...) for an RRR leg, `prismatic()` for a PRR
+    leg (a callable: only evaluated when the robot has one)."""
+    if robot.all_revolute:
+        return revolute
+    mask = robot.prismatic.reshape((3,) + (1,) * (np.ndim(revolute) - 2))
+    with np.errstate(divide="ignore", invalid="ignore"):  # each kind's formula is meaningless for the other
+        return np.where(mask, prismatic(), revolute)
+
+
+def _lengths(values: np.ndarray, ndim: int) -> np.ndarray:
+    """Per-leg values (3,) shaped to broadcast against arrays (n, 3, ...) of `ndim` dimensions."""
+    return values.reshape((3,) + (1,) * (ndim - 2))
+
+
 @dataclass(frozen=True)
 class RigidMotion:
-    """The rigid motion of every link of the robot at times t (see the module docstring)."""
+    """The rigid motion of every link of the robot at times t (see the module docstring): the
+    actuated coordinates q (`joint`: theta of an RRR leg, s of a PRR leg) with their rates, the
+    proximal angle theta (an RRR leg's active link; a PRR leg's rail, constant), the distal link's
+    angle beta, the joint points B (`elbow`: an RRR leg's elbow, a PRR leg's slider) and C
+    (`vertex`), and the platform pose."""
 
     t: np.ndarray
     pose: np.ndarray
     pose_d: np.ndarray
     pose_dd: np.ndarray
+    joint: np.ndarray
+    joint_d: np.ndarray
+    joint_dd: np.ndarray
     theta: np.ndarray
     theta_d: np.ndarray
     theta_dd: np.ndarray
@@ -89,31 +119,55 @@ def vertex_rates(pose_d: np.ndarray, pose_dd: np.ndarray, arm: np.ndarray) -> tu
     return vel, acc
 
 
+def joint_points(robot: Robot, joint: np.ndarray) -> np.ndarray:
+    """B_i (n,3,2) for the actuated coordinates (n,3): A + l1 e(theta) or R0 + s d."""
+    l1 = _lengths(robot.proximal_lengths, 3)
+    base = robot.base_joints[None]
+    return per_leg(robot, base + l1 * unit(joint), lambda: base + joint[..., None] * robot.rail_directions)
+
+
+def joint_axis(robot: Robot, theta: np.ndarray) -> np.ndarray:
+    """B_q = dB/dq (n,3,2): l1 n(theta) for an RRR leg, the rail direction d for a PRR leg."""
+    l1 = _lengths(robot.proximal_lengths, 3)
+    return per_leg(robot, l1 * normal(theta), lambda: np.broadcast_to(robot.rail_directions, theta.shape + (2,)))
+
+
 def solve_link_rates(robot: Robot, theta: np.ndarray, beta: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Solve l1 x n(theta) + l2 y n(beta) = rhs for (x, y) by Cramer's rule; rhs (..., 3, 2)."""
-    a = robot.active_length * normal(theta)
-    b = robot.passive_length * normal(beta)
+    """Solve B_q x + l2 y n(beta) = rhs for (x, y) by Cramer's rule; rhs (..., 3, 2). x is the rate
+    of the actuated coordinate, y the distal link's."""
+    a = joint_axis(robot, theta)
+    b = _lengths(robot.distal_lengths, 3) * normal(beta)
     det = cross(a, b)
     return cross(rhs, b) / det, cross(a, rhs) / det
 
 
-def _ik_angles(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Active-link angles theta (n,3) and the cosine of the elbow triangle's angle at A_i."""
-    l1, l2 = robot.active_length, robot.passive_length
+def _ik_joints(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The actuated coordinates q (n,3) that reach the platform joints, and a reach measure (n,3),
+    out of reach where |.| > 1: for an RRR leg the cosine of the elbow triangle's angle at A_i
+    (theta = atan2(C - A) + branch acos(.)), for a PRR leg the distance of C from the rail over
+    the link's length (s = (C - R0) . d + branch sqrt(l^2 - ((C - R0) . n)^2): branch +1 the larger)."""
+    l1 = _lengths(robot.proximal_lengths, 2)
+    l2 = _lengths(robot.distal_lengths, 2)
     d = vertex - robot.base_joints[None]
     dist = np.linalg.norm(d, axis=-1)
-    cos_g = (l1**2 + dist**2 - l2**2) / (2.0 * l1 * dist)
-    branch = np.array(robot.elbow_branches, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):  # l1 = 0 on a PRR leg: its own formula below
+        cos_g = (l1**2 + dist**2 - l2**2) / (2.0 * l1 * dist)
     # clip round-off only: a pose out of reach is refused by the callers, never moved into reach
-    theta = np.arctan2(d[..., 1], d[..., 0]) + branch * np.arccos(np.clip(cos_g, -1.0, 1.0))
-    return theta, cos_g
+    theta = np.arctan2(d[..., 1], d[..., 0]) + robot.branches * np.arccos(np.clip(cos_g, -1.0, 1.0))
+    if robot.all_revolute:
+        return theta, cos_g
+    rail = robot.rail_directions[None]
+    across = cross(rail, d)  # signed distance of C from the rail
+    s = dot(d, rail) + robot.branches * np.sqrt(np.maximum(l2**2 - across**2, 0.0))
+    mask = robot.prismatic[None]
+    return np.where(mask, s, theta), np.where(mask, across / l2, cos_g)
 
 
 REACH_ROUNDOFF = 1e-12  # |cos| above 1 by less than this is round-off of a fully stretched chain
 
 
 def _refuse_unreachable(vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | None) -> None:
-    """ScenarioError naming the first instant and chain whose platform joint is out of reach."""
+    """ScenarioError naming the first instant and leg whose platform joint is out of reach."""
     out = np.abs(cos_g) > 1.0 + REACH_ROUNDOFF
     if not out.any():
         return
@@ -125,56 +179,70 @@ def _refuse_unreachable(vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | N
         f"{vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
 
 
+def _proximal_angles(robot: Robot, joint: np.ndarray) -> np.ndarray:
+    """theta (n,3): the actuated angle of an RRR leg, the rail's angle of a PRR leg."""
+    return per_leg(robot, joint, lambda: np.broadcast_to(robot.rail_angles, joint.shape))
+
+
 def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np.ndarray,
                        pose_dd: np.ndarray) -> RigidMotion:
     """Rigid motion of all links for the platform pose history (X, Y, phi) and its rates."""
     pose, pose_d, pose_dd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (pose, pose_d, pose_dd))
-    l1, l2 = robot.active_length, robot.passive_length
+    l1, l2 = _lengths(robot.proximal_lengths, 3), _lengths(robot.distal_lengths, 3)
     vertex, arm = platform_vertices(robot, pose)
     vertex_d, vertex_dd = vertex_rates(pose_d, pose_dd, arm)
-    theta, cos_g = _ik_angles(robot, vertex)
+    joint, cos_g = _ik_joints(robot, vertex)
     _refuse_unreachable(vertex, cos_g, np.atleast_1d(np.asarray(t, dtype=float)))
-    if len(theta) > 1:
-        theta = np.unwrap(theta, axis=0)
-    base = robot.base_joints
-    elbow = base[None] + l1 * unit(theta)
+    if len(joint) > 1:
+        joint = per_leg(robot, np.unwrap(joint, axis=0), lambda: joint)  # angles only
+    theta = _proximal_angles(robot, joint)
+    elbow = joint_points(robot, joint)
     to_vertex = vertex - elbow
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
     if len(beta) > 1:
         beta = np.unwrap(beta, axis=0)
-    theta_d, beta_d = solve_link_rates(robot, theta, beta, vertex_d)
-    rhs = vertex_dd + l1 * theta_d[..., None] ** 2 * unit(theta) + l2 * beta_d[..., None] ** 2 * unit(beta)
-    theta_dd, beta_dd = solve_link_rates(robot, theta, beta, rhs)
-    elbow_d = l1 * theta_d[..., None] * normal(theta)
-    elbow_dd = l1 * (theta_dd[..., None] * normal(theta) - theta_d[..., None] ** 2 * unit(theta))
+    joint_d, beta_d = solve_link_rates(robot, theta, beta, vertex_d)
+    # the elbow's centripetal term (an RRR leg's; a slider on a straight rail has none)
+    centripetal = per_leg(robot, l1 * joint_d[..., None] ** 2 * unit(theta), lambda: np.zeros_like(vertex))
+    rhs = vertex_dd + centripetal + l2 * beta_d[..., None] ** 2 * unit(beta)
+    joint_dd, beta_dd = solve_link_rates(robot, theta, beta, rhs)
+    elbow_d = per_leg(robot, l1 * joint_d[..., None] * normal(theta),
+                      lambda: joint_d[..., None] * robot.rail_directions)
+    elbow_dd = per_leg(robot, l1 * (joint_dd[..., None] * normal(theta) - joint_d[..., None] ** 2 * unit(theta)),
+                       lambda: joint_dd[..., None] * robot.rail_directions)
+    theta_d = per_leg(robot, joint_d, lambda: np.zeros_like(joint_d))
+    theta_dd = per_leg(robot, joint_dd, lambda: np.zeros_like(joint_dd))
     return RigidMotion(
         t=np.asarray(t, dtype=float), pose=pose, pose_d=pose_d, pose_dd=pose_dd,
+        joint=joint, joint_d=joint_d, joint_dd=joint_dd,
         theta=theta, theta_d=theta_d, theta_dd=theta_dd, beta=beta, beta_d=beta_d, beta_dd=beta_dd,
-        base=base, elbow=elbow, elbow_d=elbow_d, elbow_dd=elbow_dd,
+        base=robot.base_joints, elbow=elbow, elbow_d=elbow_d, elbow_dd=elbow_dd,
         vertex=vertex, vertex_d=vertex_d, vertex_dd=vertex_dd,
     )
 
 
 def platform_jacobian(robot: Robot, pose: np.ndarray, beta: np.ndarray) -> np.ndarray:
-    """A (n,3,3) with A x' = diag(l1 sin(beta - theta)) theta': row i = [e(beta_i), (J R c_i) . e(beta_i)]."""
+    """A (n,3,3) with A x' = diag(e(beta_i) . B_q,i) q': row i = [e(beta_i), (J R c_i) . e(beta_i)]
+    (for an RRR leg e(beta) . B_q = l1 sin(beta - theta))."""
     _, arm = platform_vertices(robot, pose)
     eb = unit(beta)
     return np.concatenate([eb, dot(arm @ J.T, eb)[..., None]], axis=-1)
 
 
-def forward_kinematics(robot: Robot, theta: np.ndarray, guess_pose: np.ndarray,
+def forward_kinematics(robot: Robot, joint: np.ndarray, guess_pose: np.ndarray,
                        tol: float = 1e-14, max_iter: int = 50) -> np.ndarray:
-    """Platform pose (n,3) for the active-link angles theta (n,3), by Newton from guess_pose.
+    """Platform pose (n,3) for the actuated coordinates (n,3), by Newton from guess_pose.
 
-    Solves |C_i(pose) - B_i|^2 = l2^2 for the three chains; the assembly mode is the one nearest
+    Solves |C_i(pose) - B_i|^2 = l2^2 for the three legs; the assembly mode is the one nearest
     the guess. Raises ScenarioError if Newton does not converge."""
-    theta = np.atleast_2d(np.asarray(theta, dtype=float))
+    joint = np.atleast_2d(np.asarray(joint, dtype=float))
     pose = np.array(np.atleast_2d(guess_pose), dtype=float)
-    elbow = robot.base_joints[None] + robot.active_length * unit(theta)
+    elbow = joint_points(robot, joint)
+    l2 = robot.distal_lengths
     for _ in range(max_iter):
         vertex, arm = platform_vertices(robot, pose)
         d = vertex - elbow
-        f = dot(d, d) - robot.passive_length**2
+        f = dot(d, d) - l2**2
         jac = 2.0 * np.concatenate([d, dot(d, arm @ J.T)[..., None]], axis=-1)
         step = np.linalg.solve(jac, -f[..., None])[..., 0]
         pose += step
@@ -183,62 +251,78 @@ def forward_kinematics(robot: Robot, theta: np.ndarray, guess_pose: np.ndarray,
     raise ScenarioError(f"forward kinematics did not converge (largest residual {np.max(np.abs(f)):.3e} m^2)")
 
 
-def motion_from_joints(robot: Robot, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarray,
-                       theta_dd: np.ndarray, guess_pose: np.ndarray) -> RigidMotion:
-    """Rigid motion of all links when the motors follow theta(t) (forward kinematics + rates)."""
-    pose = forward_kinematics(robot, theta, guess_pose)
-    l1, l2 = robot.active_length, robot.passive_length
-    elbow = robot.base_joints[None] + l1 * unit(theta)
+def motion_from_joints(robot: Robot, t: np.ndarray, joint: np.ndarray, joint_d: np.ndarray,
+                       joint_dd: np.ndarray, guess_pose: np.ndarray) -> RigidMotion:
+    """Rigid motion of all links when the actuators follow q(t) (forward kinematics + rates)."""
+    pose = forward_kinematics(robot, joint, guess_pose)
+    l1, l2 = _lengths(robot.proximal_lengths, 2), _lengths(robot.distal_lengths, 2)
+    theta = _proximal_angles(robot, joint)
+    elbow = joint_points(robot, joint)
     vertex, arm = platform_vertices(robot, pose)
     to_vertex = vertex - elbow
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
     A = platform_jacobian(robot, pose, beta)
+    # e(beta) . B_q of each leg: l1 sin(beta - theta) (RRR), e(beta) . d (PRR)
     s = np.sin(beta - theta)
-    pose_d = np.linalg.solve(A, (l1 * s * theta_d)[..., None])[..., 0]
+    along = per_leg(robot, l1 * s, lambda: dot(unit(beta), robot.rail_directions[None]))
+    pose_d = np.linalg.solve(A, (per_leg(robot, l1 * s * joint_d, lambda: along * joint_d))[..., None])[..., 0]
     # beta' from the velocity loop, then the acceleration loop dotted with e(beta) (eliminates beta'')
     vertex_d, _ = vertex_rates(pose_d, np.zeros_like(pose_d), arm)
     _, beta_d = solve_link_rates(robot, theta, beta, vertex_d)
-    rhs = (l1 * s * theta_dd - l1 * theta_d**2 * np.cos(beta - theta) - l2 * beta_d**2
-           + pose_d[:, None, 2] ** 2 * dot(arm, unit(beta)))
+    # e(beta) . B'' of each leg
+    elbow_acc = per_leg(robot, l1 * s * joint_dd - l1 * joint_d**2 * np.cos(beta - theta), lambda: along * joint_dd)
+    rhs = elbow_acc - l2 * beta_d**2 + pose_d[:, None, 2] ** 2 * dot(arm, unit(beta))
     pose_dd = np.linalg.solve(A, rhs[..., None])[..., 0]
     motion = inverse_kinematics(robot, t, pose, pose_d, pose_dd)
-    mismatch = np.max(np.abs(np.angle(np.exp(1j * (motion.theta - theta)))))
+    angle_gap = np.abs(np.angle(np.exp(1j * (motion.joint - joint))))
+    mismatch = np.max(per_leg(robot, angle_gap, lambda: np.abs(motion.joint - joint)))
     if mismatch > 1e-8:
         raise ScenarioError(
-            f"the joint motion leaves the assembly mode elbow_branches={list(robot.elbow_branches)} "
-            f"(angle mismatch {mismatch:.2e} rad)")
-    # keep the given joint angles (same branch, identical up to round-off and 2 pi)
-    return RigidMotion(**{**motion.__dict__, "theta": np.asarray(theta, dtype=float),
-                          "theta_d": np.asarray(theta_d, dtype=float),
-                          "theta_dd": np.asarray(theta_dd, dtype=float)})
+            f"the joint motion leaves the assembly mode branches={robot.branches.astype(int).tolist()} "
+            f"(mismatch {mismatch:.2e} rad or m)")
+    # keep the given joint coordinates (same branch, identical up to round-off and 2 pi)
+    joint, joint_d, joint_dd = (np.asarray(x, dtype=float) for x in (joint, joint_d, joint_dd))
+    return RigidMotion(**{**motion.__dict__, "joint": joint, "joint_d": joint_d, "joint_dd": joint_dd,
+                          "theta": _proximal_angles(robot, joint),
+                          "theta_d": per_leg(robot, joint_d, lambda: motion.theta_d),
+                          "theta_dd": per_leg(robot, joint_dd, lambda: motion.theta_dd)})
 
 
 def commanded_motion(scenario: Scenario, t: np.ndarray, joint_motion=None) -> RigidMotion:
-    """The rigid motion the motors are driven along at times t: the rigid inverse kinematics of the
-    scenario's trajectory, or the given `JointMotion` (then the pose follows by forward kinematics)."""
-    from planar_robot.trajectory import nominal_pose
-
+    """The rigid motion the actuators are driven along at times t: the rigid inverse kinematics of
+    the scenario's trajectory, or the given `JointMotion` (then the pose follows by forward
+    kinematics)."""
     t = np.asarray(t, dtype=float)
     pose, pose_d, pose_dd = nominal_pose(scenario.trajectory, t)
     if joint_motion is None:
         return inverse_kinematics(scenario.robot, t, pose, pose_d, pose_dd)
-    theta, theta_d, theta_dd = joint_motion.evaluate(t)
+    robot = scenario.robot
+    joint_motion.check(robot)
+    joint, joint_d, joint_dd = joint_motion.evaluate(t)
     # align the file's angles with the branch's representatives (multiples of 2 pi)
-    theta0 = inverse_kinematics(scenario.robot, t[:1], pose[:1], pose_d[:1], pose_dd[:1]).theta[0]
-    theta = theta - 2.0 * np.pi * np.round((theta[0] - theta0) / (2.0 * np.pi))
-    return motion_from_joints(scenario.robot, t, theta, theta_d, theta_dd, pose)
+    joint0 = inverse_kinematics(robot, t[:1], pose[:1], pose_d[:1], pose_dd[:1]).joint[0]
+    turns = np.where(robot.prismatic, 0.0, np.round((joint[0] - joint0) / (2.0 * np.pi)))
+    joint = joint - 2.0 * np.pi * turns
+    return motion_from_joints(robot, t, joint, joint_d, joint_dd, pose)
+
+
+def serial_measure(robot: Robot, theta: np.ndarray, beta: np.ndarray) -> np.ndarray:
+    """Distance of each leg from its serial singularity (n,3), 0 there: |sin(beta - theta)| for an
+    RRR leg (active and passive link aligned), |e(beta) . d| for a PRR leg (link across its rail)."""
+    return per_leg(robot, np.abs(np.sin(beta - theta)), lambda: np.abs(dot(unit(beta), robot.rail_directions[None])))
 
 
 def singularity_margins(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """At each pose (n,3): the elbow-triangle cosines (n,3) (|.| > 1: out of reach), the serial
-    measure |sin(beta_i - theta_i)| (n,3), the inverse condition number of the platform Jacobian
+    """At each pose (n,3): the reach measures (n,3) (|.| > 1: out of reach, `_ik_joints`), the
+    serial measure (n,3) (`serial_measure`), the inverse condition number of the platform Jacobian
     (n,) (orientation column per circumradius) and the platform joints (n,3,2)."""
     vertex, _ = platform_vertices(robot, pose)
-    theta, cos_g = _ik_angles(robot, vertex)
-    elbow = robot.base_joints[None] + robot.active_length * unit(theta)
+    joint, cos_g = _ik_joints(robot, vertex)
+    theta = _proximal_angles(robot, joint)
+    elbow = joint_points(robot, joint)
     to_vertex = vertex - elbow
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
-    serial = np.abs(np.sin(beta - theta))
+    serial = serial_measure(robot, theta, beta)
     A = platform_jacobian(robot, pose, beta)
     A[..., 2] /= robot.circumradius
     return cos_g, serial, inverse_condition(A), vertex
@@ -267,8 +351,6 @@ def check_times(scenario: Scenario) -> np.ndarray:
     """The instants the trajectory is checked at: the finest integration grid any model uses
     (KED's `discretization.time_step`, Exudyn's `exudyn.time_step`, at least the output grid),
     refined ten-fold around every local minimum of the margins (the extrema between samples)."""
-    from planar_robot.limits import finest_step
-
     return scenario.integration_times(finest_step(scenario))
 
 
@@ -295,8 +377,6 @@ def check_trajectory(scenario: Scenario) -> None:
     trajectory found good is remembered by what decides it (the robot's values, the trajectory's
     content, a table's numbers by their hash, and the grid), so the cases of a sweep that share
     them are checked once."""
-    from planar_robot.limits import finest_step
-
     d = scenario.to_dict()
     key = repr((d["robot"], d["trajectory"], finest_step(scenario)))
     if key in _CHECKED:
@@ -308,8 +388,6 @@ def check_trajectory(scenario: Scenario) -> None:
 
 
 def _check_trajectory(scenario: Scenario) -> None:
-    from planar_robot.trajectory import nominal_pose
-
     robot = scenario.robot
     t = check_times(scenario)
     pose, _, _ = nominal_pose(scenario.trajectory, t)

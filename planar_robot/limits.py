@@ -29,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from planar_robot.errors import SolverError, compared
-from planar_robot.scenario import Scenario, ScenarioError
+from planar_robot.description import Scenario
+from planar_robot.errors import ScenarioError
 
 GIB = 2.0**30
 MEMORY_LIMIT = 4.0 * GIB  # a quarter of a small workstation's memory: several runs fit side by side
@@ -109,8 +110,7 @@ class ElasticRange:
 
 def elastic_range(scenario: Scenario) -> ElasticRange:
     """ELASTIC_FRACTION of the shorter link length."""
-    r = scenario.robot
-    return ElasticRange(ELASTIC_FRACTION * min(r.active_length, r.passive_length))
+    return ElasticRange(ELASTIC_FRACTION * scenario.robot.shortest_link)
 
 
 def joint_displacements(scenario: Scenario, errors: np.ndarray) -> np.ndarray:

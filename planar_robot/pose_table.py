@@ -21,6 +21,8 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import BSpline, make_interp_spline
 
+from planar_robot.errors import ScenarioError
+
 COLUMNS = ["t", "X", "Y", "phi"]
 DEGREE = 5  # quintic: C4
 MIN_SAMPLES = DEGREE + 1
@@ -34,8 +36,6 @@ MAX_VALUE = 1e6
 
 
 def _error(message: str) -> Exception:
-    from planar_robot.scenario import ScenarioError  # scenario.py imports this module lazily
-
     return ScenarioError(message)
 
 

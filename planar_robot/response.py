@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planar_robot.scenario import Scenario
+from planar_robot.description import Scenario
 
 if TYPE_CHECKING:
     import pandas as pd

@@ -14,17 +14,19 @@ from __future__ import annotations
 import math
 import numbers
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from planar_robot.errors import InputError
-
-
-class ScenarioError(InputError):
-    """A scenario value is missing, of the wrong type, out of range, or gives an impossible motion."""
+from planar_robot.description import (
+    LEG_KINDS, LINKS_PER_LEG, SECTION_TYPES, TRAJECTORY_KINDS, Damping, Discretization, ExudynSettings, Gravity, KedTerms, Leg,
+    Links, Robot, Scenario, Trajectory, merge_values,
+)
+from planar_robot.errors import ScenarioError
+from planar_robot.kinematics import check_trajectory
+from planar_robot.limits import check_memory, validation_bytes
 
 
 # --- checks (each returns an error message or None) -------------------------------------------
@@ -71,12 +73,6 @@ def _positive_entries(v: list) -> str | None:
     return None if v and all(x > 0 for x in v) else "must be a list of positive numbers"
 
 
-# The keys each trajectory kind takes besides `kind` and `duration`; another kind's key is refused.
-TRAJECTORY_KINDS: dict[str, tuple[str, ...]] = {
-    "circle": ("start", "radius", "frequency", "ramp_time", "orientation_amplitude"),
-    "table": ("file",),
-    "point_to_point": ("waypoints", "segment_times", "dwell"),
-}
 TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
 
 
@@ -102,6 +98,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "platform_vertex_angles_deg": Key("floats", [250.0, 130.0, 10.0], _three),
         "elbow_branches": Key("ints", [1, -1, 1], _branches),
         "lumped_mass": Key("float", 0.04, _non_negative),
+        # the mechanism as legs (SPEC section 10): three [[robot.legs]] tables (LEG_KEYS) in place
+        # of the five 3-RRR keys above, which then must not be given
+        "legs": Key("tables", None),
     },
     "links": {
         "density": Key("float", 7800.0, _positive),
@@ -172,205 +171,87 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 
 
-# --- the typed sections ------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Robot:
-    base_joints: np.ndarray
-    active_length: float
-    passive_length: float
-    platform_side: float
-    platform_mass: float
-    platform_inertia: float
-    platform_vertex_angles_deg: tuple[float, float, float]
-    elbow_branches: tuple[int, int, int]
-    lumped_mass: float
-
-    @property
-    def circumradius(self) -> float:
-        return self.platform_side / math.sqrt(3.0)
-
-    @property
-    def platform_vertices_local(self) -> np.ndarray:
-        """(3,2) position of vertex j relative to P in the platform frame."""
-        g = np.radians(self.platform_vertex_angles_deg)
-        return self.circumradius * np.column_stack([np.cos(g), np.sin(g)])
-
-
-@dataclass(frozen=True)
-class Links:
-    density: float
-    youngs_modulus: float
-    poisson_ratio: float
-    width: float
-    height: float
-    shear_coefficient: float
-
-    @property
-    def area(self) -> float:
-        return self.width * self.height
-
-    @property
-    def second_moment(self) -> float:
-        """Area moment about the out-of-plane axis; `height` lies in the plane of motion."""
-        return self.width * self.height**3 / 12.0
-
-    @property
-    def shear_modulus(self) -> float:
-        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
-
-    @property
-    def mass_per_length(self) -> float:
-        return self.density * self.area
-
-    @property
-    def rotary_inertia_per_length(self) -> float:
-        return self.density * self.second_moment
-
-    @property
-    def axial_stiffness(self) -> float:
-        return self.youngs_modulus * self.area
-
-    @property
-    def bending_stiffness(self) -> float:
-        return self.youngs_modulus * self.second_moment
-
-    @property
-    def shear_stiffness(self) -> float:
-        return self.shear_coefficient * self.shear_modulus * self.area
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """The nominal motion of P (`planar_robot.trajectory`); the keys of other kinds are None."""
-
-    kind: str
-    start: tuple[float, float] | None
-    radius: float | None
-    frequency: float | None
-    ramp_time: float | None
-    orientation_amplitude: float | None
-    duration: float
-    file: str | None = None
-    waypoints: tuple[tuple[float, float, float], ...] | None = None
-    segment_times: tuple[float, ...] | None = None
-    dwell: float | None = None
-    table: Any = field(default=None, repr=False, compare=False)  # kind = "table": its PoseTable
-
-    def content(self) -> dict[str, Any]:
-        """The keys of this kind with their values; a table's samples by their hash, not its path."""
-        out: dict[str, Any] = {"kind": self.kind, "duration": self.duration}
-        for name in TRAJECTORY_KINDS[self.kind]:
-            v = getattr(self, name)
-            out[name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
-        if self.kind == "table":
-            out["file"] = "sha256:" + self.table.content_hash
-        return out
-
-
-@dataclass(frozen=True)
-class Damping:
-    stiffness_proportional: float
-    mass_proportional: float
-
-
-@dataclass(frozen=True)
-class Gravity:
-    vector: tuple[float, float]
-
-
-@dataclass(frozen=True)
-class Discretization:
-    elements_per_link: int
-    time_step: float
-    output_step: float
-
-
-@dataclass(frozen=True)
-class KedTerms:
-    coriolis: bool
-    centripetal: bool
-    tangential: bool
-    rotary_inertia: bool
-    shear: bool
-    lumped_mass: bool
-    geometric_stiffness: bool
-    foreshortening: bool
-    axial_force_on_slope: bool
-    platform_kinematics: bool
-    constraint_curvature: bool
-    modes_per_link: int
-
-
-@dataclass(frozen=True)
-class ExudynSettings:
-    time_step: float
-    ge_element_factor: int
-    newton_absolute_tolerance: float
-    newton_relative_tolerance: float
-    spectral_radius: float
-
-
-SECTION_TYPES = {
-    "robot": Robot, "links": Links, "trajectory": Trajectory, "damping": Damping,
-    "gravity": Gravity, "discretization": Discretization, "ked": KedTerms, "exudyn": ExudynSettings,
+# The keys of one [[robot.legs]] table. `kind` decides which links the leg has (LINKS_PER_LEG) and
+# which of the kind-only keys it takes; the per-link lists have one entry per link, base to platform.
+LEG_KEYS: dict[str, Key] = {
+    "kind": Key("str", None, lambda v: None if v in LEG_KINDS else f"must be one of {list(LEG_KINDS)}"),
+    "base_point": Key("floats", None, _pair),         # RRR: the motor's hinge A
+    "rail_point": Key("floats", None, _pair),         # PRR: a point of the rail, where s = 0
+    "rail_angle_deg": Key("float", None),             # PRR: the rail's direction
+    "link_lengths": Key("floats", None, _positive_entries),  # default 0.2 m each (the paper's links)
+    "flexible": Key("bools", None),                   # default: every link flexible
+    "branch": Key("int", 1, lambda v: None if v in (1, -1) else "must be +1 or -1"),
+    "slider_mass": Key("float", 0.0, _non_negative),  # PRR: the slider's mass (kg)
+    "platform_vertex_angle_deg": Key("float", None),  # the platform joint's angle from P
+    "widths": Key("floats", None, _positive_entries),   # per link; default links.width
+    "heights": Key("floats", None, _positive_entries),  # per link (in the plane); default links.height
 }
+LEG_KIND_ONLY = {"base_point": "RRR", "rail_point": "PRR", "rail_angle_deg": "PRR", "slider_mass": "PRR"}
+LEG_REQUIRED = {"RRR": ("base_point", "platform_vertex_angle_deg"),
+                "PRR": ("rail_point", "rail_angle_deg", "platform_vertex_angle_deg")}
+LEGACY_ROBOT_KEYS = ("base_joints", "active_length", "passive_length", "platform_vertex_angles_deg", "elbow_branches")
+DEFAULT_LINK_LENGTH = 0.2
 
 
-@dataclass(frozen=True)
-class Scenario:
-    """A complete, validated scenario. `values` keeps the explicit key values (the file's content)."""
-
-    robot: Robot
-    links: Links
-    trajectory: Trajectory
-    damping: Damping
-    gravity: Gravity
-    discretization: Discretization
-    ked: KedTerms
-    exudyn: ExudynSettings
-    values: dict = field(default_factory=dict, repr=False, compare=False)
-
-    def to_dict(self) -> dict[str, dict[str, Any]]:
-        """Every key with its value (defaults filled in, optional keys resolved): the content that
-        identifies a run."""
-        out: dict[str, dict[str, Any]] = {}
-        for section in SCHEMA:
-            obj = getattr(self, section)
-            if section == "trajectory":
-                out[section] = obj.content()
-                continue
-            out[section] = {}
-            for f in fields(obj):
-                v = getattr(obj, f.name)
-                out[section][f.name] = np.asarray(v).tolist() if isinstance(v, (np.ndarray, tuple)) else v
-        return out
-
-    def with_values(self, changes: dict[str, Any]) -> "Scenario":
-        """A new scenario with dotted keys changed, e.g. {"links.width": 0.004}; validated again."""
-        return scenario_from_dict(merge_values(self.values, changes))
-
-    def output_times(self) -> np.ndarray:
-        """Output samples t = 0, output_step, ..., duration."""
-        n = int(round(self.trajectory.duration / self.discretization.output_step))
-        return np.arange(n + 1) * self.discretization.output_step
-
-    def integration_times(self, time_step: float | None = None) -> np.ndarray:
-        """Integration instants t = 0, h, ..., duration at the given (default: the scenario's) step."""
-        h = self.discretization.time_step if time_step is None else time_step
-        n = int(round(self.trajectory.duration / h))
-        return np.arange(n + 1) * h
+def _leg(k: int, given: Any, links: dict[str, Any]) -> Leg:
+    """Leg k (1-based) from its [[robot.legs]] table; errors name the leg and the key."""
+    if not isinstance(given, dict):
+        raise ScenarioError(f"'robot.legs' leg {k}: expected a table of keys ([[robot.legs]]), got {given!r}")
+    unknown = [name for name in given if name not in LEG_KEYS]
+    if unknown:
+        raise ScenarioError(f"'robot.legs' leg {k}: unknown key '{unknown[0]}'; known: {', '.join(LEG_KEYS)}")
+    if "kind" not in given:
+        raise ScenarioError(f"'robot.legs' leg {k}: 'kind' is required (one of {list(LEG_KINDS)})")
+    v: dict[str, Any] = {}
+    for name, key in LEG_KEYS.items():
+        if name in given:
+            v[name] = _convert(f"robot.legs leg {k}: {name}", key, given[name])
+            if key.check is not None and (msg := key.check(v[name])) is not None:
+                raise ScenarioError(f"'robot.legs' leg {k}: '{name}' = {given[name]!r}: {msg}")
+        else:
+            v[name] = key.default
+    kind = v["kind"]
+    for name, owner in LEG_KIND_ONLY.items():
+        if name in given and owner != kind:
+            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' belongs to a {owner} leg")
+    for name in LEG_REQUIRED[kind]:
+        if name not in given:
+            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' is required")
+    n = LINKS_PER_LEG[kind]
+    lengths = v["link_lengths"] or [DEFAULT_LINK_LENGTH] * n
+    flexible = v["flexible"] if v["flexible"] is not None else [True] * n
+    widths = v["widths"] or [links["width"]] * n
+    heights = v["heights"] or [links["height"]] * n
+    for name, value in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights)):
+        if len(value) != n:
+            what = "[active, passive]" if kind == "RRR" else "[link]"
+            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' = {given[name]!r} must have {n} "
+                                f"entr{'ies' if n > 1 else 'y'}, one per link {what}")
+    sections = tuple(Links(**{**links, "width": w, "height": h}) for w, h in zip(widths, heights))
+    base = v["base_point"] if kind == "RRR" else v["rail_point"]
+    return Leg(kind=kind, base=tuple(base), link_lengths=tuple(lengths), flexible=tuple(flexible),
+               branch=v["branch"], platform_vertex_angle_deg=v["platform_vertex_angle_deg"], links=sections,
+               rail_angle_deg=v["rail_angle_deg"], slider_mass=v["slider_mass"])
 
 
-def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """A copy of a raw scenario mapping with dotted keys ("links.width") set."""
-    out = {s: dict(v) for s, v in raw.items()}
-    for dotted, value in changes.items():
-        section, _, key = dotted.partition(".")
-        if not key:
-            raise ScenarioError(f"'{dotted}': expected 'section.key'")
-        out.setdefault(section, {})[key] = value
-    return out
+def _robot(given: dict[str, Any], r: dict[str, Any], links: dict[str, Any]) -> Robot:
+    """The robot from its [robot] values: three legs from [[robot.legs]], or the legacy 3-RRR keys
+    (three RRR legs, every link flexible with the [links] section)."""
+    common = {name: r[name] for name in ("platform_side", "platform_mass", "platform_inertia", "lumped_mass")}
+    if r["legs"] is None:
+        legs = tuple(
+            Leg(kind="RRR", base=tuple(r["base_joints"][i]), link_lengths=(r["active_length"], r["passive_length"]),
+                flexible=(True, True), branch=r["elbow_branches"][i],
+                platform_vertex_angle_deg=r["platform_vertex_angles_deg"][i], links=(Links(**links),) * 2)
+            for i in range(3))
+        return Robot(legs=legs, **common)
+    both = [name for name in LEGACY_ROBOT_KEYS if name in given]
+    if both:
+        raise ScenarioError(f"'robot.{both[0]}' and 'robot.legs' are both given: with [[robot.legs]] each leg "
+                            f"gives its own base, lengths, branch and platform vertex")
+    if len(r["legs"]) != 3:
+        raise ScenarioError(f"'robot.legs': {len(r['legs'])} legs given; the platform is carried by three")
+    return Robot(legs=tuple(_leg(k + 1, leg, links) for k, leg in enumerate(r["legs"])), **common)
 
 
 # --- parsing -----------------------------------------------------------------------------------
@@ -412,6 +293,14 @@ def _convert(where: str, key: Key, value: Any) -> Any:
     if key.kind == "str":
         if not isinstance(value, str):
             raise bad("a string")
+        return value
+    if key.kind == "bools":
+        if not isinstance(value, list) or not all(isinstance(x, bool) for x in value):
+            raise bad("a list of true or false")
+        return list(value)
+    if key.kind == "tables":
+        if not isinstance(value, list) or not all(isinstance(x, dict) for x in value):
+            raise bad("tables ([[robot.legs]] entries)")
         return value
     if key.kind == "floats":
         if not isinstance(value, list) or not all(is_num(x) and finite(x) for x in value):
@@ -506,7 +395,8 @@ def _trajectory_kind(given: dict[str, Any], values: dict[str, Any]) -> None:
         if "duration" not in given:
             values["duration"] = sum(values["segment_times"]) + values["dwell"] * len(values["segment_times"])
     if kind == "table":
-        from planar_robot.pose_table import read_pose_table  # pose_table imports this module
+        # imported here: pose_table loads pandas and scipy, which a run of another kind never needs
+        from planar_robot.pose_table import read_pose_table
 
         table = read_pose_table(values["file"], values["duration"] if "duration" in given else None)
         if "duration" not in given:
@@ -544,24 +434,18 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
     values = _section_values(raw)
     _trajectory_kind(raw.get("trajectory", {}), values["trajectory"])
     values = _resolve(values)
-    typed = {}
+    typed = {"robot": _robot(raw.get("robot", {}), values["robot"], values["links"])}
     for section, cls in SECTION_TYPES.items():
         v = dict(values[section])
         if section == "robot":
-            v["base_joints"] = np.array(v["base_joints"], dtype=float)
-            v["platform_vertex_angles_deg"] = tuple(v["platform_vertex_angles_deg"])
-            v["elbow_branches"] = tuple(v["elbow_branches"])
-        elif section in ("trajectory", "gravity"):
+            continue
+        if section in ("trajectory", "gravity"):
             v = {k: tuple(tuple(p) if isinstance(p, list) else p for p in x) if isinstance(x, list) else x
                  for k, x in v.items()}
         typed[section] = cls(**v)
-    scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()})
-    from planar_robot.limits import check_memory, validation_bytes  # both import this module
-
+    scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()}, validate=scenario_from_dict)
     check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
-        from planar_robot.kinematics import check_trajectory
-
         try:
             check_trajectory(scenario)
         except ScenarioError as err:

@@ -7,7 +7,8 @@ from its nodes (`reference_exudyn.shapes`), rigid models as straight links (`rig
 
 Layout of `points`: (instant, chain i, link [active, passive], point along the link, xy). Point k
 of a link sits at the arc coordinate x_k = L k / (p - 1) of the undeformed link, from its root
-(A_i for the active link, the elbow B_i for the passive link) to its tip (B_i, C_i).
+(A_i for the active link, the elbow B_i for the passive link) to its tip (B_i, C_i). A PRR leg
+has one link, in the passive (distal) slot; its active slot has length 0 and sits at the slider.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ import numpy as np
 
 from planar_robot.kinematics import RigidMotion, commanded_motion, unit, normal
 from planar_robot.response import pose_errors
-from planar_robot.scenario import Robot, Scenario
+from planar_robot.description import Robot, Scenario
 
 ACTIVE, PASSIVE = 0, 1
 DEFAULT_POINTS = 21  # points per link: smooth enough to see the bending of four cubic elements
@@ -65,15 +66,21 @@ def sample_motion(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
     return RigidMotion(**{k: (v if k == "base" else v[idx]) for k, v in motion.__dict__.items()})
 
 
-def link_lengths(robot: Robot) -> tuple[float, float]:
-    return robot.active_length, robot.passive_length
+def link_lengths(robot: Robot) -> np.ndarray:
+    """(3, 2): per leg the lengths of its two link slots [proximal, distal]; a PRR leg's proximal
+    slot has length 0 (its points all sit at the slider)."""
+    return np.column_stack([robot.proximal_lengths, robot.distal_lengths])
 
 
-def link_frames(motion: RigidMotion) -> tuple[np.ndarray, np.ndarray]:
+def link_frames(motion: RigidMotion, robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """Origins (n, 3, 2, 2) and angles (n, 3, 2) of the links' nominal frames: A_i and theta_i
-    for the active link, B_i and beta_i for the passive link."""
+    for the active link (a PRR leg: the slider and its rail's angle), B_i and beta_i for the
+    passive (distal) link."""
     n = len(motion.t)
-    origin = np.stack([np.broadcast_to(motion.base, (n, 3, 2)), motion.elbow], axis=2)
+    base = np.broadcast_to(motion.base, (n, 3, 2))
+    if not robot.all_revolute:  # a PRR leg's proximal slot sits at the slider
+        base = np.where(robot.prismatic[:, None], motion.elbow, base)
+    origin = np.stack([base, motion.elbow], axis=2)
     angle = np.stack([motion.theta, motion.beta], axis=2)
     return origin, angle
 
@@ -81,11 +88,11 @@ def link_frames(motion: RigidMotion) -> tuple[np.ndarray, np.ndarray]:
 def in_link_frames(motion: RigidMotion, robot: Robot, local: np.ndarray) -> np.ndarray:
     """Global points O + R(a) [x + u, v] from the local displacements `local` (n, 3, 2, p, 2)
     = (u, v) at the arc coordinates of each link."""
-    origin, angle = link_frames(motion)
+    origin, angle = link_frames(motion, robot)
     p = local.shape[3]
-    x = np.stack([arc_coordinates(L, p) for L in link_lengths(robot)])  # (2, p)
+    x = np.array([[arc_coordinates(L, p) for L in leg] for leg in link_lengths(robot)])  # (3, 2, p)
     e, nrm = unit(angle)[..., None, :], normal(angle)[..., None, :]     # (n, 3, 2, 1, 2)
-    along = x[None, None, :, :, None] + local[..., 0:1]
+    along = x[None, :, :, :, None] + local[..., 0:1]
     return origin[..., None, :] + along * e + local[..., 1:2] * nrm
 
 
@@ -108,9 +115,9 @@ def tip_deflection(points: np.ndarray, motion: RigidMotion, robot: Robot) -> np.
     the tip relative to the root across the link's nominal direction, n(a) . (r_tip - r_root -
     L e(a)); in the link frame of the KED model this is v(L) - v(0). `points`: centre lines
     (n, 3, 2, p, 2); `motion`: the rigid motion at the same instants."""
-    _, angle = link_frames(motion)
+    _, angle = link_frames(motion, robot)
     chord = points[:, :, :, -1, :] - points[:, :, :, 0, :]
-    lengths = np.array(link_lengths(robot))[None, None, :, None]
+    lengths = link_lengths(robot)[None, :, :, None]
     return np.einsum("nika,nika->nik", chord - lengths * unit(angle), normal(angle))
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planar_robot.scenario import Trajectory
+from planar_robot.description import Trajectory
 
 
 def phase(trajectory: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

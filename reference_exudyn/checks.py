@@ -38,7 +38,7 @@ def static_cantilever(scenario: Scenario, links: str = "ancf", length: float | N
     tolerances. Link section and material from `scenario.links`."""
     if links not in ("ancf", "ge"):
         raise ValueError("static_cantilever: links must be 'ancf' or 'ge'")
-    length = scenario.robot.active_length if length is None else length
+    length = scenario.robot.legs[0].link_lengths[0] if length is None else length
     if elements is None:
         elements = default_elements(scenario, links)
     b = _Builder(scenario, links, elements)
@@ -64,7 +64,7 @@ def cantilever_frequencies(scenario: Scenario, links: str = "ancf", length: floa
     masses, from Exudyn's constrained eigenvalue solver (the path `natural_frequencies` uses)."""
     if links not in ("ancf", "ge"):
         raise ValueError("cantilever_frequencies: links must be 'ancf' or 'ge'")
-    length = scenario.robot.active_length if length is None else length
+    length = scenario.robot.legs[0].link_lengths[0] if length is None else length
     elements = default_elements(scenario, links) if elements is None else elements
     bare = scenario.with_values({"robot.lumped_mass": 0.0})
     b = _Builder(bare, links, elements)
@@ -88,7 +88,7 @@ def axial_creep(scenario: Scenario, links: str = "ancf", load: float = 100.0, ra
     if elements is None:
         elements = default_elements(scenario, links)
     b = _Builder(scenario, links, elements)
-    link = b.add_link(np.zeros(2), 0.0, scenario.robot.active_length)
+    link = b.add_link(np.zeros(2), 0.0, scenario.robot.legs[0].link_lengths[0])
     b.add_motor(np.zeros(2), 0.0, link["root_rigid"])
 
     def ramp(mbs, t, load_vector):

@@ -75,7 +75,7 @@ class _Circle:
 def _circle(scenario: Scenario, chain: int) -> _Circle:
     tr, rob = scenario.trajectory, scenario.robot
     x0, y0 = (float(v) for v in tr.start)
-    l1, l2 = float(rob.active_length), float(rob.passive_length)
+    l1, l2 = (float(v) for v in rob.legs[chain].link_lengths)
     cx, cy = (float(v) for v in rob.platform_vertices_local[chain])
     ax, ay = (float(v) for v in rob.base_joints[chain])
     # D = C - A at t = 0 (psi = 0, phi = 0) and the elbow triangle's angle there
@@ -83,7 +83,7 @@ def _circle(scenario: Scenario, chain: int) -> _Circle:
     dist0 = math.hypot(dx0, dy0)
     gamma0 = math.acos((l1 * l1 + dist0 * dist0 - l2 * l2) / (2.0 * l1 * dist0))
     return _Circle(2.0 * math.pi * tr.frequency, tr.ramp_time, x0, y0, tr.radius, tr.orientation_amplitude,
-                   l1, l2, cx, cy, ax, ay, float(rob.elbow_branches[chain]), dx0, dy0, gamma0)
+                   l1, l2, cx, cy, ax, ay, float(rob.branches[chain]), dx0, dy0, gamma0)
 
 
 def _circle_delta(c: _Circle, t: Any, ops: _Ops) -> Any:

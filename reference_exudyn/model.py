@@ -254,8 +254,9 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
     model.platform_node = p_node
     root_elements = []
     for i in range(3):
-        active = b.add_link(rob.base_joints[i], float(theta[i]), rob.active_length)
-        passive = b.add_link(elbow[i], float(beta[i]), rob.passive_length)
+        active_length, passive_length = rob.legs[i].link_lengths
+        active = b.add_link(rob.base_joints[i], float(theta[i]), active_length)
+        passive = b.add_link(elbow[i], float(beta[i]), passive_length)
         off, off_t = (0, 0) if drive is None else drive[i]
         model.keep_alive += [off, off_t]
         model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))

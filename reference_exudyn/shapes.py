@@ -52,9 +52,9 @@ def centre_line(links: str, nodes: np.ndarray, length: float, points_per_link: i
 
 def robot_centre_lines(scenario: Scenario, links: str, nodes: list, points_per_link: int) -> np.ndarray:
     """(n, 3, 2, p, 2) from the per-chain, per-link node coordinates."""
-    lengths = (scenario.robot.active_length, scenario.robot.passive_length)
     return np.stack([np.stack([centre_line(links, link_nodes, L, points_per_link)
-                               for link_nodes, L in zip(chain, lengths)], axis=1) for chain in nodes], axis=1)
+                               for link_nodes, L in zip(chain, leg.link_lengths)], axis=1)
+                     for chain, leg in zip(nodes, scenario.robot.legs)], axis=1)
 
 
 def deformed_shapes(scenario: Scenario, joint_motion: Any = None, links: str = "ancf",

@@ -124,7 +124,7 @@ def _drive_functions(scenario: Scenario, model_mbs: Any, joint_motion: Any, driv
                  for i in range(3)]
         return funcs, drive, None
     motion = commanded_motion(scenario, scenario.integration_times(time_step), joint_motion)
-    table = TableDrive(motion.theta, motion.theta_d, time_step)
+    table = TableDrive(motion.joint, motion.joint_d, time_step)
     if drive == "python":
         return [(table.offset_function(i), table.offset_rate_function(i)) for i in range(3)], drive, None
     funcs = [(CreateSymbolicUserFunction(model_mbs, make_parameter_offset(), "offsetUserFunction",

@@ -171,6 +171,12 @@ def _exudyn_supported(links: str) -> Callable[[Scenario], None]:
     return check
 
 
+def _ked_supported(scenario: Scenario) -> None:
+    from ked_method.robot import check_supported
+
+    check_supported(scenario)
+
+
 # Per model: its memory estimate (bytes) and the check of the values it supports (raises
 # ScenarioError). A model without an entry is checked for the validation's memory only.
 MODEL_MEMORY: dict[str, Callable[[Scenario], float]] = {
@@ -182,6 +188,8 @@ MODEL_MEMORY: dict[str, Callable[[Scenario], float]] = {
     "rigid": limits.validation_bytes,
 }
 MODEL_SUPPORTS: dict[str, Callable[[Scenario], None]] = {
+    "ked": _ked_supported,
+    "ked2": _ked_supported,
     "exudyn-ancf": _exudyn_supported("ancf"),
     "exudyn-ge": _exudyn_supported("ge"),
     "exudyn-rigid": _exudyn_supported("rigid"),

@@ -161,8 +161,8 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
             ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
             ax.annotate(f"{name}{i + 1}", X, xytext=off, textcoords="offset points", fontsize=9)
         ax.annotate(f"({A[0]:g}, {A[1]:g})", A, xytext=(-20, -26), textcoords="offset points", fontsize=7, color="0.3")
-    for (X, Y), text in (((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {r.active_length:g} m"),
-                         ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {r.passive_length:g} m")):
+    for (X, Y), text in (((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {r.legs[0].link_lengths[0]:g} m"),
+                         ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {r.legs[0].link_lengths[-1]:g} m")):
         d = (Y - X) / np.linalg.norm(Y - X)
         ax.annotate(text, 0.5 * (X + Y) + 0.012 * np.array([-d[1], d[0]]), fontsize=8, color="C0",
                     rotation=np.degrees(np.arctan2(d[1], d[0])), rotation_mode="anchor", ha="center")
@@ -180,7 +180,7 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
              f"(E = {scenario.links.youngs_modulus:.3g} Pa, rho = {scenario.links.density:g} kg/m3)",
              f"platform: side a = {r.platform_side * 1e3:g} mm, m = {r.platform_mass:g} kg; "
              f"vertices at {', '.join(f'{g:g}' for g in r.platform_vertex_angles_deg)} deg",
-             f"lumped mass {r.lumped_mass:g} kg per link end; elbow branches {list(r.elbow_branches)}"]
+             f"lumped mass {r.lumped_mass:g} kg per link end; elbow branches {r.branches.astype(int).tolist()}"]
     if tr.kind == "circle":
         lines.append(f"trajectory: circle r = {tr.radius * 1e3:g} mm from ({tr.start[0]:g}, {tr.start[1]:g}) m, "
                      f"{tr.frequency:g} Hz, ramp {tr.ramp_time:g} s, phi amplitude {tr.orientation_amplitude:g} rad")

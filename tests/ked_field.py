@@ -56,7 +56,7 @@ def link_points(scenario, model: robot.RobotModel, active: bool) -> LinkPoints:
     """Gauss points (8 per element) and end masses of the active or passive link."""
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
     section, terms = robot.section_of(scenario), model.terms
-    length = r.active_length if active else r.passive_length
+    length = r.legs[0].link_lengths[0] if active else r.legs[0].link_lengths[1]
     Phi = next(lm for lm in model.links if lm.active == active).reduced.Phi
     Le, phi = length / n_e, mx.shear_flexibility(section, terms.shear)
     n_dof = Phi.shape[0]
@@ -301,7 +301,7 @@ def rigid_axial_forces(scenario, terms, motion: RigidMotion, x_active: np.ndarra
     passive link's force balance the elbow force; N0(x) is then the axial force carrying the
     link's part beyond x (its distributed mass, rho A, and the lumped mass at its tip)."""
     r, ln = scenario.robot, scenario.links
-    l1, l2, rA, rI, m = (r.active_length, r.passive_length, ln.mass_per_length,
+    l1, l2, rA, rI, m = (r.legs[0].link_lengths[0], r.legs[0].link_lengths[1], ln.mass_per_length,
                          ln.rotary_inertia_per_length, r.lumped_mass)
     rI = rI if terms.rotary_inertia else 0.0
     m = m if terms.lumped_mass else 0.0
@@ -338,7 +338,7 @@ def geometric_stiffness_reference(scenario, model: robot.RobotModel, t: np.ndarr
     section = robot.section_of(scenario)
     phi = mx.shear_flexibility(section, model.terms.shear)
     slopes, xs, weights = [], [], []
-    for active, length in ((True, r.active_length), (False, r.passive_length)):
+    for active, length in ((True, r.legs[0].link_lengths[0]), (False, r.legs[0].link_lengths[1])):
         Phi = next(lm for lm in model.links if lm.active == active).reduced.Phi
         Le = length / n_e
         rows = np.zeros((n_e * len(mx.XI), Phi.shape[0]))

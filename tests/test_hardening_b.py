@@ -567,7 +567,8 @@ def test_numpy_integers_are_integers_for_integer_keys():
                                   "robot.elbow_branches": [np.int64(1), np.int32(-1), 1],
                                   "links.width": np.float32(0.004), "links.height": np.int64(1) * 0.004})
     assert s.discretization.elements_per_link == 3 and type(s.discretization.elements_per_link) is int
-    assert s.robot.elbow_branches == (1, -1, 1) and all(type(b) is int for b in s.robot.elbow_branches)
+    branches = tuple(leg.branch for leg in s.robot.legs)
+    assert branches == (1, -1, 1) and all(type(b) is int for b in branches)
     with pytest.raises(ScenarioError, match="an integer"):
         paper_case().with_values({"discretization.elements_per_link": np.bool_(True)})
     with pytest.raises(ScenarioError, match="an integer"):

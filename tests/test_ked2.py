@@ -219,7 +219,7 @@ def test_joint_forces_give_the_rigid_driving_moments():
     m = commanded_motion(sc, sc.integration_times()[::50])
     _, G = joint_forces(sc, m)
     r = sc.robot
-    l1, m1, g = r.active_length, sc.links.mass_per_length * r.active_length, np.array(sc.gravity.vector)
+    l1, m1, g = r.legs[0].link_lengths[0], sc.links.mass_per_length * r.legs[0].link_lengths[0], np.array(sc.gravity.vector)
     a_cm, theta_dd = body_accelerations(sc, m)[0]
     BA = m.elbow - m.base[None]  # moments about A_i of the active link, its elbow mass and G
     tau = (cross(BA, G) + m1 * cross(0.5 * BA, a_cm - g) + m1 * l1**2 / 12 * theta_dd

@@ -76,13 +76,13 @@ def test_stubby_link_built_from_a_scenario_deflects_like_timoshenko():
     scenario = paper_case().with_values({"links.height": 0.04})
     ln = scenario.links
     n, P = DEFAULT_ELEMENTS, 3.0
-    link = lk.assemble_link(section_of(scenario), scenario.robot.active_length, n, Terms())
+    link = lk.assemble_link(section_of(scenario), scenario.robot.legs[0].link_lengths[0], n, Terms())
     Phi = lk.link_basis(link, clamped_root(), [])
     F = np.zeros(link.n_dof)
     F[lk.dof(n, "v")] = P
     q = Phi @ np.linalg.solve(Phi.T @ link.K @ Phi, Phi.T @ F)
     bending, shear = timoshenko_tip_deflection(2.1e11, 0.3, 0.003, 0.04, 0.2, P)
-    assert (ln.youngs_modulus, ln.poisson_ratio, ln.width, ln.height, scenario.robot.active_length) == (
+    assert (ln.youngs_modulus, ln.poisson_ratio, ln.width, ln.height, scenario.robot.legs[0].link_lengths[0]) == (
         2.1e11, 0.3, 0.003, 0.04, 0.2)
     assert shear / (bending + shear) > 0.02
     assert q[lk.dof(n, "v")] == pytest.approx(bending + shear, rel=1e-9)

@@ -41,9 +41,9 @@ def test_analytic_rates_match_central_differences(paper, name, rate, pos):
 
 def test_loop_closure(paper, paper_motion):
     m, r = paper_motion, paper.robot
-    closure = m.base[None] + r.active_length * unit(m.theta) + r.passive_length * unit(m.beta) - m.vertex
+    closure = m.base[None] + r.legs[0].link_lengths[0] * unit(m.theta) + r.legs[0].link_lengths[1] * unit(m.beta) - m.vertex
     assert np.max(np.abs(closure)) < 1e-12
-    assert np.allclose(np.linalg.norm(m.elbow - m.base[None], axis=-1), r.active_length, atol=1e-14)
+    assert np.allclose(np.linalg.norm(m.elbow - m.base[None], axis=-1), r.legs[0].link_lengths[0], atol=1e-14)
 
 
 def test_forward_of_inverse_is_identity(paper, paper_motion):
@@ -79,7 +79,7 @@ def test_inverse_kinematics_branches(paper, paper_motion):
     m, r = paper_motion, paper.robot
     d = m.vertex - m.base[None]
     side = np.sign(np.sin(m.theta - np.arctan2(d[..., 1], d[..., 0])))
-    assert np.all(side == np.array(r.elbow_branches))
+    assert np.all(side == r.branches)
     single = inverse_kinematics(r, m.t[:1], m.pose[:1], m.pose_d[:1], m.pose_dd[:1])
     assert np.allclose(single.theta[0] % (2 * np.pi), m.theta[0] % (2 * np.pi))
 

@@ -102,7 +102,7 @@ def test_joint_motion_file_drives_the_motors(paper):
 # --- single links under a static tip load ---------------------------------------------------------
 
 def test_ancf_cantilever_matches_euler_bernoulli(paper):
-    ln, L, P = paper.links, paper.robot.active_length, 1e-3
+    ln, L, P = paper.links, paper.robot.legs[0].link_lengths[0], 1e-3
     expected = P * L**3 / (3.0 * ln.bending_stiffness)
     for angle in (0.0, 2.0):  # also a link that is not along x
         assert static_cantilever(paper, "ancf", load=P, angle=angle) == pytest.approx(expected, rel=5e-3)
@@ -144,7 +144,7 @@ def test_the_axial_damping_makes_a_link_creep_like_a_kelvin_voigt_bar(paper, lin
     axial damping it lags 1 % (issue 20: the ANCF axial damping dropped survived every test)."""
     import math
 
-    ln, L, F, beta = paper.links, paper.robot.active_length, 100.0, paper.damping.stiffness_proportional
+    ln, L, F, beta = paper.links, paper.robot.legs[0].link_lengths[0], 100.0, paper.damping.stiffness_proportional
     T = 5 * beta
     lag = 1.0 - axial_creep(paper, links, load=F, ramp_time=T) / (F * L / ln.axial_stiffness)
     assert lag == pytest.approx(beta / T * (1.0 - math.exp(-T / beta)), rel=5e-3)
@@ -152,7 +152,7 @@ def test_the_axial_damping_makes_a_link_creep_like_a_kelvin_voigt_bar(paper, lin
 
 def test_clamped_link_frequencies_match_euler_bernoulli(paper):
     # the eigenvalue path (constraint projection) on one link: beta_k L = 1.8751, 4.6941
-    ln, L = paper.links, paper.robot.active_length
+    ln, L = paper.links, paper.robot.legs[0].link_lengths[0]
     scale = np.sqrt(ln.bending_stiffness / (ln.mass_per_length * L**4)) / (2.0 * np.pi)
     expected = scale * np.array([1.8751040687, 4.6940911330]) ** 2
     np.testing.assert_allclose(cantilever_frequencies(paper, "ancf", count=2), expected, rtol=5e-3)

@@ -4,6 +4,7 @@ the same bytes (so a fresh clone's `make reproduce` leaves `git status` clean)."
 import pandas as pd
 from PIL import Image
 
+from studies import ROOT
 from studies.cli import main
 from studies.report import TIMINGS
 
@@ -37,6 +38,11 @@ def test_reproduce_writes_the_paper_validation_and_reruns_identically(tmp_path):
     assert (paper / "robot.gif").stat().st_size < 2e6
     with Image.open(paper / "robot.png") as png:
         assert "Software" not in png.info
+    # the committed results are what the code computes today: a refactor may not move them
+    for study in ("paper", "small_amplitude"):
+        written, committed = files(out / study), files(ROOT / "results" / study)
+        assert sorted(written) == sorted(committed), study
+        assert [name for name in written if written[name] != committed[name]] == [], study
     # a second run from an empty cache writes the same bytes
     again = tmp_path / "again"
     assert main(["reproduce", "--out", str(again), "--cache", str(tmp_path / "cache2")]) == 0

@@ -1,0 +1,328 @@
+"""The robot and its run as typed data: the mechanism description (a rigid platform on three legs of
+kind RRR or PRR, each link rigid or flexible, SPEC section 10), the links' material and section,
+the trajectory, damping, gravity, discretization and model settings, and the `Scenario` that holds
+them all. Everything a model needs is read from these frozen objects.
+
+This module only holds data: reading and validating a scenario file is `planar_robot.scenario`'s,
+which builds these objects (and which every other module of the package sits below).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from typing import Any, Callable
+
+import numpy as np
+
+from planar_robot.errors import ScenarioError
+
+# The keys each trajectory kind takes besides `kind` and `duration`; another kind's key is refused.
+TRAJECTORY_KINDS: dict[str, tuple[str, ...]] = {
+    "circle": ("start", "radius", "frequency", "ramp_time", "orientation_amplitude"),
+    "table": ("file",),
+    "point_to_point": ("waypoints", "segment_times", "dwell"),
+}
+
+LEG_KINDS = ("RRR", "PRR")
+LINKS_PER_LEG = {"RRR": 2, "PRR": 1}
+
+
+def _plain(v: Any) -> Any:
+    """A value as plain Python data (tuples and arrays as lists) for a scenario's content."""
+    return np.asarray(v).tolist() if isinstance(v, (np.ndarray, tuple)) else v
+
+
+@dataclass(frozen=True)
+class Links:
+    density: float
+    youngs_modulus: float
+    poisson_ratio: float
+    width: float
+    height: float
+    shear_coefficient: float
+
+    @property
+    def area(self) -> float:
+        return self.width * self.height
+
+    @property
+    def second_moment(self) -> float:
+        """Area moment about the out-of-plane axis; `height` lies in the plane of motion."""
+        return self.width * self.height**3 / 12.0
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+    @property
+    def mass_per_length(self) -> float:
+        return self.density * self.area
+
+    @property
+    def rotary_inertia_per_length(self) -> float:
+        return self.density * self.second_moment
+
+    @property
+    def axial_stiffness(self) -> float:
+        return self.youngs_modulus * self.area
+
+    @property
+    def bending_stiffness(self) -> float:
+        return self.youngs_modulus * self.second_moment
+
+    @property
+    def shear_stiffness(self) -> float:
+        return self.shear_coefficient * self.shear_modulus * self.area
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg, from the ground to its platform joint C (SPEC section 10).
+
+    RRR: a motor at the base hinge A turns the active link (length link_lengths[0]); the passive
+    link (link_lengths[1]) is pinned at the elbow B and at C. PRR: a slider driven along a straight
+    rail (through `base`, direction `rail_angle_deg`) carries the link (link_lengths[0]), pinned at
+    the slider B and at C. Links are listed from the base to the platform, each with its own
+    switch (`flexible`) and material and section (`links`)."""
+
+    kind: str
+    base: tuple[float, float]                 # RRR: the base hinge A; PRR: the rail point
+    link_lengths: tuple[float, ...]
+    flexible: tuple[bool, ...]
+    branch: int                                # RRR: the elbow's sign; PRR: +1 the larger slider solution
+    platform_vertex_angle_deg: float
+    links: tuple[Links, ...]
+    rail_angle_deg: float | None = None        # PRR only
+    slider_mass: float = 0.0                   # PRR only
+
+    @property
+    def prismatic(self) -> bool:
+        return self.kind == "PRR"
+
+    @property
+    def rail_direction(self) -> np.ndarray:
+        """Unit vector along the rail (PRR); the slider coordinate s is measured from `base` along it."""
+        a = math.radians(self.rail_angle_deg)
+        return np.array([math.cos(a), math.sin(a)])
+
+    @property
+    def distal_length(self) -> float:
+        """Length of the link that reaches the platform (the passive link of an RRR leg)."""
+        return self.link_lengths[-1]
+
+    def content(self) -> dict[str, Any]:
+        out = {"kind": self.kind, "base": list(self.base), "link_lengths": list(self.link_lengths),
+               "flexible": list(self.flexible), "branch": self.branch,
+               "platform_vertex_angle_deg": self.platform_vertex_angle_deg,
+               "links": [{f.name: getattr(ln, f.name) for f in fields(ln)} for ln in self.links]}
+        if self.prismatic:
+            out.update(rail_angle_deg=self.rail_angle_deg, slider_mass=self.slider_mass)
+        return out
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A rigid triangular platform (side, mass, inertia about its centroid P) on three legs, and the
+    lumped mass at every link end. The arrays below are the legs' data stacked (leg i in row i),
+    what the vectorised kinematics and dynamics read."""
+
+    legs: tuple[Leg, Leg, Leg]
+    platform_side: float
+    platform_mass: float
+    platform_inertia: float
+    lumped_mass: float
+
+    @property
+    def circumradius(self) -> float:
+        return self.platform_side / math.sqrt(3.0)
+
+    @property
+    def platform_vertex_angles_deg(self) -> tuple[float, float, float]:
+        return tuple(leg.platform_vertex_angle_deg for leg in self.legs)
+
+    @cached_property
+    def platform_vertices_local(self) -> np.ndarray:
+        """(3,2) position of vertex j relative to P in the platform frame."""
+        g = np.radians(self.platform_vertex_angles_deg)
+        return self.circumradius * np.column_stack([np.cos(g), np.sin(g)])
+
+    @cached_property
+    def base_joints(self) -> np.ndarray:
+        """(3,2): the base hinge A_i of an RRR leg, the rail point of a PRR leg."""
+        return np.array([leg.base for leg in self.legs], dtype=float)
+
+    @cached_property
+    def prismatic(self) -> np.ndarray:
+        """(3,) True for a PRR leg."""
+        return np.array([leg.prismatic for leg in self.legs])
+
+    @cached_property
+    def rail_directions(self) -> np.ndarray:
+        """(3,2) unit vectors along the rails ((1, 0) for an RRR leg: unused)."""
+        return np.array([leg.rail_direction if leg.prismatic else (1.0, 0.0) for leg in self.legs])
+
+    @cached_property
+    def rail_angles(self) -> np.ndarray:
+        """(3,) rail angles (rad; 0 for an RRR leg: unused)."""
+        return np.radians([leg.rail_angle_deg if leg.prismatic else 0.0 for leg in self.legs])
+
+    @cached_property
+    def proximal_lengths(self) -> np.ndarray:
+        """(3,) length of the active link of an RRR leg (0 for a PRR leg)."""
+        return np.array([0.0 if leg.prismatic else leg.link_lengths[0] for leg in self.legs])
+
+    @cached_property
+    def distal_lengths(self) -> np.ndarray:
+        """(3,) length of the link that reaches the platform."""
+        return np.array([leg.distal_length for leg in self.legs])
+
+    @cached_property
+    def branches(self) -> np.ndarray:
+        """(3,) the legs' assembly modes, +1 or -1."""
+        return np.array([leg.branch for leg in self.legs], dtype=float)
+
+    @property
+    def all_revolute(self) -> bool:
+        return not self.prismatic.any()
+
+    @property
+    def shortest_link(self) -> float:
+        return min(min(leg.link_lengths) for leg in self.legs)
+
+    def content(self) -> dict[str, Any]:
+        return {"legs": [leg.content() for leg in self.legs], "platform_side": self.platform_side,
+                "platform_mass": self.platform_mass, "platform_inertia": self.platform_inertia,
+                "lumped_mass": self.lumped_mass}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """The nominal motion of P (`planar_robot.trajectory`); the keys of other kinds are None."""
+
+    kind: str
+    start: tuple[float, float] | None
+    radius: float | None
+    frequency: float | None
+    ramp_time: float | None
+    orientation_amplitude: float | None
+    duration: float
+    file: str | None = None
+    waypoints: tuple[tuple[float, float, float], ...] | None = None
+    segment_times: tuple[float, ...] | None = None
+    dwell: float | None = None
+    table: Any = field(default=None, repr=False, compare=False)  # kind = "table": its PoseTable
+
+    def content(self) -> dict[str, Any]:
+        """The keys of this kind with their values; a table's samples by their hash, not its path."""
+        out: dict[str, Any] = {"kind": self.kind, "duration": self.duration}
+        for name in TRAJECTORY_KINDS[self.kind]:
+            v = getattr(self, name)
+            out[name] = np.asarray(v).tolist() if isinstance(v, tuple) else v
+        if self.kind == "table":
+            out["file"] = "sha256:" + self.table.content_hash
+        return out
+
+
+@dataclass(frozen=True)
+class Damping:
+    stiffness_proportional: float
+    mass_proportional: float
+
+
+@dataclass(frozen=True)
+class Gravity:
+    vector: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Discretization:
+    elements_per_link: int
+    time_step: float
+    output_step: float
+
+
+@dataclass(frozen=True)
+class KedTerms:
+    coriolis: bool
+    centripetal: bool
+    tangential: bool
+    rotary_inertia: bool
+    shear: bool
+    lumped_mass: bool
+    geometric_stiffness: bool
+    foreshortening: bool
+    axial_force_on_slope: bool
+    platform_kinematics: bool
+    constraint_curvature: bool
+    modes_per_link: int
+
+
+@dataclass(frozen=True)
+class ExudynSettings:
+    time_step: float
+    ge_element_factor: int
+    newton_absolute_tolerance: float
+    newton_relative_tolerance: float
+    spectral_radius: float
+
+
+SECTION_TYPES = {
+    "robot": Robot, "links": Links, "trajectory": Trajectory, "damping": Damping,
+    "gravity": Gravity, "discretization": Discretization, "ked": KedTerms, "exudyn": ExudynSettings,
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated scenario. `values` keeps the explicit key values (the file's content)."""
+
+    robot: Robot
+    links: Links
+    trajectory: Trajectory
+    damping: Damping
+    gravity: Gravity
+    discretization: Discretization
+    ked: KedTerms
+    exudyn: ExudynSettings
+    values: dict = field(default_factory=dict, repr=False, compare=False)
+    validate: Callable[[dict], "Scenario"] = field(default=None, repr=False, compare=False)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Every key with its value (defaults filled in, optional keys resolved): the content that
+        identifies a run."""
+        out: dict[str, dict[str, Any]] = {}
+        for section in SECTION_TYPES:
+            obj = getattr(self, section)
+            if section in ("robot", "trajectory"):
+                out[section] = obj.content()
+                continue
+            out[section] = {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+        return out
+
+    def with_values(self, changes: dict[str, Any]) -> "Scenario":
+        """A new scenario with dotted keys changed, e.g. {"links.width": 0.004}; validated again (by
+        the validation that built this one: `planar_robot.scenario.scenario_from_dict`)."""
+        return self.validate(merge_values(self.values, changes))
+
+    def output_times(self) -> np.ndarray:
+        """Output samples t = 0, output_step, ..., duration."""
+        n = int(round(self.trajectory.duration / self.discretization.output_step))
+        return np.arange(n + 1) * self.discretization.output_step
+
+    def integration_times(self, time_step: float | None = None) -> np.ndarray:
+        """Integration instants t = 0, h, ..., duration at the given (default: the scenario's) step."""
+        h = self.discretization.time_step if time_step is None else time_step
+        n = int(round(self.trajectory.duration / h))
+        return np.arange(n + 1) * h
+
+
+def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """A copy of a raw scenario mapping with dotted keys ("links.width") set."""
+    out = {s: dict(v) for s, v in raw.items()}
+    for dotted, value in changes.items():
+        section, _, key = dotted.partition(".")
+        if not key:
+            raise ScenarioError(f"'{dotted}': expected 'section.key'")
+        out.setdefault(section, {})[key] = value
+    return out
