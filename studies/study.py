@@ -7,7 +7,8 @@ A study is TOML data (the standard ones are in `studies/definitions/`):
     models = ["ked", "exudyn-ancf"]
     reference = "exudyn-ancf"            # discrepancies of the other models against this one
     x = "trajectory.frequency"           # optional: the abscissa of the plots
-    [base]                               # scenario values (sections as in a scenario file)
+    scenario = "robot.toml"              # optional: a scenario file (relative to the study file), the base
+    [base]                               # scenario values (sections as in a scenario file; over `scenario`)
     trajectory = { duration = 1.5 }
     [sweep.grid]                         # every combination ...
     "trajectory.frequency" = [0.5, 1.0, 2.0]
@@ -30,7 +31,8 @@ from planar_robot.scenario import (SCHEMA, Scenario, ScenarioError, merge_values
                                  scenario_from_dict)
 from studies.models import MODELS
 
-STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "base", "sweep", "kind", "options"}
+STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "scenario", "base", "sweep", "kind",
+              "options"}
 # study kinds and the options each takes
 KINDS = {
     "response": {"self_convergence", "histories"},
@@ -237,7 +239,7 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
     reference = _string(raw, "reference", "exudyn-ancf" if "exudyn-ancf" in models else None)
     if reference is not None and reference not in models:
         raise StudyError(f"reference '{reference}' is not among the models {models}")
-    base = _table(raw.get("base", {}), "base")
+    base = _base(raw, folder)
     try:
         scenario_from_dict(_resolved(base, folder), check_motion=False)
     except ScenarioError as err:
@@ -254,6 +256,29 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
     return Study(name=name, title=title, description=description, kind=kind, models=models,
                  reference=reference, x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options,
                  folder=None if folder is None else str(Path(folder).resolve()))
+
+
+def _base(raw: dict[str, Any], folder: str | Path | None) -> dict[str, dict[str, Any]]:
+    """The base scenario mapping: the file named by `scenario` (relative to `folder`), if any, with
+    the `[base]` values set over it section by section."""
+    base = _table(raw.get("base", {}), "base")
+    if "scenario" not in raw:
+        return base
+    name = _string(raw, "scenario", None)
+    path = Path(name) if folder is None else Path(folder) / name
+    try:
+        content = read_toml(path)
+    except ScenarioError as err:
+        raise StudyError(f"scenario = {name!r}: {err}") from None
+    # a relative trajectory.file of that scenario is relative to its own folder
+    content = resolve_files(content, path.parent)
+    merged = {section: dict(values) if isinstance(values, dict) else values for section, values in content.items()}
+    for section, values in base.items():
+        if isinstance(values, dict) and isinstance(merged.get(section), dict):
+            merged[section].update(values)
+        else:
+            merged[section] = values
+    return merged
 
 
 def _resolved(raw: dict[str, Any], folder: str | Path | None) -> dict[str, Any]:

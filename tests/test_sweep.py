@@ -126,3 +126,19 @@ def test_dask_gives_the_same_table_as_local_processes(tmp_path):
 def test_a_malformed_study_is_refused(raw, message):
     with pytest.raises(StudyError, match=message):
         study_from_dict(raw)
+
+
+def test_a_study_may_take_its_base_from_a_scenario_file(tmp_path):
+    """`scenario = FILE` (relative to the study file) is the base; [base] values are set over it."""
+    from studies import ROOT
+    from studies.study import StudyError, study_from_dict
+
+    robots = ROOT / "examples" / "robots"
+    study = study_from_dict({"scenario": "3prr.toml", "models": ["rigid"], "base": {"links": {"width": 0.012}}},
+                            folder=robots)
+    scenario = study.scenario(study.cases[0])
+    assert scenario.robot.prismatic.all() and [leg.slider_mass for leg in scenario.robot.legs] == [0.2] * 3
+    assert scenario.links.width == 0.012 and scenario.robot.legs[0].links[0].width == 0.012
+    assert scenario.links.height == 0.001  # from the file
+    with pytest.raises(StudyError, match="scenario = 'nothere.toml'"):
+        study_from_dict({"scenario": "nothere.toml", "models": ["rigid"]}, folder=robots)
