@@ -190,6 +190,11 @@ class Robot:
     def shortest_link(self) -> float:
         return min(min(leg.link_lengths) for leg in self.legs)
 
+    def geometry(self) -> list[Any]:
+        """What the rigid kinematics read (no masses, no sections): the trajectory check's key."""
+        return [self.platform_side] + [(leg.kind, leg.base, leg.rail_angle_deg, leg.link_lengths, leg.branch,
+                                        leg.platform_vertex_angle_deg) for leg in self.legs]
+
     def content(self) -> dict[str, Any]:
         return {"legs": [leg.content() for leg in self.legs], "platform_side": self.platform_side,
                 "platform_mass": self.platform_mass, "platform_inertia": self.platform_inertia,

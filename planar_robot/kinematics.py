@@ -374,11 +374,10 @@ _CHECKED: dict[str, None] = {}  # (robot, trajectory, grid) found good: a sweep'
 def check_trajectory(scenario: Scenario) -> None:
     """Refuse a trajectory that leaves the workspace or comes near a singularity, naming the first
     instant where it does; checked on `check_times` (integration grid plus the extrema). A
-    trajectory found good is remembered by what decides it (the robot's values, the trajectory's
+    trajectory found good is remembered by what decides it (the robot's geometry, the trajectory's
     content, a table's numbers by their hash, and the grid), so the cases of a sweep that share
     them are checked once."""
-    d = scenario.to_dict()
-    key = repr((d["robot"], d["trajectory"], finest_step(scenario)))
+    key = repr((scenario.robot.geometry(), scenario.trajectory.content(), finest_step(scenario)))
     if key in _CHECKED:
         return
     _check_trajectory(scenario)
