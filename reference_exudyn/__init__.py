@@ -1,7 +1,7 @@
 """Exudyn reference model of the flexible 3-RRR (SPEC section 6), the open substitute for SAMCEF.
 
 Public API: `simulate(scenario, joint_motion=None, links="ancf"|"ge"|"rigid") -> Response`,
-`natural_frequencies(scenario, t=0.0, links="ancf", count=10) -> ndarray` (Hz, motors locked),
+`natural_frequencies(scenario, t=0.0, links="ancf", count=10) -> ndarray` (Hz, actuators locked),
 `SolverError` (raised, naming the time reached, whenever Exudyn fails).
 """
 from reference_exudyn.modes import natural_frequencies

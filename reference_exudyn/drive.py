@@ -1,20 +1,26 @@
-"""The motor drive of the Exudyn models: the prescribed active-link angle theta_i(t) as the rotation
-offset of the base joint (a `GenericJoint`), in four interchangeable ways.
+"""The actuator drive of the Exudyn models: the prescribed actuated coordinate q_i(t) as an offset of
+the actuator's `GenericJoint`, in four interchangeable ways. An RRR leg's q is the active-link
+angle theta_i, the motor joint's rotation offset (component 5 of the joint's offset vector); a PRR
+leg's q is the slider's position s_i along its rail, the slider drive's translation offset along
+the rail (component 0: the joint frame's x is the rail, `reference_exudyn.model`). Each offset is
+q_i(t) - q_i(0).
 
-Step drive (`step`, the default): theta_i is tabulated by `planar_robot.kinematics.commanded_motion`
-on the integration grid; a pre-step function (Python, once per step) writes theta_i(t_end) -
-theta_i(0) into the joint's offset parameters, and the joint's offset function, recorded with
-`exudyn.symbolic`, only returns them. Generalized-alpha evaluates the constraints at the end of the
-step, so the angle is exact, for any trajectory or joint-motion file, and nothing is computed
-inside the Newton loop.
+Step drive (`step`, the default, any robot): q_i is tabulated by
+`planar_robot.kinematics.commanded_motion` on the integration grid; a pre-step function (Python,
+once per step) writes q_i(t_end) - q_i(0) into the joint's offset parameters, and the joint's
+offset function, recorded with `exudyn.symbolic`, only returns them. Generalized-alpha evaluates
+the constraints at the end of the step, so the coordinate is exact, for any trajectory or
+joint-motion file, and nothing is computed inside the Newton loop.
 
-Symbolic drive (`symbolic`, circle trajectory only): the rigid inverse kinematics of the ramped
-circle (SPEC section 2) in closed form, recorded by `exudyn.symbolic` and evaluated in C++ at every
-evaluation of the joint. The same expression builder also runs on numpy (`circle_drive_angles`),
-which lets tests compare it with `planar_robot.kinematics`, and on the math module (`python-ik`: the
-same closed form as a plain Python callback, the benchmark's callback model).
+Symbolic drive (`symbolic`, circle trajectory of a robot of three RRR legs only): the rigid
+inverse kinematics of the ramped circle (SPEC section 2) in closed form, recorded by
+`exudyn.symbolic` and evaluated in C++ at every evaluation of the joint. The same expression
+builder also runs on numpy (`circle_drive_angles`), which lets tests compare it with
+`planar_robot.kinematics`, and on the math module (`python-ik`: the same closed form as a plain
+Python callback, the benchmark's callback model).
 
-Table drive (`python`): the table above read by a Python callback (linear between grid points).
+Table drive (`python`, any robot): the table above read by a Python callback (linear between grid
+points).
 """
 from __future__ import annotations
 
@@ -122,8 +128,24 @@ def circle_drive_angles(scenario: Scenario, t: np.ndarray) -> np.ndarray:
 
 
 def symbolic_available(scenario: Scenario, joint_motion: Any) -> bool:
-    """The closed-form symbolic drive exists for the circle trajectory without a joint-motion file."""
-    return joint_motion is None and scenario.trajectory.kind == "circle"
+    """The closed-form symbolic drive exists for the circle trajectory of a robot of three RRR legs
+    (the 3-RRR's closed-form IK) without a joint-motion file."""
+    return joint_motion is None and scenario.trajectory.kind == "circle" and scenario.robot.all_revolute
+
+
+ROTATION, TRAVEL = 5, 0  # the offset vector's components: rotation about z, translation along joint x
+
+
+def offset_components(scenario: Scenario) -> list[int]:
+    """Per leg the component of the actuator joint's offset vector that carries q_i: the rotation
+    of an RRR leg's motor, the travel along the rail of a PRR leg's slider drive."""
+    return [TRAVEL if leg.prismatic else ROTATION for leg in scenario.robot.legs]
+
+
+def _offset_vector(component: int, value: float) -> list[float]:
+    vector = [0.0] * 6
+    vector[component] = value
+    return vector
 
 
 def make_symbolic_offset(scenario: Scenario, chain: int) -> Callable:
@@ -150,17 +172,25 @@ def make_python_ik_offset(scenario: Scenario, chain: int) -> Callable:
 
 
 class TableDrive:
-    """theta_i(t) - theta_i(0) tabulated on a uniform grid t_k = k h, read by Python callbacks."""
+    """q_i(t) - q_i(0) tabulated on a uniform grid t_k = k h, read by Python callbacks; `components`
+    per leg the offset vector's component that carries it (`offset_components`; default: three
+    motors' rotations)."""
 
-    def __init__(self, theta: np.ndarray, theta_d: np.ndarray, step: float) -> None:
-        self.delta = np.asarray(theta, dtype=float) - np.asarray(theta, dtype=float)[0]
-        self.rate = np.asarray(theta_d, dtype=float)
+    def __init__(self, joint: np.ndarray, joint_d: np.ndarray, step: float,
+                 components: list[int] | None = None) -> None:
+        self.delta = np.asarray(joint, dtype=float) - np.asarray(joint, dtype=float)[0]
+        self.rate = np.asarray(joint_d, dtype=float)
         self.step = float(step)
         self.last = len(self.delta) - 1
+        self.components = [ROTATION] * self.delta.shape[1] if components is None else list(components)
 
     def angle(self, chain: int, t: float) -> float:
-        """theta_chain(t) - theta_chain(0)."""
+        """q_chain(t) - q_chain(0) (an angle for an RRR leg, a travel along the rail for a PRR leg)."""
         return self._interp(self.delta, chain, t)
+
+    def offset(self, chain: int, t: float) -> list[float]:
+        """The offset vector of leg `chain`'s actuator joint at time t."""
+        return _offset_vector(self.components[chain], self.angle(chain, t))
 
     def _interp(self, table: np.ndarray, chain: int, t: float) -> float:
         x = t / self.step
@@ -174,21 +204,21 @@ class TableDrive:
 
     def offset_function(self, chain: int) -> Callable:
         def offset(mbs, t, itemNumber, offsetUserFunctionParameters):
-            return [0.0, 0.0, 0.0, 0.0, 0.0, self.angle(chain, t)]
+            return self.offset(chain, t)
 
         return offset
 
     def offset_rate_function(self, chain: int) -> Callable:
         def offset_t(mbs, t, itemNumber, offsetUserFunctionParameters):
-            return [0.0, 0.0, 0.0, 0.0, 0.0, self._interp(self.rate, chain, t)]
+            return _offset_vector(self.components[chain], self._interp(self.rate, chain, t))
 
         return offset_t
 
 
 def make_parameter_offset() -> Callable:
     """GenericJoint offset function that returns the joint's own `offsetUserFunctionParameters`, to
-    be recorded symbolically: the Newton loop then reads the drive angle, which a pre-step function
-    sets once per step (`StepDrive`)."""
+    be recorded symbolically: the Newton loop then reads the drive's offset (all six components),
+    which a pre-step function sets once per step (`StepDrive`)."""
 
     def offsetUserFunction(mbs, t, itemNumber, offsetUserFunctionParameters):  # noqa: N802 (Exudyn's name)
         return offsetUserFunctionParameters
@@ -197,11 +227,12 @@ def make_parameter_offset() -> Callable:
 
 
 class StepDrive:
-    """Sets each motor joint's rotation offset to theta_i(t_end) - theta_i(0) once per time step.
+    """Sets each actuator joint's offset to q_i(t_end) - q_i(0) once per time step.
 
     Exudyn calls the pre-step function with the time at the end of the step, which is where
-    generalized-alpha evaluates the constraints; the angles come from a table on the integration
-    grid (`TableDrive`), so they are exact there, for any trajectory or joint-motion file."""
+    generalized-alpha evaluates the constraints; the coordinates come from a table on the
+    integration grid (`TableDrive`), so they are exact there, for any trajectory or joint-motion
+    file."""
 
     def __init__(self, table: TableDrive, joints: list[int]) -> None:
         self.table = table
@@ -209,7 +240,6 @@ class StepDrive:
 
     def __call__(self, mbs: Any, t: float) -> bool:
         for i, joint in enumerate(self.joints):
-            mbs.SetObjectParameter(joint, "offsetUserFunctionParameters",
-                                   [0.0, 0.0, 0.0, 0.0, 0.0, self.table.angle(i, t)])
+            mbs.SetObjectParameter(joint, "offsetUserFunctionParameters", self.table.offset(i, t))
         return True
 

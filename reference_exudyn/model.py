@@ -1,14 +1,25 @@
-"""Building the Exudyn multibody model of the flexible 3-RRR (SPEC section 6).
+"""Building the Exudyn multibody model of the flexible planar parallel robot (SPEC sections 6, 10).
 
-Owns the assembly of one `exudyn.MainSystem`: per chain an active and a passive link (ANCF cable,
-geometrically exact beam or rigid body), the motor joint at A_i, pin joints at the elbow B_i and at
-the platform joint C_i, lumped masses at the link ends, the rigid platform, optional gravity, and
-the sensors that the solver module reads (platform pose, motor torques, root angles, and on
-request the coordinates of every link node, for the deformed shapes).
+Owns the assembly of one `exudyn.MainSystem`: the rigid platform and three legs of any mix of kinds
+(`_add_rrr_leg`, `_add_prr_leg`), each link an ANCF cable, a geometrically exact beam or a rigid
+body (the model's link kind, or a rigid body where the leg says `flexible = false`), each with
+its own length and section; the actuators (an RRR leg's motor joint at A_i, a PRR leg's slider
+drive on its rail), pin joints at the elbow or slider B_i and at the platform joint C_i, lumped
+masses at the link ends, optional gravity, and the sensors that the solver module reads (platform
+pose, actuator reactions, the actuated coordinates, and on request the coordinates of every link
+node, for the deformed shapes).
 
-Every model starts undeformed at rest in the rigid configuration of a given instant; the motor
-joint is a `GenericJoint` (x, y and the z-rotation constrained) whose rotation offset is the drive
-angle minus its initial value, so with no drive the motors are locked (natural frequencies).
+Every model starts undeformed at rest in the rigid configuration of a given instant. Both actuators
+are `GenericJoint`s from a ground frame to the driven body, with constrained axes x, y and the
+z-rotation (the only ones in 2D) and an offset that is zero at the start, so with no drive they
+are locked (natural frequencies):
+- motor (RRR): the ground frame at A_i turned by theta_i(0), on the active link's root; the drive
+  is the rotation offset theta_i(t) - theta_i(0);
+- slider drive (PRR): the ground frame at the slider's start B_i(0) turned to the rail's angle, on
+  the slider (a rigid body of the slider's mass, its rotation locked with the rail's); the drive is
+  the translation offset along the rail, s_i(t) - s_i(0), the transverse offset stays 0. A joint
+  rather than coordinate constraints on the slider's x and y: the rails are not along the global
+  axes, and the same joint and the same step-drive parameter technique serve both kinds.
 """
 from __future__ import annotations
 
@@ -27,6 +38,7 @@ from exudyn.itemInterface import (
 )
 from exudyn.rigidBodyUtilities import RotationMatrixZ
 
+from planar_robot.description import Leg, Links
 from planar_robot.kinematics import RigidMotion
 from planar_robot.scenario import Scenario, ScenarioError
 
@@ -37,7 +49,14 @@ OVT = exu.OutputVariableType
 @dataclass
 class Model:
     """An assembled system and the handles the solver needs. Keep it alive while solving: it owns
-    the recorded symbolic functions and Python callbacks referenced by C++."""
+    the recorded symbolic functions and Python callbacks referenced by C++.
+
+    Per leg i (lists of three): `motor_joints[i]` its actuator joint (RRR: the motor at A_i; PRR:
+    the slider drive), `root_nodes[i]` the node whose motion is the actuated coordinate (RRR: the
+    active link's first node or body; PRR: the slider), `link_nodes[i]` the nodes of its two link
+    slots [proximal, distal] from root to tip (a PRR leg's proximal slot: the slider's node, a link
+    of length 0), `link_kinds[i]` the element kind of each slot ("ancf", "ge" or "rigid"),
+    `rails[i]` (the rail point, the rail's unit direction) of a PRR leg, None for an RRR leg."""
 
     sc: Any
     mbs: Any
@@ -45,8 +64,11 @@ class Model:
     elements_per_link: int
     motor_joints: list = field(default_factory=list)
     platform_node: int = -1
-    root_nodes: list = field(default_factory=list)  # first node (or body) of each active link
-    link_nodes: list = field(default_factory=list)  # per chain [active, passive]: the link's nodes, root to tip
+    root_nodes: list = field(default_factory=list)
+    link_nodes: list = field(default_factory=list)
+    link_kinds: list = field(default_factory=list)
+    leg_kinds: list = field(default_factory=list)
+    rails: list = field(default_factory=list)
     sensors: dict = field(default_factory=dict)
     keep_alive: list = field(default_factory=list)
     theta0: np.ndarray | None = None
@@ -107,25 +129,31 @@ class _Builder:
         self.ground = self.mbs.AddObject(ObjectGround())
         self.g = np.asarray(scenario.gravity.vector, dtype=float)
         self.with_gravity = bool(np.any(self.g != 0.0))
-        self.lumped_nodes: list[tuple[int, int]] = []  # (node, number of coordinates)
 
     # --- links -------------------------------------------------------------------------------
 
-    def add_link(self, start: np.ndarray, angle: float, length: float) -> dict:
-        """A straight link from `start` at `angle`; returns its root rigid marker, its root and tip
-        position markers and its nodes/bodies."""
-        if self.links == "rigid":
-            return self._rigid_link(start, angle, length)
-        return self._beam_link(start, angle, length)
+    def link_kind(self, flexible: bool = True) -> str:
+        """The element kind of a link: the model's, or a rigid body for a link the leg calls rigid."""
+        return self.links if flexible else "rigid"
 
-    def _beam_link(self, start: np.ndarray, angle: float, length: float) -> dict:
-        mbs, ln, beta = self.mbs, self.s.links, self.s.damping.stiffness_proportional
+    def add_link(self, start: np.ndarray, angle: float, length: float, section: Links | None = None,
+                 flexible: bool = True) -> dict:
+        """A straight link from `start` at `angle` with the given section (default `[links]`);
+        returns its root rigid marker, its root and tip position markers, its nodes/bodies and kind."""
+        section = self.s.links if section is None else section
+        kind = self.link_kind(flexible)
+        if kind == "rigid":
+            return self._rigid_link(start, angle, length, section)
+        return self._beam_link(start, angle, length, section, kind)
+
+    def _beam_link(self, start: np.ndarray, angle: float, length: float, ln: Links, kind: str) -> dict:
+        mbs, beta = self.mbs, self.s.damping.stiffness_proportional
         e = np.array([math.cos(angle), math.sin(angle)])
         le = length / self.n
         nodes = []
         for k in range(self.n + 1):
             p = start + k * le * e
-            if self.links == "ancf":
+            if kind == "ancf":
                 # position and slope (unit tangent: unstretched reference)
                 node = NodePoint2DSlope1(referenceCoordinates=[p[0], p[1], e[0], e[1]])
             else:
@@ -133,7 +161,7 @@ class _Builder:
             nodes.append(mbs.AddNode(node))
         bodies = []
         for k in range(self.n):
-            if self.links == "ancf":
+            if kind == "ancf":
                 item = ObjectANCFCable2D(
                     nodeNumbers=[nodes[k], nodes[k + 1]], length=le,
                     massPerLength=ln.mass_per_length, bendingStiffness=ln.bending_stiffness,
@@ -149,18 +177,18 @@ class _Builder:
                     shearDamping=beta * ln.shear_stiffness)
             bodies.append(mbs.AddObject(item))
         self._add_body_gravity(bodies)
-        ncoord = 4 if self.links == "ancf" else 3
+        ncoord = 4 if kind == "ancf" else 3
         for node in (nodes[0], nodes[-1]):
             self._lumped_mass(node, ncoord)
         return {
             "root_rigid": mbs.AddMarker(MarkerNodeRigid(nodeNumber=nodes[0])),
             "root_pos": mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[0])),
             "tip_pos": mbs.AddMarker(MarkerNodePosition(nodeNumber=nodes[-1])),
-            "root": nodes[0], "nodes": nodes, "bodies": bodies,
+            "root": nodes[0], "nodes": nodes, "bodies": bodies, "kind": kind,
         }
 
-    def _rigid_link(self, start: np.ndarray, angle: float, length: float) -> dict:
-        mbs, ln, m_l = self.mbs, self.s.links, self.s.robot.lumped_mass
+    def _rigid_link(self, start: np.ndarray, angle: float, length: float, ln: Links) -> dict:
+        mbs, m_l = self.mbs, self.s.robot.lumped_mass
         e = np.array([math.cos(angle), math.sin(angle)])
         centre = start + 0.5 * length * e
         m_rod = ln.mass_per_length * length
@@ -175,7 +203,7 @@ class _Builder:
             "root_rigid": mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[-half, 0.0, 0.0])),
             "root_pos": mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[-half, 0.0, 0.0])),
             "tip_pos": mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[half, 0.0, 0.0])),
-            "root": node, "nodes": [node], "bodies": [body],
+            "root": node, "nodes": [node], "bodies": [body], "kind": "rigid",
         }
 
     def _lumped_mass(self, node: int, ncoord: int) -> None:
@@ -197,7 +225,7 @@ class _Builder:
             marker = self.mbs.AddMarker(MarkerBodyMass(bodyNumber=b))
             self.mbs.AddLoad(LoadMassProportional(markerNumber=marker, loadVector=[self.g[0], self.g[1], 0.0]))
 
-    # --- platform and joints -----------------------------------------------------------------
+    # --- platform, slider and joints -------------------------------------------------------------
 
     def add_platform(self, pose: np.ndarray) -> tuple[int, int, list[int]]:
         rob = self.s.robot
@@ -210,14 +238,36 @@ class _Builder:
         ]
         return node, body, markers
 
+    def add_slider(self, position: np.ndarray, rail_angle: float, mass: float) -> dict:
+        """The slider of a PRR leg: a rigid body at `position` turned to the rail's angle (its
+        rotation is locked by the drive, so its inertia never acts: none is given)."""
+        node = self.mbs.AddNode(NodeRigidBody2D(referenceCoordinates=[position[0], position[1], rail_angle]))
+        body = self.mbs.AddObject(RigidBody2D(mass=mass, inertia=0.0, nodeNumber=node))
+        self._add_body_gravity([body])
+        return {
+            "rigid": self.mbs.AddMarker(MarkerBodyRigid(bodyNumber=body, localPosition=[0.0, 0.0, 0.0])),
+            "pos": self.mbs.AddMarker(MarkerBodyPosition(bodyNumber=body, localPosition=[0.0, 0.0, 0.0])),
+            "node": node, "body": body,
+        }
+
+    def _ground_frame(self, origin: np.ndarray, angle: float) -> int:
+        return self.mbs.AddMarker(MarkerBodyRigid(
+            bodyNumber=self.ground,
+            localHT=exu.HT(rotation=RotationMatrixZ(angle), translation=[origin[0], origin[1], 0.0])))
+
     def add_motor(self, base: np.ndarray, theta0: float, root_marker: int, offset: Any = 0,
                   offset_t: Any = 0) -> int:
         # the ground frame is turned by theta0 so the joint is satisfied at the start with offset 0
-        ground_marker = self.mbs.AddMarker(MarkerBodyRigid(
-            bodyNumber=self.ground,
-            localHT=exu.HT(rotation=RotationMatrixZ(theta0), translation=[base[0], base[1], 0.0])))
         return self.mbs.AddObject(GenericJoint(
-            markerNumbers=[ground_marker, root_marker], constrainedAxes=[1, 1, 0, 0, 0, 1],
+            markerNumbers=[self._ground_frame(base, theta0), root_marker], constrainedAxes=[1, 1, 0, 0, 0, 1],
+            offsetUserFunction=offset, offsetUserFunction_t=offset_t))
+
+    def add_slider_drive(self, start: np.ndarray, rail_angle: float, slider_marker: int, offset: Any = 0,
+                         offset_t: Any = 0) -> int:
+        # the ground frame sits at the slider's start, its x axis along the rail: the joint's local
+        # x offset is the travel along the rail, y (across it) and the rotation stay 0
+        return self.mbs.AddObject(GenericJoint(
+            markerNumbers=[self._ground_frame(start, rail_angle), slider_marker], constrainedAxes=[1, 1, 0, 0, 0, 1],
             offsetUserFunction=offset, offsetUserFunction_t=offset_t))
 
     def pin(self, marker0: int, marker1: int) -> int:
@@ -232,62 +282,105 @@ def default_elements(scenario: Scenario, links: str) -> int:
     return n * scenario.exudyn.ge_element_factor if links == "ge" else n
 
 
+# --- legs ----------------------------------------------------------------------------------------
+
+def _add_rrr_leg(b: _Builder, model: Model, leg: Leg, i: int, configuration: RigidMotion,
+                 platform_marker: int, drive: tuple) -> dict:
+    """Active link clamped to the motor at A_i, passive link pinned at the elbow and at C_i."""
+    active_length, passive_length = leg.link_lengths
+    theta = float(configuration.theta[0, i])
+    base = np.asarray(leg.base, dtype=float)
+    active = b.add_link(base, theta, active_length, leg.links[0], leg.flexible[0])
+    passive = b.add_link(configuration.elbow[0, i], float(configuration.beta[0, i]), passive_length,
+                         leg.links[1], leg.flexible[1])
+    model.motor_joints.append(b.add_motor(base, theta, active["root_rigid"], *drive))
+    model.root_nodes.append(active["root"])
+    model.link_nodes.append([active["nodes"], passive["nodes"]])
+    model.link_kinds.append([active["kind"], passive["kind"]])
+    model.rails.append(None)
+    b.pin(active["tip_pos"], passive["root_pos"])
+    b.pin(passive["tip_pos"], platform_marker)
+    return {"root_element": active["bodies"][0] if active["kind"] == "ancf" else None}
+
+
+def _add_prr_leg(b: _Builder, model: Model, leg: Leg, i: int, configuration: RigidMotion,
+                 platform_marker: int, drive: tuple) -> dict:
+    """Slider on its rail (driven along it), the link pinned at the slider and at C_i; the lumped
+    mass at the link's slider end sits on the link's end node."""
+    rail_angle = math.radians(leg.rail_angle_deg)
+    start = np.asarray(configuration.elbow[0, i], dtype=float)
+    slider = b.add_slider(start, rail_angle, leg.slider_mass)
+    link = b.add_link(start, float(configuration.beta[0, i]), leg.link_lengths[0], leg.links[0], leg.flexible[0])
+    model.motor_joints.append(b.add_slider_drive(start, rail_angle, slider["rigid"], *drive))
+    model.root_nodes.append(slider["node"])
+    model.link_nodes.append([[slider["node"]], link["nodes"]])
+    model.link_kinds.append(["rigid", link["kind"]])  # the slider: a rigid "link" of length 0
+    model.rails.append((np.asarray(leg.base, dtype=float), leg.rail_direction))
+    b.pin(slider["pos"], link["root_pos"])
+    b.pin(link["tip_pos"], platform_marker)
+    return {"root_element": None}
+
+
+LEG_BUILDERS = {"RRR": _add_rrr_leg, "PRR": _add_prr_leg}
+
+
+def _add_sensors(b: _Builder, model: Model, root_elements: list) -> None:
+    """Platform pose, actuator reactions (RRR: the motor's torque; PRR: the drive's force, in the
+    joint frame whose x is the rail), the actuated coordinate's node, and the ANCF root moments."""
+    mbs = b.mbs
+    store = dict(storeInternal=True, writeToFile=False)
+    p_node = model.platform_node
+    model.sensors["position"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Position, **store))
+    model.sensors["rotation"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Rotation, **store))
+    model.sensors["torque"] = [
+        mbs.AddSensor(SensorObject(objectNumber=j, outputVariableType=OVT.ForceLocal if kind == "PRR" else OVT.TorqueLocal,
+                                   **store))
+        for j, kind in zip(model.motor_joints, model.leg_kinds)
+    ]
+    # the actuated coordinate as the model moves it: the slope of an ANCF root node, the rotation of
+    # a GE root node or rigid body (RRR), the slider's position (PRR)
+    model.sensors["root"] = [
+        mbs.AddSensor(SensorNode(nodeNumber=nd, **store, outputVariableType=(
+            OVT.Position if leg == "PRR" else OVT.Coordinates if kinds[0] == "ancf" else OVT.Rotation)))
+        for nd, leg, kinds in zip(model.root_nodes, model.leg_kinds, model.link_kinds)
+    ]
+    if model.links == "ancf":
+        # bending moment at the root of each ANCF active link (the alternative measure of the
+        # driving moment; the GE element's moment is constant per element, so not there); None
+        # where a leg has none (a PRR leg, a rigid active link)
+        model.sensors["root_moment"] = [
+            None if e is None else mbs.AddSensor(SensorBody(bodyNumber=e, localPosition=[0.0, 0.0, 0.0],
+                                                            outputVariableType=OVT.TorqueLocal, **store))
+            for e in root_elements
+        ]
+
+
 def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "ancf",
                 elements_per_link: int | None = None, drive: Any = None,
                 sensors: bool = True, node_sensors: bool = False) -> Model:
     """Assemble the robot undeformed at rest in the rigid configuration `configuration` (its first
-    instant). `drive`: per chain an (offset, offset_t) pair of GenericJoint offset functions (Python
+    instant). `drive`: per leg an (offset, offset_t) pair of GenericJoint offset functions (Python
     or symbolic), or a callable mbs -> that list (symbolic functions are recorded against the
-    system); None locks the motors. node_sensors: also record the coordinates of every link node
-    (`Model.sensors["nodes"]`, per chain and link, displacements from the reference)."""
+    system); None locks the actuators. node_sensors: also record the coordinates of every link node
+    (`Model.sensors["nodes"]`, per leg and link slot, displacements from the reference)."""
     n = default_elements(scenario, links) if elements_per_link is None else elements_per_link
     b = _Builder(scenario, links, n)
     if callable(drive):
         drive = drive(b.mbs)
-    rob = scenario.robot
-    theta = configuration.theta[0]
-    beta = configuration.beta[0]
-    elbow = configuration.elbow[0]
     pose = configuration.pose[0]
-    model = Model(sc=b.sc, mbs=b.mbs, links=links, elements_per_link=n, theta0=np.array(theta), phi0=float(pose[2]))
+    model = Model(sc=b.sc, mbs=b.mbs, links=links, elements_per_link=n, theta0=np.array(configuration.theta[0]),
+                  phi0=float(pose[2]))
     p_node, _, p_markers = b.add_platform(pose)
     model.platform_node = p_node
     root_elements = []
-    for i in range(3):
-        active_length, passive_length = rob.legs[i].link_lengths
-        active = b.add_link(rob.base_joints[i], float(theta[i]), active_length)
-        passive = b.add_link(elbow[i], float(beta[i]), passive_length)
+    for i, leg in enumerate(scenario.robot.legs):
         off, off_t = (0, 0) if drive is None else drive[i]
         model.keep_alive += [off, off_t]
-        model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))
-        model.root_nodes.append(active["root"])
-        model.link_nodes.append([active["nodes"], passive["nodes"]])
-        root_elements.append(active["bodies"][0])
-        b.pin(active["tip_pos"], passive["root_pos"])
-        b.pin(passive["tip_pos"], p_markers[i])
+        model.leg_kinds.append(leg.kind)
+        built = LEG_BUILDERS[leg.kind](b, model, leg, i, configuration, p_markers[i], (off, off_t))
+        root_elements.append(built["root_element"])
     if sensors:
-        mbs = b.mbs
-        store = dict(storeInternal=True, writeToFile=False)
-        model.sensors["position"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Position, **store))
-        model.sensors["rotation"] = mbs.AddSensor(SensorNode(nodeNumber=p_node, outputVariableType=OVT.Rotation, **store))
-        model.sensors["torque"] = [
-            mbs.AddSensor(SensorObject(objectNumber=j, outputVariableType=OVT.TorqueLocal, **store))
-            for j in model.motor_joints
-        ]
-        # root angle of each active link (for checking the drive): slope of the ANCF root node,
-        # or the rotation of the GE root node / rigid body
-        ovt = OVT.Coordinates if links == "ancf" else OVT.Rotation
-        model.sensors["root"] = [
-            mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=ovt, **store)) for nd in model.root_nodes
-        ]
-        if links == "ancf":
-            # bending moment at the root of each active link (the alternative measure of the
-            # driving moment; the GE element's moment is constant per element, so not there)
-            model.sensors["root_moment"] = [
-                mbs.AddSensor(SensorBody(bodyNumber=e, localPosition=[0.0, 0.0, 0.0],
-                                         outputVariableType=OVT.TorqueLocal, **store))
-                for e in root_elements
-            ]
+        _add_sensors(b, model, root_elements)
     if node_sensors:
         store = dict(storeInternal=True, writeToFile=False)
         model.sensors["nodes"] = [[[b.mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=OVT.Coordinates, **store))

@@ -1,7 +1,7 @@
-"""Natural frequencies of the Exudyn robot model with the motors locked.
+"""Natural frequencies of the Exudyn robot model with the actuators (motors and sliders) locked.
 
 The robot is built undeformed at rest in the rigid configuration of the commanded motion at time t
-(motor joints without offset, i.e. locked), and Exudyn's eigenvalue solver projects mass and
+(actuator joints without offset, i.e. locked), and Exudyn's eigenvalue solver projects mass and
 stiffness on the null space of the constraint Jacobian (dense). At rest there are no internal
 forces, so the missing geometric (constraint-force) stiffness does not matter; along a fast motion
 these are the frequencies of the frozen configuration, not of the moving system.
@@ -19,10 +19,10 @@ from reference_exudyn.model import build_model
 
 def natural_frequencies(scenario: Scenario, t: float = 0.0, links: str = "ancf", count: int = 10,
                         joint_motion: Any = None, elements_per_link: int | None = None) -> np.ndarray:
-    """The lowest `count` natural frequencies (Hz, ascending) with the motors locked at the pose of
+    """The lowest `count` natural frequencies (Hz, ascending) with the actuators locked at the pose of
     time t (rigid inverse kinematics of the trajectory, or the given joint motion)."""
     if links == "rigid":
-        # rigid links with locked motors leave no degree of freedom: nothing to vibrate
+        # rigid links with locked actuators leave no degree of freedom: nothing to vibrate
         return np.zeros(0)
     configuration = commanded_motion(scenario, np.array([float(t)]), joint_motion)
     model = build_model(scenario, configuration, links=links, elements_per_link=elements_per_link,

@@ -5,11 +5,14 @@ A point at arc coordinate x of a link is interpolated the way each element does 
   r = S1 r1 + S2 r1' + S3 r2 + S4 r2' (ObjectANCFCable2D's shape functions);
 - geometrically exact beam (`ge`): linear between the node positions;
 - rigid link (`rigid`): the straight line through the body's centre node at its angle.
-The platform pose is that of its rigid-body node.
+Each link slot has its own kind (a link the leg calls rigid is a rigid body in the flexible models)
+and length; a PRR leg's proximal slot is its slider, a rigid link of length 0 (all its points at
+the slider's pin, as `planar_robot.shapes` lays it out). The platform pose is that of its
+rigid-body node.
 
 Public API: `deformed_shapes(scenario, joint_motion=None, links="ancf", points_per_link=...) ->
 LinkShapes` at the output instants; `mode_shapes(scenario, t=0.0, links="ancf", count=6, ...) ->
-ModeShapes` from the eigenvectors of `ComputeODE2Eigenvalues` (motors locked).
+ModeShapes` from the eigenvectors of `ComputeODE2Eigenvalues` (actuators locked).
 """
 from __future__ import annotations
 
@@ -20,7 +23,9 @@ import numpy as np
 from planar_robot.kinematics import commanded_motion
 from planar_robot.response import pose_errors
 from planar_robot.scenario import Scenario
-from planar_robot.shapes import DEFAULT_POINTS, LinkShapes, ModeShapes, arc_coordinates, normalise_modes
+from planar_robot.shapes import (
+    DEFAULT_POINTS, LinkShapes, ModeShapes, arc_coordinates, link_lengths, normalise_modes,
+)
 from reference_exudyn.model import build_model
 from reference_exudyn.solver import resample, run
 
@@ -50,11 +55,13 @@ def centre_line(links: str, nodes: np.ndarray, length: float, points_per_link: i
     return S[:, :, 0] * r1 + S[:, :, 1] * s1 + S[:, :, 2] * r2 + S[:, :, 3] * s2
 
 
-def robot_centre_lines(scenario: Scenario, links: str, nodes: list, points_per_link: int) -> np.ndarray:
-    """(n, 3, 2, p, 2) from the per-chain, per-link node coordinates."""
-    return np.stack([np.stack([centre_line(links, link_nodes, L, points_per_link)
-                               for link_nodes, L in zip(chain, leg.link_lengths)], axis=1)
-                     for chain, leg in zip(nodes, scenario.robot.legs)], axis=1)
+def robot_centre_lines(scenario: Scenario, kinds: list, nodes: list, points_per_link: int) -> np.ndarray:
+    """(n, 3, 2, p, 2) from the per-leg, per-slot node coordinates and element kinds
+    (`Model.link_kinds`)."""
+    lengths = link_lengths(scenario.robot)
+    return np.stack([np.stack([centre_line(kind, link_nodes, L, points_per_link)
+                               for kind, link_nodes, L in zip(leg_kinds, leg_nodes, leg_lengths)], axis=1)
+                     for leg_kinds, leg_nodes, leg_lengths in zip(kinds, nodes, lengths)], axis=1)
 
 
 def deformed_shapes(scenario: Scenario, joint_motion: Any = None, links: str = "ancf",
@@ -65,16 +72,16 @@ def deformed_shapes(scenario: Scenario, joint_motion: Any = None, links: str = "
     flat = [link for chain in result.nodes for link in chain]
     pose, *sampled = resample(result, t_out, result.pose, *flat)
     nodes = [sampled[2 * i:2 * i + 2] for i in range(3)]
-    points = robot_centre_lines(scenario, links, nodes, points_per_link)
+    points = robot_centre_lines(scenario, result.link_kinds, nodes, points_per_link)
     return LinkShapes(t_out, points, pose, pose_errors(scenario, t_out, pose))
 
 
 def mode_shapes(scenario: Scenario, t: float = 0.0, links: str = "ancf", count: int = 6,
                 points_per_link: int = DEFAULT_POINTS) -> ModeShapes:
-    """Mode shapes with the motors locked at the pose of time t: each eigenvector of
+    """Mode shapes with the actuators locked at the pose of time t: each eigenvector of
     `ComputeODE2Eigenvalues` added to the reference coordinates of the nodes."""
     if links == "rigid":
-        raise ValueError("rigid links with locked motors have no modes")
+        raise ValueError("rigid links with locked actuators have no modes")
     configuration = commanded_motion(scenario, np.array([float(t)]))
     model = build_model(scenario, configuration, links=links, drive=None, sensors=False)
     mbs = model.mbs
@@ -91,7 +98,7 @@ def mode_shapes(scenario: Scenario, t: float = 0.0, links: str = "ancf", count: 
     shift = vectors[:, order]
     nodes = [[np.stack([coordinates(nd, shift) for nd in link_nodes], axis=1) for link_nodes in chain]
              for chain in model.link_nodes]
-    points = robot_centre_lines(scenario, links, nodes, points_per_link)  # (1 + modes, ...)
+    points = robot_centre_lines(scenario, model.link_kinds, nodes, points_per_link)  # (1 + modes, ...)
     platform = coordinates(model.platform_node, shift)
     displacement, platform_d = normalise_modes(points[1:] - points[0], platform[1:] - platform[0])
     return ModeShapes(np.sqrt(omega2[order]) / (2 * np.pi), points[0], platform[0], displacement, platform_d)

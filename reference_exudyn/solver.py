@@ -23,7 +23,7 @@ from planar_robot.response import Response, pose_errors
 from planar_robot.scenario import Scenario
 from reference_exudyn.drive import (
     StepDrive, TableDrive, make_parameter_offset, make_python_ik_offset, make_symbolic_offset,
-    symbolic_available,
+    offset_components, symbolic_available,
 )
 from reference_exudyn.model import Model, build_model, default_elements
 
@@ -37,16 +37,23 @@ class RunResult:
 
     t: np.ndarray            # (n,) integration instants where sensors were recorded
     pose: np.ndarray         # (n,3) actual pose of P
-    tau: np.ndarray          # (n,3) moment each motor applies to its active link (ccw +)
-    root_angle: np.ndarray   # (n,3) angle of the active link's root tangent
+    # (n,3) per leg the actuator's effort: RRR the moment the motor applies to its active link (N m,
+    # ccw +), PRR the force the slider drive applies to the slider along the rail (N, + along d)
+    tau: np.ndarray
+    # (n,3) per leg the actuated coordinate as the model moves it: RRR the angle of the active link's
+    # root tangent (rad), PRR the slider's position s along its rail (m)
+    root_angle: np.ndarray
     time_step: float
     elements_per_link: int
     links: str
     drive: str
     wall_time: float         # seconds spent in the time integration
-    root_moment: np.ndarray | None = None  # (n,3) ANCF only: minus the bending moment at the root
-    # with node_sensors: per chain [active, passive] the absolute node coordinates (n, nodes, coords)
+    # (n,3) ANCF only: minus the bending moment at the root of an ANCF active link (NaN on other legs)
+    root_moment: np.ndarray | None = None
+    # with node_sensors: per leg [proximal, distal slot] the absolute node coordinates (n, nodes, coords)
+    # (a PRR leg's proximal slot: the slider's node, x, y, angle)
     nodes: list | None = None
+    link_kinds: list | None = None  # per leg [proximal, distal slot] the element kind (Model.link_kinds)
 
 
 # Rigid links are the check against the analytic rigid dynamics, solved to solver precision: without
@@ -104,8 +111,8 @@ def solve_dynamic(model: Model, settings: Any, what: str = "time integration") -
 
 def _drive_functions(scenario: Scenario, model_mbs: Any, joint_motion: Any, drive: str,
                      time_step: float) -> tuple[list, str, TableDrive | None]:
-    """Per chain (offset, offset_t) functions for the motor joints, the drive used, and the angle
-    table a step drive reads (None otherwise)."""
+    """Per leg (offset, offset_t) functions for the actuator joints, the drive used, and the table
+    of the actuated coordinates a step drive reads (None otherwise)."""
     from exudyn.advancedUtilities import CreateSymbolicUserFunction
 
     if drive == "auto":
@@ -114,7 +121,8 @@ def _drive_functions(scenario: Scenario, model_mbs: Any, joint_motion: Any, driv
         raise ValueError(f"drive must be one of {DRIVES}, got {drive!r}")
     if drive in ("symbolic", "python-ik"):
         if not symbolic_available(scenario, joint_motion):
-            raise ValueError(f"the {drive} drive exists only for the circle trajectory without a joint-motion file")
+            raise ValueError(f"the {drive} drive exists only for the circle trajectory of a robot of three RRR legs "
+                             "without a joint-motion file")
         if drive == "python-ik":
             return [(make_python_ik_offset(scenario, i), 0) for i in range(3)], drive, None
         # recorded once per joint; the returned objects must stay alive as long as the system.
@@ -124,7 +132,7 @@ def _drive_functions(scenario: Scenario, model_mbs: Any, joint_motion: Any, driv
                  for i in range(3)]
         return funcs, drive, None
     motion = commanded_motion(scenario, scenario.integration_times(time_step), joint_motion)
-    table = TableDrive(motion.joint, motion.joint_d, time_step)
+    table = TableDrive(motion.joint, motion.joint_d, time_step, offset_components(scenario))
     if drive == "python":
         return [(table.offset_function(i), table.offset_rate_function(i)) for i in range(3)], drive, None
     funcs = [(CreateSymbolicUserFunction(model_mbs, make_parameter_offset(), "offsetUserFunction",
@@ -211,24 +219,13 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
     rot = mbs.GetSensorStoredData(model.sensors["rotation"])
     t = pos[:, 0]
     pose = np.column_stack([pos[:, 1], pos[:, 2], rot[:, -1]])
-    # In Exudyn's dynamic solvers the z-component of TorqueLocal of the joint [ground, link] is the
-    # moment applied to the link (checked against the rigid inverse dynamics and the power balance;
-    # note that the static solver reports the opposite sign)
-    tau = np.column_stack([mbs.GetSensorStoredData(s)[:, 3] for s in model.sensors["torque"]])
-    roots = []
-    for i, s in enumerate(model.sensors["root"]):
-        d = mbs.GetSensorStoredData(s)
-        if model.links == "ancf":  # displacement of the slope from its reference (cos, sin) theta0
-            th0 = model.theta0[i]
-            ang = np.arctan2(math.sin(th0) + d[:, 4], math.cos(th0) + d[:, 3])
-            ang = th0 + np.unwrap(np.angle(np.exp(1j * (ang - th0))))  # continuous from theta0
-        else:
-            ang = d[:, -1]
-        roots.append(ang)
+    tau = np.column_stack([_actuator_effort(mbs, s, kind) for s, kind in zip(model.sensors["torque"], model.leg_kinds)])
+    roots = [_actuated_coordinate(model, i, mbs.GetSensorStoredData(s)) for i, s in enumerate(model.sensors["root"])]
     root_moment = None
     if "root_moment" in model.sensors:
         # the element's internal bending moment at x = 0; the motor balances it with the opposite sign
-        root_moment = np.column_stack([-mbs.GetSensorStoredData(s)[:, -1] for s in model.sensors["root_moment"]])
+        root_moment = np.column_stack([np.full(len(t), np.nan) if s is None else -mbs.GetSensorStoredData(s)[:, -1]
+                                       for s in model.sensors["root_moment"]])
     nodes = None
     if "nodes" in model.sensors:  # sensors give displacements from the reference coordinates
         nodes = [[np.stack([mbs.GetSensorStoredData(s)[:, 1:] + mbs.GetNodeParameter(nd, "referenceCoordinates")
@@ -237,7 +234,32 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
                  for chain, chain_nodes in zip(model.sensors["nodes"], model.link_nodes)]
     return RunResult(t=t, pose=pose, tau=tau, root_angle=np.column_stack(roots), time_step=h,
                      elements_per_link=model.elements_per_link, links=model.links, drive=drive,
-                     wall_time=wall, root_moment=root_moment, nodes=nodes)
+                     wall_time=wall, root_moment=root_moment, nodes=nodes, link_kinds=model.link_kinds)
+
+
+def _actuator_effort(mbs: Any, sensor: int, leg_kind: str) -> np.ndarray:
+    """The actuator's effort from its joint's reaction sensor. In Exudyn's dynamic solvers the
+    z-component of TorqueLocal of the joint [ground, link] is the moment applied to the link
+    (checked against the rigid inverse dynamics and the power balance; note that the static solver
+    reports the opposite sign); of a slider drive [ground frame along the rail, slider], the x
+    component of ForceLocal is the opposite, the force on the ground frame: the force applied to
+    the slider along the rail is minus it (checked against the rigid inverse dynamics)."""
+    d = mbs.GetSensorStoredData(sensor)
+    return -d[:, 1] if leg_kind == "PRR" else d[:, 3]
+
+
+def _actuated_coordinate(model: Model, i: int, d: np.ndarray) -> np.ndarray:
+    """Leg i's actuated coordinate from its root sensor's record d (time first): the slider's
+    position along the rail (PRR), the angle of the active link's root (the slope of an ANCF node,
+    the rotation of a GE node or a rigid body)."""
+    if model.leg_kinds[i] == "PRR":
+        origin, direction = model.rails[i]
+        return (d[:, 1:3] - origin) @ direction
+    if model.link_kinds[i][0] == "ancf":  # displacement of the slope from its reference (cos, sin) theta0
+        th0 = model.theta0[i]
+        ang = np.arctan2(math.sin(th0) + d[:, 4], math.cos(th0) + d[:, 3])
+        return th0 + np.unwrap(np.angle(np.exp(1j * (ang - th0))))  # continuous from theta0
+    return d[:, -1]
 
 
 def resample(run_result: RunResult, t_out: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
