@@ -1,10 +1,12 @@
 """Element checks of the Exudyn links on their own: one link clamped by the robot's motor joint
-(locked) under a static tip load, built by the same code as the robot's links.
+(locked) under a static tip load, or pinned at both ends (a PRR leg's link) under a uniform
+transverse load, built by the same code as the robot's links.
 
 Used by the tests against P L^3 / (3 EI) (ANCF, Euler-Bernoulli) and
-P L^3 / (3 EI) + P L / (kappa G A) (geometrically exact, shear-deformable), against the clamped
-beam's natural frequencies (the eigenvalue path with the constraint projection), and against the
-creep of a Kelvin-Voigt bar under a ramped axial load (the axial damping beta EA).
+P L^3 / (3 EI) + P L / (kappa G A) (geometrically exact, shear-deformable), against the simply
+supported beam's 5 q L^4 / (384 EI) + q L^2 / (8 kappa G A), against the clamped beam's natural
+frequencies (the eigenvalue path with the constraint projection), and against the creep of a
+Kelvin-Voigt bar under a ramped axial load (the axial damping beta EA).
 """
 from __future__ import annotations
 
@@ -56,6 +58,42 @@ def static_cantilever(scenario: Scenario, links: str = "ancf", length: float | N
     tip = link["nodes"][-1]
     displacement = np.asarray(b.mbs.GetNodeOutput(tip, exu.OutputVariableType.Displacement))[:2]
     return float(displacement @ normal)
+
+
+def simply_supported_deflection(scenario: Scenario, links: str = "ancf", length: float | None = None,
+                                load: float = 0.1, elements: int | None = None) -> float:
+    """Mid-span deflection (m, along the load) of one link along x pinned at the origin and on a
+    roller at its tip (the transverse coordinate of the tip node held), under a uniform transverse
+    load `load` (N/m, as a body load on the elements), without lumped masses, by Exudyn's static
+    solver with the scenario's Newton tolerances. Section and material from `scenario.links`;
+    `elements` must be even (a node at mid-span)."""
+    from exudyn.itemInterface import CoordinateConstraint, MarkerBodyPosition, MarkerNodeCoordinate, NodePointGround
+
+    if links not in ("ancf", "ge"):
+        raise ValueError("simply_supported_deflection: links must be 'ancf' or 'ge'")
+    length = scenario.robot.legs[0].link_lengths[0] if length is None else length
+    elements = default_elements(scenario, links) if elements is None else elements
+    if elements % 2:
+        raise ValueError(f"simply_supported_deflection: elements must be even, got {elements}")
+    # the load as gravity across the link: the builder's own body loads
+    g = -load / scenario.links.mass_per_length
+    b = _Builder(scenario.with_values({"robot.lumped_mass": 0.0, "gravity.vector": [0.0, g]}), links, elements)
+    link = b.add_link(np.zeros(2), 0.0, length)
+    mbs = b.mbs
+    b.pin(mbs.AddMarker(MarkerBodyPosition(bodyNumber=b.ground, localPosition=[0.0, 0.0, 0.0])), link["root_pos"])
+    roller = mbs.AddNode(NodePointGround(referenceCoordinates=[length, 0.0, 0.0]))
+    mbs.AddObject(CoordinateConstraint(markerNumbers=[
+        mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=roller, coordinate=1)),
+        mbs.AddMarker(MarkerNodeCoordinate(nodeNumber=link["nodes"][-1], coordinate=1))]))
+    mbs.Assemble()
+    settings = exu.SimulationSettings()
+    settings.staticSolver.newton.absoluteTolerance = scenario.exudyn.newton_absolute_tolerance
+    settings.staticSolver.newton.relativeTolerance = scenario.exudyn.newton_relative_tolerance
+    settings.staticSolver.verboseMode = 0
+    settings.solution.file.write = False
+    solve(mbs.SolveStatic, settings, f"static solve of the simply supported {links} link")
+    mid = link["nodes"][elements // 2]
+    return float(-np.asarray(mbs.GetNodeOutput(mid, exu.OutputVariableType.Displacement))[1])
 
 
 def cantilever_frequencies(scenario: Scenario, links: str = "ancf", length: float | None = None,
