@@ -212,3 +212,34 @@ def test_root_moments_exist_on_the_ancf_active_links_only():
     assert np.all(np.isnan(run.root_moment[:, 2]))  # the PRR leg has no active link
     peak = np.max(np.abs(run.tau[:, :2]), axis=0)
     assert np.all(np.max(np.abs(run.root_moment[:, :2] - run.tau[:, :2]), axis=0) < 2e-3 * peak)
+
+
+def test_each_leg_has_its_own_lengths_sections_and_rigid_links():
+    """Leg 1 of the mixed robot with links of 0.21 and 0.19 m, 4 and 2.5 mm high, the second rigid;
+    the PRR leg's link 0.21 m of a 5 mm x 2 mm section: exudyn-rigid still gives the rigid inverse
+    dynamics (which read each leg's values), and the flexible models still agree."""
+    import copy
+
+    base = example("mixed", **{"trajectory.duration": 0.6})
+    legs = copy.deepcopy(base.values["robot"]["legs"])
+    legs[0].update(link_lengths=[0.21, 0.19], heights=[0.004, 0.0025], flexible=[True, False])
+    legs[2].update(link_lengths=[0.21], heights=[0.002], widths=[0.005])
+    scenario = base.with_values({"robot.legs": legs})
+    response = rx.simulate(scenario, links="rigid")
+    motion = commanded_motion(scenario, response.t)
+    expected = driving_moments(scenario, motion)
+    assert np.max(np.abs(response.tau - expected)) < 1e-4 * np.max(np.abs(expected))
+    # the changes matter: the base robot's forces differ by far more than that
+    assert np.max(np.abs(driving_moments(base, commanded_motion(base, response.t)) - expected)) > 0.05 * np.max(np.abs(expected))
+    ancf, ge = (rx.simulate(scenario, links=k) for k in ("ancf", "ge"))
+    assert np.all(rel_l2(ge.errors, ancf.errors) < 0.02)
+
+
+def test_shapes_of_a_flexible_model_draw_its_rigid_links_straight():
+    scenario = example("3rrr_rigid_passive", **{"trajectory.duration": 0.3})
+    points = deformed_shapes(scenario, links="ancf").points
+    active, passive = points[:, :, 0], points[:, :, 1]
+    assert np.max(np.abs(passive[:, :, 0] - active[:, :, -1])) < 1e-9  # pinned at the elbow
+    assert np.max(np.abs(midspan_deflection(points))) < 1e-12          # the rigid passive links
+    active_only = np.stack([passive, active], axis=2)  # the active links in the distal slot
+    assert np.max(np.abs(midspan_deflection(active_only))) > 1e-5                # the flexible ones bend
