@@ -80,6 +80,8 @@ class _Circle:
 
 def _circle(scenario: Scenario, chain: int) -> _Circle:
     tr, rob = scenario.trajectory, scenario.robot
+    if rob.legs[chain].prismatic:
+        raise ValueError(f"leg {chain + 1} is PRR: the closed-form drive is the 3-RRR's (three RRR legs only)")
     x0, y0 = (float(v) for v in tr.start)
     l1, l2 = (float(v) for v in rob.legs[chain].link_lengths)
     cx, cy = (float(v) for v in rob.platform_vertices_local[chain])
