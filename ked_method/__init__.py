@@ -6,7 +6,8 @@ fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
 
 Public API:
 - `simulate(scenario, joint_motion=None, terms=None, order=1) -> Response` at
-  scenario.output_times() (order 2: the second-order model `ked2`, `ked_method.second_order`);
+  scenario.output_times() (order 2: the second-order model `ked2`, `ked_method.second_order`),
+  with the strain-gauge channels of its six links (`ked_method.gauges`);
 - `simulate_motion(scenario, motion, terms=None, order=1) -> KedSolution` along a given
   `RigidMotion` (z, z', z'' and the driving moments at the integration times);
 - `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, motors locked);
@@ -33,10 +34,13 @@ __all__ = ["simulate", "simulate_motion", "natural_frequencies", "KedSolution", 
 def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
              terms: Terms | None = None, order: int = 1) -> Response:
     """KED response of the scenario (SPEC section 4 table) driven by the rigid IK of its
-    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory.
-    order 1: the paper's linear KED (`ked`); 2: the second-order KED (`ked2`)."""
+    trajectory or by `joint_motion`; errors are actual minus the nominal trajectory; the gauges
+    of every link (`planar_robot.gauges`). order 1: the paper's linear KED (`ked`); 2: the
+    second-order KED (`ked2`)."""
     from planar_robot.kinematics import commanded_motion
     from planar_robot.response import Response, pose_errors
+
+    from .gauges import strain_gauges
 
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t, joint_motion)
@@ -47,4 +51,7 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     def sample(X: np.ndarray) -> np.ndarray:  # output instants are integration instants
         return np.column_stack([np.interp(t_out, t, X[:, j]) for j in range(X.shape[1])])
 
-    return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(actual)), sample(sol.tau))
+    # the gauges after the loop, from the stored states at the output instants only
+    idx = np.rint(t_out / (t[1] - t[0])).astype(int)
+    gauges = strain_gauges(scenario, motion, sol.Q[idx], idx, terms=terms)
+    return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(actual)), sample(sol.tau), gauges)

@@ -125,8 +125,9 @@ def joint_displacements(scenario: Scenario, errors: np.ndarray) -> np.ndarray:
 
 def check_response(scenario: Scenario, response, model: str) -> None:
     """Raise SolverError naming the first instant where `response` is non-finite or outside
-    `elastic_range(scenario)`."""
-    check_range(scenario, response.t, response.errors, response.tau, model)
+    `elastic_range(scenario)` (the moments and the gauge channels finite too)."""
+    check_range(scenario, response.t, response.errors, np.column_stack([response.tau, *response.gauges.values()]),
+                model)
 
 
 def check_shapes(scenario: Scenario, shapes, model: str) -> None:

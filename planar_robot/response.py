@@ -1,18 +1,22 @@
-"""The response table every model produces (SPEC section 4) and atomic CSV writing.
+"""The response table every model produces (SPEC sections 4 and 10) and atomic CSV writing.
 
 Columns: t, dx, dy, dphi (platform errors: actual minus nominal pose of P, m and rad) and
-tau1, tau2, tau3 (moments the motors apply to the active links, N m, counter-clockwise positive).
+tau1, tau2, tau3 (moments the motors apply to the active links, N m, counter-clockwise positive);
+then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
+w_<leg>_<link>, m, then every eps_<leg>_<link>). A model without flexible links has exactly the
+first seven columns.
 """
 from __future__ import annotations
 
 import os
 import tempfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from planar_robot.gauges import check_column_names
 from planar_robot.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -25,33 +29,44 @@ MOMENTS = ["tau1", "tau2", "tau3"]
 
 @dataclass(frozen=True)
 class Response:
+    """A model's response at the output instants t: pose errors, driving moments tau (n, 3) and
+    the strain-gauge channels `gauges`, name -> (n,) in column order (empty for rigid links)."""
+
     t: np.ndarray
     dx: np.ndarray
     dy: np.ndarray
     dphi: np.ndarray
     tau: np.ndarray  # (n, 3)
+    gauges: dict[str, np.ndarray] = field(default_factory=dict)
 
     @classmethod
-    def from_errors(cls, t: np.ndarray, errors: np.ndarray, tau: np.ndarray) -> "Response":
-        """Build from the (n,3) pose errors and (n,3) moments."""
-        return cls(np.asarray(t, float), errors[:, 0], errors[:, 1], errors[:, 2], np.asarray(tau, float))
+    def from_errors(cls, t: np.ndarray, errors: np.ndarray, tau: np.ndarray,
+                    gauges: dict[str, np.ndarray] | None = None) -> "Response":
+        """Build from the (n,3) pose errors, (n,3) moments and the gauge channels (if any)."""
+        return cls(np.asarray(t, float), errors[:, 0], errors[:, 1], errors[:, 2], np.asarray(tau, float),
+                   dict(gauges or {}))
 
     @property
     def errors(self) -> np.ndarray:
         return np.column_stack([self.dx, self.dy, self.dphi])
 
     @property
+    def names(self) -> list[str]:
+        """The column names: COLUMNS, then the gauge channels."""
+        return COLUMNS + list(self.gauges)
+
+    @property
     def columns(self) -> np.ndarray:
-        """(n, 7): t, dx, dy, dphi, tau1, tau2, tau3."""
-        return np.column_stack([self.t, self.dx, self.dy, self.dphi, self.tau])
+        """(n, 7 + gauges): t, dx, dy, dphi, tau1, tau2, tau3, then the gauge channels."""
+        return np.column_stack([self.t, self.dx, self.dy, self.dphi, self.tau, *self.gauges.values()])
 
     def to_frame(self) -> "pd.DataFrame":
         import pandas as pd
 
-        return pd.DataFrame(dict(zip(COLUMNS, self.columns.T)))
+        return pd.DataFrame(dict(zip(self.names, self.columns.T)))
 
     def write_csv(self, path: str | Path) -> None:
-        write_atomic(path, csv_text(COLUMNS, self.columns))
+        write_atomic(path, csv_text(self.names, self.columns))
 
 
 def csv_text(header: list[str], values: np.ndarray, integer: list[bool] | None = None) -> str:
@@ -67,16 +82,25 @@ def csv_text(header: list[str], values: np.ndarray, integer: list[bool] | None =
 
 
 def read_response(path: str | Path) -> Response:
-    """A response.csv as `Response.write_csv` writes it (header t, dx, dy, dphi, tau1..3)."""
+    """A response.csv as `Response.write_csv` writes it: header t, dx, dy, dphi, tau1..3, then
+    the gauge columns if the model has any (w_<leg>_<link> ..., then eps_<leg>_<link> ...)."""
     path = Path(path)
     with open(path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
-        if header != COLUMNS:
-            raise ValueError(f"{path}: header {header}, expected {COLUMNS}")
+        gauges = header[len(COLUMNS):]
+        try:
+            if header[:len(COLUMNS)] != COLUMNS:
+                raise ValueError("")
+            check_column_names(gauges)
+        except ValueError as err:
+            detail = f" ({err})" if str(err) else ""
+            raise ValueError(f"{path}: header {header}, expected {COLUMNS}, then optionally the strain-gauge "
+                             f"columns w_<leg>_<link>... and eps_<leg>_<link>...{detail}") from None
         table = np.loadtxt(f, delimiter=",", ndmin=2)
-    if table.shape[1] != len(COLUMNS):
-        raise ValueError(f"{path}: {table.shape[1]} columns, expected {len(COLUMNS)}")
-    return Response(table[:, 0], table[:, 1], table[:, 2], table[:, 3], table[:, 4:7])
+    if table.shape[1] != len(header):
+        raise ValueError(f"{path}: {table.shape[1]} columns, expected {len(header)}")
+    return Response(table[:, 0], table[:, 1], table[:, 2], table[:, 3], table[:, 4:7],
+                    {name: table[:, len(COLUMNS) + j] for j, name in enumerate(gauges)})
 
 
 def pose_errors(scenario: Scenario, t: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:

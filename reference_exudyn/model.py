@@ -3,8 +3,9 @@
 Owns the assembly of one `exudyn.MainSystem`: per chain an active and a passive link (ANCF cable,
 geometrically exact beam or rigid body), the motor joint at A_i, pin joints at the elbow B_i and at
 the platform joint C_i, lumped masses at the link ends, the rigid platform, optional gravity, and
-the sensors that the solver module reads (platform pose, motor torques, root angles, and on
-request the coordinates of every link node, for the deformed shapes).
+the sensors that the solver module reads (platform pose, motor torques, root angles, the strain
+gauges of flexible links, and on request the coordinates of every link node, for the deformed
+shapes).
 
 Every model starts undeformed at rest in the rigid configuration of a given instant; the motor
 joint is a `GenericJoint` (x, y and the z-rotation constrained) whose rotation offset is the drive
@@ -224,6 +225,33 @@ class _Builder:
         return self.mbs.AddObject(RevoluteJoint2D(markerNumbers=[marker0, marker1]))
 
 
+def gauge_sensors(mbs: Any, links: str, nodes: list, bodies: list, element_length: float, store: dict) -> dict:
+    """The sensors of one flexible link's strain gauge (`planar_robot.gauges`): the positions of its
+    root, mid-span and tip, and its curvature at mid-span (`CurvatureLocal`: d(theta)/dx of the
+    ANCF centre line's tangent, of the GE cross-section). With an even number of elements mid-span
+    is the node between the two middle elements, where the curvature jumps (cubic ANCF cable: C1
+    only; GE: constant per element): it is read at the end of the one and the start of the other,
+    and the solver takes their mean. With an odd number mid-span is the middle of the middle element."""
+    n = len(bodies)
+    start = 0.0 if links == "ancf" else -0.5 * element_length  # local x: ANCF [0, Le], GE [-Le/2, Le/2]
+
+    def on_body(body: int, x: float, ovt: Any) -> int:
+        return mbs.AddSensor(SensorBody(bodyNumber=body, localPosition=[x, 0.0, 0.0], outputVariableType=ovt, **store))
+
+    def node_position(node: int) -> int:
+        return mbs.AddSensor(SensorNode(nodeNumber=node, outputVariableType=OVT.Position, **store))
+
+    if n % 2 == 0:
+        mid = node_position(nodes[n // 2])
+        curvature = [on_body(bodies[n // 2 - 1], start + element_length, OVT.CurvatureLocal),
+                     on_body(bodies[n // 2], start, OVT.CurvatureLocal)]
+    else:
+        centre = start + 0.5 * element_length
+        mid = on_body(bodies[n // 2], centre, OVT.Position)
+        curvature = [on_body(bodies[n // 2], centre, OVT.CurvatureLocal)]
+    return {"root": node_position(nodes[0]), "mid": mid, "tip": node_position(nodes[-1]), "curvature": curvature}
+
+
 def default_elements(scenario: Scenario, links: str) -> int:
     """Elements per link: `[discretization] elements_per_link` for ANCF cables (cubic, converged at
     4); the linear geometrically exact elements need `[exudyn] ge_element_factor` times more for
@@ -252,7 +280,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
     model = Model(sc=b.sc, mbs=b.mbs, links=links, elements_per_link=n, theta0=np.array(theta), phi0=float(pose[2]))
     p_node, _, p_markers = b.add_platform(pose)
     model.platform_node = p_node
-    root_elements = []
+    root_elements, link_bodies = [], []
     for i in range(3):
         active = b.add_link(rob.base_joints[i], float(theta[i]), rob.active_length)
         passive = b.add_link(elbow[i], float(beta[i]), rob.passive_length)
@@ -261,6 +289,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
         model.motor_joints.append(b.add_motor(rob.base_joints[i], float(theta[i]), active["root_rigid"], off, off_t))
         model.root_nodes.append(active["root"])
         model.link_nodes.append([active["nodes"], passive["nodes"]])
+        link_bodies.append([active["bodies"], passive["bodies"]])
         root_elements.append(active["bodies"][0])
         b.pin(active["tip_pos"], passive["root_pos"])
         b.pin(passive["tip_pos"], p_markers[i])
@@ -287,6 +316,11 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
                                          outputVariableType=OVT.TorqueLocal, **store))
                 for e in root_elements
             ]
+        if links != "rigid":  # per link, leg by leg, link by link (`planar_robot.gauges` order)
+            model.sensors["gauges"] = [gauge_sensors(mbs, links, nodes, bodies, length / n, store)
+                                       for chain_nodes, chain_bodies in zip(model.link_nodes, link_bodies)
+                                       for nodes, bodies, length in zip(chain_nodes, chain_bodies,
+                                                                        (rob.active_length, rob.passive_length))]
     if node_sensors:
         store = dict(storeInternal=True, writeToFile=False)
         model.sensors["nodes"] = [[[b.mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=OVT.Coordinates, **store))

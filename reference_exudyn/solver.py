@@ -1,5 +1,6 @@
 """Running the Exudyn model: solver settings, the time integration with its success check, and the
-conversion of the sensors into the response table of SPEC section 4.
+conversion of the sensors into the response table of SPEC section 4 (with the strain gauges of
+flexible links, section 10).
 
 Integrator: Exudyn's implicit generalized-alpha (index 3) at a fixed step (no adaptive step, so a
 convergence study really compares the steps it names). Newton tolerances come from the scenario's
@@ -18,6 +19,7 @@ import numpy as np
 import exudyn as exu
 
 from planar_robot.errors import SolverError  # shared with KED: both models raise the same type
+from planar_robot.gauges import deflection_and_strain, gauge_channels, gauge_links
 from planar_robot.kinematics import commanded_motion
 from planar_robot.response import Response, pose_errors
 from planar_robot.scenario import Scenario
@@ -47,6 +49,10 @@ class RunResult:
     root_moment: np.ndarray | None = None  # (n,3) ANCF only: minus the bending moment at the root
     # with node_sensors: per chain [active, passive] the absolute node coordinates (n, nodes, coords)
     nodes: list | None = None
+    # flexible links: per link in `planar_robot.gauges` order, the root, mid-span and tip positions
+    # (n, links, 3, 2) and the mid-span curvature (n, links) of its strain gauge
+    gauge_points: np.ndarray | None = None
+    gauge_curvature: np.ndarray | None = None
 
 
 # Rigid links are the check against the analytic rigid dynamics, solved to solver precision: without
@@ -235,9 +241,20 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
                             for s, nd in zip(sensors, link_nodes)], axis=1)
                   for sensors, link_nodes in zip(chain, chain_nodes)]
                  for chain, chain_nodes in zip(model.sensors["nodes"], model.link_nodes)]
+    gauge_points = gauge_curvature = None
+    if "gauges" in model.sensors:
+        def data(sensor: int) -> np.ndarray:
+            return mbs.GetSensorStoredData(sensor)[:, 1:]
+
+        gauges = model.sensors["gauges"]
+        gauge_points = np.stack([np.stack([data(g[k])[:, :2] for k in ("root", "mid", "tip")], axis=1)
+                                 for g in gauges], axis=1)
+        # the mean of the two sides at a mid-span node (the curvature's last component: z)
+        gauge_curvature = np.column_stack([np.mean([data(c)[:, -1] for c in g["curvature"]], axis=0) for g in gauges])
     return RunResult(t=t, pose=pose, tau=tau, root_angle=np.column_stack(roots), time_step=h,
                      elements_per_link=model.elements_per_link, links=model.links, drive=drive,
-                     wall_time=wall, root_moment=root_moment, nodes=nodes)
+                     wall_time=wall, root_moment=root_moment, nodes=nodes,
+                     gauge_points=gauge_points, gauge_curvature=gauge_curvature)
 
 
 def resample(run_result: RunResult, t_out: np.ndarray, *series: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -267,4 +284,16 @@ def simulate(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", 
     result = run(scenario, joint_motion, links, **options)
     t_out = scenario.output_times()
     pose, tau = resample(result, t_out)
-    return Response.from_errors(t_out, pose_errors(scenario, t_out, pose), tau)
+    return Response.from_errors(t_out, pose_errors(scenario, t_out, pose), tau, strain_gauges(scenario, result, t_out))
+
+
+def strain_gauges(scenario: Scenario, result: RunResult, t_out: np.ndarray) -> dict[str, np.ndarray]:
+    """The gauge channels (`planar_robot.gauges`) at the output instants from the gauge sensors of a
+    run (resampled like the other channels); none for rigid links."""
+    if result.gauge_points is None:
+        return {}
+    points, curvature = resample(result, t_out, result.gauge_points, result.gauge_curvature)
+    links = gauge_links(scenario)
+    w, eps = deflection_and_strain(points[:, :, 0], points[:, :, 1], points[:, :, 2], curvature,
+                                   np.array([height for *_, height in links]))
+    return gauge_channels(links, w, eps)

@@ -110,14 +110,17 @@ def test_run_rigid_writes_the_response_table(tmp_path):
 
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "exudyn-ge", "exudyn-rigid"])
 def test_run_every_model_from_the_command_line(tmp_path, model):
-    """Each model writes the table of SPEC section 4; the rigid-link models have no errors."""
+    """Each model writes the table of SPEC section 4, the flexible ones with the strain gauges of
+    their six links (section 10); the rigid-link models have no errors and no gauges."""
     import pandas as pd
 
     f = tmp_path / "s.toml"
     f.write_text("[trajectory]\nduration = 0.2\n")
     assert main(["run", str(f), "--model", model, "--out", str(tmp_path / "o")]) == 0
     table = pd.read_csv(tmp_path / "o" / "response.csv")
-    assert list(table.columns) == ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"] and len(table) == 201
+    links = [f"{i}_{k}" for i in (1, 2, 3) for k in (1, 2)]
+    gauges = [] if model == "exudyn-rigid" else [f"w_{x}" for x in links] + [f"eps_{x}" for x in links]
+    assert list(table.columns) == ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3", *gauges] and len(table) == 201
     errors = table[["dx", "dy", "dphi"]].abs().max().max()
     assert (errors < 1e-9) if model == "exudyn-rigid" else (errors > 1e-6)
 

@@ -1,0 +1,116 @@
+"""Strain-gauge channels of the KED robot (`planar_robot.gauges`: mid-span deflection relative to
+the chord and surface bending strain of every link) from its coordinates.
+
+A link's DOFs are q_k = Phi_k y_k and y_k = T_k(t) Q (`ked_method.robot.transformation`); the
+element shape functions (`ked_method.element`) give, as rows on q_k, the displacements (u, v) at
+the root x = 0, at mid-span x = L/2 and at the tip x = L, and the curvature th'(L/2) of the
+cross-section rotation (continuous across nodes: th is C1 in the element's (th, k) Hermite
+interpolation, so a mid-span node needs no side). These seven rows are projected on Phi_k once;
+the gauges are then one product per link group over all the output instants, after the time loop
+(nothing is added to it). The points are taken in the link frame, [x + u, v]: the deflection and
+the curvature do not depend on the frame. With `ked2` Q is Q1 + Q2, so the second-order
+correction is in the gauges as in every other output.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.gauges import deflection_and_strain, gauge_channels, gauge_links
+
+from . import element as el
+from . import link as lk
+from .robot import RobotModel, build_robot, modes_of
+from .shapes import sampling_matrices
+from .terms import Terms, terms_from_section
+
+if TYPE_CHECKING:
+    from planar_robot.kinematics import RigidMotion
+    from planar_robot.scenario import Scenario
+
+POINTS = np.array([0.0, 0.5, 1.0])  # root, mid-span, tip, as fractions of the length
+
+
+def gauge_rows(length: float, n_elements: int, phi: float) -> np.ndarray:
+    """(7, n_dof) rows on a link's DOFs: (u, v) at x = 0, L/2, L (in that order), then th'(L/2)."""
+    Su, Sv = sampling_matrices(length, n_elements, phi, len(POINTS))
+    Le = length / n_elements
+    e = min(int(np.floor(0.5 * length / Le)), n_elements - 1)  # the element holding mid-span
+    curvature = np.zeros(el.DOFS_PER_NODE * (n_elements + 1))
+    curvature[lk.element_dofs(e)] = el.shape_th_dx(np.array([0.5 * length / Le - e]), Le)[0]
+    return np.vstack([np.stack([Su, Sv], axis=1).reshape(2 * len(POINTS), -1), curvature])
+
+
+@dataclass(frozen=True)
+class GaugeMap:
+    """For one link of a built robot: its `gauge_rows` on its coordinates y = [b; eta] (rows Phi),
+    split into the boundary part (b: d_B, then for a passive link its platform joint) and the
+    interior part, and the columns of Q they read."""
+
+    boundary_rows: np.ndarray   # (n_boundary, 7)
+    interior_rows: np.ndarray   # (n_eta, 7)
+    boundary_columns: np.ndarray
+    interior_columns: np.ndarray
+
+
+@lru_cache(maxsize=16)
+def gauge_maps(model: RobotModel) -> tuple[GaugeMap, ...]:
+    """`GaugeMap` of every link of the model (cached: a built model is immutable)."""
+    maps = []
+    for lm in model.links:
+        link = lm.reduced.link
+        rows = (gauge_rows(link.length, link.n_elements, link.shear_flexibility) @ lm.reduced.Phi).T
+        nb = lm.n_boundary
+        maps.append(GaugeMap(np.ascontiguousarray(rows[:nb]), np.ascontiguousarray(rows[nb:]),
+                             lm.boundary_columns, lm.interior_columns))
+    return tuple(maps)
+
+
+def link_gauges(length: float, height: float, readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w and eps (n,) of one link from its `gauge_rows` readings (n, 7), in its link frame: the
+    points [x + u, v] at x = 0, L/2, L."""
+    root, mid, tip = ([x, 0.0] + readings[:, 2 * k:2 * k + 2] for k, x in enumerate(length * POINTS))
+    return deflection_and_strain(root, mid, tip, readings[:, 6], height)
+
+
+def to_link_frame(g: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """R(a)^T g for global vectors g (n, 2) and the angle's cosine and sine (n,)."""
+    return np.column_stack([c * g[:, 0] + s * g[:, 1], c * g[:, 1] - s * g[:, 0]])
+
+
+def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: np.ndarray,
+                  modes: int | None = None, terms: Terms | None = None) -> dict[str, np.ndarray]:
+    """The gauge channels (name -> (n,), `planar_robot.gauges` order) for the coordinates Q
+    (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: the scenario's).
+
+    Each link's y = T(t) Q is formed from the blocks of T (`robot.transformation`): the boundary
+    translations b are the global d_B and platform joint [dx, dy] + eps J (C_j - P) turned into
+    the link frame, the interior coordinates eta are columns of Q; this spares the (n, r, c)
+    matrices T and their rates. One link at a time: its (n, 7) arrays stay small (the
+    (n, 6, 7) ones of all links at once cost more in fresh memory than in arithmetic)."""
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    model = build_robot(scenario, terms, modes_of(scenario) if modes is None else modes)
+    links = gauge_links(scenario)
+    column = {(leg, link): j for j, (leg, link, _, _) in enumerate(links)}
+    idx = np.asarray(idx)
+    n = len(idx)
+    # per chain at the instants: the cosine and sine of each link's angle, the lever J (C_j - P)
+    turns = {active: (np.cos(a), np.sin(a)) for active, a in ((True, motion.theta[idx]), (False, motion.beta[idx]))}
+    arms = motion.vertex[idx] - motion.pose[idx, None, :2]
+    levers = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)
+    w, eps = np.zeros((n, len(links))), np.zeros((n, len(links)))
+    for lm, gm in zip(model.links, gauge_maps(model)):
+        c, s = (x[:, lm.chain] for x in turns[lm.active])
+        boundary = Q[:, gm.boundary_columns]  # d_B, and for a passive link z = (dx, dy, eps)
+        readings = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
+        if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P)
+            joint = boundary[:, 2:4] + boundary[:, 4:5] * levers[:, lm.chain]
+            readings += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
+        readings += Q[:, gm.interior_columns] @ gm.interior_rows
+        j = column[(lm.chain + 1, 1 if lm.active else 2)]
+        _, _, length, height = links[j]
+        w[:, j], eps[:, j] = link_gauges(length, height, readings)
+    return gauge_channels(links, w, eps)

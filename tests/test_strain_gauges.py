@@ -1,0 +1,236 @@
+"""Strain-gauge channels (SPEC section 10, `planar_robot.gauges`): the mid-span deflection w of every
+flexible link relative to its chord and the bending strain eps of its +normal surface fibre.
+
+- KED against closed forms: a simply supported Timoshenko link under a uniform load (the gauge rows
+  of the element shape functions), and the robot's gauges against its sampled deformed shapes;
+- the models against each other on the paper case: ked against exudyn-ancf, exudyn-ancf against
+  exudyn-ge (active links at the default meshes; passive links, whose mid-span strain is a small
+  quantity the default meshes resolve to 3-4 %, at refined meshes);
+- the Exudyn sensors against the element interpolation of the node coordinates (even and odd
+  numbers of elements: a mid-span node, or the middle of an element);
+- the sign: eps / w against beam theory for each link's loading (a sign flip of either fails);
+- the table: rigid models have no gauge columns, a file with gauges reads back, a wrong header is
+  refused.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from planar_robot import paper_case
+from planar_robot.gauges import column_names, gauge_links
+from planar_robot.response import COLUMNS, Response, read_response
+
+LINKS = [(i, k) for i in (1, 2, 3) for k in (1, 2)]
+NAMES = column_names(LINKS)
+
+
+def peak_and_l2(model: np.ndarray, reference: np.ndarray) -> tuple[float, float]:
+    """The studies' discrepancies: | max|c_K| - max|c_R| | / max|c_R| and ||c_K - c_R|| / ||c_R||."""
+    peak = abs(np.abs(model).max() - np.abs(reference).max()) / np.abs(reference).max()
+    return peak, np.linalg.norm(model - reference) / np.linalg.norm(reference)
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    """The paper case on the three flexible models at their defaults (about 1 s in all)."""
+    import ked_method
+    import reference_exudyn
+
+    sc = paper_case()
+    return {"ked": ked_method.simulate(sc), "exudyn-ancf": reference_exudyn.simulate(sc, links="ancf"),
+            "exudyn-ge": reference_exudyn.simulate(sc, links="ge")}
+
+
+# --- KED against closed forms --------------------------------------------------------------------
+
+@pytest.mark.parametrize("n_elements", [4, 5])      # mid-span a node, or inside an element
+@pytest.mark.parametrize("slenderness", [67.0, 5.0])
+def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, slenderness):
+    """A link pinned at both ends (u = v = 0 at the root, v = 0 at the tip) under a uniform
+    transverse load q in +y (consistent nodal loads): Timoshenko's mid-span deflection
+    5 q L^4 / (384 EI) + q L^2 / (8 kappa G A), and moment q L^2 / 8 bending it towards +y, so
+    th' = -q L^2 / (8 EI) and the +normal fibre is stretched: eps = q L^2 h / (16 EI) > 0. The
+    element holds the exact static solution (th cubic, shear strain linear), so this is exact."""
+    from ked_method import element as el
+    from ked_method import link as lk
+    from ked_method.gauges import gauge_rows, link_gauges
+    from ked_method.robot import section_of
+    from ked_method.terms import Terms
+
+    L = 0.2
+    scenario = paper_case().with_values({"links.height": L / slenderness})
+    section, h, n = section_of(scenario), scenario.links.height, n_elements
+    link = lk.assemble_link(section, L, n, Terms())
+    Phi = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(n, "v")], [])
+    q = 40.0  # N/m
+    xi, weights = np.polynomial.legendre.leggauss(4)  # N_v is quartic: exact
+    xi, weights = (xi + 1) / 2, weights / 2
+    Le = L / n
+    load = np.zeros(link.n_dof)
+    for e in range(n):
+        load[lk.element_dofs(e)] += q * Le * weights @ el.shape_v(xi, Le, link.shear_flexibility)
+    dofs = Phi @ np.linalg.solve(Phi.T @ link.K @ Phi, Phi.T @ load)
+    w, eps = link_gauges(L, h, (gauge_rows(L, n, link.shear_flexibility) @ dofs)[None])
+    EI, kGA = section.bending_stiffness, section.shear_stiffness
+    assert w[0] == pytest.approx(5 * q * L**4 / (384 * EI) + q * L**2 / (8 * kGA), rel=1e-9)
+    assert eps[0] == pytest.approx(q * L**2 * h / (16 * EI), rel=1e-9)
+    assert w[0] > 0 and eps[0] > 0
+
+
+@pytest.mark.parametrize("order,elements", [(1, 4), (2, 4), (1, 5)])
+def test_ked_deflections_are_those_of_its_deformed_shapes(order, elements):
+    """The gauges' deflection, from the reduced coordinates through the link blocks of T(t), equals
+    the one measured on the deformed centre lines of `deformed_shapes` (global coordinates, through
+    the full transformation), for ked and ked2 (Q1 + Q2), a mid-span node or the middle of an element."""
+    import ked_method
+    from ked_method.shapes import deformed_shapes
+
+    sc = paper_case().with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements})
+    response = ked_method.simulate(sc, order=order)
+    points = deformed_shapes(sc, points_per_link=21, order=order).points  # point 10 is at L/2
+    root, mid, tip = points[..., 0, :], points[..., 10, :], points[..., -1, :]
+    chord = tip - root
+    normal = np.stack([-chord[..., 1], chord[..., 0]], -1) / np.linalg.norm(chord, axis=-1)[..., None]
+    w = np.einsum("nika,nika->nik", mid - 0.5 * (root + tip), normal)
+    for i, k in LINKS:
+        expected = w[:, i - 1, k - 1]
+        assert np.abs(response.gauges[f"w_{i}_{k}"] - expected).max() < 1e-9 * np.abs(expected).max()
+
+
+# --- the models against each other ---------------------------------------------------------------
+
+def test_ked_agrees_with_exudyn_ancf_on_the_paper_case(paper_runs):
+    """Mid-span deflection and strain of all six links, peak and relative L2 (measured: w at most
+    1.2 % / 1.6 %, eps 1.9 % / 2.0 %, largest on the passive links)."""
+    ked, ancf = paper_runs["ked"], paper_runs["exudyn-ancf"]
+    assert list(ked.gauges) == list(ancf.gauges) == NAMES
+    for name in NAMES:
+        peak, l2 = peak_and_l2(ked.gauges[name], ancf.gauges[name])
+        assert peak < 0.03 and l2 < 0.03, (name, peak, l2)
+
+
+def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_active_links(paper_runs):
+    """The active links at the default meshes (4 cubic ANCF, 8 linear GE elements): measured at most
+    0.17 % peak, 0.34 % L2."""
+    ancf, ge = paper_runs["exudyn-ancf"], paper_runs["exudyn-ge"]
+    for i in (1, 2, 3):
+        for kind in ("w", "eps"):
+            peak, l2 = peak_and_l2(ge.gauges[f"{kind}_{i}_1"], ancf.gauges[f"{kind}_{i}_1"])
+            assert peak < 0.01 and l2 < 0.01, (kind, i, peak, l2)
+
+
+def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_passive_links_when_refined():
+    """The passive links' mid-span deflection is about 5 um (their moment is the small inertia load
+    of a link pinned at both ends); at the default meshes GE (8 linear elements) gives it 2.5 % low
+    and its strain 3 % low, ANCF (4 cubic elements) its nodal strain 3.9 % high (Hermite
+    interpolation of a quartic deflection: 2 / (3 n^2) = 4.2 % at n = 4), so the defaults differ by
+    7 % in eps. Refined (ANCF 16, GE 32 elements) the two agree to 0.1 % (w) and 0.46 % (eps)."""
+    import reference_exudyn
+
+    sc = paper_case().with_values({"trajectory.duration": 0.75})
+    ancf = reference_exudyn.simulate(sc.with_values({"discretization.elements_per_link": 16}), links="ancf")
+    ge = reference_exudyn.simulate(sc.with_values({"exudyn.ge_element_factor": 8}), links="ge")
+    for i in (1, 2, 3):
+        for kind in ("w", "eps"):
+            peak, l2 = peak_and_l2(ge.gauges[f"{kind}_{i}_2"], ancf.gauges[f"{kind}_{i}_2"])
+            assert peak < 0.01 and l2 < 0.01, (kind, i, peak, l2)
+
+
+@pytest.mark.parametrize("links,elements", [("ancf", 4), ("ancf", 5), ("ge", 8), ("ge", 9)])
+def test_exudyn_gauge_sensors_read_the_element_interpolation(links, elements):
+    """The sensors sit where the gauges say: root, mid-span and tip positions equal the element
+    interpolation of the node coordinates (cubic Hermite for ANCF, linear for GE: local x in [0, Le]
+    and [-Le/2, Le/2]), and the curvature equals the element's (ANCF: r' x r'' / |r'|^2 of the
+    Hermite centre line; GE: (th2 - th1) / Le), the mean of both sides at a mid-span node."""
+    from reference_exudyn.shapes import centre_line
+    from reference_exudyn.solver import run
+
+    sc = paper_case().with_values({"trajectory.duration": 0.3})
+    result = run(sc, links=links, elements_per_link=elements, node_sensors=True)
+    lengths = (sc.robot.active_length, sc.robot.passive_length)
+    for j, (i, k) in enumerate(LINKS):
+        nodes, L = result.nodes[i - 1][k - 1], lengths[k - 1]
+        points = centre_line(links, nodes, L, 3)  # x = 0, L/2, L
+        assert np.abs(points - result.gauge_points[:, j]).max() < 1e-12
+
+        def curvature(e: int, xi: float) -> np.ndarray:
+            Le = L / elements
+            if links == "ge":
+                return (nodes[:, e + 1, 2] - nodes[:, e, 2]) / Le
+            q = [nodes[:, e, :2], nodes[:, e, 2:4], nodes[:, e + 1, :2], nodes[:, e + 1, 2:4]]
+            # d/dx and d2/dx2 of the cable's S1..S4 (`_hermite`: 1 - 3 xi^2 + 2 xi^3, Le (xi - 2 xi^2 + xi^3), ...)
+            S1 = np.array([-6 * xi + 6 * xi**2, Le * (1 - 4 * xi + 3 * xi**2), 6 * xi - 6 * xi**2,
+                           Le * (-2 * xi + 3 * xi**2)]) / Le
+            S2 = np.array([-6 + 12 * xi, Le * (-4 + 6 * xi), 6 - 12 * xi, Le * (-2 + 6 * xi)]) / Le**2
+            r1, r2 = sum(a * b for a, b in zip(S1, q)), sum(a * b for a, b in zip(S2, q))
+            return (r1[:, 0] * r2[:, 1] - r1[:, 1] * r2[:, 0]) / np.sum(r1**2, axis=1)
+
+        m = elements // 2
+        kappa = curvature(m, 0.5) if elements % 2 else 0.5 * (curvature(m - 1, 1.0) + curvature(m, 0.0))
+        assert np.abs(kappa - result.gauge_curvature[:, j]).max() < 1e-8 * np.abs(kappa).max()
+
+
+# --- the sign ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "exudyn-ge"])
+def test_strain_and_deflection_have_the_sign_and_ratio_of_beam_theory(paper_runs, model):
+    """eps / w at mid-span, where |w| exceeds a fifth of its peak, against beam theory. A link bent
+    towards its +normal side (w > 0) curves with kappa < 0 at mid-span, so its +normal fibre is
+    stretched: eps = -kappa h / 2 > 0, the same sign as w. Magnitudes:
+    - active link, clamped at the motor and loaded by the elbow's transverse force P: relative to
+      its chord w(L/2) = -P L^3 / (16 EI), kappa(L/2) = P L / (2 EI): eps / w = 4 h / L^2;
+    - passive link, pinned at both ends under its transverse inertia load (linear along it; its
+      antisymmetric part gives neither w nor kappa at mid-span): as for a uniform load q,
+      w = 5 q L^4 / (384 EI), kappa = -q L^2 / (8 EI): eps / w = 4.8 h / L^2.
+    Measured: 3.99-4.00 (active), 4.94 (ked), 5.00 (ANCF: its nodal curvature is 4 % high at 4
+    elements), 4.77 (GE) for the passive links. A sign flip of w or eps gives a negative ratio."""
+    response = paper_runs[model]
+    for (i, k, L, h) in gauge_links(paper_case()):
+        w, eps = response.gauges[f"w_{i}_{k}"], response.gauges[f"eps_{i}_{k}"]
+        large = np.abs(w) > 0.2 * np.abs(w).max()
+        ratio = eps[large] / w[large] * L**2 / h
+        expected, tolerance = (4.0, 0.03) if k == 1 else (4.8, 0.06)
+        assert np.all(ratio > 0), (i, k)
+        assert np.abs(ratio / expected - 1).max() < tolerance, (i, k, ratio.min(), ratio.max())
+
+
+# --- the table -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("model", ["rigid", "exudyn-rigid"])
+def test_rigid_models_write_exactly_the_seven_columns(tmp_path, model):
+    from studies.models import run_model
+
+    sc = paper_case().with_values({"trajectory.duration": 0.1})
+    response = run_model(model, sc)
+    assert response.gauges == {} and response.names == COLUMNS and response.columns.shape[1] == 7
+    response.write_csv(tmp_path / "response.csv")
+    assert (tmp_path / "response.csv").read_text().splitlines()[0] == ",".join(COLUMNS)
+
+
+def test_a_response_with_gauges_reads_back_and_a_wrong_header_is_refused(tmp_path):
+    t = np.linspace(0.0, 1.0, 11)
+    values = {name: np.sin(t + j) * 1e-4 for j, name in enumerate(NAMES)}
+    response = Response(t, 0 * t, 2 * t, 3 * t, np.column_stack([t, t, t]), values)
+    path = tmp_path / "response.csv"
+    response.write_csv(path)
+    header = path.read_text().splitlines()[0]
+    assert header == ",".join(COLUMNS + NAMES)
+    back = read_response(path)
+    assert list(back.gauges) == NAMES and back.names == COLUMNS + NAMES
+    np.testing.assert_allclose(back.columns, response.columns, rtol=1e-10, atol=1e-20)
+    assert list(back.to_frame().columns) == COLUMNS + NAMES
+    for wrong in (COLUMNS + NAMES[6:] + NAMES[:6],             # eps before w
+                  COLUMNS + NAMES[:6] + NAMES[7:] + NAMES[6:7],  # eps in another order
+                  COLUMNS + ["w_1_1"],                            # a w without its eps
+                  COLUMNS + ["w_1_1", "w_1_1", "eps_1_1", "eps_1_1"],
+                  COLUMNS + ["strain", "w_1_1"],
+                  ["t", "dx", "dy", "dphi", "tau1", "tau2"] + NAMES[:1] + NAMES[6:7]):
+        bad = tmp_path / "bad.csv"
+        bad.write_text(",".join(wrong) + "\n" + ",".join(["0"] * len(wrong)) + "\n")
+        with pytest.raises(ValueError, match="header"):
+            read_response(bad)
+    short = tmp_path / "short.csv"
+    short.write_text(header + "\n" + ",".join(["0"] * 7) + "\n")
+    with pytest.raises(ValueError, match="columns"):
+        read_response(short)
