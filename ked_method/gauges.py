@@ -82,15 +82,25 @@ def to_link_frame(g: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: np.ndarray,
-                  modes: int | None = None, terms: Terms | None = None) -> dict[str, np.ndarray]:
+                  modes: int | None = None, terms: Terms | None = None, eps1: np.ndarray | None = None
+                  ) -> dict[str, np.ndarray]:
     """The gauge channels (name -> (n,), `planar_robot.gauges` order) for the coordinates Q
-    (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: the scenario's).
+    (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: the
+    scenario's); eps1: for `ked2` (Q = Q1 + Q2) the first pass's platform rotation at the
+    instants (`KedSolution.eps1`).
 
     Each link's y = T(t) Q is formed from the blocks of T (`robot.transformation`): the boundary
     translations b are the global d_B and platform joint [dx, dy] + eps J (C_j - P) turned into
     the link frame, the interior coordinates eta are columns of Q; this spares the (n, r, c)
-    matrices T and their rates. One link at a time: its (n, 7) arrays stay small (the
-    (n, 6, 7) ones of all links at once cost more in fresh memory than in arithmetic)."""
+    matrices T and their rates. For ked2 with its platform_kinematics term, y = T Q + c(Q1) as in
+    its second pass (`second_order`): the platform joint moves by c = -1/2 eps1^2 (C_j - P)
+    besides. Without c a passive link's tip stands up to eps^2 |C_j - P| / 2 = 3 um (paper case)
+    off the interior nodes, which the second pass placed consistently with it: a kink of 20 % of
+    the 5 um mid-span deflection with the full FE model (`modes_per_link = -1`); with the total
+    eps in place of eps1 (they differ by 9 % here) 4 %; with c(Q1) it agrees with the converged
+    exudyn-ancf to 0.2 %.
+    One link at a time: its (n, 7) arrays stay small (the (n, 6, 7) ones of all links at once
+    cost more in fresh memory than in arithmetic)."""
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes_of(scenario) if modes is None else modes)
     links = gauge_links(scenario)
@@ -100,17 +110,21 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     # per chain at the instants: the cosine and sine of each link's angle, the lever J (C_j - P)
     turns = {active: (np.cos(a), np.sin(a)) for active, a in ((True, motion.theta[idx]), (False, motion.beta[idx]))}
     arms = motion.vertex[idx] - motion.pose[idx, None, :2]
-    levers = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)
-    w, eps = np.zeros((n, len(links))), np.zeros((n, len(links)))
+    levers = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)  # J (C_j - P)
+    eps = Q[:, model.z_columns[2], None]
+    quadratic = eps1 is not None and terms.platform_kinematics
+    w, strain = np.zeros((n, len(links))), np.zeros((n, len(links)))
     for lm, gm in zip(model.links, gauge_maps(model)):
         c, s = (x[:, lm.chain] for x in turns[lm.active])
         boundary = Q[:, gm.boundary_columns]  # d_B, and for a passive link z = (dx, dy, eps)
         readings = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
-        if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P)
-            joint = boundary[:, 2:4] + boundary[:, 4:5] * levers[:, lm.chain]
+        if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P) (+ c)
+            joint = boundary[:, 2:4] + eps * levers[:, lm.chain]
+            if quadratic:
+                joint -= 0.5 * eps1[:, None] ** 2 * arms[:, lm.chain]
             readings += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
         readings += Q[:, gm.interior_columns] @ gm.interior_rows
         j = column[(lm.chain + 1, 1 if lm.active else 2)]
         _, _, length, height = links[j]
-        w[:, j], eps[:, j] = link_gauges(length, height, readings)
-    return gauge_channels(links, w, eps)
+        w[:, j], strain[:, j] = link_gauges(length, height, readings)
+    return gauge_channels(links, w, strain)

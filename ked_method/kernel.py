@@ -117,11 +117,11 @@ def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
 
 
 def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray, second_order: np.ndarray | None = None
-        ) -> tuple[np.ndarray, np.ndarray, int]:
+        ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """X = (Q, Q', Q'') along the rigid motion (uniform step h) from x0 (3, N): the first pass, plus
     the second when `second_order` gives the switches of its terms (`terms.SECOND_ORDER_TERMS`);
-    the driving moments (n, 3) of X; and the last step checked good (len(t) - 1 when every step
-    stayed finite and within `bound`)."""
+    the driving moments (n, 3) of X; the last step checked good (len(t) - 1 when every step
+    stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass)."""
     from .quadratic import quadratic_constants
 
     loop = load_time_loop()
@@ -143,7 +143,7 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray, second_order
     X = X1 + X2 if two else X1
     tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
                                model.bending_stiffness, model.beta, X)
-    return X, tau, good
+    return X, tau, good, X1
 
 
 @lru_cache(maxsize=1)

@@ -41,7 +41,9 @@ DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not s
 class KedSolution:
     """KED along a rigid motion, at the integration times t: z = (dx, dy, eps) and its rates,
     the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q
-    (with order 2 all of them the totals of both passes, Q1 + Q2)."""
+    (with order 2 all of them the totals of both passes, Q1 + Q2), and with order 2 the first
+    pass's platform rotation eps1 (n,), which the second pass's platform kinematics
+    c = -1/2 eps1^2 (C_j - P) reads (None with order 1)."""
 
     t: np.ndarray
     z: np.ndarray
@@ -49,6 +51,7 @@ class KedSolution:
     z_dd: np.ndarray
     tau: np.ndarray
     Q: np.ndarray
+    eps1: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -383,9 +386,10 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
         raise ValueError("simulate_motion needs uniform time steps")
     second = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS]) if order == 2 else None
-    X, tau = time_loop(model, motion, h, elastic_bounds(scenario, model), second)
+    X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second)
     z = model.z_columns
-    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0])
+    eps1 = X1[0][:, z[2]].copy() if order == 2 else None
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1)
 
 
 def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
@@ -411,18 +415,25 @@ def time_loop(model: RobotModel, motion, h: float, bound: np.ndarray,
     """(Q, Q', Q'') (3, n, N) and the driving moments (n, 3) at the times of the motion from rest,
     by the compiled kernel (`ked_method.kernel`); with `second_order` (the switches of its terms)
     the sum of both passes. SolverError when the solution leaves `bound`."""
+    X, tau, _ = integrate(model, motion, h, bound, second_order)
+    return X, tau
+
+
+def integrate(model: RobotModel, motion, h: float, bound: np.ndarray,
+              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass)."""
     from planar_robot.errors import SolverError
 
     from . import kernel
 
-    X, tau, good = kernel.run(model, motion, h, initial_state(model, motion), bound, second_order)
+    X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion), bound, second_order)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
                           f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) at t = "
                           f"{motion.t[bad]:.6g} s (checked inside at t = {motion.t[good]:.6g} s)",
                           float(motion.t[good]))
-    return X, tau
+    return X, tau, X1
 
 
 def initial_state(model: RobotModel, motion) -> np.ndarray:

@@ -5,7 +5,8 @@ flexible link relative to its chord and the bending strain eps of its +normal su
   of the element shape functions), and the robot's gauges against its sampled deformed shapes;
 - the models against each other on the paper case: ked against exudyn-ancf, exudyn-ancf against
   exudyn-ge (active links at the default meshes; passive links, whose mid-span strain is a small
-  quantity the default meshes resolve to 3-4 %, at refined meshes);
+  quantity the default meshes resolve to 3-4 %, at refined meshes), ked2 with the full FE model
+  against the refined exudyn-ancf;
 - the Exudyn sensors against the element interpolation of the node coordinates (even and odd
   numbers of elements: a mid-span node, or the middle of an element);
 - the sign: eps / w against beam theory for each link's loading (a sign flip of either fails);
@@ -82,11 +83,14 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
 def test_ked_deflections_are_those_of_its_deformed_shapes(order, elements):
     """The gauges' deflection, from the reduced coordinates through the link blocks of T(t), equals
     the one measured on the deformed centre lines of `deformed_shapes` (global coordinates, through
-    the full transformation), for ked and ked2 (Q1 + Q2), a mid-span node or the middle of an element."""
+    the full transformation T Q), for ked and ked2 (Q1 + Q2), a mid-span node or the middle of an
+    element. (ked2 without its platform kinematics: the shapes leave out its c(Q1), the gauges
+    do not; `test_ked2_with_the_full_fe_model_agrees_with_refined_exudyn_ancf` checks that.)"""
     import ked_method
     from ked_method.shapes import deformed_shapes
 
-    sc = paper_case().with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements})
+    sc = paper_case().with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements,
+                                   "ked.platform_kinematics": False})
     response = ked_method.simulate(sc, order=order)
     points = deformed_shapes(sc, points_per_link=21, order=order).points  # point 10 is at L/2
     root, mid, tip = points[..., 0, :], points[..., 10, :], points[..., -1, :]
@@ -120,21 +124,46 @@ def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_active_links(paper_runs):
             assert peak < 0.01 and l2 < 0.01, (kind, i, peak, l2)
 
 
-def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_passive_links_when_refined():
+@pytest.fixture(scope="module")
+def refined_runs():
+    """The first half of the paper case on refined meshes: exudyn-ancf with 16 elements per link,
+    exudyn-ge with 32 (about 2 s in all)."""
+    import reference_exudyn
+
+    sc = paper_case().with_values({"trajectory.duration": 0.75})
+    return {"exudyn-ancf": reference_exudyn.simulate(sc.with_values({"discretization.elements_per_link": 16}),
+                                                     links="ancf"),
+            "exudyn-ge": reference_exudyn.simulate(sc.with_values({"exudyn.ge_element_factor": 8}), links="ge"),
+            "scenario": sc}
+
+
+def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_passive_links_when_refined(refined_runs):
     """The passive links' mid-span deflection is about 5 um (their moment is the small inertia load
     of a link pinned at both ends); at the default meshes GE (8 linear elements) gives it 2.5 % low
     and its strain 3 % low, ANCF (4 cubic elements) its nodal strain 3.9 % high (Hermite
     interpolation of a quartic deflection: 2 / (3 n^2) = 4.2 % at n = 4), so the defaults differ by
-    7 % in eps. Refined (ANCF 16, GE 32 elements) the two agree to 0.1 % (w) and 0.46 % (eps)."""
-    import reference_exudyn
-
-    sc = paper_case().with_values({"trajectory.duration": 0.75})
-    ancf = reference_exudyn.simulate(sc.with_values({"discretization.elements_per_link": 16}), links="ancf")
-    ge = reference_exudyn.simulate(sc.with_values({"exudyn.ge_element_factor": 8}), links="ge")
+    7 % in eps. Refined (ANCF 16, GE 32 elements) the two agree to 0.11 % (w) and 0.46 % (eps)."""
+    ancf, ge = refined_runs["exudyn-ancf"], refined_runs["exudyn-ge"]
     for i in (1, 2, 3):
         for kind in ("w", "eps"):
             peak, l2 = peak_and_l2(ge.gauges[f"{kind}_{i}_2"], ancf.gauges[f"{kind}_{i}_2"])
             assert peak < 0.01 and l2 < 0.01, (kind, i, peak, l2)
+
+
+def test_ked2_with_the_full_fe_model_agrees_with_refined_exudyn_ancf(refined_runs):
+    """ked2 with the full FE model (`modes_per_link = -1`) against the converged reference, all 12
+    gauges: measured at most 0.17 % peak / 0.18 % L2 in w, 0.25 % / 0.28 % in eps (full paper
+    case). Its passive links' gauges need the platform kinematics of its second pass in the tip,
+    c = -1/2 eps1^2 (C_j - P) with the first pass's eps1: without c they were 21 % off (L2), with
+    the total eps in place of eps1 4 %. (The default reduced ked2, two fixed-interface modes per
+    link, is 1.9 % / 3.5 % L2 off on the passive links: the modes a mid-span curvature needs.)"""
+    import ked_method
+
+    sc = refined_runs["scenario"].with_values({"ked.modes_per_link": -1})
+    ked2 = ked_method.simulate(sc, order=2)
+    for name in NAMES:
+        peak, l2 = peak_and_l2(ked2.gauges[name], refined_runs["exudyn-ancf"].gauges[name])
+        assert peak < 0.01 and l2 < 0.01, (name, peak, l2)
 
 
 @pytest.mark.parametrize("links,elements", [("ancf", 4), ("ancf", 5), ("ge", 8), ("ge", 9)])
