@@ -7,7 +7,8 @@ Run:  .venv/bin/python benchmarks/bench_ked.py [--repeat 3]
 
 1. paper case: ked and ked2 at the scenario's default step and at h = 1e-3 s, against exudyn-ancf
    at its converged default; ratios and agreement;
-2. where ked's time goes (rigid motion, the kernel's rigid-motion inputs, kernel, output);
+2. where ked's time goes (rigid motion, the kernel's rigid-motion inputs, kernel, output, the
+   strain gauges after the loop);
 3. the full FE model (modes_per_link = -1) against the reduced model, elements per link 1..16;
 4. cost against the number of time steps.
 """
@@ -55,12 +56,15 @@ def discrepancy(ked, ref) -> str:
 def profile(sc, repeat: int) -> list[tuple[str, float]]:
     """ked's time by stage on the scenario (best of repeat per stage)."""
     from ked_method import kernel
+    from ked_method.gauges import strain_gauges
     from planar_robot.response import pose_errors
 
     t = sc.integration_times()
     terms = ked_method.Terms()
     model = robot.build_robot(sc, terms, robot.modes_of(sc))
     motion = commanded_motion(sc, t)
+    Q = robot.simulate_motion(sc, motion).Q
+    idx = np.rint(sc.output_times() / (t[1] - t[0])).astype(int)
     stages = [
         ("rigid motion (IK, rates)", lambda: commanded_motion(sc, t)),
         ("the loop's rigid-motion inputs (joint forces)", lambda: kernel.rigid_motion_inputs(model, motion)),
@@ -68,6 +72,7 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
                                                                            np.full(model.size, np.inf))),
         ("output errors", lambda: pose_errors(sc, sc.output_times(),
                                               motion.pose[::round(sc.discretization.output_step / (t[1] - t[0]))])),
+        ("strain gauges (after the loop)", lambda: strain_gauges(sc, motion, Q[idx], idx)),
         ("whole ked_method.simulate", lambda: ked_method.simulate(sc)),
     ]
     return [(name, best_time(fn, repeat)[0]) for name, fn in stages]

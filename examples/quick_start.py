@@ -11,8 +11,10 @@ scenario = fx.paper_case().with_values({"discretization.time_step": 1e-3})
 ked = fx.run(scenario, "ked")
 reference = fx.run(scenario, "exudyn-ancf")
 
-frame = ked.to_frame()  # pandas: t, dx, dy, dphi, tau1, tau2, tau3
-print(frame.describe().loc[["min", "max"]].to_string(float_format="%.4g"))
+frame = ked.to_frame()  # pandas: t, dx, dy, dphi, tau1, tau2, tau3, then the strain gauges w_*, eps_*
+print(frame.iloc[:, :7].describe().loc[["min", "max"]].to_string(float_format="%.4g"))
+print("largest mid-span deflection of each active link (mm):",
+      ", ".join(f"{1e3 * frame[f'w_{i}_1'].abs().max():.3f}" for i in (1, 2, 3)))
 
 d = fx.compare(ked, reference, scenario)  # fractions
 print("KED against exudyn-ancf, peak discrepancy: "

@@ -5,11 +5,12 @@ A link's DOFs are q_k = Phi_k y_k and y_k = T_k(t) Q (`ked_method.robot.transfor
 element shape functions (`ked_method.element`) give, as rows on q_k, the displacements (u, v) at
 the root x = 0, at mid-span x = L/2 and at the tip x = L, and the curvature th'(L/2) of the
 cross-section rotation (continuous across nodes: th is C1 in the element's (th, k) Hermite
-interpolation, so a mid-span node needs no side). These seven rows are projected on Phi_k once;
-the gauges are then one product per link group over all the output instants, after the time loop
-(nothing is added to it). The points are taken in the link frame, [x + u, v]: the deflection and
-the curvature do not depend on the frame. With `ked2` Q is Q1 + Q2, so the second-order
-correction is in the gauges as in every other output.
+interpolation, so a mid-span node needs no side). These seven rows are projected on each link's
+basis Phi_k once per built robot; after the time loop (nothing is added to it), from the stored
+states at the output instants only, they give per link and instant the "readings": the positions
+[x + u, v] of the three points in the link frame and the curvature. The deflection and the
+curvature do not depend on the frame. With `ked2` Q is Q1 + Q2, and the passive links' tips
+carry the platform kinematics c(Q1) of its second pass (`strain_gauges`).
 """
 from __future__ import annotations
 
@@ -44,16 +45,28 @@ def gauge_rows(length: float, n_elements: int, phi: float) -> np.ndarray:
     return np.vstack([np.stack([Su, Sv], axis=1).reshape(2 * len(POINTS), -1), curvature])
 
 
+def undeformed_readings(length: float) -> np.ndarray:
+    """(7,) what `gauge_rows` add to: the points [x, 0] at x = 0, L/2, L, and no curvature."""
+    return np.array([0.0, 0.0, 0.5 * length, 0.0, length, 0.0, 0.0])
+
+
+def readings_to_gauges(readings: np.ndarray, height: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w and eps (...) from readings (..., 7): the link-frame positions of root, mid-span and tip
+    (`undeformed_readings` + `gauge_rows` q), then the mid-span curvature."""
+    return deflection_and_strain(readings[..., 0:2], readings[..., 2:4], readings[..., 4:6], readings[..., 6], height)
+
+
 @dataclass(frozen=True)
 class GaugeMap:
     """For one link of a built robot: its `gauge_rows` on its coordinates y = [b; eta] (rows Phi),
     split into the boundary part (b: d_B, then for a passive link its platform joint) and the
-    interior part, and the columns of Q they read."""
+    interior part, the columns of Q they read, and its `undeformed_readings`."""
 
     boundary_rows: np.ndarray   # (n_boundary, 7)
     interior_rows: np.ndarray   # (n_eta, 7)
     boundary_columns: np.ndarray
     interior_columns: np.ndarray
+    undeformed: np.ndarray      # (7,)
 
 
 @lru_cache(maxsize=16)
@@ -65,15 +78,8 @@ def gauge_maps(model: RobotModel) -> tuple[GaugeMap, ...]:
         rows = (gauge_rows(link.length, link.n_elements, link.shear_flexibility) @ lm.reduced.Phi).T
         nb = lm.n_boundary
         maps.append(GaugeMap(np.ascontiguousarray(rows[:nb]), np.ascontiguousarray(rows[nb:]),
-                             lm.boundary_columns, lm.interior_columns))
+                             lm.boundary_columns, lm.interior_columns, undeformed_readings(link.length)))
     return tuple(maps)
-
-
-def link_gauges(length: float, height: float, readings: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """w and eps (n,) of one link from its `gauge_rows` readings (n, 7), in its link frame: the
-    points [x + u, v] at x = 0, L/2, L."""
-    root, mid, tip = ([x, 0.0] + readings[:, 2 * k:2 * k + 2] for k, x in enumerate(length * POINTS))
-    return deflection_and_strain(root, mid, tip, readings[:, 6], height)
 
 
 def to_link_frame(g: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -98,33 +104,30 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     off the interior nodes, which the second pass placed consistently with it: a kink of 20 % of
     the 5 um mid-span deflection with the full FE model (`modes_per_link = -1`); with the total
     eps in place of eps1 (they differ by 9 % here) 4 %; with c(Q1) it agrees with the converged
-    exudyn-ancf to 0.2 %.
-    One link at a time: its (n, 7) arrays stay small (the (n, 6, 7) ones of all links at once
-    cost more in fresh memory than in arithmetic)."""
+    exudyn-ancf to 0.2 %."""
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes_of(scenario) if modes is None else modes)
     links = gauge_links(scenario)
     column = {(leg, link): j for j, (leg, link, _, _) in enumerate(links)}
     idx = np.asarray(idx)
-    n = len(idx)
-    # per chain at the instants: the cosine and sine of each link's angle, the lever J (C_j - P)
+    # per chain at the instants: the cosine and sine of each link's angle, the arm C_j - P
     turns = {active: (np.cos(a), np.sin(a)) for active, a in ((True, motion.theta[idx]), (False, motion.beta[idx]))}
     arms = motion.vertex[idx] - motion.pose[idx, None, :2]
-    levers = np.stack([-arms[..., 1], arms[..., 0]], axis=-1)  # J (C_j - P)
     eps = Q[:, model.z_columns[2], None]
     quadratic = eps1 is not None and terms.platform_kinematics
-    w, strain = np.zeros((n, len(links))), np.zeros((n, len(links)))
+    readings = np.empty((len(idx), len(links), 7))
     for lm, gm in zip(model.links, gauge_maps(model)):
         c, s = (x[:, lm.chain] for x in turns[lm.active])
         boundary = Q[:, gm.boundary_columns]  # d_B, and for a passive link z = (dx, dy, eps)
-        readings = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
+        y_rows = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
         if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P) (+ c)
-            joint = boundary[:, 2:4] + eps * levers[:, lm.chain]
+            arm = arms[:, lm.chain]
+            joint = boundary[:, 2:4] + eps * np.column_stack([-arm[:, 1], arm[:, 0]])
             if quadratic:
-                joint -= 0.5 * eps1[:, None] ** 2 * arms[:, lm.chain]
-            readings += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
-        readings += Q[:, gm.interior_columns] @ gm.interior_rows
-        j = column[(lm.chain + 1, 1 if lm.active else 2)]
-        _, _, length, height = links[j]
-        w[:, j], strain[:, j] = link_gauges(length, height, readings)
+                joint -= 0.5 * eps1[:, None] ** 2 * arm
+            y_rows += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
+        y_rows += Q[:, gm.interior_columns] @ gm.interior_rows + gm.undeformed
+        readings[:, column[(lm.chain + 1, 1 if lm.active else 2)]] = y_rows
+    # all links at once: (n, links) views of one array keep the arithmetic cheap
+    w, strain = readings_to_gauges(readings, np.array([height for *_, height in links]))
     return gauge_channels(links, w, strain)

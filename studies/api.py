@@ -4,7 +4,7 @@
     scenario = fx.load_scenario("my.toml")                     # or fx.paper_case()
     scenario = scenario.with_values({"links.height": 0.004})   # a validated copy
     ked = fx.run(scenario, "ked")                              # any model by name -> Response
-    frame = ked.to_frame()                                     # pandas: t, dx, dy, dphi, tau1..3
+    frame = ked.to_frame()                                     # pandas: t, dx, dy, dphi, tau1..3, gauges
     ref = fx.run(scenario, "exudyn-ancf")
     fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
     table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv

@@ -55,7 +55,7 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
     element holds the exact static solution (th cubic, shear strain linear), so this is exact."""
     from ked_method import element as el
     from ked_method import link as lk
-    from ked_method.gauges import gauge_rows, link_gauges
+    from ked_method.gauges import gauge_rows, readings_to_gauges, undeformed_readings
     from ked_method.robot import section_of
     from ked_method.terms import Terms
 
@@ -72,11 +72,11 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
     for e in range(n):
         load[lk.element_dofs(e)] += q * Le * weights @ el.shape_v(xi, Le, link.shear_flexibility)
     dofs = Phi @ np.linalg.solve(Phi.T @ link.K @ Phi, Phi.T @ load)
-    w, eps = link_gauges(L, h, (gauge_rows(L, n, link.shear_flexibility) @ dofs)[None])
+    w, eps = readings_to_gauges(undeformed_readings(L) + gauge_rows(L, n, link.shear_flexibility) @ dofs, h)
     EI, kGA = section.bending_stiffness, section.shear_stiffness
-    assert w[0] == pytest.approx(5 * q * L**4 / (384 * EI) + q * L**2 / (8 * kGA), rel=1e-9)
-    assert eps[0] == pytest.approx(q * L**2 * h / (16 * EI), rel=1e-9)
-    assert w[0] > 0 and eps[0] > 0
+    assert w == pytest.approx(5 * q * L**4 / (384 * EI) + q * L**2 / (8 * kGA), rel=1e-9)
+    assert eps == pytest.approx(q * L**2 * h / (16 * EI), rel=1e-9)
+    assert w > 0 and eps > 0
 
 
 @pytest.mark.parametrize("order,elements", [(1, 4), (2, 4), (1, 5)])
