@@ -2,8 +2,9 @@
 
 Each (case, model) is a task. Its cache entry `cache/<key>/` is named by a hash of what determines
 the result: the scenario values the model reads, the model, and the source code of the packages it
-runs (so an edit to a model invalidates its entries). An entry holds `response.csv` and `meta.json`
-(or `failure.json` with the reason), each written atomically: an interrupted sweep leaves only
+runs (so an edit to a model invalidates its entries). An entry holds `response.csv` (the seven
+channels the studies read, without the strain gauges) and `meta.json` (or `failure.json` with the
+reason), each written atomically: an interrupted sweep leaves only
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
 
@@ -278,7 +279,9 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     seconds = time.perf_counter() - start
     table = entry / "response.csv"
     if isinstance(result, Response):
-        result.write_csv(table)
+        # the studies read the platform errors and moments only: the strain gauges (12 more columns
+        # for a flexible model, 2.5x the text and its writing time) stay out of the cache
+        replace(result, gauges={}).write_csv(table)
     else:
         write_table(table, result)
     failure.unlink(missing_ok=True)

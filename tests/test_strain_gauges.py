@@ -263,3 +263,16 @@ def test_a_response_with_gauges_reads_back_and_a_wrong_header_is_refused(tmp_pat
     short.write_text(header + "\n" + ",".join(["0"] * 7) + "\n")
     with pytest.raises(ValueError, match="columns"):
         read_response(short)
+
+
+def test_a_study_caches_and_tabulates_the_seven_channels_only(tmp_path):
+    """The studies read the platform errors and moments: a sweep's cache entry of a flexible
+    model holds the seven channels (no gauges), and its case table no gauge column."""
+    import flex3rrr as fx
+
+    table = fx.run_study({"name": "gauges", "models": ["ked"], "base": {"trajectory": {"duration": 0.1}},
+                          "sweep": {"grid": {"links.height": [0.003]}}},
+                         out=tmp_path / "results", jobs=1, cache=tmp_path / "cache")
+    entries = list((tmp_path / "cache").glob("*/response.csv"))
+    assert len(entries) == 1 and entries[0].read_text().splitlines()[0] == ",".join(COLUMNS)
+    assert not [c for c in table.columns if c.startswith(("w_", "eps_"))]
