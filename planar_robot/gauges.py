@@ -49,16 +49,13 @@ def column_names(links: list[tuple[int, int]]) -> list[str]:
     return [f"w_{i}_{k}" for i, k in links] + [f"eps_{i}_{k}" for i, k in links]
 
 
-def check_column_names(names: list[str]) -> None:
-    """Raise ValueError unless `names` are gauge columns as `column_names` orders them (possibly
-    none): w_ names, then the eps_ names of the same links in the same order, no link twice."""
+def valid_column_names(names: list[str]) -> bool:
+    """True if `names` are gauge columns as `column_names` orders them (possibly none): w_ names,
+    then the eps_ names of the same links in the same order, no link twice."""
     half = len(names) // 2
-    parsed = [_NAME.match(n) for n in names]
-    links = [(m.group(2), m.group(3)) for m in parsed[:half] if m]
-    expected = column_names([(int(i), int(k)) for i, k in links])
-    if len(names) % 2 or len(links) != half or len(set(links)) != half or names != expected:
-        raise ValueError(f"gauge columns {names} are not w_<leg>_<link> columns followed by the "
-                         f"eps_<leg>_<link> columns of the same links in the same order")
+    matches = [_NAME.match(n) for n in names[:half]]
+    links = [(int(m.group(2)), int(m.group(3))) for m in matches if m]
+    return len(names) % 2 == 0 and len(set(links)) == half and names == column_names(links)
 
 
 def deflection_and_strain(root: np.ndarray, mid: np.ndarray, tip: np.ndarray, curvature: np.ndarray,

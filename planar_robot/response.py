@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planar_robot.gauges import check_column_names
+from planar_robot.gauges import valid_column_names
 from planar_robot.scenario import Scenario
 
 if TYPE_CHECKING:
@@ -88,14 +88,9 @@ def read_response(path: str | Path) -> Response:
     with open(path, encoding="utf-8") as f:
         header = f.readline().strip().split(",")
         gauges = header[len(COLUMNS):]
-        try:
-            if header[:len(COLUMNS)] != COLUMNS:
-                raise ValueError("")
-            check_column_names(gauges)
-        except ValueError as err:
-            detail = f" ({err})" if str(err) else ""
+        if header[:len(COLUMNS)] != COLUMNS or not valid_column_names(gauges):
             raise ValueError(f"{path}: header {header}, expected {COLUMNS}, then optionally the strain-gauge "
-                             f"columns w_<leg>_<link>... and eps_<leg>_<link>...{detail}") from None
+                             "columns: every w_<leg>_<link>, then every eps_<leg>_<link> in the same order")
         table = np.loadtxt(f, delimiter=",", ndmin=2)
     if table.shape[1] != len(header):
         raise ValueError(f"{path}: {table.shape[1]} columns, expected {len(header)}")

@@ -231,7 +231,9 @@ def gauge_sensors(mbs: Any, links: str, nodes: list, bodies: list, element_lengt
     ANCF centre line's tangent, of the GE cross-section). With an even number of elements mid-span
     is the node between the two middle elements, where the curvature jumps (cubic ANCF cable: C1
     only; GE: constant per element): it is read at the end of the one and the start of the other,
-    and the solver takes their mean. With an odd number mid-span is the middle of the middle element."""
+    and the solver takes their mean. With an odd number mid-span is the middle of the middle element
+    (for GE a point of the element's straight chord: its w lacks the element's own sagitta,
+    kappa Le^2 / 8, 1.1 % of the active links' w at 9 elements)."""
     n = len(bodies)
     start = 0.0 if links == "ancf" else -0.5 * element_length  # local x: ANCF [0, Le], GE [-Le/2, Le/2]
 
