@@ -6,8 +6,8 @@ body (the model's link kind, or a rigid body where the leg says `flexible = fals
 its own length and section; the actuators (an RRR leg's motor joint at A_i, a PRR leg's slider
 drive on its rail), pin joints at the elbow or slider B_i and at the platform joint C_i, lumped
 masses at the link ends, optional gravity, and the sensors that the solver module reads (platform
-pose, actuator reactions, the actuated coordinates, and on request the coordinates of every link
-node, for the deformed shapes).
+pose, actuator reactions, the actuated coordinates, the strain gauges of the flexible links, and on
+request the coordinates of every link node, for the deformed shapes).
 
 Every model starts undeformed at rest in the rigid configuration of a given instant. Both actuators
 are `GenericJoint`s from a ground frame to the driven body, with constrained axes x, y and the
@@ -39,6 +39,7 @@ from exudyn.itemInterface import (
 from exudyn.rigidBodyUtilities import RotationMatrixZ
 
 from planar_robot.description import Leg, Links
+from planar_robot.gauges import gauge_links
 from planar_robot.kinematics import RigidMotion
 from planar_robot.scenario import Scenario, ScenarioError
 
@@ -67,6 +68,7 @@ class Model:
     root_nodes: list = field(default_factory=list)
     link_nodes: list = field(default_factory=list)
     link_kinds: list = field(default_factory=list)
+    link_bodies: list = field(default_factory=list)  # per leg and link slot: the link's bodies (elements)
     leg_kinds: list = field(default_factory=list)
     rails: list = field(default_factory=list)
     sensors: dict = field(default_factory=dict)
@@ -274,6 +276,35 @@ class _Builder:
         return self.mbs.AddObject(RevoluteJoint2D(markerNumbers=[marker0, marker1]))
 
 
+def gauge_sensors(mbs: Any, links: str, nodes: list, bodies: list, element_length: float, store: dict) -> dict:
+    """The sensors of one flexible link's strain gauge (`planar_robot.gauges`): the positions of its
+    root, mid-span and tip, and its curvature at mid-span (`CurvatureLocal`: d(theta)/dx of the
+    ANCF centre line's tangent, of the GE cross-section). With an even number of elements mid-span
+    is the node between the two middle elements, where the curvature jumps (cubic ANCF cable: C1
+    only; GE: constant per element): it is read at the end of the one and the start of the other,
+    and the solver takes their mean. With an odd number mid-span is the middle of the middle element
+    (for GE a point of the element's straight chord: its w lacks the element's own sagitta,
+    kappa Le^2 / 8, 1.1 % of the active links' w at 9 elements)."""
+    n = len(bodies)
+    start = 0.0 if links == "ancf" else -0.5 * element_length  # local x: ANCF [0, Le], GE [-Le/2, Le/2]
+
+    def on_body(body: int, x: float, ovt: Any) -> int:
+        return mbs.AddSensor(SensorBody(bodyNumber=body, localPosition=[x, 0.0, 0.0], outputVariableType=ovt, **store))
+
+    def node_position(node: int) -> int:
+        return mbs.AddSensor(SensorNode(nodeNumber=node, outputVariableType=OVT.Position, **store))
+
+    if n % 2 == 0:
+        mid = node_position(nodes[n // 2])
+        curvature = [on_body(bodies[n // 2 - 1], start + element_length, OVT.CurvatureLocal),
+                     on_body(bodies[n // 2], start, OVT.CurvatureLocal)]
+    else:
+        centre = start + 0.5 * element_length
+        mid = on_body(bodies[n // 2], centre, OVT.Position)
+        curvature = [on_body(bodies[n // 2], centre, OVT.CurvatureLocal)]
+    return {"root": node_position(nodes[0]), "mid": mid, "tip": node_position(nodes[-1]), "curvature": curvature}
+
+
 def default_elements(scenario: Scenario, links: str) -> int:
     """Elements per link: `[discretization] elements_per_link` for ANCF cables (cubic, converged at
     4); the linear geometrically exact elements need `[exudyn] ge_element_factor` times more for
@@ -297,6 +328,7 @@ def _add_rrr_leg(b: _Builder, model: Model, leg: Leg, i: int, configuration: Rig
     model.root_nodes.append(active["root"])
     model.link_nodes.append([active["nodes"], passive["nodes"]])
     model.link_kinds.append([active["kind"], passive["kind"]])
+    model.link_bodies.append([active["bodies"], passive["bodies"]])
     model.rails.append(None)
     b.pin(active["tip_pos"], passive["root_pos"])
     b.pin(passive["tip_pos"], platform_marker)
@@ -315,6 +347,7 @@ def _add_prr_leg(b: _Builder, model: Model, leg: Leg, i: int, configuration: Rig
     model.root_nodes.append(slider["node"])
     model.link_nodes.append([[slider["node"]], link["nodes"]])
     model.link_kinds.append(["rigid", link["kind"]])  # the slider: a rigid "link" of length 0
+    model.link_bodies.append([[], link["bodies"]])
     model.rails.append((np.asarray(leg.base, dtype=float), leg.rail_direction))
     b.pin(slider["pos"], link["root_pos"])
     b.pin(link["tip_pos"], platform_marker)
@@ -324,9 +357,10 @@ def _add_prr_leg(b: _Builder, model: Model, leg: Leg, i: int, configuration: Rig
 LEG_BUILDERS = {"RRR": _add_rrr_leg, "PRR": _add_prr_leg}
 
 
-def _add_sensors(b: _Builder, model: Model, root_elements: list) -> None:
+def _add_sensors(b: _Builder, model: Model, root_elements: list, scenario: Scenario) -> None:
     """Platform pose, actuator reactions (RRR: the motor's torque; PRR: the drive's force, in the
-    joint frame whose x is the rail), the actuated coordinate's node, and the ANCF root moments."""
+    joint frame whose x is the rail), the actuated coordinate's node, the ANCF root moments, and
+    the strain gauges of the flexible links (`planar_robot.gauges.gauge_links` order)."""
     mbs = b.mbs
     store = dict(storeInternal=True, writeToFile=False)
     p_node = model.platform_node
@@ -353,6 +387,14 @@ def _add_sensors(b: _Builder, model: Model, root_elements: list) -> None:
                                                             outputVariableType=OVT.TorqueLocal, **store))
             for e in root_elements
         ]
+    if model.links != "rigid":
+        model.sensors["gauges"] = []
+        for i, k, length, _ in gauge_links(scenario):
+            # a leg's links fill its last slots (a PRR leg's one link: the distal slot)
+            s = 2 - len(scenario.robot.legs[i - 1].link_lengths) + k - 1
+            bodies = model.link_bodies[i - 1][s]
+            model.sensors["gauges"].append(gauge_sensors(mbs, model.link_kinds[i - 1][s], model.link_nodes[i - 1][s],
+                                                         bodies, length / len(bodies), store))
 
 
 def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "ancf",
@@ -380,7 +422,7 @@ def build_model(scenario: Scenario, configuration: RigidMotion, links: str = "an
         built = LEG_BUILDERS[leg.kind](b, model, leg, i, configuration, p_markers[i], (off, off_t))
         root_elements.append(built["root_element"])
     if sensors:
-        _add_sensors(b, model, root_elements)
+        _add_sensors(b, model, root_elements, scenario)
     if node_sensors:
         store = dict(storeInternal=True, writeToFile=False)
         model.sensors["nodes"] = [[[b.mbs.AddSensor(SensorNode(nodeNumber=nd, outputVariableType=OVT.Coordinates, **store))

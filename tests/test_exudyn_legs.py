@@ -243,3 +243,21 @@ def test_shapes_of_a_flexible_model_draw_its_rigid_links_straight():
     assert np.max(np.abs(midspan_deflection(points))) < 1e-12          # the rigid passive links
     active_only = np.stack([passive, active], axis=2)  # the active links in the distal slot
     assert np.max(np.abs(midspan_deflection(active_only))) > 1e-5                # the flexible ones bend
+
+
+def test_3prr_strain_gauges_are_its_three_links_and_ancf_and_geometrically_exact_agree(prr):
+    """The response carries one gauge per flexible link (a PRR leg: its link 1); the mid-span
+    deflections of the two element formulations agree within 1 % (peak and L2) at the example's
+    converged settings. (The ANCF strain at a mid-span node is 2/(3 n^2) high, 4 % at 4 elements:
+    reported in the README, not gated here.)"""
+    from reference_exudyn.solver import simulate
+
+    short = prr.with_values({"trajectory.duration": 0.6})
+    runs = {links: simulate(short, links=links) for links in ("ancf", "ge")}
+    assert list(runs["ancf"].gauges) == ["w_1_1", "w_2_1", "w_3_1", "eps_1_1", "eps_2_1", "eps_3_1"]
+    for name in ("w_1_1", "w_2_1", "w_3_1"):
+        a, b = runs["ancf"].gauges[name], runs["ge"].gauges[name]
+        peak = abs(np.abs(a).max() - np.abs(b).max()) / np.abs(a).max()
+        l2 = np.linalg.norm(a - b) / np.linalg.norm(a)
+        assert peak < 0.01 and l2 < 0.01, (name, peak, l2)
+        assert np.abs(a).max() > 1e-5  # the strip bends by tens of micrometres, not round-off

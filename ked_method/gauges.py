@@ -1,0 +1,133 @@
+"""Strain-gauge channels of the KED robot (`planar_robot.gauges`: mid-span deflection relative to
+the chord and surface bending strain of every link) from its coordinates.
+
+A link's DOFs are q_k = Phi_k y_k and y_k = T_k(t) Q (`ked_method.robot.transformation`); the
+element shape functions (`ked_method.element`) give, as rows on q_k, the displacements (u, v) at
+the root x = 0, at mid-span x = L/2 and at the tip x = L, and the curvature th'(L/2) of the
+cross-section rotation (continuous across nodes: th is C1 in the element's (th, k) Hermite
+interpolation, so a mid-span node needs no side). These seven rows are projected on each link's
+basis Phi_k once per built robot; after the time loop (nothing is added to it), from the stored
+states at the output instants only, they give per link and instant the "readings": the positions
+[x + u, v] of the three points in the link frame and the curvature. The deflection and the
+curvature do not depend on the frame. With `ked2` Q is Q1 + Q2, and the passive links' tips
+carry the platform kinematics c(Q1) of its second pass (`strain_gauges`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.gauges import deflection_and_strain, gauge_channels, gauge_links
+
+from . import element as el
+from . import link as lk
+from .robot import RobotModel, build_robot, modes_of
+from .shapes import sampling_matrices
+from .terms import Terms, terms_from_section
+
+if TYPE_CHECKING:
+    from planar_robot.kinematics import RigidMotion
+    from planar_robot.scenario import Scenario
+
+POINTS = np.array([0.0, 0.5, 1.0])  # root, mid-span, tip, as fractions of the length
+
+
+def gauge_rows(length: float, n_elements: int, phi: float) -> np.ndarray:
+    """(7, n_dof) rows on a link's DOFs: (u, v) at x = 0, L/2, L (in that order), then th'(L/2)."""
+    Su, Sv = sampling_matrices(length, n_elements, phi, len(POINTS))
+    Le = length / n_elements
+    e = min(int(np.floor(0.5 * length / Le)), n_elements - 1)  # the element holding mid-span
+    curvature = np.zeros(el.DOFS_PER_NODE * (n_elements + 1))
+    curvature[lk.element_dofs(e)] = el.shape_th_dx(np.array([0.5 * length / Le - e]), Le)[0]
+    return np.vstack([np.stack([Su, Sv], axis=1).reshape(2 * len(POINTS), -1), curvature])
+
+
+def undeformed_readings(length: float) -> np.ndarray:
+    """(7,) what `gauge_rows` add to: the points [x, 0] at x = 0, L/2, L, and no curvature."""
+    return np.array([0.0, 0.0, 0.5 * length, 0.0, length, 0.0, 0.0])
+
+
+def readings_to_gauges(readings: np.ndarray, height: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w and eps (...) from readings (..., 7): the link-frame positions of root, mid-span and tip
+    (`undeformed_readings` + `gauge_rows` q), then the mid-span curvature."""
+    return deflection_and_strain(readings[..., 0:2], readings[..., 2:4], readings[..., 4:6], readings[..., 6], height)
+
+
+@dataclass(frozen=True)
+class GaugeMap:
+    """For one link of a built robot: its `gauge_rows` on its coordinates y = [b; eta] (rows Phi),
+    split into the boundary part (b: d_B, then for a passive link its platform joint) and the
+    interior part, the columns of Q they read, and its `undeformed_readings`."""
+
+    boundary_rows: np.ndarray   # (n_boundary, 7)
+    interior_rows: np.ndarray   # (n_eta, 7)
+    boundary_columns: np.ndarray
+    interior_columns: np.ndarray
+    undeformed: np.ndarray      # (7,)
+
+
+@lru_cache(maxsize=16)
+def gauge_maps(model: RobotModel) -> tuple[GaugeMap, ...]:
+    """`GaugeMap` of every link of the model (cached: a built model is immutable)."""
+    maps = []
+    for lm in model.links:
+        link = lm.reduced.link
+        rows = (gauge_rows(link.length, link.n_elements, link.shear_flexibility) @ lm.reduced.Phi).T
+        nb = lm.n_boundary
+        maps.append(GaugeMap(np.ascontiguousarray(rows[:nb]), np.ascontiguousarray(rows[nb:]),
+                             lm.boundary_columns, lm.interior_columns, undeformed_readings(link.length)))
+    return tuple(maps)
+
+
+def to_link_frame(g: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """R(a)^T g for global vectors g (n, 2) and the angle's cosine and sine (n,)."""
+    return np.column_stack([c * g[:, 0] + s * g[:, 1], c * g[:, 1] - s * g[:, 0]])
+
+
+def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: np.ndarray,
+                  modes: int | None = None, terms: Terms | None = None, eps1: np.ndarray | None = None
+                  ) -> dict[str, np.ndarray]:
+    """The gauge channels (name -> (n,), `planar_robot.gauges` order) for the coordinates Q
+    (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: the
+    scenario's); eps1: for `ked2` (Q = Q1 + Q2) the first pass's platform rotation at the
+    instants (`KedSolution.eps1`).
+
+    Each link's y = T(t) Q is formed from the blocks of T (`robot.transformation`): the boundary
+    translations b are the global d_B and platform joint [dx, dy] + eps J (C_j - P) turned into
+    the link frame, the interior coordinates eta are columns of Q; this spares the (n, r, c)
+    matrices T and their rates. For ked2 with its platform_kinematics term, y = T Q + c(Q1) as in
+    its second pass (`second_order`): the platform joint moves by c = -1/2 eps1^2 (C_j - P)
+    besides. Without c a passive link's tip stands up to eps^2 |C_j - P| / 2 = 3 um (paper case)
+    off the interior nodes, which the second pass placed consistently with it: a kink of 20 % of
+    the 5 um mid-span deflection with the full FE model (`modes_per_link = -1`); with the total
+    eps in place of eps1 (they differ by 9 % here) 4 %; with c(Q1) it agrees with the converged
+    exudyn-ancf to 0.2 %."""
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    model = build_robot(scenario, terms, modes_of(scenario) if modes is None else modes)
+    links = gauge_links(scenario)
+    column = {(leg, link): j for j, (leg, link, _, _) in enumerate(links)}
+    idx = np.asarray(idx)
+    # per chain at the instants: the cosine and sine of each link's angle, the arm C_j - P
+    turns = {active: (np.cos(a), np.sin(a)) for active, a in ((True, motion.theta[idx]), (False, motion.beta[idx]))}
+    arms = motion.vertex[idx] - motion.pose[idx, None, :2]
+    eps = Q[:, model.z_columns[2], None]
+    quadratic = eps1 is not None and terms.platform_kinematics
+    readings = np.empty((len(idx), len(links), 7))
+    for lm, gm in zip(model.links, gauge_maps(model)):
+        c, s = (x[:, lm.chain] for x in turns[lm.active])
+        boundary = Q[:, gm.boundary_columns]  # d_B, and for a passive link z = (dx, dy, eps)
+        y_rows = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
+        if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P) (+ c)
+            arm = arms[:, lm.chain]
+            joint = boundary[:, 2:4] + eps * np.column_stack([-arm[:, 1], arm[:, 0]])
+            if quadratic:
+                joint -= 0.5 * eps1[:, None] ** 2 * arm
+            y_rows += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
+        y_rows += Q[:, gm.interior_columns] @ gm.interior_rows + gm.undeformed
+        readings[:, column[(lm.chain + 1, 1 if lm.active else 2)]] = y_rows
+    # all links at once: (n, links) views of one array keep the arithmetic cheap
+    w, strain = readings_to_gauges(readings, np.array([height for *_, height in links]))
+    return gauge_channels(links, w, strain)
