@@ -32,7 +32,9 @@ from planar_robot.trajectory import nominal_pose
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees
 
 # Refuse poses closer than this to a singularity (checked on the integration grid, see check_times):
-SERIAL_TOLERANCE = 0.05  # |sin(beta_i - theta_i)|: active and passive link (nearly) aligned
+# |sin(beta_i - theta_i)| of an RRR leg (active and passive link aligned), |cos(beta_i - rail angle)|
+# of a PRR leg (its link perpendicular to its rail): `serial_measure`
+SERIAL_TOLERANCE = 0.05
 PARALLEL_TOLERANCE = 0.02  # inverse condition number of the platform Jacobian (phi column per circumradius)
 
 
@@ -166,7 +168,24 @@ def _ik_joints(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray
 REACH_ROUNDOFF = 1e-12  # |cos| above 1 by less than this is round-off of a fully stretched chain
 
 
-def _refuse_unreachable(vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | None) -> None:
+def out_of_reach(robot: Robot, i: int, vertex: np.ndarray) -> str:
+    """Why platform joint i (0-based) at `vertex` (2,) is out of its leg's reach, naming the leg and
+    the keys that set the reach: "out of reach of chain 1: 0.4512 m from its base A1, more than
+    l1 + l2 = 0.4 m" (RRR), "out of reach of leg 3 (PRR): 0.2512 m from its rail, more than its
+    link's 0.2 m" (PRR)."""
+    leg, d = robot.legs[i], vertex - robot.base_joints[i]
+    where = f"platform joint {i + 1} at ({vertex[0]:.4f}, {vertex[1]:.4f}) m is out of reach of "
+    if leg.prismatic:
+        across = abs(float(cross(robot.rail_directions[i], d)))
+        return (where + f"leg {i + 1} (PRR): {across:.4f} m from its rail, more than its link's "
+                f"{leg.distal_length:g} m (robot.legs leg {i + 1}: rail_point, rail_angle_deg, link_lengths)")
+    l1, l2 = leg.link_lengths
+    dist = float(np.hypot(*d))
+    bound = f"more than l1 + l2 = {l1 + l2:g} m" if dist > l1 + l2 else f"less than |l1 - l2| = {abs(l1 - l2):g} m"
+    return where + f"chain {i + 1}: {dist:.4f} m from its base A{i + 1}, {bound}"
+
+
+def _refuse_unreachable(robot: Robot, vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | None) -> None:
     """ScenarioError naming the first instant and leg whose platform joint is out of reach."""
     out = np.abs(cos_g) > 1.0 + REACH_ROUNDOFF
     if not out.any():
@@ -174,9 +193,7 @@ def _refuse_unreachable(vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | N
     k = int(np.argmax(out.any(axis=1)))
     i = int(np.argmax(out[k]))
     when = f"t = {float(t[k]):.6g} s" if t is not None and np.ndim(t) == 1 and len(t) > k else f"sample {k}"
-    raise ScenarioError(
-        f"pose out of reach at {when}: platform joint {i + 1} at ({vertex[k, i, 0]:.4f}, "
-        f"{vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
+    raise ScenarioError(f"pose out of reach at {when}: {out_of_reach(robot, i, vertex[k, i])}")
 
 
 def _proximal_angles(robot: Robot, joint: np.ndarray) -> np.ndarray:
@@ -192,7 +209,7 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
     vertex, arm = platform_vertices(robot, pose)
     vertex_d, vertex_dd = vertex_rates(pose_d, pose_dd, arm)
     joint, cos_g = _ik_joints(robot, vertex)
-    _refuse_unreachable(vertex, cos_g, np.atleast_1d(np.asarray(t, dtype=float)))
+    _refuse_unreachable(robot, vertex, cos_g, np.atleast_1d(np.asarray(t, dtype=float)))
     if len(joint) > 1:
         joint = per_leg(robot, np.unwrap(joint, axis=0), lambda: joint)  # angles only
     theta = _proximal_angles(robot, joint)
@@ -412,15 +429,13 @@ def _check_trajectory(scenario: Scenario) -> None:
     when = f"t = {t[k]:.6g} s"
     if unreachable[k].any():
         i = int(np.argmax(unreachable[k]))
-        raise ScenarioError(
-            f"trajectory unreachable at {when}: platform joint {i + 1} at "
-            f"({vertex[k, i, 0]:.4f}, {vertex[k, i, 1]:.4f}) m is out of reach of chain {i + 1}")
+        raise ScenarioError(f"trajectory unreachable at {when}: {out_of_reach(robot, i, vertex[k, i])}")
     if (serial[k] < SERIAL_TOLERANCE).any():
         i = int(np.argmin(serial[k]))
         value, limit = compared(serial[k, i], SERIAL_TOLERANCE)
-        raise ScenarioError(
-            f"trajectory too close to a serial singularity at {when}: links of chain {i + 1} "
-            f"nearly aligned (|sin(beta - theta)| = {value} < {limit})")
+        what = (f"link of leg {i + 1} (PRR) nearly perpendicular to its rail (|cos(beta - rail angle)| = "
+                if robot.legs[i].prismatic else f"links of chain {i + 1} nearly aligned (|sin(beta - theta)| = ")
+        raise ScenarioError(f"trajectory too close to a serial singularity at {when}: {what}{value} < {limit})")
     value, limit = compared(inv_cond[k], PARALLEL_TOLERANCE)
     raise ScenarioError(
         f"trajectory too close to a parallel singularity at {when}: inverse condition number of "

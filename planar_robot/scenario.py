@@ -11,6 +11,7 @@ that every bad input is refused before a simulation starts.
 """
 from __future__ import annotations
 
+import json
 import math
 import numbers
 import tomllib
@@ -193,40 +194,68 @@ LEGACY_ROBOT_KEYS = ("base_joints", "active_length", "passive_length", "platform
 DEFAULT_LINK_LENGTH = 0.2
 
 
+def _article(kind: str) -> str:
+    return "an" if kind == "RRR" else "a"
+
+
+def _shown(value: Any) -> str:
+    """A given value as it reads in TOML where it can (true, not True), else its repr."""
+    try:
+        return json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError):
+        return repr(value)
+
+
+# What a kind-only key means on the kind it does not belong to (the key its author may have meant).
+_KIND_ONLY_HINT = {
+    "base_point": "a PRR leg's rail is rail_point and rail_angle_deg",
+    "rail_point": "an RRR leg's motor hinge is base_point",
+    "rail_angle_deg": "an RRR leg has no rail",
+    "slider_mass": "an RRR leg has no slider; the masses at its elbow are the links' robot.lumped_mass",
+}
+
+
 def _leg(k: int, given: Any, links: dict[str, Any]) -> Leg:
-    """Leg k (1-based) from its [[robot.legs]] table; errors name the leg and the key."""
+    """Leg k (1-based) from its [[robot.legs]] table; every error names the leg (and its kind once
+    known) and the key: "'robot.legs' leg 2 (PRR): 'rail_angle_deg' ..."."""
+    where = f"'robot.legs' leg {k}"
     if not isinstance(given, dict):
-        raise ScenarioError(f"'robot.legs' leg {k}: expected a table of keys ([[robot.legs]]), got {given!r}")
+        raise ScenarioError(f"{where}: expected a table of keys ([[robot.legs]]), got {given!r}")
     unknown = [name for name in given if name not in LEG_KEYS]
     if unknown:
-        raise ScenarioError(f"'robot.legs' leg {k}: unknown key '{unknown[0]}'; known: {', '.join(LEG_KEYS)}")
+        raise ScenarioError(f"{where}: unknown key '{unknown[0]}'; known: {', '.join(LEG_KEYS)}")
     if "kind" not in given:
-        raise ScenarioError(f"'robot.legs' leg {k}: 'kind' is required (one of {list(LEG_KINDS)})")
-    v: dict[str, Any] = {}
-    for name, key in LEG_KEYS.items():
-        if name in given:
-            v[name] = _convert(f"robot.legs leg {k}: {name}", key, given[name])
-            if key.check is not None and (msg := key.check(v[name])) is not None:
-                raise ScenarioError(f"'robot.legs' leg {k}: '{name}' = {given[name]!r}: {msg}")
-        else:
-            v[name] = key.default
-    kind = v["kind"]
+        raise ScenarioError(f"{where}: 'kind' is required (one of {list(LEG_KINDS)})")
+
+    def value(name: str) -> Any:
+        key = LEG_KEYS[name]
+        if name not in given:
+            return key.default
+        v = _convert(name, key, given[name], label=f"{where}: '{name}'")
+        if key.check is not None and (msg := key.check(v)) is not None:
+            raise ScenarioError(f"{where}: '{name}' = {given[name]!r}: {msg}")
+        return v
+
+    kind = value("kind")
+    where = f"'robot.legs' leg {k} ({kind})"  # from here on the kind is known: every message names it
     for name, owner in LEG_KIND_ONLY.items():
         if name in given and owner != kind:
-            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' belongs to a {owner} leg")
+            raise ScenarioError(f"{where}: '{name}' belongs to {_article(owner)} {owner} leg "
+                                f"({_KIND_ONLY_HINT[name]})")
     for name in LEG_REQUIRED[kind]:
         if name not in given:
-            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' is required")
+            raise ScenarioError(f"{where}: '{name}' is required")
+    v = {name: value(name) for name in LEG_KEYS}
     n = LINKS_PER_LEG[kind]
     lengths = v["link_lengths"] or [DEFAULT_LINK_LENGTH] * n
     flexible = v["flexible"] if v["flexible"] is not None else [True] * n
     widths = v["widths"] or [links["width"]] * n
     heights = v["heights"] or [links["height"]] * n
-    for name, value in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights)):
-        if len(value) != n:
+    for name, entries in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights)):
+        if len(entries) != n:  # a default has the right length: only a given list can be wrong
             what = "[active, passive]" if kind == "RRR" else "[link]"
-            raise ScenarioError(f"'robot.legs' leg {k} ({kind}): '{name}' = {given[name]!r} must have {n} "
-                                f"entr{'ies' if n > 1 else 'y'}, one per link {what}")
+            raise ScenarioError(f"{where}: '{name}' = {_shown(given[name])}: must have {n} entr{'ies' if n > 1 else 'y'}, "
+                                f"one per link of {_article(kind)} {kind} leg {what}")
     sections = tuple(Links(**{**links, "width": w, "height": h}) for w, h in zip(widths, heights))
     base = v["base_point"] if kind == "RRR" else v["rail_point"]
     return Leg(kind=kind, base=tuple(base), link_lengths=tuple(lengths), flexible=tuple(flexible),
@@ -250,14 +279,16 @@ def _robot(given: dict[str, Any], r: dict[str, Any], links: dict[str, Any]) -> R
         raise ScenarioError(f"'robot.{both[0]}' and 'robot.legs' are both given: with [[robot.legs]] each leg "
                             f"gives its own base, lengths, branch and platform vertex")
     if len(r["legs"]) != 3:
-        raise ScenarioError(f"'robot.legs': {len(r['legs'])} legs given; the platform is carried by three")
+        raise ScenarioError(f"'robot.legs': {len(r['legs'])} legs given; the platform is carried by three "
+                            "(three [[robot.legs]] tables, one per platform joint)")
     return Robot(legs=tuple(_leg(k + 1, leg, links) for k, leg in enumerate(r["legs"])), **common)
 
 
 # --- parsing -----------------------------------------------------------------------------------
 
-def _convert(where: str, key: Key, value: Any) -> Any:
-    """Type-check one value (TOML ints are accepted where floats are expected)."""
+def _convert(where: str, key: Key, value: Any, label: str | None = None) -> Any:
+    """Type-check one value (TOML ints are accepted where floats are expected). Errors begin with
+    `label` (default: the dotted key `where` in quotes)."""
 
     def is_num(x: Any) -> bool:  # numpy scalars too (np.float64, np.int64: what a script computes)
         return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
@@ -272,10 +303,12 @@ def _convert(where: str, key: Key, value: Any) -> Any:
         except OverflowError:
             return False
 
+    label = label or f"'{where}'"
+
     def bad(expected: str) -> ScenarioError:
         given = repr(value)
         given = given if len(given) <= 80 else f"{given[:40]}...{given[-20:]} ({len(given)} characters)"
-        return ScenarioError(f"'{where}': expected {expected}, got {given}")
+        return ScenarioError(f"{label}: expected {expected}, got {given}")
 
     if key.kind == "float":
         if not is_num(value) or not finite(value):
