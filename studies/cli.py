@@ -3,6 +3,7 @@
     flex3rrr run SCENARIO.toml --model MODEL --out DIR [--joint-motion FILE.csv]  -> DIR/response.csv
     flex3rrr animate SCENARIO.toml --model MODEL [--model MODEL2] --out robot.gif  -> the deformed robot
     flex3rrr modes SCENARIO.toml --model ked|exudyn-ancf --out DIR  -> frequencies and mode shapes
+    flex3rrr picture SCENARIO.toml --out robot.png [--time T]  -> the rigid robot at one instant
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
 non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
@@ -148,6 +149,25 @@ def _animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _picture(args: argparse.Namespace) -> int:
+    from studies.pictures import robot_figure
+
+    scenario = load_scenario(args.scenario)
+    _locked_time(scenario, args.time)
+    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    if joint_motion is not None:
+        joint_motion.evaluate(scenario.output_times())  # the rails are drawn over the whole run
+    out = Path(args.out).expanduser().resolve()
+    if out.is_dir():
+        raise OptionError(f"--out {args.out}: is a folder; name the picture file (.png)")
+    if out.suffix.lower() != ".png":
+        raise OptionError(f"--out {args.out}: the picture is written as .png")
+    out_folder(str(out.parent), "--out")  # a folder that exists or can be made, writable
+    robot_figure(scenario, out, args.time, joint_motion)
+    print(f"wrote {out}")
+    return 0
+
+
 def _modes(args: argparse.Namespace) -> int:
     from planar_robot.response import write_table
     from studies.models import mode_shapes
@@ -230,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("scenario", help="scenario TOML file (an empty file is the paper case)")
     run.add_argument("--model", required=True, choices=list(MODELS))
     run.add_argument("--out", required=True, help="output folder")
-    run.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
+    run.add_argument("--joint-motion", help="CSV with columns t and theta_i (rad) / s_i (m) per leg "
+                                            "(t, theta1, theta2, theta3 for three RRR legs)")
     run.set_defaults(func=_run)
     fr = sub.add_parser("frequencies", help="natural frequencies with the motors locked at a pose")
     fr.add_argument("scenario", help="scenario TOML file")
@@ -247,8 +268,16 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--fps", type=float, default=25.0, help="frames per second of the file (default 25)")
     an.add_argument("--frame-step", type=float, default=0.02,
                     help="simulated time between frames, a multiple of the output step (default 0.02 s)")
-    an.add_argument("--joint-motion", help="CSV with columns t, theta1, theta2, theta3 (rad)")
+    an.add_argument("--joint-motion", help="CSV with columns t and theta_i (rad) / s_i (m) per leg "
+                                           "(t, theta1, theta2, theta3 for three RRR legs)")
     an.set_defaults(func=_animate)
+    pic = sub.add_parser("picture", help="the rigid robot at one instant (bases or rails, links, platform, "
+                                         "trajectory, dimensions) -> PNG")
+    pic.add_argument("scenario", help="scenario TOML file")
+    pic.add_argument("--out", required=True, help="output file (.png)")
+    pic.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
+    pic.add_argument("--joint-motion", help="CSV with columns t and theta_i / s_i per leg")
+    pic.set_defaults(func=_picture)
     mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, motors locked")
     mo.add_argument("scenario", help="scenario TOML file")
     mo.add_argument("--model", default="exudyn-ancf", choices=list(MODE_SHAPES))

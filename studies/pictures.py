@@ -1,6 +1,11 @@
 """Pictures of the robot: the robot figure, the animation of the deformed robot, mode-shape
 figures and the link-deflection plot.
 
+The legs are drawn by their kind: an RRR leg from its ground symbol at the base A, a PRR leg on
+its rail (a hatched ground line over the slider's stroke along the run) with its slider B as a
+rectangle that rides the commanded motion. The paper's 3-RRR draws exactly as before the legs
+(its figures are committed results, checked byte for byte).
+
 All take the models' shapes in the shared form of `planar_robot.shapes` (centre lines in global
 coordinates), so one drawing serves every model. Deformations are magnified linearly: a point
 drawn at nominal + scale (actual - nominal), the platform too (through its magnified vertices),
@@ -16,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from planar_robot.kinematics import RigidMotion, commanded_motion, platform_vertices
+from planar_robot.description import Robot
+from planar_robot.kinematics import J, RigidMotion, commanded_motion, platform_vertices
 from planar_robot.response import usual_permissions
 from planar_robot.scenario import Scenario
 from planar_robot.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
@@ -98,13 +104,19 @@ def magnified(nominal: np.ndarray, actual: np.ndarray, scale: float) -> np.ndarr
     return nominal + scale * (actual - nominal)
 
 
-def draw_links(ax, points: np.ndarray, colour: str, lw: float = 2.0, label: str | None = None, **kw) -> list:
-    """The six centre lines (3, 2, p, 2) as lines; returns the line artists."""
+def draw_links(ax, points: np.ndarray, colour: str, lw: float = 2.0, label: str | None = None,
+               robot: Robot | None = None, **kw) -> list:
+    """The six centre lines (3, 2, p, 2) as lines; returns the line artists (six, in that order).
+    With `robot`, the proximal slot of a PRR leg (no link: its points all sit at the slider) is
+    hidden, so that no dot of the line's round cap covers the slider."""
     lines = []
     for i in range(3):
         for k in (ACTIVE, PASSIVE):
+            hidden = robot is not None and robot.legs[i].prismatic and k == ACTIVE
+            first = not hidden and all(not line.get_visible() for line in lines)  # carries the label
             (line,) = ax.plot(points[i, k, :, 0], points[i, k, :, 1], color=colour, lw=lw,
-                              label=label if (i, k) == (0, ACTIVE) else None, solid_capstyle="round", **kw)
+                              label=label if first else None, solid_capstyle="round", **kw,
+                              **({"visible": False} if hidden else {}))
             lines.append(line)
     return lines
 
@@ -125,6 +137,67 @@ def draw_bases(ax, bases: np.ndarray, size: float) -> None:
         ax.plot([x - 1.6 * size, x + 1.6 * size], [y - 1.4 * size] * 2, color="0.2", lw=1.5)
 
 
+# A PRR leg's rail is drawn over the slider's stroke and this much beyond it at each end: a
+# quarter of the stroke and 20 mm (room for the slider's rectangle at the ends of its travel).
+RAIL_MARGIN = (0.25, 0.02)
+
+
+def rail_segments(robot: Robot, joint: np.ndarray, vertex: np.ndarray) -> dict[int, tuple[np.ndarray, int]]:
+    """Per PRR leg i: the rail's drawn ends (2, 2), covering the slider positions `joint[:, i]`
+    (n, 3) with RAIL_MARGIN, and the side of the rail (+1, -1: along J d) the platform joint
+    `vertex[i]` (3, 2) lies on."""
+    out = {}
+    for i, leg in enumerate(robot.legs):
+        if leg.prismatic:
+            lo, hi = float(np.min(joint[:, i])), float(np.max(joint[:, i]))
+            margin = RAIL_MARGIN[0] * (hi - lo) + RAIL_MARGIN[1]
+            d, base = robot.rail_directions[i], robot.base_joints[i]
+            to_joint = vertex[i] - base
+            side = 1 if d[0] * to_joint[1] - d[1] * to_joint[0] >= 0 else -1
+            out[i] = (base + np.outer([lo - margin, hi + margin], d), side)
+    return out
+
+
+def draw_rails(ax, rails: dict[int, tuple[np.ndarray, int]], size: float) -> None:
+    """Each rail (`rail_segments`) as a ground line, hatched on the side away from the platform."""
+    for ends, side in rails.values():
+        ax.plot(ends[:, 0], ends[:, 1], color="0.2", lw=1.5, solid_capstyle="butt", zorder=1)
+        along = ends[1] - ends[0]
+        length = float(np.hypot(*along))
+        d = along / length
+        away = -side * (J @ d)
+        for p in np.linspace(ends[0], ends[1], max(int(length / size), 2) + 1)[1:]:
+            tick = np.array([p, p + 0.8 * size * (away - d)])
+            ax.plot(tick[:, 0], tick[:, 1], color="0.35", lw=0.8, zorder=1)
+
+
+def slider_corners(robot: Robot, elbow: np.ndarray, size: float) -> np.ndarray:
+    """Corners (..., k, 4, 2) of a rectangle along the rail centred on each PRR leg's slider B
+    (`elbow` (..., 3, 2)), k the number of PRR legs: 2.5 size long, 1.3 size across."""
+    legs = np.flatnonzero(robot.prismatic)
+    d = robot.rail_directions[legs]                            # (k, 2)
+    across = d @ J.T                                          # J d
+    corner = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]) * [1.25 * size, 0.65 * size]
+    offsets = corner[None, :, 0, None] * d[:, None, :] + corner[None, :, 1, None] * across[:, None, :]
+    return elbow[..., legs, None, :] + offsets
+
+
+def draw_sliders(ax, corners: np.ndarray, colour: str, **kw) -> list:
+    """The sliders (k, 4, 2) as rectangles over the rails and the links' ends; returns the patches."""
+    from matplotlib.patches import Polygon
+
+    patches = [Polygon(c, closed=True, facecolor=colour, edgecolor="0.15", lw=1.0, zorder=4, **kw) for c in corners]
+    for patch in patches:
+        ax.add_patch(patch)
+    return patches
+
+
+def robot_name(robot: Robot) -> str:
+    """"3-RRR", "3-PRR", or the legs' kinds in order ("RRR-RRR-PRR")."""
+    kinds = [leg.kind for leg in robot.legs]
+    return f"3-{kinds[0]}" if len(set(kinds)) == 1 else "-".join(kinds)
+
+
 def nominal_path(scenario: Scenario) -> np.ndarray:
     """The nominal path of P over the run (n, 2)."""
     from planar_robot.trajectory import nominal_pose
@@ -132,40 +205,106 @@ def nominal_path(scenario: Scenario) -> np.ndarray:
     return nominal_pose(scenario.trajectory, scenario.output_times())[0][:, :2]
 
 
-def workspace_limits(scenario: Scenario, motion: RigidMotion, margin: float) -> tuple[tuple, tuple]:
-    pts = np.concatenate([np.broadcast_to(motion.base, motion.elbow.shape).reshape(-1, 2),
-                          motion.elbow.reshape(-1, 2), motion.vertex.reshape(-1, 2)])
+def workspace_limits(scenario: Scenario, motion: RigidMotion, margin: float,
+                     extra: np.ndarray | None = None) -> tuple[tuple, tuple]:
+    """x and y limits around the joints of the motion (the bases of the RRR legs, the elbows and
+    sliders, the platform joints) and the `extra` points (k, 2), with a margin."""
+    r = scenario.robot
+    bases = motion.base if r.all_revolute else motion.base[~r.prismatic]  # a rail point may lie off its drawn rail
+    pts = [np.broadcast_to(bases, (len(motion.t),) + bases.shape).reshape(-1, 2),
+           motion.elbow.reshape(-1, 2), motion.vertex.reshape(-1, 2)]
+    pts = np.concatenate(pts + ([] if extra is None else [np.asarray(extra).reshape(-1, 2)]))
     lo, hi = pts.min(axis=0) - margin, pts.max(axis=0) + margin
     return (lo[0], hi[0]), (lo[1], hi[1])
 
 
-def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
-    """The robot at the pose of time t: bases, links, platform, numbered joints, the trajectory of
-    P and the dimensions of the scenario."""
+def _alike(scenario: Scenario) -> bool:
+    """The legs are copies of one another but for their place: one kind, the same lengths, every
+    link flexible with the [links] section (the legend then describes them all in one line)."""
+    legs = scenario.robot.legs
+    return (len({(leg.kind, leg.link_lengths) for leg in legs}) == 1
+            and all(all(leg.flexible) and all(ln == scenario.links for ln in leg.links) for leg in legs))
+
+
+def _leg_line(scenario: Scenario, i: int) -> str:
+    """One legend line describing leg i: its kind, place, links (rigid ones and their own sections
+    said), slider and branch."""
+    leg = scenario.robot.legs[i]
+    links = []
+    names = ["l1", "l2"] if leg.kind == "RRR" else ["l"]
+    for name, length, flexible, section in zip(names, leg.link_lengths, leg.flexible, leg.links):
+        text = f"{name} = {length:g} m"
+        if section != scenario.links:
+            text += f" ({section.width * 1e3:g} x {section.height * 1e3:g} mm)"
+        links.append(text + ("" if flexible else " rigid"))
+    if leg.prismatic:
+        where = f"slider {leg.slider_mass:g} kg on a rail at {leg.rail_angle_deg:g} deg"
+    else:
+        where = f"motor at A{i + 1} ({leg.base[0]:g}, {leg.base[1]:g})"
+    return f"leg {i + 1} {leg.kind}: {where}, {', '.join(links)}, branch {leg.branch:+d}"
+
+
+def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=None) -> None:
+    """The robot at the pose of time t: bases (RRR legs) or rails and sliders (PRR legs), links,
+    platform, numbered joints, the trajectory of P and the dimensions of the scenario. A PRR leg's
+    rail is drawn over its slider's stroke along the run. (The paper's 3-RRR draws exactly as it
+    always has: its figure is a committed result.)"""
     plt = pyplot()
     r = scenario.robot
-    motion = commanded_motion(scenario, np.array([float(t)]))
+    motion = commanded_motion(scenario, np.array([float(t)]), joint_motion)
     points = straight_links(motion, r)[0]
+    rails = {}
+    if not r.all_revolute:
+        run = commanded_motion(scenario, scenario.output_times(), joint_motion)
+        rails = rail_segments(r, run.joint, motion.vertex[0])
     fig, ax = plt.subplots(figsize=(7.5, 5.6))
-    draw_bases(ax, r.base_joints, 0.012)
-    draw_links(ax, points, "C0", lw=3.0)
+    draw_bases(ax, r.base_joints if r.all_revolute else r.base_joints[~r.prismatic], 0.012)
+    draw_rails(ax, rails, 0.012)
+    draw_links(ax, points, "C0", lw=3.0, robot=None if r.all_revolute else r)
+    if rails:
+        draw_sliders(ax, slider_corners(r, motion.elbow[0], 0.012), "0.6")
     draw_platform(ax, motion.vertex[0], "C1", alpha=0.45)
     track = nominal_path(scenario)
     ax.plot(track[:, 0], track[:, 1], ":", color="C3", lw=1.5, label="trajectory of P")
     P = motion.pose[0, :2]
     ax.plot(*P, "+", color="k", ms=8)
     ax.annotate("P", P, xytext=(2, -11), textcoords="offset points", fontsize=9)
-    for i in range(3):
+    for i, leg in enumerate(r.legs):
         A, B, C = r.base_joints[i], motion.elbow[0, i], motion.vertex[0, i]
+        if leg.prismatic:  # the rail, its slider B and the platform joint C
+            d = r.rail_directions[i]
+            ends, side = rails[i]
+            toward = side * (J @ d)  # the platform's side of the rail
+            # "slider B" in the wider gap between the link and the rail, on the platform's side
+            link = (C - B) / np.linalg.norm(C - B)
+            gap = link - (1.0 if np.dot(link, d) >= 0 else -1.0) * d + toward
+            gap /= np.linalg.norm(gap)
+            for X in (B, C):
+                ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
+            ax.annotate(f"slider B{i + 1}", B + 0.025 * gap, fontsize=9, va="center",
+                        ha="left" if gap[0] >= 0 else "right")  # the text runs away from B
+            ax.annotate(f"C{i + 1}", C, xytext=(5, -2), textcoords="offset points", fontsize=9)
+            # the rail's label along it, beyond its hatching (the link is on the other side)
+            upright = (leg.rail_angle_deg + 90.0) % 180.0 - 90.0
+            ax.annotate(f"rail {i + 1} ({leg.rail_angle_deg:g} deg)", ends.mean(axis=0) - 0.035 * toward, fontsize=7,
+                        color="0.3", ha="center", va="center", rotation=upright, rotation_mode="anchor")
+            continue
         for X, name, off in ((A, "A", (-14, 6)), (B, "B", (5, 5)), (C, "C", (5, -2))):
             ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
             ax.annotate(f"{name}{i + 1}", X, xytext=off, textcoords="offset points", fontsize=9)
         ax.annotate(f"({A[0]:g}, {A[1]:g})", A, xytext=(-20, -26), textcoords="offset points", fontsize=7, color="0.3")
-    for (X, Y), text in (((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {r.legs[0].link_lengths[0]:g} m"),
-                         ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {r.legs[0].link_lengths[-1]:g} m")):
-        d = (Y - X) / np.linalg.norm(Y - X)
-        ax.annotate(text, 0.5 * (X + Y) + 0.012 * np.array([-d[1], d[0]]), fontsize=8, color="C0",
-                    rotation=np.degrees(np.arctan2(d[1], d[0])), rotation_mode="anchor", ha="center")
+    alike = _alike(scenario)
+    if alike:  # the lengths on leg 1's links (the legend gives each leg's when they differ)
+        first = r.legs[0]
+        if first.prismatic:
+            spans = [((motion.elbow[0, 0], motion.vertex[0, 0]), f"l = {first.link_lengths[0]:g} m")]
+        else:
+            spans = [((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {first.link_lengths[0]:g} m"),
+                     ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {first.link_lengths[-1]:g} m")]
+        for (X, Y), text in spans:
+            d = (Y - X) / np.linalg.norm(Y - X)
+            ax.annotate(text, 0.5 * (X + Y) + 0.012 * np.array([-d[1], d[0]]), fontsize=8, color="C0",
+                        rotation=np.degrees(np.arctan2(d[1], d[0])), rotation_mode="anchor", ha="center")
     tr = scenario.trajectory
     if tr.kind == "circle":  # its radius, from the centre to the start
         centre = np.array([tr.start[0] - tr.radius, tr.start[1]])
@@ -179,8 +318,18 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
     lines = [f"links {scenario.links.width * 1e3:g} x {scenario.links.height * 1e3:g} mm steel-like "
              f"(E = {scenario.links.youngs_modulus:.3g} Pa, rho = {scenario.links.density:g} kg/m3)",
              f"platform: side a = {r.platform_side * 1e3:g} mm, m = {r.platform_mass:g} kg; "
-             f"vertices at {', '.join(f'{g:g}' for g in r.platform_vertex_angles_deg)} deg",
-             f"lumped mass {r.lumped_mass:g} kg per link end; elbow branches {r.branches.astype(int).tolist()}"]
+             f"vertices at {', '.join(f'{g:g}' for g in r.platform_vertex_angles_deg)} deg"]
+    if alike and r.all_revolute:
+        lines.append(f"lumped mass {r.lumped_mass:g} kg per link end; elbow branches {r.branches.astype(int).tolist()}")
+    elif alike:  # PRR legs alike
+        lines += [f"lumped mass {r.lumped_mass:g} kg per link end (at a slider: riding with it); sliders "
+                  f"{', '.join(f'{leg.slider_mass:g}' for leg in r.legs)} kg",
+                  f"rails at {', '.join(f'{leg.rail_angle_deg:g}' for leg in r.legs)} deg; "
+                  f"slider branches {r.branches.astype(int).tolist()}"]
+    else:
+        lines += [_leg_line(scenario, i) for i in range(3)]
+        lines.append(f"lumped mass {r.lumped_mass:g} kg per link end" + ("" if r.all_revolute else
+                                                                            " (at a slider: riding with it)"))
     if tr.kind == "circle":
         lines.append(f"trajectory: circle r = {tr.radius * 1e3:g} mm from ({tr.start[0]:g}, {tr.start[1]:g}) m, "
                      f"{tr.frequency:g} Hz, ramp {tr.ramp_time:g} s, phi amplitude {tr.orientation_amplitude:g} rad")
@@ -188,14 +337,27 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0) -> None:
         lines.append(f"trajectory: {tr.kind}, {tr.duration:g} s")
     ax.text(0.01, 0.99, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=7.5,
             bbox=dict(facecolor="w", edgecolor="0.8", alpha=0.9))
-    (xl, yl) = workspace_limits(scenario, motion, 0.04)
+    # the rails with room for the labels beyond their hatching
+    extra = np.concatenate([np.concatenate([ends, ends - 0.05 * side * (J @ r.rail_directions[i])])
+                            for i, (ends, side) in rails.items()]) if rails else None
+    (xl, yl) = workspace_limits(scenario, motion, 0.04, extra)
+    if not r.all_revolute:  # wide enough for the legend above a tall robot (the 3-RRR's limits as they were)
+        grow = max(0.0, 1.3 * (yl[1] - yl[0]) - (xl[1] - xl[0])) / 2.0
+        xl = (xl[0] - grow, xl[1] + grow)
     ax.set_xlim(xl)
-    ax.set_ylim(yl[0], yl[1] + 0.06)  # room for the legend of dimensions
+    # room for the legend of dimensions: four lines in 0.06 m, more for the lines of differing legs
+    ax.set_ylim(yl[0], yl[1] + 0.06 + 0.016 * max(0, len(lines) - 4))
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.set_title(f"The planar 3-RRR robot at t = {t:g} s (bases A, elbows B, platform joints C)")
+    ax.legend(loc="lower right" if r.all_revolute else "best", fontsize=8)  # a rail may run along the bottom
+    if r.all_revolute:
+        parts = "bases A, elbows B, platform joints C"
+    elif r.prismatic.all():
+        parts = "rails, sliders B, platform joints C"
+    else:
+        parts = "bases A, rails, elbows and sliders B, platform joints C"
+    ax.set_title(f"The planar {robot_name(r)} robot at t = {t:g} s ({parts})")
     ax.grid(True, alpha=0.25)
     save_figure(fig, path)
 
@@ -342,27 +504,35 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     fig = plt.figure(figsize=ANIMATION_FIGSIZE, dpi=ANIMATION_DPI)
     grid = fig.add_gridspec(2, 1, height_ratios=[3.2, 1.0], hspace=0.28)
     ax, trace = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
-    everything = np.concatenate([nominal.reshape(-1, 2)] + [p[frames].reshape(-1, 2) for p in drawn_points.values()])
+    r = scenario.robot
+    rails = {} if r.all_revolute else rail_segments(r, motion.joint, motion.vertex[0])
+    everything = np.concatenate([nominal.reshape(-1, 2)] + [p[frames].reshape(-1, 2) for p in drawn_points.values()]
+                                + [ends for ends, _ in rails.values()])
     lo, hi = everything.min(axis=0) - 0.02, everything.max(axis=0) + 0.02
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.tick_params(labelsize=7)
-    draw_bases(ax, scenario.robot.base_joints, 0.01)
+    draw_bases(ax, r.base_joints if r.all_revolute else r.base_joints[~r.prismatic], 0.01)
+    draw_rails(ax, rails, 0.01)
+    hide = None if r.all_revolute else r  # a PRR leg's empty proximal slot (the paper's robot: as always)
     track = nominal_path(scenario)
     ax.plot(track[:, 0], track[:, 1], ":", color="0.5", lw=1.0)
-    moving = draw_links(ax, nominal[0], NOMINAL, lw=3.5, label="nominal (rigid)")
+    moving = draw_links(ax, nominal[0], NOMINAL, lw=3.5, label="nominal (rigid)", robot=hide)
     grey_platform = draw_platform(ax, motion.vertex[0], NOMINAL, alpha=0.5)
     moving.append(grey_platform)
     drawn = {}
     for j, ((name, sh), colour) in enumerate(zip(shapes.items(), COLOURS)):
-        lines = draw_links(ax, nominal[0], colour, lw=2.4 if j == 0 else 1.3, label=name)
+        lines = draw_links(ax, nominal[0], colour, lw=2.4 if j == 0 else 1.3, label=name, robot=hide)
         patch = draw_platform(ax, motion.vertex[0], colour, alpha=0.3)
         drawn[name] = (lines, patch, magnified(motion.vertex, platform_vertices(scenario.robot, sh.pose)[0], scale))
         moving += lines + [patch]
         for channel, style in ((0, "-"), (1, "--")):
             trace.plot(t, 1e3 * sh.errors[:, channel], style, color=colour, lw=1.0,
                        label=f"{name} d{'xy'[channel]}")
+    # the sliders ride the commanded motion (every model drives them along it), over the links' ends
+    sliders = draw_sliders(ax, slider_corners(r, motion.elbow[0], 0.01), "0.6") if rails else []
+    moving += sliders
     ax.legend(loc="lower left", fontsize=7)
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
     ax.text(0.98, 0.97, f"deformation x {scale:g}", transform=ax.transAxes, va="top", ha="right", fontsize=9)
@@ -389,6 +559,9 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
                     for line, pts in zip(moving[:6], nominal[n].reshape(6, -1, 2)):  # the grey links
                         line.set_data(pts[:, 0], pts[:, 1])
                     grey_platform.set_xy(motion.vertex[n])
+                    if sliders:
+                        for slider, corners in zip(sliders, slider_corners(r, motion.elbow[n], 0.01)):
+                            slider.set_xy(corners)
                     for name, (lines, patch, vertices) in drawn.items():
                         for line, p in zip(lines, drawn_points[name][n].reshape(6, -1, 2)):
                             line.set_data(p[:, 0], p[:, 1])

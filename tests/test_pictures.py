@@ -112,3 +112,101 @@ def test_modes_writes_the_table_and_a_figure_per_mode(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv"]
     assert main(["modes", str(scenario), "--model", "ked", "--time", "7", "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()
+
+
+# --- robots as legs: rails and sliders ---------------------------------------------------------
+
+ROBOTS = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples" / "robots"
+
+
+def drawn_figure(monkeypatch, scenario, **kw):
+    """The figure robot_figure builds (captured instead of saved)."""
+    from studies import pictures
+
+    figures = []
+    monkeypatch.setattr(pictures, "save_figure", lambda fig, path: figures.append(fig))
+    pictures.robot_figure(scenario, None, **kw)
+    return figures[0]
+
+
+def test_the_paper_robot_draws_exactly_as_committed(tmp_path):
+    """The paper's figure is a committed result: the legs' drawing may not move a pixel of it."""
+    from studies import ROOT
+    from studies.paper import DEFINITIONS
+    from studies.pictures import robot_figure
+    from studies.study import load_study
+
+    study = load_study(DEFINITIONS / "01_paper.toml")
+    robot_figure(study.scenario(study.cases[0]), tmp_path / "robot.png")
+    assert (tmp_path / "robot.png").read_bytes() == (ROOT / "results" / "paper" / "robot.png").read_bytes()
+
+
+@pytest.mark.parametrize("name", ["3prr", "mixed"])
+def test_a_prr_leg_is_drawn_with_its_rail_over_the_stroke_and_its_slider(monkeypatch, name):
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon
+
+    from planar_robot.scenario import load_scenario
+
+    sc = load_scenario(ROBOTS / f"{name}.toml")
+    r = sc.robot
+    fig = drawn_figure(monkeypatch, sc)
+    ax = fig.axes[0]
+    texts = [t.get_text() for t in ax.texts]
+    run = commanded_motion(sc, sc.output_times())
+    lines = [line.get_xydata() for line in ax.get_lines() if line.get_visible()]
+    sliders = [p.get_xy()[:4] for p in ax.patches if isinstance(p, Polygon) and len(p.get_xy()) in (4, 5)
+               and np.allclose(np.linalg.norm(p.get_xy()[1] - p.get_xy()[0]), 0.03)]
+    for i, leg in enumerate(r.legs):
+        if not leg.prismatic:
+            assert f"A{i + 1}" in texts and f"B{i + 1}" in texts
+            continue
+        assert f"slider B{i + 1}" in texts and f"rail {i + 1} ({leg.rail_angle_deg:g} deg)" in texts
+        assert f"A{i + 1}" not in texts
+        d, base = r.rail_directions[i], np.array(leg.base)
+        lo, hi = run.joint[:, i].min(), run.joint[:, i].max()
+        assert hi - lo > 0.01  # the slider travels: a stroke to cover
+        # a straight line on the rail covering the whole stroke and 20 mm beyond each end
+        on_rail = [xy for xy in lines if len(xy) == 2
+                   and np.abs((xy - base) @ np.array([-d[1], d[0]])).max() < 1e-12]
+        assert len(on_rail) == 1
+        s = (on_rail[0] - base) @ d
+        assert s.min() <= lo - 0.02 and s.max() >= hi + 0.02
+        # the slider's rectangle centred on B at t = 0, its long side along the rail
+        B = run.elbow[0, i]
+        mine = [c for c in sliders if np.allclose(c.mean(axis=0), B, atol=1e-12)]
+        assert len(mine) == 1
+        assert abs(abs((mine[0][1] - mine[0][0]) @ d) - 0.03) < 1e-12
+    title = ax.get_title()
+    assert ("3-PRR" if r.prismatic.all() else "-".join(leg.kind for leg in r.legs)) in title
+    legend = next(t for t in texts if t.startswith("links "))
+    if name == "mixed":  # the legs differ: one line each, with its lengths and branch
+        for i, leg in enumerate(r.legs):
+            lengths = ([f"l1 = {leg.link_lengths[0]:g} m", f"l2 = {leg.link_lengths[1]:g} m"] if not leg.prismatic
+                       else [f"l = {leg.link_lengths[0]:g} m", f"slider {leg.slider_mass:g} kg"])
+            line = next(x for x in legend.splitlines() if x.startswith(f"leg {i + 1} {leg.kind}:"))
+            assert all(part in line for part in lengths) and f"branch {leg.branch:+d}" in line
+    else:
+        assert f"rails at {', '.join(f'{leg.rail_angle_deg:g}' for leg in r.legs)} deg" in legend
+    plt.close(fig)
+
+
+def test_picture_draws_the_3prr_example(tmp_path, capsys):
+    out = tmp_path / "pictures" / "robot.png"
+    assert main(["picture", str(ROBOTS / "3prr.toml"), "--out", str(out), "--time", "0.8"]) == 0
+    with Image.open(out) as png:
+        assert png.format == "PNG" and "Software" not in png.info
+        assert min(png.size) > 300
+    assert main(["picture", str(ROBOTS / "3prr.toml"), "--out", str(tmp_path / "robot.jpg")]) == 2
+    assert "--out" in capsys.readouterr().err
+    assert main(["picture", str(ROBOTS / "3prr.toml"), "--out", str(tmp_path / "r.png"), "--time", "2"]) == 2
+    assert "--time" in capsys.readouterr().err
+    assert not (tmp_path / "robot.jpg").exists() and not (tmp_path / "r.png").exists()
+
+
+def test_the_3prr_example_animates_on_the_rigid_model(tmp_path):
+    out = tmp_path / "robot.gif"
+    assert main(["animate", str(ROBOTS / "3prr.toml"), "--model", "rigid", "--out", str(out),
+                 "--frame-step", "0.1"]) == 0
+    with Image.open(out) as gif:
+        assert gif.n_frames == 16  # 0 .. 1.5 s every 0.1 s
