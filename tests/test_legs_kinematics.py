@@ -16,7 +16,7 @@ another formulation than `planar_robot.kinematics` and `planar_robot.dynamics`:
 
 It shares nothing with `driving_moments` but the nominal trajectory (the input) and the
 description's numbers. Being analytic it is exact up to round-off, so the comparison can hold
-to 1e-9 of each leg's peak force (measured: at most 4e-15, the 3-PRR and the mixed robot, with and
+to 1e-9 of each leg's peak force (measured: at most 4.3e-15, the 3-PRR and the mixed robot, with and
 without gravity), which finite differences of positions alone cannot reach for accelerations
 (8th order on a 2 ms grid: 1e-12 to 2e-10 of them). Those differences check the reference's own
 accelerations instead, so that nothing in it rests on a derivation alone.
