@@ -103,7 +103,7 @@ def _frequencies(args: argparse.Namespace) -> int:
     check_input(args.model, scenario)
     frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
     _all_modes(args, len(frequencies))
-    print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
+    print(f"natural frequencies (Hz) of {args.model}, actuators (motors, sliders) locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
         print(f"{k:3d}  {f:12.4f}")
     return 0
@@ -184,7 +184,7 @@ def _modes(args: argparse.Namespace) -> int:
     _all_modes(args, len(modes.frequencies))  # before anything is written
     write_table(out / "modes.csv", frequency_table(modes.frequencies))
     figures = mode_figures({args.model: modes}, out)  # removes those of an earlier, larger --count
-    print(f"natural frequencies (Hz) of {args.model}, motors locked at the pose of t = {args.time} s:")
+    print(f"natural frequencies (Hz) of {args.model}, actuators (motors, sliders) locked at the pose of t = {args.time} s:")
     for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
         print(f"{k:3d}  {f:12.4f}  {out / name}")
     print(f"wrote {out / 'modes.csv'}")
@@ -253,7 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--joint-motion", help="CSV with columns t and theta_i (rad) / s_i (m) per leg "
                                             "(t, theta1, theta2, theta3 for three RRR legs)")
     run.set_defaults(func=_run)
-    fr = sub.add_parser("frequencies", help="natural frequencies with the motors locked at a pose")
+    fr = sub.add_parser("frequencies", help="natural frequencies with the actuators locked at a pose")
     fr.add_argument("scenario", help="scenario TOML file")
     fr.add_argument("--model", default="exudyn-ancf", choices=["ked", "ked2", "exudyn-ancf", "exudyn-ge"])
     fr.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
@@ -278,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
     pic.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
     pic.add_argument("--joint-motion", help="CSV with columns t and theta_i / s_i per leg")
     pic.set_defaults(func=_picture)
-    mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, motors locked")
+    mo = sub.add_parser("modes", help="natural frequencies and a figure of each mode shape, actuators locked")
     mo.add_argument("scenario", help="scenario TOML file")
     mo.add_argument("--model", default="exudyn-ancf", choices=list(MODE_SHAPES))
     mo.add_argument("--time", type=float, default=0.0, help="instant of the pose along the trajectory (s)")
