@@ -122,9 +122,12 @@ def check_supported(scenario: Scenario) -> None:
         if not all(leg.flexible):
             raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
                                 "flexible links only so far")
-        if leg.link_lengths != legs[0].link_lengths or leg.links != legs[0].links:
-            raise ScenarioError(f"'robot.legs' leg {i}: its link lengths or sections differ from leg 1's: the KED "
-                                "models build legs of one length pair and one section only so far")
+        if leg.link_lengths != legs[0].link_lengths:
+            raise ScenarioError(f"'robot.legs' leg {i}: 'link_lengths' = {list(leg.link_lengths)} differ from leg 1's "
+                                f"{list(legs[0].link_lengths)}: the KED models build legs of one length pair only so far")
+        if any(link != scenario.links for link in leg.links):
+            raise ScenarioError(f"'robot.legs' leg {i}: 'widths' or 'heights' differ from the [links] section: the "
+                                "KED models build every link with the [links] section only so far")
 
 
 def section_of(scenario: Scenario) -> mx.Section:

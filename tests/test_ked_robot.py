@@ -184,3 +184,31 @@ def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result
     channels = {k: v for k, v in d.items() if k.startswith(("peak_", "l2_"))}
     assert len(channels) == 12 and max(channels.values()) < 1e-3, channels
     assert max(channels.values()) > 1e-7   # the finer step is a different run (h^2 error visible)
+
+
+def _legs(**change):
+    """The paper's three RRR legs as [[robot.legs]] tables, leg 2 changed by `change`."""
+    from planar_robot.scenario import scenario_from_dict
+
+    legs = [{"kind": "RRR", "base_point": [-0.3, 0.0], "branch": 1, "platform_vertex_angle_deg": 250.0},
+            {"kind": "RRR", "base_point": [0.15, 0.1], "branch": -1, "platform_vertex_angle_deg": 130.0},
+            {"kind": "RRR", "base_point": [0.2, 0.0], "branch": 1, "platform_vertex_angle_deg": 10.0}]
+    legs[1].update(change)
+    return scenario_from_dict({"robot": {"legs": legs}})
+
+
+@pytest.mark.parametrize("change, words", [
+    ({"flexible": [True, False]}, "'flexible'"),
+    ({"link_lengths": [0.21, 0.2]}, "'link_lengths'"),
+    ({"widths": [0.004, 0.003]}, "'widths' or 'heights'"),
+])
+def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(change, words):
+    """KED builds three RRR legs of flexible links of one length pair and the [links] section; any
+    other robot is refused naming the leg and the key (it would otherwise run another robot)."""
+    from planar_robot.errors import ScenarioError
+    from studies.models import check_input
+
+    check_input("ked", _legs())  # the paper's legs themselves are fine
+    with pytest.raises(ScenarioError, match="leg 2") as err:
+        check_input("ked", _legs(**change))
+    assert words in str(err.value)
