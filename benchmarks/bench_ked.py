@@ -26,7 +26,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout, installed or not
 
 import ked_method  # noqa: E402
-from ked_method import robot  # noqa: E402
+from ked_method.axial_force import rigid_joint_forces  # noqa: E402
+from ked_method.layout import build_robot, modes_of  # noqa: E402
+from ked_method.simulation import simulate_motion, time_loop  # noqa: E402
 from planar_robot import paper_case  # noqa: E402
 from planar_robot.kinematics import commanded_motion  # noqa: E402
 
@@ -61,15 +63,16 @@ def profile(sc, repeat: int) -> list[tuple[str, float]]:
 
     t = sc.integration_times()
     terms = ked_method.Terms()
-    model = robot.build_robot(sc, terms, robot.modes_of(sc))
+    model = build_robot(sc, terms, modes_of(sc))
     motion = commanded_motion(sc, t)
-    Q = robot.simulate_motion(sc, motion).Q
+    Q = simulate_motion(sc, motion).Q
     idx = np.rint(sc.output_times() / (t[1] - t[0])).astype(int)
     stages = [
         ("rigid motion (IK, rates)", lambda: commanded_motion(sc, t)),
-        ("the loop's rigid-motion inputs (joint forces)", lambda: kernel.rigid_motion_inputs(model, motion)),
-        ("kernel (inputs, time loop and moments)", lambda: robot.time_loop(model, motion, t[1] - t[0],
-                                                                           np.full(model.size, np.inf))),
+        ("the loop's rigid-motion inputs (joint forces)",
+         lambda: kernel.rigid_motion_inputs(model, motion, rigid_joint_forces(model, motion))),
+        ("kernel (inputs, time loop and moments)", lambda: time_loop(model, motion, t[1] - t[0],
+                                                                     np.full(model.size, np.inf))),
         ("output errors", lambda: pose_errors(sc, sc.output_times(),
                                               motion.pose[::round(sc.discretization.output_step / (t[1] - t[0]))])),
         ("strain gauges (after the loop)", lambda: strain_gauges(sc, motion, Q[idx], idx)),

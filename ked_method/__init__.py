@@ -20,7 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .robot import KedSolution, natural_frequencies, simulate_motion
+from .modes import natural_frequencies
+from .simulation import KedSolution, simulate_motion
 from .terms import Terms
 
 if TYPE_CHECKING:

@@ -1,7 +1,7 @@
 """Strain-gauge channels of the KED robot (`planar_robot.gauges`: mid-span deflection relative to
 the chord and surface bending strain of every link) from its coordinates.
 
-A link's DOFs are q_k = Phi_k y_k and y_k = T_k(t) Q (`ked_method.robot.transformation`); the
+A link's DOFs are q_k = Phi_k y_k and y_k = T_k(t) Q (`ked_method.constraints.transformation`); the
 element shape functions (`ked_method.element`) give, as rows on q_k, the displacements (u, v) at
 the root x = 0, at mid-span x = L/2 and at the tip x = L, and the curvature th'(L/2) of the
 cross-section rotation (continuous across nodes: th is C1 in the element's (th, k) Hermite
@@ -24,7 +24,7 @@ from planar_robot.gauges import deflection_and_strain, gauge_channels, gauge_lin
 
 from . import element as el
 from . import link as lk
-from .robot import RobotModel, build_robot, modes_of
+from .layout import RobotModel, build_robot, modes_of
 from .shapes import sampling_matrices
 from .terms import Terms, terms_from_section
 
@@ -95,7 +95,7 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     scenario's); eps1: for `ked2` (Q = Q1 + Q2) the first pass's platform rotation at the
     instants (`KedSolution.eps1`).
 
-    Each link's y = T(t) Q is formed from the blocks of T (`robot.transformation`): the boundary
+    Each link's y = T(t) Q is formed from the blocks of T (`constraints.transformation`): the boundary
     translations b are the global d_B and platform joint [dx, dy] + eps J (C_j - P) turned into
     the link frame, the interior coordinates eta are columns of Q; this spares the (n, r, c)
     matrices T and their rates. For ked2 with its platform_kinematics term, y = T Q + c(Q1) as in

@@ -38,7 +38,8 @@ from planar_robot.kinematics import RigidMotion, inverse_kinematics
 from planar_robot.scenario import Scenario
 from planar_robot.trajectory import nominal_pose
 
-from .robot import KedSolution, natural_frequencies, simulate_motion
+from .modes import natural_frequencies
+from .simulation import KedSolution, simulate_motion
 from .terms import Terms
 
 MODEL_ORDERS = {"ked": 1, "ked2": 2}

@@ -1,13 +1,17 @@
 """The inputs of the compiled KED time loop (`ked_method.time_loop`) and its call.
 
 Owns what `simulate_motion` hands the compiled loop: the constant per-link arrays of a built
-robot (`link_constants`, `quadratic.quadratic_constants`) and, per step, the rigid motion only
-(`rigid_motion_inputs`: each link's angle and rates, its origin's acceleration, the force on it at
-its tip joint from the rigid inverse dynamics, the platform arms and load). Everything else per
+robot (`link_constants`; the second pass's, `quadratic.quadratic_constants`, come from the
+caller) and, per step, the rigid motion only (`rigid_motion_inputs`: each link's angle and rates,
+its origin's acceleration, the force on it at its tip joint from the rigid inverse dynamics the
+caller gives, the platform arms and load). Everything else per
 step (the link frames, the rigid axial force N0, the transformation T_b, the moving-frame
 matrices, the factorization, both passes) happens inside the compiled loop, whose docstring gives
 the equations. The loop is built ahead of time by the package's install (`setup.py`); a build that
 does not match its source is refused with a clear message (`check_build`).
+
+It imports no model module: the caller (`simulation.integrate`) hands it the built model's
+constant data and arrays, so the dependencies go one way, model -> kernel -> compiled loop.
 """
 
 from __future__ import annotations
@@ -76,7 +80,7 @@ def combined_geometric_stiffness(rl, m_tip: float) -> np.ndarray:
     """(3, R, R): G_F, G_ax, G_w2 with sum_e N_left_e G_e + rho A ax G_a + rho A w^2 G_w
     = (F_tip . e1) G_F + ax G_ax + w^2 G_w2, for N_left_e = N_tip - rho A [ax (L - x_e) -
     w^2 (L^2 - x_e^2) / 2] and N_tip = F_tip . e1 - m_tip (ax - w^2 L) (the exact rigid N0 of
-    `robot.axial_forces`), (3, r, r) for the link's reduced size r."""
+    `axial_force.axial_forces`), (3, r, r) for the link's reduced size r."""
     G = rl.geometric                    # (n_e + 2, r, r): the elements, then G_a and G_w
     n_e, L, rho_a = G.shape[0] - 2, rl.link.length, rl.mass_per_length
     x = np.arange(n_e) * rl.link.element_length
@@ -87,11 +91,13 @@ def combined_geometric_stiffness(rl, m_tip: float) -> np.ndarray:
                      + rho_a * G[n_e + 1]])
 
 
-def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
+def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarray] | None
+                        ) -> dict[str, np.ndarray]:
     """The rigid motion per step and link k (chain k // 2, active link first): angles (n, 6, 3) =
     (a, a', a''), origin_acc (n, 6, 2) (global: zero for an active link, the elbow's for a passive
     one), tip_force (n, 6, 2) (the force on the link at its tip joint from the rigid inverse
-    dynamics; zero without the geometric stiffness), arms (n, 6, 6) (C_j - P and its rates, passive
+    dynamics, from its joint forces (F, G) (n, 3, 2) (`axial_force.rigid_joint_forces`); zero when
+    they are None, without the geometric stiffness), arms (n, 6, 6) (C_j - P and its rates, passive
     links); the platform load -m (P'' - g, phi'') (n, 3)."""
     n = len(motion.t)
     angles = np.zeros((n, 3, 2, 3))
@@ -100,11 +106,8 @@ def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
     origin_acc = np.zeros((n, 3, 2, 2))
     origin_acc[:, :, 1] = motion.elbow_dd
     tip_force = np.zeros((n, 3, 2, 2))
-    if model.terms.geometric_stiffness:
-        from planar_robot.dynamics import joint_forces
-
-        rho_i = model.rigid.links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
-        F, G = joint_forces(model.rigid, motion, rotary_inertia=rho_i)
+    if joint_forces is not None:
+        F, G = joint_forces
         tip_force[:, :, 0], tip_force[:, :, 1] = -G, -F   # on the active link at B, the passive at C
     arms = np.zeros((n, 3, 2, 6))
     arms[:, :, 1] = np.concatenate([motion.vertex - motion.pose[:, None, :2],
@@ -116,23 +119,24 @@ def rigid_motion_inputs(model, motion) -> dict[str, np.ndarray]:
             "platform_load": -model.platform_mass * pose_dd}
 
 
-def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray, second_order: np.ndarray | None = None
-        ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
+        joint_forces: tuple[np.ndarray, np.ndarray] | None, quadratic: tuple,
+        second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """X = (Q, Q', Q'') along the rigid motion (uniform step h) from x0 (3, N): the first pass, plus
     the second when `second_order` gives the switches of its terms (`terms.SECOND_ORDER_TERMS`);
     the driving moments (n, 3) of X; the last step checked good (len(t) - 1 when every step
-    stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass)."""
-    from .quadratic import quadratic_constants
-
+    stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass).
+    joint_forces: the rigid joint forces (F, G) for N0 (None without the geometric stiffness);
+    quadratic: the second pass's constant arrays (`quadratic.quadratic_constants` of the model)."""
     loop = load_time_loop()
     check_build(loop)
     assert [lm.active for lm in model.links] == [True, False] * 3, "links ordered chain by chain, active first"
     c = link_constants(model)
-    s = rigid_motion_inputs(model, motion)
+    s = rigid_motion_inputs(model, motion, joint_forces)
     terms = model.terms
     switches = np.array([terms.coriolis, terms.centripetal, terms.tangential, terms.geometric_stiffness], np.int8)
     two = second_order is not None
-    Du, Dv, weight, elem, s1, s2, EA, _ = quadratic_constants(model)
+    Du, Dv, weight, elem, s1, s2, EA, _ = quadratic
     on = np.asarray(second_order if two else np.zeros(4), np.int8)
     X1, X2, good = loop.integrate(
         h, len(motion.t) - 1, c["sizes"], c["q_boundary"], c["q_interior"], c["M"], c["K"], c["Mt"], c["S"],

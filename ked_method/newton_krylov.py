@@ -33,7 +33,9 @@ from planar_robot.trajectory import nominal_pose
 
 from .inverse import (INVERSE_TIME_STEP, MAX_CORRECTION_RATIO, MODEL_ORDERS, InverseResult, Iteration,
                       ModelRuns, finish, inverse_scenario, peaks)
-from .robot import build_robot, modes_of, natural_frequencies, system_equations
+from .assembly import system_equations
+from .layout import build_robot, modes_of
+from .modes import natural_frequencies
 from .terms import Terms, terms_from_section
 
 DEGREE = 5                 # quintic: the correction's acceleration is C3

@@ -1,7 +1,7 @@
 """Second-order KED (`ked2`): the forcing of the quadratic terms of the first-order solution.
 
 A regular perturbation of the KED equations, q = q1 + q2: both passes solve the same linear
-time-varying system L(t) Q = f of `ked_method.robot` (same M, C, K); pass 1 with the rigid-motion
+time-varying system L(t) Q = f of `ked_method.assembly` (same M, C, K); pass 1 with the rigid-motion
 load f (today's KED), pass 2 with the forcing f2(Q1, Q1', Q1'') of the quadratic terms below.
 
 Virtual work with the link coordinates y = T(t) Q + c(Q) (c: the platform joints' second-order
@@ -41,12 +41,13 @@ import numpy as np
 
 from . import element as el
 from . import moving_frame as mf
+from .axial_force import axial_forces
+from .constraints import frame_motion, rotation_transpose, transformation
+from .layout import LinkModel, RobotModel, link_groups, stack_chains
 from .link import element_dofs
 
 if TYPE_CHECKING:
     from planar_robot.kinematics import RigidMotion
-
-    from .robot import LinkModel, RobotModel
 
 
 @dataclass(frozen=True)
@@ -139,8 +140,6 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
                          A1: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
     """f2 (n, N) at the time indices idx (default all) from the first-order solution Q1, Q1', Q1''
     (full histories, (n_t, N)), in the independent coordinates."""
-    from .robot import axial_forces, frame_motion, link_groups, rotation_transpose, transformation, _stack
-
     idx = np.arange(len(Q1)) if idx is None else np.asarray(idx)
     terms = model.terms
     Q, V, A = Q1[idx], V1[idx], A1[idx]
@@ -168,7 +167,7 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
                                                n_left)
             Mk = np.broadcast_to(Mk, Ck.shape)
             chains = [lm.chain for lm in group]
-            arm = tuple(_stack(v[idx] - p[idx, None, :2], chains) for v, p in (
+            arm = tuple(stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
                 (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
                 (motion.vertex_dd, motion.pose_dd)))
             h = frame_vector(rotation_transpose(a, w, e), arm)

@@ -2,7 +2,7 @@
 
 A point at arc coordinate x of link k sits at r = O_k + R_k [x + u(x), v(x)] (SPEC section 7):
 the link's DOFs are q_k = Phi_k y_k, its coordinates y_k = T_k(t) Q (the constraint conditions,
-`ked_method.robot.transformation`), and u, v interpolate q_k inside each element with the
+`ked_method.constraints.transformation`), and u, v interpolate q_k inside each element with the
 element's own shape functions (`ked_method.element`: u linear, v from the rotation and the shear
 strain). The platform pose is the commanded rigid pose plus z = (dx, dy, eps).
 
@@ -30,10 +30,10 @@ from planar_robot.shapes import (
 from . import element as el
 from . import link as lk
 from . import matrices as mx
-from .robot import (
-    build_robot, frame_motion, link_groups, modes_of, natural_modes, section_of,
-    simulate_motion, transformation,
-)
+from .constraints import frame_motion, transformation
+from .layout import build_robot, link_groups, modes_of, section_of
+from .modes import natural_modes
+from .simulation import simulate_motion
 from .terms import Terms, terms_from_section
 
 if TYPE_CHECKING:

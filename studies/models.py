@@ -172,7 +172,7 @@ def _exudyn_supported(links: str) -> Callable[[Scenario], None]:
 
 
 def _ked_supported(scenario: Scenario) -> None:
-    from ked_method.robot import check_supported
+    from ked_method.layout import check_supported
 
     check_supported(scenario)
 

@@ -31,7 +31,8 @@ import numpy as np
 from ked_method import element as el
 from ked_method import link as lk
 from ked_method import matrices as mx
-from ked_method import robot
+from ked_method.constraints import frame_motion, transformation
+from ked_method.layout import RobotModel, link_groups, section_of
 from planar_robot.kinematics import RigidMotion, commanded_motion, cross, dot, normal, unit
 
 # five-point central differences: first and second derivative weights for offsets -2..2
@@ -52,10 +53,10 @@ class LinkPoints:
     angle: np.ndarray     # (g, r): th = angle @ y
 
 
-def link_points(scenario, model: robot.RobotModel, active: bool) -> LinkPoints:
+def link_points(scenario, model: RobotModel, active: bool) -> LinkPoints:
     """Gauss points (8 per element) and end masses of the active or passive link."""
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
-    section, terms = robot.section_of(scenario), model.terms
+    section, terms = section_of(scenario), model.terms
     length = r.legs[0].link_lengths[0] if active else r.legs[0].link_lengths[1]
     Phi = next(lm for lm in model.links if lm.active == active).reduced.Phi
     Le, phi = length / n_e, mx.shear_flexibility(section, terms.shear)
@@ -100,20 +101,20 @@ class Placement:
     B: np.ndarray         # (n, G, N)
 
 
-def link_frames(model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray):
+def link_frames(model: RobotModel, motion: RigidMotion, idx: np.ndarray):
     """Per link (model.links order within each type): the link, its frame angle a (n,), origin
     (n, 2) and transformation T (n, r, c) at the time indices idx."""
     n = len(idx)
-    for group in robot.link_groups(model):
-        a, w, e, _, _ = robot.frame_motion(group, motion, idx, model.gravity)
-        T, _, _ = robot.transformation(group, motion, idx, a, w, e)
+    for group in link_groups(model):
+        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
+        T, _, _ = transformation(group, motion, idx, a, w, e)
         for j, lm in enumerate(group):
             part = slice(j * n, (j + 1) * n)
             origin = motion.base[lm.chain][None] if lm.active else motion.elbow[idx, lm.chain]
             yield lm, a[part], np.broadcast_to(origin, (n, 2)), T[part]
 
 
-def placement(model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray,
+def placement(model: RobotModel, motion: RigidMotion, idx: np.ndarray,
               points: tuple[LinkPoints, LinkPoints]) -> Placement:
     """Where the mass points are for the coordinates Q at the time indices idx of the motion."""
     n, N = len(idx), model.size
@@ -148,7 +149,7 @@ def placement(model: robot.RobotModel, motion: RigidMotion, idx: np.ndarray,
                      np.concatenate(inertia), np.concatenate(angle0, 1), np.concatenate(B, 1))
 
 
-def positions(model: robot.RobotModel, motion: RigidMotion, Q: np.ndarray,
+def positions(model: RobotModel, motion: RigidMotion, Q: np.ndarray,
               points: tuple[LinkPoints, LinkPoints]) -> tuple[np.ndarray, np.ndarray]:
     """Positions (n, P, 2) and section angles (n, G) of the mass points (same order as
     `placement`) for the coordinates Q (n, N) at the motion's times."""
@@ -166,15 +167,15 @@ def positions(model: robot.RobotModel, motion: RigidMotion, Q: np.ndarray,
     return np.concatenate(r, 1), np.concatenate(angle, 1)
 
 
-def point_masses(model: robot.RobotModel, points: tuple[LinkPoints, LinkPoints]) -> tuple[np.ndarray, np.ndarray]:
+def point_masses(model: RobotModel, points: tuple[LinkPoints, LinkPoints]) -> tuple[np.ndarray, np.ndarray]:
     """Masses (P,) and rotary inertias (G,) in the order of `positions`."""
-    order = [lm for g in robot.link_groups(model) for lm in g]
+    order = [lm for g in link_groups(model) for lm in g]
     m = [points[0 if lm.active else 1].mass for lm in order] + [model.platform_mass[:1]]
     I = [points[0 if lm.active else 1].inertia for lm in order] + [model.platform_mass[2:]]
     return np.concatenate(m), np.concatenate(I)
 
 
-def shifted_placements(scenario, model: robot.RobotModel, t: np.ndarray, delta: float,
+def shifted_placements(scenario, model: RobotModel, t: np.ndarray, delta: float,
                        points: tuple[LinkPoints, LinkPoints]) -> list[Placement]:
     """Placements at t + k delta, k = -2..2, of the scenario's commanded motion."""
     out = []
@@ -188,7 +189,7 @@ def _rate(values: list[np.ndarray], weights: np.ndarray, delta: float, order: in
     return sum(wk * v for wk, v in zip(weights, values)) / delta**order
 
 
-def exact_inertia(scenario, model: robot.RobotModel, t: np.ndarray, delta: float = 1e-3):
+def exact_inertia(scenario, model: RobotModel, t: np.ndarray, delta: float = 1e-3):
     """Inertia matrices M, G (on Q'), K (on Q) and the rigid-motion load f (on the right-hand side)
     of the exact kinetic energy at times t, (n, N, N) and (n, N)."""
     points = (link_points(scenario, model, True), link_points(scenario, model, False))
@@ -210,14 +211,14 @@ def exact_inertia(scenario, model: robot.RobotModel, t: np.ndarray, delta: float
     return M, G, K, f
 
 
-def elastic_coordinates(model: robot.RobotModel, motion: RigidMotion, Q: np.ndarray) -> list[np.ndarray]:
+def elastic_coordinates(model: RobotModel, motion: RigidMotion, Q: np.ndarray) -> list[np.ndarray]:
     """y_k = T_k Q (n, r) of every link, in model.links order."""
     out = {id(lm): np.einsum("nrc,nc->nr", Tk, Q[:, lm.columns])
            for lm, _, _, Tk in link_frames(model, motion, np.arange(len(Q)))}
     return [out[id(lm)] for lm in model.links]
 
 
-def elastic_energy(model: robot.RobotModel, motion: RigidMotion, Q: np.ndarray) -> np.ndarray:
+def elastic_energy(model: RobotModel, motion: RigidMotion, Q: np.ndarray) -> np.ndarray:
     """U = sum_k 1/2 y_k^T K_k y_k (n,)."""
     return sum(0.5 * np.einsum("ni,ij,nj->n", y, lm.reduced.K, y)
                for y, lm in zip(elastic_coordinates(model, motion, Q), model.links))
@@ -232,7 +233,7 @@ def newmark_rates(Q: np.ndarray, h: float) -> np.ndarray:
     return V
 
 
-def jacobi_power(scenario, model: robot.RobotModel, t: np.ndarray, Q: np.ndarray, V: np.ndarray,
+def jacobi_power(scenario, model: RobotModel, t: np.ndarray, Q: np.ndarray, V: np.ndarray,
                  delta: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
     """The power balance of the model as Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with
     Rayleigh damping: the Jacobi energy h = T2 - T0 + U (T2 = 1/2 Q'^T M Q', T0 = T(Q, 0, t)) changes
@@ -276,7 +277,7 @@ def jacobi_power(scenario, model: robot.RobotModel, t: np.ndarray, Q: np.ndarray
     return h, -dT + dU - damping
 
 
-def exact_damping(scenario, model: robot.RobotModel, t: np.ndarray, delta: float = 1e-4):
+def exact_damping(scenario, model: RobotModel, t: np.ndarray, delta: float = 1e-4):
     """The Rayleigh damping force sum_k T_k^T beta K_k y_k' with y_k' = T_k Q' + T_k' Q as the
     matrices on Q' and on Q, (n, N, N) each, T_k' by finite differences in time."""
     n, N = len(t), model.size
@@ -331,11 +332,11 @@ def rigid_axial_forces(scenario, terms, motion: RigidMotion, x_active: np.ndarra
     return N_active, N_passive
 
 
-def geometric_stiffness_reference(scenario, model: robot.RobotModel, t: np.ndarray) -> np.ndarray:
+def geometric_stiffness_reference(scenario, model: RobotModel, t: np.ndarray) -> np.ndarray:
     """sum_k T_k^T (int N0 v'^T v' dx) T_k (n, N, N) with N0 from `rigid_axial_forces`."""
     motion = commanded_motion(scenario, t)
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
-    section = robot.section_of(scenario)
+    section = section_of(scenario)
     phi = mx.shear_flexibility(section, model.terms.shear)
     slopes, xs, weights = [], [], []
     for active, length in ((True, r.legs[0].link_lengths[0]), (False, r.legs[0].link_lengths[1])):

@@ -15,9 +15,14 @@ import ked_method
 from ked_method import link as lk
 from ked_method import matrices as mx
 from ked_method import moving_frame as mf
-from ked_method import newmark, robot
+from ked_method import newmark
 from ked_method import second_order as so
-from ked_method.terms import SECOND_ORDER_TERMS, Terms
+from ked_method.assembly import quasi_static_axial_forces
+from ked_method.axial_force import axial_forces
+from ked_method.constraints import J, frame_motion, rotation_transpose, transformation
+from ked_method.layout import build_robot, link_groups, section_of, stack_chains
+from ked_method.simulation import simulate_motion
+from ked_method.terms import SECOND_ORDER_TERMS, Terms, terms_from_section
 from planar_robot import paper_case
 from planar_robot.dynamics import body_accelerations, driving_moments, joint_forces, simulate_rigid
 from planar_robot.kinematics import commanded_motion, cross, inverse_kinematics
@@ -29,7 +34,7 @@ FAST = {"discretization.time_step": 1e-3}
 
 def cantilever(terms: Terms, n: int = 4, length: float = 0.2):
     """The paper's link section as a cantilever clamped at x = 0 (full FE basis)."""
-    section = robot.section_of(paper_case())
+    section = section_of(paper_case())
     link = lk.assemble_link(section, length, n, terms)
     Phi = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")], [])
     return mf.reduce_link(link, Phi), section
@@ -144,7 +149,7 @@ def test_platform_offset_rates_are_its_time_derivatives():
     m = commanded_motion(sc, t)
     a, w, e = m.beta[:, 0], m.beta_d[:, 0], m.beta_dd[:, 0]
     arm = tuple(v[:, 0] - p[:, :2] for v, p in ((m.vertex, m.pose), (m.vertex_d, m.pose_d), (m.vertex_dd, m.pose_dd)))
-    h = so.frame_vector(robot.rotation_transpose(a, w, e), arm)
+    h = so.frame_vector(rotation_transpose(a, w, e), arm)
     eps = (0.02 * np.sin(30 * t), 0.6 * np.cos(30 * t), -18.0 * np.sin(30 * t))
     c = so.platform_offset(eps, h)
     for x, x_d in ((h[0], h[1]), (h[1], h[2]), (c[0], c[1]), (c[1], c[2])):
@@ -163,9 +168,9 @@ def potential(model, motion, Q: np.ndarray) -> complex:
     idx = np.array([0])
     eps = Q[model.z_columns[2]]
     total = 0.0
-    for group in robot.link_groups(model):
-        a, w, e, _, _ = robot.frame_motion(group, motion, idx, model.gravity)
-        T = robot.transformation(group, motion, idx, a, w, e)[0]
+    for group in link_groups(model):
+        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
+        T = transformation(group, motion, idx, a, w, e)[0]
         rl = group[0].reduced
         link = rl.link
         Le = link.element_length
@@ -175,7 +180,7 @@ def potential(model, motion, Q: np.ndarray) -> complex:
                 arm = motion.vertex[0, lm.chain] - motion.pose[0, :2]
                 Rp = np.array([[np.cos(ak), -np.sin(ak)], [np.sin(ak), np.cos(ak)]])
                 exact = np.array([[np.cos(eps) - 1, -np.sin(eps)], [np.sin(eps), np.cos(eps) - 1]]) @ arm
-                y = y + np.concatenate([[0, 0], Rp.T @ (exact - eps * robot.J @ arm), np.zeros(len(y) - 4)])
+                y = y + np.concatenate([[0, 0], Rp.T @ (exact - eps * J @ arm), np.zeros(len(y) - 4)])
             total = total + 0.5 * y @ rl.K @ y
             q = rl.Phi @ y
             for el_ in range(link.n_elements):
@@ -188,7 +193,7 @@ def potential(model, motion, Q: np.ndarray) -> complex:
 
 def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
     sc = paper_case()
-    model = robot.build_robot(sc, Terms())
+    model = build_robot(sc, Terms())
     start = commanded_motion(sc, np.array([0.0]))
     frozen = inverse_kinematics(sc.robot, start.t, start.pose, 0 * start.pose, 0 * start.pose)
     rng = np.random.default_rng(1)
@@ -208,7 +213,7 @@ def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
     assert mismatch < 1e-6 * np.linalg.norm(expected)
     for name in SECOND_ORDER_TERMS:  # each term matters: its sign flipped breaks the equality
         only = Terms().without(*[n for n in SECOND_ORDER_TERMS if n != name])
-        part = so.second_order_forcing(robot.build_robot(sc, only), frozen, Q1[None], zero, zero)[0]
+        part = so.second_order_forcing(build_robot(sc, only), frozen, Q1[None], zero, zero)[0]
         assert np.linalg.norm(part) > 1e3 * mismatch, name
 
 
@@ -239,13 +244,13 @@ def test_the_second_passes_axial_force_is_in_equilibrium_and_continuous_across_e
     from dataclasses import replace
 
     sc = paper_case().with_values(values)
-    model = robot.build_robot(sc, robot.terms_from_section(sc.ked), modes=-1)
+    model = build_robot(sc, terms_from_section(sc.ked), modes=-1)
     motion = commanded_motion(sc, sc.integration_times()[::50])
     idx = np.arange(len(motion.t))
-    groups = robot.link_groups(model)
-    frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in groups]
+    groups = link_groups(model)
+    frames = [frame_motion(g, motion, idx, model.gravity) for g in groups]
     F, G = joint_forces(model.rigid, motion, rotary_inertia=sc.links.rotary_inertia_per_length)
-    for group, (a, w, e, ax, ay), n_left in zip(groups, frames, robot.axial_forces(model, motion, idx, frames)):
+    for group, (a, w, e, ax, ay), n_left in zip(groups, frames, axial_forces(model, motion, idx, frames)):
         link = group[0].reduced.link
         Le, n_e, L = link.element_length, link.n_elements, link.length
         x0 = np.arange(n_e) * Le
@@ -253,7 +258,7 @@ def test_the_second_passes_axial_force_is_in_equilibrium_and_continuous_across_e
         # every element's right end, through the forcing's own evaluation of N0 inside an element
         ends = replace(rows, element=np.arange(n_e), s=np.full(n_e, Le), load_arm=((x0 + Le) ** 2 - x0**2) / 2)
         right = so.axial_force_at_points(ends, n_left, w, ax)
-        tip_force = robot._stack(-G if group[0].active else -F, [lm.chain for lm in group])
+        tip_force = stack_chains(-G if group[0].active else -F, [lm.chain for lm in group])
         e1 = np.stack([np.cos(a), np.sin(a)], -1)
         # the tip mass m (ax - w^2 L) = its joint's pull along the link minus the link's N(L)
         tip = np.einsum("na,na->n", tip_force, e1) - sc.robot.lumped_mass * (ax - w**2 * L)
@@ -275,12 +280,12 @@ def test_the_second_passes_axial_force_is_in_equilibrium_and_continuous_across_e
                                     {"ked.rotary_inertia": False}])
 def test_axial_force_equals_the_full_fe_quasi_static_one(values):
     sc = paper_case().with_values(values)
-    model = robot.build_robot(sc, robot.terms_from_section(sc.ked), modes=-1)
+    model = build_robot(sc, terms_from_section(sc.ked), modes=-1)
     motion = commanded_motion(sc, sc.integration_times()[::100])
     idx = np.arange(len(motion.t))
-    frames = [robot.frame_motion(g, motion, idx, model.gravity) for g in robot.link_groups(model)]
-    for exact, static in zip(robot.axial_forces(model, motion, idx, frames),
-                             robot.quasi_static_axial_forces(model, motion, idx, frames)):
+    frames = [frame_motion(g, motion, idx, model.gravity) for g in link_groups(model)]
+    for exact, static in zip(axial_forces(model, motion, idx, frames),
+                             quasi_static_axial_forces(model, motion, idx, frames)):
         assert np.abs(exact - static).max() < 1e-8 * np.abs(exact).max()
 
 
@@ -289,18 +294,18 @@ def test_axial_force_equals_the_full_fe_quasi_static_one(values):
 def test_order_two_adds_the_second_pass_and_order_one_ignores_its_switches():
     sc = paper_case().with_values(FAST)
     motion = commanded_motion(sc, sc.integration_times())
-    first = robot.simulate_motion(sc, motion)
-    second = robot.simulate_motion(sc, motion, order=2)
+    first = simulate_motion(sc, motion)
+    second = simulate_motion(sc, motion, order=2)
     off = sc.with_values({f"ked.{n}": False for n in SECOND_ORDER_TERMS})
-    assert np.array_equal(robot.simulate_motion(off, motion).z, first.z)
-    assert np.allclose(robot.simulate_motion(off, motion, order=2).z, first.z, rtol=0, atol=1e-15)
+    assert np.array_equal(simulate_motion(off, motion).z, first.z)
+    assert np.allclose(simulate_motion(off, motion, order=2).z, first.z, rtol=0, atol=1e-15)
     change = np.abs(second.z - first.z).max(axis=0) / np.abs(first.z).max(axis=0)
     assert (change > 1e-3).all() and (change < 0.2).all()  # a correction, not a new answer
     for name in SECOND_ORDER_TERMS:
-        other = robot.simulate_motion(sc.with_values({f"ked.{name}": False}), motion, order=2)
+        other = simulate_motion(sc.with_values({f"ked.{name}": False}), motion, order=2)
         assert np.abs(other.z - second.z).max() > 1e-7 * np.abs(second.z).max(), name
     with pytest.raises(ValueError, match="order"):
-        robot.simulate_motion(sc, motion, order=3)
+        simulate_motion(sc, motion, order=3)
 
 
 @pytest.fixture(scope="module")

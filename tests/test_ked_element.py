@@ -70,7 +70,7 @@ def test_stubby_link_built_from_a_scenario_deflects_like_timoshenko():
     links.shear_coefficient's default), against the formula from E, nu, b, h alone. The shear part
     is 3 % of the deflection; with kappa dropped (G A) it would be 0.46 % off (issue 20: that
     mutant survived, the element tests bring their own section)."""
-    from ked_method.robot import section_of
+    from ked_method.layout import section_of
     from planar_robot import paper_case
 
     scenario = paper_case().with_values({"links.height": 0.04})

@@ -1,7 +1,7 @@
 """The compiled KED time loop against the plain numpy evaluation of the same equations.
 
 `ked_method.kernel` assembles and solves the system step by step with its structure;
-`robot.reference_time_loop` assembles the full matrices (`system_equations`) and integrates them
+`reference_time_loop` assembles the full matrices (`system_equations`) and integrates them
 with `newmark.integrate`. Both must give the same solution to round-off, for the reduced and the
 full FE model, with every term on and with terms off, and under gravity (a load at rest); and
 the same second pass of ked2.
@@ -10,7 +10,9 @@ the same second pass of ked2.
 import numpy as np
 import pytest
 
-from ked_method import robot
+from ked_method.driving import driving_moments
+from ked_method.layout import build_robot
+from ked_method.simulation import reference_time_loop, time_loop
 from ked_method.terms import Terms
 from planar_robot import paper_case
 from planar_robot.kinematics import commanded_motion
@@ -25,11 +27,11 @@ from planar_robot.kinematics import commanded_motion
 def test_kernel_equals_the_numpy_evaluation(modes, values, terms):
     scenario = paper_case().with_values({"discretization.time_step": 2e-3, "discretization.output_step": 2e-3,
                                       "trajectory.duration": 0.8, **values})
-    model = robot.build_robot(scenario, terms, modes)
+    model = build_robot(scenario, terms, modes)
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t)
-    X, tau = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
-    Q, V, A = robot.reference_time_loop(model, motion, t[1] - t[0])
+    X, tau = time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
+    Q, V, A = reference_time_loop(model, motion, t[1] - t[0])
     z = model.z_columns
     assert np.abs(Q[:, z]).min(axis=0).max() >= 0 and np.abs(Q[:, z]).max(axis=0).min() > 0
     # the outputs per channel, every coordinate against the largest
@@ -51,7 +53,7 @@ def test_kernel_equals_the_numpy_evaluation(modes, values, terms):
     mean = lambda a: (a[:-1] + a[1:]) / 2  # noqa: E731
     diff = mean(X[2][:, z]) - mean(A[:, z])
     assert np.max(np.linalg.norm(diff, axis=0) / np.linalg.norm(mean(A[:, z]), axis=0)) < 1e-8
-    tau_ref = robot.driving_moments(model, motion, Q, V)
+    tau_ref = driving_moments(model, motion, Q, V)
     assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
 
 
@@ -66,22 +68,22 @@ def test_second_pass_equals_the_numpy_evaluation(modes, terms):
     of the whole first-order history (`ked_method.second_order`) integrated by `newmark`."""
     scenario = paper_case().with_values({"discretization.time_step": 2e-3, "discretization.output_step": 2e-3,
                                          "discretization.elements_per_link": 2, "trajectory.duration": 0.8})
-    model = robot.build_robot(scenario, terms, modes)
+    model = build_robot(scenario, terms, modes)
     t = scenario.integration_times()
     motion = commanded_motion(scenario, t)
     from ked_method.terms import SECOND_ORDER_TERMS
 
     switches = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS])
-    X, tau = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf), switches)
-    X1, _ = robot.time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
-    Q, V, A = robot.reference_time_loop(model, motion, t[1] - t[0], order=2)
-    Q1, _, _ = robot.reference_time_loop(model, motion, t[1] - t[0], order=1)
+    X, tau = time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf), switches)
+    X1, _ = time_loop(model, motion, t[1] - t[0], np.full(model.size, np.inf))
+    Q, V, A = reference_time_loop(model, motion, t[1] - t[0], order=2)
+    Q1, _, _ = reference_time_loop(model, motion, t[1] - t[0], order=1)
     z = model.z_columns
     second, second_ref = X[0][:, z] - X1[0][:, z], Q[:, z] - Q1[:, z]
     assert np.abs(second_ref).max(axis=0).min() > 1e-3 * np.abs(Q1[:, z]).max(axis=0).min()  # a real second pass
     assert np.max(np.abs(second - second_ref).max(axis=0) / np.abs(second_ref).max(axis=0)) < 1e-8
     assert np.abs(X[0] - Q).max() < 1e-9 * np.abs(Q).max()
-    tau_ref = robot.driving_moments(model, motion, Q, V)
+    tau_ref = driving_moments(model, motion, Q, V)
     assert np.abs(tau - tau_ref).max() < 1e-9 * np.abs(tau_ref).max()
 
 

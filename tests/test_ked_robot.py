@@ -12,7 +12,8 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 
 import ked_method
-from ked_method import robot
+from ked_method.layout import build_robot, modes_of
+from ked_method.simulation import simulate_motion
 from ked_method.terms import LINEAR_TERMS, Terms
 from planar_robot import paper_case
 from planar_robot.dynamics import driving_moments
@@ -58,7 +59,7 @@ def test_stiff_links_recover_the_rigid_driving_moments():
     sc = paper_case().with_values({"links.youngs_modulus": 2.1e15, "damping.stiffness_proportional": 9e-6,
                                    "discretization.time_step": 1e-4})
     motion = motion_of(sc)
-    sol = robot.simulate_motion(sc, motion)
+    sol = simulate_motion(sc, motion)
     rigid = driving_moments(sc, motion)
     assert np.abs(sol.tau - rigid).max() < 2e-3 * np.abs(rigid).max()
     assert np.abs(sol.z[:, :2]).max() < 1e-6
@@ -70,8 +71,8 @@ def power_balance_residual(sc, terms: Terms) -> tuple[float, float]:
     (`ked_field.jacobi_power`, from the exact kinetic energy of the links' material points)."""
     t = sc.integration_times()
     motion = commanded_motion(sc, t)
-    sol = robot.simulate_motion(sc, motion, terms)
-    model = robot.build_robot(sc, terms, robot.modes_of(sc))
+    sol = simulate_motion(sc, motion, terms)
+    model = build_robot(sc, terms, modes_of(sc))
     h, power = ked_field.jacobi_power(sc, model, t, sol.Q, ked_field.newmark_rates(sol.Q, t[1] - t[0]))
     fed = cumulative_trapezoid(power, t, initial=0.0)
     return float(np.abs(h - h[0] - fed).max()), float(np.abs(h).max())
@@ -100,8 +101,8 @@ def test_power_balance_with_the_rigid_motion_on():
 def test_reduced_model_matches_the_full_fe_model(geometric, order, tol_z):
     sc = paper_case().with_values({**FAST, "ked.geometric_stiffness": geometric})
     motion = motion_of(sc)
-    full = robot.simulate_motion(sc, motion, modes=-1, order=order)
-    reduced = robot.simulate_motion(sc, motion, order=order)  # the default modes_per_link
+    full = simulate_motion(sc, motion, modes=-1, order=order)
+    reduced = simulate_motion(sc, motion, order=order)  # the default modes_per_link
     assert reduced.Q.shape[1] < full.Q.shape[1] / 4
     for j in range(3):
         assert np.linalg.norm(reduced.z[:, j] - full.z[:, j]) < tol_z * np.linalg.norm(full.z[:, j])
@@ -111,11 +112,11 @@ def test_reduced_model_matches_the_full_fe_model(geometric, order, tol_z):
 def test_every_term_switch_changes_the_response():
     sc = paper_case().with_values(FAST)
     motion = motion_of(sc)
-    base = robot.simulate_motion(sc, motion)
+    base = simulate_motion(sc, motion)
     defaults = Terms()
     for name in LINEAR_TERMS:
         toggled = Terms(**{**defaults.__dict__, name: not getattr(defaults, name)})
-        other = robot.simulate_motion(sc, motion, terms=toggled)
+        other = simulate_motion(sc, motion, terms=toggled)
         change = np.abs(other.z - base.z).max() / np.abs(base.z).max()
         assert change > 1e-7, name
 
@@ -123,8 +124,8 @@ def test_every_term_switch_changes_the_response():
 def test_terms_from_the_scenario():
     sc = paper_case().with_values({**FAST, "ked.coriolis": False})
     motion = motion_of(sc)
-    by_scenario = robot.simulate_motion(sc, motion)
-    by_api = robot.simulate_motion(paper_case().with_values(FAST), motion, terms=Terms(coriolis=False))
+    by_scenario = simulate_motion(sc, motion)
+    by_api = simulate_motion(paper_case().with_values(FAST), motion, terms=Terms(coriolis=False))
     assert np.array_equal(by_scenario.z, by_api.z)
 
 

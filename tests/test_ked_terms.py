@@ -4,7 +4,7 @@ The KED equations of the robot are Lagrange's equations of the exact kinetic ene
 displacement field, r = O + R(a) ([x, 0] + N Phi T(t) Q) for every material point, plus the
 elastic energy and the Rayleigh damping. `ked_field` builds that field from the shape functions and
 T(t) alone, with every time derivative a finite difference at fixed Q, so each term of
-`robot.system_equations` is checked against a reference that does not share its algebra:
+`system_equations` is checked against a reference that does not share its algebra:
 - M against sum m A^T A (distributed and rotary inertia, lumped masses, the platform);
 - the velocity matrix against 2 sum m A^T A' plus the damping beta T^T K T: this is the Coriolis
   term 2 w S and the 2 M T' term of the time-varying transformation;
@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 import ked_field as kf
-from ked_method import robot
+from ked_method.assembly import system_equations
+from ked_method.layout import build_robot
 from ked_method.terms import Terms
 from planar_robot import paper_case
 from planar_robot.kinematics import commanded_motion
@@ -41,11 +42,11 @@ def relative_error(model_value: np.ndarray, reference: np.ndarray) -> float:
 ])
 def test_system_equations_are_those_of_the_exact_kinetic_energy(modes, terms):
     sc = paper_case().with_values({"damping.stiffness_proportional": 0.0})
-    model = robot.build_robot(sc, terms, modes)
+    model = build_robot(sc, terms, modes)
     motion = commanded_motion(sc, INSTANTS)
     idx = np.arange(len(INSTANTS))
-    M, C, K, f = robot.system_equations(model, motion, idx)
-    _, _, K_elastic, _ = robot.system_equations(model, motion, idx, static=True)
+    M, C, K, f = system_equations(model, motion, idx)
+    _, _, K_elastic, _ = system_equations(model, motion, idx, static=True)
     M_ref, G_ref, K_ref, f_ref = kf.exact_inertia(sc, model, INSTANTS)
     assert relative_error(M, M_ref) < RTOL
     assert relative_error(C, G_ref) < RTOL              # Coriolis 2 w S, 2 M T'
@@ -61,8 +62,8 @@ def test_rotary_inertia_terms_are_those_of_the_exact_kinetic_energy():
     idx = np.arange(len(INSTANTS))
     parts = []
     for rotary in (True, False):
-        model = robot.build_robot(sc, Terms(geometric_stiffness=False, rotary_inertia=rotary), 2)
-        parts.append((robot.system_equations(model, motion, idx), kf.exact_inertia(sc, model, INSTANTS)))
+        model = build_robot(sc, Terms(geometric_stiffness=False, rotary_inertia=rotary), 2)
+        parts.append((system_equations(model, motion, idx), kf.exact_inertia(sc, model, INSTANTS)))
     (on, on_ref), (off, off_ref) = parts
     # M, the velocity matrix, f; the stiffness-like part (4e-4 of K's inertia part) is within the
     # reference's finite-difference error there
@@ -74,12 +75,12 @@ def test_damping_terms_are_beta_k_on_the_elastic_rates():
     # the Rayleigh force sum T^T beta K (T Q' + T' Q): C T on Q', C T' on Q
     sc = paper_case()
     terms = Terms(geometric_stiffness=False)
-    model = robot.build_robot(sc, terms, 2)
-    undamped = robot.build_robot(sc.with_values({"damping.stiffness_proportional": 0.0}), terms, 2)
+    model = build_robot(sc, terms, 2)
+    undamped = build_robot(sc.with_values({"damping.stiffness_proportional": 0.0}), terms, 2)
     motion = commanded_motion(sc, INSTANTS)
     idx = np.arange(len(INSTANTS))
-    _, C, K, _ = robot.system_equations(model, motion, idx)
-    _, C0, K0, _ = robot.system_equations(undamped, motion, idx)
+    _, C, K, _ = system_equations(model, motion, idx)
+    _, C0, K0, _ = system_equations(undamped, motion, idx)
     C_ref, K_ref = kf.exact_damping(sc, model, INSTANTS)
     assert relative_error(C - C0, C_ref) < RTOL
     assert relative_error(K - K0, K_ref) < RTOL
@@ -93,7 +94,7 @@ def test_geometric_stiffness_of_the_rigid_motions_axial_force(modes, tol):
     sc = paper_case()
     motion = commanded_motion(sc, INSTANTS)
     idx = np.arange(len(INSTANTS))
-    with_kg = robot.build_robot(sc, Terms(), modes)
-    without = robot.build_robot(sc, Terms(geometric_stiffness=False), modes)
-    K_g = robot.system_equations(with_kg, motion, idx)[2] - robot.system_equations(without, motion, idx)[2]
+    with_kg = build_robot(sc, Terms(), modes)
+    without = build_robot(sc, Terms(geometric_stiffness=False), modes)
+    K_g = system_equations(with_kg, motion, idx)[2] - system_equations(without, motion, idx)[2]
     assert relative_error(K_g, kf.geometric_stiffness_reference(sc, with_kg, INSTANTS)) < tol

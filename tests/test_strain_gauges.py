@@ -56,7 +56,7 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
     from ked_method import element as el
     from ked_method import link as lk
     from ked_method.gauges import gauge_rows, readings_to_gauges, undeformed_readings
-    from ked_method.robot import section_of
+    from ked_method.layout import section_of
     from ked_method.terms import Terms
 
     L = 0.2

@@ -1,0 +1,77 @@
+"""The kinematic constraint conditions of the KED model: y_k = T_k(t) Q (SPEC section 7).
+
+Owns the link frames of the rigid motion (`rotation_transpose`, `frame_motion`) and the
+transformation T_k(t) with its two time derivatives (`transformation`), which give each link's
+coordinates y_k = [b_k; eta_k] from its columns of Q:
+  motor:     active root u = v = th = 0 (clamped in the rotating frame, in the link basis);
+  elbow:     [u, v]_a,tip = R_a^T d_B,  [u, v]_p,root = R_p^T d_B      (a pin: rotations free);
+  platform:  [u, v]_p,tip = R_p^T ([dx, dy] + eps J (C_j - P))         (kinematic condition).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .layout import LinkModel, stack_chains
+
+if TYPE_CHECKING:
+    from planar_robot.kinematics import RigidMotion
+
+J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees: d/dphi R(phi) = R(phi) J
+
+
+def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
+    """R(a)^T and its first and second time derivatives, each (n, 2, 2)."""
+    c, s = np.cos(a), np.sin(a)
+    Rt = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+    RtJ = Rt @ J
+    Rt_d = -w[:, None, None] * RtJ
+    Rt_dd = -e[:, None, None] * RtJ - (w**2)[:, None, None] * Rt
+    return Rt, Rt_d, Rt_dd
+
+
+def frame_motion(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, gravity: np.ndarray
+                 ) -> tuple[np.ndarray, ...]:
+    """Angle, w, e and origin acceleration in the link frame (ax, ay) of links of one type,
+    each stacked chain after chain ((k n,))."""
+    chains = [lm.chain for lm in links]
+    if links[0].active:
+        a, w, e = (stack_chains(x[idx], chains) for x in (motion.theta, motion.theta_d, motion.theta_dd))
+        O_dd = np.zeros((len(a), 2))
+    else:
+        a, w, e = (stack_chains(x[idx], chains) for x in (motion.beta, motion.beta_d, motion.beta_dd))
+        O_dd = stack_chains(motion.elbow_dd[idx], chains)
+    Rt, _, _ = rotation_transpose(a, w, e)
+    acc = np.einsum("nab,nb->na", Rt, O_dd - gravity)
+    return a, w, e, acc[:, 0], acc[:, 1]
+
+
+def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, a: np.ndarray, w: np.ndarray,
+                   e: np.ndarray) -> tuple[np.ndarray, ...]:
+    """T_k, T_k', T_k'' (k n, r, c) of links of one type: their coordinates [b; eta] from their
+    columns of Q ([eta, d_B] active, [d_B, eta, z] passive)."""
+    lm = links[0]
+    n, r, c = len(a), lm.reduced.size, len(lm.columns)
+    nb = lm.n_boundary
+    n_eta = r - nb
+    eta, elbow = (0, n_eta) if lm.active else (2, 0)  # where eta and d_B sit in the columns
+    T, Td, Tdd = (np.zeros((n, r, c)) for _ in range(3))
+    T[:, nb:, eta:eta + n_eta] = np.eye(n_eta)
+    Rt = rotation_transpose(a, w, e)
+    for X, R in zip((T, Td, Tdd), Rt):  # elbow translation d_B
+        X[:, 0:2, elbow:elbow + 2] = R
+    if not lm.active:  # platform joint: [dx, dy] + eps J (C_j - P)
+        chains = [lm.chain for lm in links]
+        arm, arm_d, arm_dd = (stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
+            (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
+        Ja, Ja_d, Ja_dd = arm @ J.T, arm_d @ J.T, arm_dd @ J.T
+        lever = (np.einsum("nab,nb->na", Rt[0], Ja),
+                 np.einsum("nab,nb->na", Rt[1], Ja) + np.einsum("nab,nb->na", Rt[0], Ja_d),
+                 np.einsum("nab,nb->na", Rt[2], Ja) + 2 * np.einsum("nab,nb->na", Rt[1], Ja_d)
+                 + np.einsum("nab,nb->na", Rt[0], Ja_dd))
+        for X, R, h in zip((T, Td, Tdd), Rt, lever):
+            X[:, 2:4, n_eta + 2:n_eta + 4] = R   # z = (dx, dy, eps) follows eta
+            X[:, 2:4, n_eta + 4] = h
+    return T, Td, Tdd

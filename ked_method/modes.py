@@ -1,0 +1,50 @@
+"""The natural modes of the KED robot frozen at one pose, its actuators locked.
+
+Owns the eigenproblem of the full FE model's mass and stiffness in Q at the pose of time t (the
+links' M and K through their transformations T_k, plus the platform's mass): its frequencies and
+mode vectors (`natural_modes`, `natural_frequencies`).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.kinematics import commanded_motion
+
+from . import link as lk
+from .constraints import frame_motion, transformation
+from .layout import build_robot, link_groups
+from .terms import Terms, terms_from_section
+
+if TYPE_CHECKING:
+    from planar_robot.description import Scenario
+
+
+def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Natural frequencies (Hz, ascending) and modes of the robot frozen at the pose of time t,
+    motors locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    model = build_robot(scenario, terms, modes=None)
+    motion = commanded_motion(scenario, np.array([float(t)]))
+    M, K = np.zeros((model.size,) * 2), np.zeros((model.size,) * 2)
+    idx = np.array([0])
+    for group in link_groups(model):
+        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
+        T = transformation(group, motion, idx, a, w, e)[0]
+        for lm, Tk in zip(group, T):
+            ix = np.ix_(lm.columns, lm.columns)
+            M[ix] += Tk.T @ lm.reduced.M @ Tk
+            K[ix] += Tk.T @ lm.reduced.K @ Tk
+    M[model.z_columns, model.z_columns] += model.platform_mass
+    # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
+    count = min(count, model.size)
+    mu, X = lk.largest_modes(M, K, count)
+    return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
+
+
+def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
+    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+    return natural_modes(scenario, t, count, terms)[0]

@@ -1,0 +1,143 @@
+"""KED along a rigid motion: the time loop's call and its solution (SPEC section 7).
+
+Owns `simulate_motion` (build the robot, run the compiled loop, the solution `KedSolution`), the
+physically meaningful range the loop checks (`elastic_bounds`), the consistent initial state
+(`initial_state`), the call of the compiled kernel with what it needs from the model
+(`integrate`, `time_loop`: the rigid joint forces, the second pass's constant arrays), and the
+same time loop in plain numpy, the kernel's check (`reference_time_loop`: `assembly` and
+`newmark`, the second pass forced by `second_order`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.errors import SolverError
+from planar_robot.limits import elastic_range
+
+from . import kernel
+from . import newmark
+from .assembly import arrow_inverse, system_equations
+from .axial_force import rigid_joint_forces
+from .layout import RobotModel, build_robot, modes_of
+from .quadratic import quadratic_constants
+from .second_order import forcing_history
+from .terms import SECOND_ORDER_TERMS, Terms, terms_from_section
+
+if TYPE_CHECKING:
+    from planar_robot.description import Scenario
+    from planar_robot.kinematics import RigidMotion
+
+
+@dataclass(frozen=True)
+class KedSolution:
+    """KED along a rigid motion, at the integration times t: z = (dx, dy, eps) and its rates,
+    the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q
+    (with order 2 all of them the totals of both passes, Q1 + Q2), and with order 2 the first
+    pass's platform rotation eps1 (n,), which the second pass's platform kinematics
+    c = -1/2 eps1^2 (C_j - P) reads (None with order 1)."""
+
+    t: np.ndarray
+    z: np.ndarray
+    z_d: np.ndarray
+    z_dd: np.ndarray
+    tau: np.ndarray
+    Q: np.ndarray
+    eps1: np.ndarray | None = None
+
+
+def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
+                    modes: int | None = None, order: int = 1) -> KedSolution:
+    """Run KED along a given rigid motion (uniform times motion.t, from rest).
+
+    modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
+    order: 1 is the paper's linear KED (`ked`); 2 adds the second pass of `ked2` (the quadratic
+    terms of `ked_method.quadratic` that the scenario's `[ked]` switches keep); the solution is
+    then Q1 + Q2. Raises SolverError naming the time at which the solution left the physically
+    meaningful range (`elastic_bounds`) or stopped being finite."""
+    if order not in (1, 2):
+        raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    modes = modes_of(scenario) if modes is None else modes
+    model = build_robot(scenario, terms, modes)
+    t = np.asarray(motion.t, float)
+    h = t[1] - t[0]
+    if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
+        raise ValueError("simulate_motion needs uniform time steps")
+    second = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS]) if order == 2 else None
+    X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second)
+    z = model.z_columns
+    eps1 = X1[0][:, z[2]].copy() if order == 2 else None
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1)
+
+
+def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
+    """Per coordinate of Q, the largest magnitude inside the physically meaningful range that the
+    kernel checks as it goes (`planar_robot.limits.elastic_range`: no joint moved by more than its
+    fraction of the shorter link): the elbow and platform translations within that distance, the
+    platform's elastic rotation within it over the circumradius; modal coordinates only finite.
+    The response's own check (`limits.check_response`) then applies the exact rule."""
+    reach = elastic_range(scenario).max_joint_displacement
+    bound = np.full(model.size, np.inf)
+    for lm in model.links:
+        bound[lm.boundary_columns[:2]] = reach  # the elbow translation d_B
+    z = model.z_columns
+    bound[z[:2]] = reach
+    bound[z[2]] = reach / np.linalg.norm(scenario.robot.platform_vertices_local, axis=1).max()
+    return bound
+
+
+def time_loop(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarray,
+              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(Q, Q', Q'') (3, n, N) and the driving moments (n, 3) at the times of the motion from rest,
+    by the compiled kernel (`ked_method.kernel`); with `second_order` (the switches of its terms)
+    the sum of both passes. SolverError when the solution leaves `bound`."""
+    X, tau, _ = integrate(model, motion, h, bound, second_order)
+    return X, tau
+
+
+def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarray,
+              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass)."""
+    # the kernel takes arrays: the rigid joint forces (for N0) and the second pass's constants
+    forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
+    X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion), bound, forces,
+                                  quadratic_constants(model), second_order)
+    if good < len(motion.t) - 1:
+        bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
+        raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
+                          f"than {bound[model.z_columns[0]]:.3g} m, or a value not finite) at t = "
+                          f"{motion.t[bad]:.6g} s (checked inside at t = {motion.t[good]:.6g} s)",
+                          float(motion.t[good]))
+    return X, tau, X1
+
+
+def initial_state(model: RobotModel, motion: RigidMotion) -> np.ndarray:
+    """(Q, Q', Q'') at t_0: at rest, with the consistent acceleration (least squares: massless
+    coordinates have none); zero when the motion starts at rest and unloaded."""
+    x0 = np.zeros((3, model.size))
+    start = [x[0] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd,
+                            motion.elbow_dd, motion.pose_dd)]
+    if not np.any(model.gravity) and not any(np.any(x) for x in start):
+        return x0
+    M0, C0, K0, f0 = system_equations(model, motion, np.array([0]))
+    x0[2] = np.linalg.lstsq(M0[0], f0[0], rcond=None)[0]
+    return x0
+
+
+def reference_time_loop(model: RobotModel, motion: RigidMotion, h: float, order: int = 1
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The same time loop in plain numpy (`system_equations` and `newmark.integrate`; order 2 adds
+    the second pass forced by `second_order.forcing_history`): the check of the kernel."""
+    def solve(assemble):
+        return newmark.integrate(assemble, len(motion.t) - 1, h, inverse=lambda S: arrow_inverse(model, S))
+
+    Q, V, A = solve(lambda idx: system_equations(model, motion, idx))
+    if order == 2:  # pass 2: the same system, forced by the quadratic terms of pass 1
+        f2 = forcing_history(model, motion, Q, V, A)
+        Q2, V2, A2 = solve(lambda idx: (*system_equations(model, motion, idx)[:3], f2[idx]))
+        Q, V, A = Q + Q2, V + V2, A + A2
+    return Q, V, A
