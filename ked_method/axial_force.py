@@ -34,17 +34,18 @@ def rigid_joint_forces(model: RobotModel, motion: RigidMotion) -> tuple[np.ndarr
     return joint_forces(model.rigid, motion, rotary_inertia=rho_i)
 
 
-def axial_forces(model: RobotModel, motion: RigidMotion, idx: np.ndarray, frames: list[tuple[np.ndarray, ...]]
-                 ) -> list[np.ndarray]:
+def axial_forces(model: RobotModel, motion: RigidMotion, idx: np.ndarray, frames: list[tuple[np.ndarray, ...]],
+                 groups: list | None = None) -> list[np.ndarray]:
     """N0 of the rigid motion per link group ((k n, n_e), N_left per element), exactly: the axial
     component of the force at the link's tip joint (rigid inverse dynamics, `joint_forces`) plus
     the axial inertia load of the part of the link beyond each element's left node x0,
         N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2],
-    from the link groups' frames (`constraints.frame_motion`)."""
+    from the link groups' frames (`constraints.frame_motion`; groups: those links' groups, default
+    all of `link_groups`)."""
     F, G = rigid_joint_forces(model, motion_at(motion, idx))
     m_tip = model.rigid.robot.lumped_mass
     out = []
-    for group, (a, w, e, ax, ay) in zip(link_groups(model), frames):
+    for group, (a, w, e, ax, ay) in zip(link_groups(model) if groups is None else groups, frames):
         rl = group[0].reduced
         tip = stack_chains(-G if group[0].active else -F, [lm.chain for lm in group])  # force on the link
         e1 = np.stack([np.cos(a), np.sin(a)], -1)

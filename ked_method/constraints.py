@@ -5,7 +5,9 @@ transformation T_k(t) with its two time derivatives (`transformation`), which gi
 coordinates y_k = [b_k; eta_k] from its columns of Q:
   motor:     active root u = v = th = 0 (clamped in the rotating frame, in the link basis);
   elbow:     [u, v]_a,tip = R_a^T d_B,  [u, v]_p,root = R_p^T d_B      (a pin: rotations free);
-  platform:  [u, v]_p,tip = R_p^T ([dx, dy] + eps J (C_j - P))         (kinematic condition).
+  slider:    [u, v]_s,root = 0 (the slider follows its prescribed motion; a pin);
+  platform:  [u, v]_p,tip = R_p^T ([dx, dy] + eps J (C_j - P))         (kinematic condition),
+             the same at the tip of a slider link.
 """
 
 from __future__ import annotations
@@ -50,18 +52,21 @@ def frame_motion(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, g
 
 def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, a: np.ndarray, w: np.ndarray,
                    e: np.ndarray) -> tuple[np.ndarray, ...]:
-    """T_k, T_k', T_k'' (k n, r, c) of links of one type: their coordinates [b; eta] from their
-    columns of Q ([eta, d_B] active, [d_B, eta, z] passive)."""
+    """T_k, T_k', T_k'' (k n, r, c) of links of one kind: their coordinates [b; eta] from their
+    columns of Q ([eta, d_B] active, [d_B, eta, z] passive, [eta, z] slider)."""
     lm = links[0]
     n, r, c = len(a), lm.reduced.size, len(lm.columns)
     nb = lm.n_boundary
     n_eta = r - nb
-    eta, elbow = (0, n_eta) if lm.active else (2, 0)  # where eta and d_B sit in the columns
+    eta = 2 if lm.kind == "passive" else 0   # where eta and d_B sit in the columns
+    elbow = {"active": n_eta, "passive": 0, "slider": None}[lm.kind]
+    platform = eta + n_eta                   # where z starts (passive and slider links)
     T, Td, Tdd = (np.zeros((n, r, c)) for _ in range(3))
     T[:, nb:, eta:eta + n_eta] = np.eye(n_eta)
     Rt = rotation_transpose(a, w, e)
-    for X, R in zip((T, Td, Tdd), Rt):  # elbow translation d_B
-        X[:, 0:2, elbow:elbow + 2] = R
+    if elbow is not None:
+        for X, R in zip((T, Td, Tdd), Rt):  # elbow translation d_B
+            X[:, 0:2, elbow:elbow + 2] = R
     if not lm.active:  # platform joint: [dx, dy] + eps J (C_j - P)
         chains = [lm.chain for lm in links]
         arm, arm_d, arm_dd = (stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
@@ -72,6 +77,6 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
                  np.einsum("nab,nb->na", Rt[2], Ja) + 2 * np.einsum("nab,nb->na", Rt[1], Ja_d)
                  + np.einsum("nab,nb->na", Rt[0], Ja_dd))
         for X, R, h in zip((T, Td, Tdd), Rt, lever):
-            X[:, 2:4, n_eta + 2:n_eta + 4] = R   # z = (dx, dy, eps) follows eta
-            X[:, 2:4, n_eta + 4] = h
+            X[:, 2:4, platform:platform + 2] = R   # z = (dx, dy, eps) follows eta
+            X[:, 2:4, platform + 2] = h
     return T, Td, Tdd

@@ -1,8 +1,15 @@
-"""The driving moments of the KED solution: what each motor applies to its active link.
+"""The driving forces of the KED solution: what each actuator applies.
 
-Owns `driving_moments` in plain numpy, from Q and Q' through the active links' transformations:
-minus the root bending moment EI (k + beta k') of the active link. The compiled time loop
-computes the same moments (`ked_method.time_loop.driving_moments`); this is their reference.
+Owns, in plain numpy: `driving_moments`, from Q and Q' through the active links'
+transformations, minus the root bending moment EI (k + beta k') of an RRR leg's active link (the
+compiled time loop computes the same moments, `ked_method.time_loop.driving_moments`; this is
+their reference); and `slider_forces`, the force along its rail that a PRR leg's actuator applies
+to its slider: the slider's own inertia and gravity plus the reaction of the link's root pin,
+    tau = m_s (B'' - g) . d + d . R(beta) r,   r = [M y'' + C y' + K y - f]_root (u, v),
+r the force the slider exerts on the link at its root, in the link frame: the root rows of the
+link's equations, whose root translations the slider holds at zero (it follows its prescribed
+motion). r carries the rigid part too (f holds the rigid inertia loads), as the RRR legs'
+root moment does.
 """
 
 from __future__ import annotations
@@ -11,8 +18,11 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .constraints import frame_motion, transformation
+from .axial_force import axial_forces
+from .constraints import frame_motion, rotation_transpose, transformation
 from .layout import RobotModel, link_groups
+from .moving_frame import link_equations
+from .second_order import link_forcing
 
 if TYPE_CHECKING:
     from planar_robot.kinematics import RigidMotion
@@ -25,17 +35,54 @@ def driving_moments(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np
     damping: it is what the root carries (equal to the FE reaction at the clamped rotation)."""
     n = len(Q)
     idx = np.arange(n)
-    active = link_groups(model)[0]
-    a, w, e, _, _ = frame_motion(active, motion, idx, model.gravity)
-    T, Td, _ = transformation(active, motion, idx, a, w, e)
-    Qc = np.concatenate([Q[:, lm.columns] for lm in active])
-    Vc = np.concatenate([V[:, lm.columns] for lm in active])
-    y = np.einsum("nrc,nc->nr", T, Qc)
-    y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
-    row = model.root_curvature[0]
-    # EI th'(0+) is the moment the link exerts on the motor: the motor's is its opposite
-    tau = 0.0 - model.bending_stiffness * (y @ row + model.beta * (y_d @ row))  # (no -0.0 at rest)
     out = np.zeros((n, 3))
-    for j, lm in enumerate(active):
-        out[:, lm.chain] = tau[j * n:(j + 1) * n]
+    for active in (g for g in link_groups(model) if g[0].kind == "active"):
+        a, w, e, _, _ = frame_motion(active, motion, idx, model.gravity)
+        T, Td, _ = transformation(active, motion, idx, a, w, e)
+        Qc = np.concatenate([Q[:, lm.columns] for lm in active])
+        Vc = np.concatenate([V[:, lm.columns] for lm in active])
+        y = np.einsum("nrc,nc->nr", T, Qc)
+        y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
+        row = model.root_curvature[active[0].chain]
+        # EI th'(0+) is the moment the link exerts on the motor: the motor's is its opposite
+        tau = 0.0 - model.bending_stiffness * (y @ row + model.beta * (y_d @ row))  # (no -0.0 at rest)
+        for j, lm in enumerate(active):
+            out[:, lm.chain] = tau[j * n:(j + 1) * n]
+    return out
+
+
+def slider_forces(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+                  out: np.ndarray, first: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
+    """Write into `out` (n, 3) the force along its rail that each PRR leg's actuator applies to its
+    slider (module docstring); the other legs' columns are kept. With `first`, the first pass
+    (Q1, Q1', Q1'') of a `ked2` solution Q = Q1 + Q2: its quadratic terms g (the second pass's
+    equation is L y2 = -g) then belong to the root rows too, r = [L y - f + g(y1)]_root."""
+    n = len(Q)
+    idx = np.arange(n)
+    g = np.asarray(model.gravity, float)
+    for group in (g_ for g_ in link_groups(model) if g_[0].kind == "slider"):
+        frames = frame_motion(group, motion, idx, model.gravity)
+        a, w, e, ax, ay = frames
+        T, Td, Tdd = transformation(group, motion, idx, a, w, e)
+        cols = [Q[:, lm.columns] for lm in group], [V[:, lm.columns] for lm in group], [A[:, lm.columns] for lm in group]
+        Qc, Vc, Ac = (np.concatenate(c) for c in cols)
+        y = np.einsum("nrc,nc->nr", T, Qc)
+        y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
+        y_dd = np.einsum("nrc,nc->nr", T, Ac) + 2 * np.einsum("nrc,nc->nr", Td, Vc) + np.einsum("nrc,nc->nr", Tdd, Qc)
+        n0 = None
+        if model.terms.geometric_stiffness:
+            n0 = axial_forces(model, motion, idx, [frames], groups=[group])[0]
+        M, C, K, f = link_equations(group[0].reduced, model.terms, w, e, ax, ay, model.alpha, model.beta, n0)
+        # the root rows r_a = sum_j A_aj y_j (the matrices are symmetric but C, K are not: rows)
+        root = (y_dd @ M[:2].T + np.einsum("nac,nc->na", C[:, :2, :], y_d)
+                + np.einsum("nac,nc->na", K[:, :2, :], y) - f[:, :2])   # (k n, 2), link frame
+        if first is not None:
+            root += link_forcing(model, group, motion, idx, frames, n0, *first)[1][:, :2]
+        R = rotation_transpose(a, w, e)[0].transpose(0, 2, 1)          # R(beta)
+        force = np.einsum("nab,nb->na", R, root)                        # on the link, global
+        for j, lm in enumerate(group):
+            part = slice(j * n, (j + 1) * n)
+            d = model.rail_directions[lm.chain]
+            slider = model.slider_mass[lm.chain] * ((motion.elbow_dd[:, lm.chain] - g) @ d)
+            out[:, lm.chain] = slider + force[part] @ d
     return out

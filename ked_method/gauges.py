@@ -118,16 +118,22 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     readings = np.empty((len(idx), len(links), 7))
     for lm, gm in zip(model.links, gauge_maps(model)):
         c, s = (x[:, lm.chain] for x in turns[lm.active])
-        boundary = Q[:, gm.boundary_columns]  # d_B, and for a passive link z = (dx, dy, eps)
-        y_rows = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
-        if not lm.active:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P) (+ c)
+        # d_B, and for a passive link z = (dx, dy, eps); a slider link: z alone (its root is held at zero)
+        boundary = Q[:, gm.boundary_columns]
+        elbow = 0 if lm.kind != "slider" else None
+        platform = {"active": None, "passive": 2, "slider": 0}[lm.kind]
+        y_rows = np.zeros((len(idx), 7))
+        if elbow is not None:
+            y_rows = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
+        if platform is not None:  # the tip at the platform joint: [dx, dy] + eps J (C_j - P) (+ c)
             arm = arms[:, lm.chain]
-            joint = boundary[:, 2:4] + eps * np.column_stack([-arm[:, 1], arm[:, 0]])
+            joint = boundary[:, platform:platform + 2] + eps * np.column_stack([-arm[:, 1], arm[:, 0]])
             if quadratic:
                 joint -= 0.5 * eps1[:, None] ** 2 * arm
             y_rows += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
         y_rows += Q[:, gm.interior_columns] @ gm.interior_rows + gm.undeformed
-        readings[:, column[(lm.chain + 1, 1 if lm.active else 2)]] = y_rows
+        # a leg's links counted from the base: an RRR leg's active link 1, passive 2; a PRR leg's link 1
+        readings[:, column[(lm.chain + 1, 2 if lm.kind == "passive" else 1)]] = y_rows
     # all links at once: (n, links) views of one array keep the arithmetic cheap
     w, strain = readings_to_gauges(readings, np.array([height for *_, height in links]))
     return gauge_channels(links, w, strain)

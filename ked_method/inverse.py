@@ -33,7 +33,7 @@ import numpy as np
 
 from planar_robot.dynamics import driving_moments as rigid_moments
 from planar_robot.errors import SolverError
-from planar_robot.joint_motion import JointMotion
+from planar_robot.joint_motion import COLUMNS as JOINT_COLUMNS, JointMotion, leg_columns
 from planar_robot.kinematics import RigidMotion, inverse_kinematics
 from planar_robot.scenario import Scenario
 from planar_robot.trajectory import nominal_pose
@@ -118,6 +118,7 @@ class InverseResult:
     model: str
     smoothness: Smoothness
     settings: dict[str, Any] = field(default_factory=dict)
+    columns: tuple[str, ...] = tuple(JOINT_COLUMNS)  # the joint-motion file's (theta_i / s_i per leg)
 
     @property
     def converged(self) -> bool:
@@ -128,8 +129,8 @@ class InverseResult:
         """Why the result is refused (empty when it is not)."""
         if self.status == "correction too large":
             s = self.smoothness
-            return (f"the peak joint correction {np.array2string(s.peak_correction, precision=4)} rad exceeds the "
-                    f"bound {np.array2string(s.bound, precision=4)} rad "
+            return (f"the peak joint correction {np.array2string(s.peak_correction, precision=4)} (rad or m, per "
+                    f"leg) exceeds the bound {np.array2string(s.bound, precision=4)} "
                     f"({self.settings['max_correction']} of the rigid joint stroke)")
         if self.converged:
             return ""
@@ -141,7 +142,7 @@ class InverseResult:
         return f"the {self.method} method stopped: {self.status}"
 
     def joint_motion(self) -> JointMotion:
-        return JointMotion(self.t, self.theta)
+        return JointMotion(self.t, self.theta, self.columns)
 
 
 def inverse_scenario(scenario: Scenario, time_step: float = INVERSE_TIME_STEP) -> Scenario:
@@ -184,7 +185,8 @@ def finish(scenario: Scenario, t: np.ndarray, command: list[np.ndarray], solutio
     return InverseResult(
         t=t_out, theta=corrected.joint, tau=solution.tau[at], tau_flexible=tau_flexible[at],
         tau_rigid=rigid_moments(scenario, rigid), history=history, status=status, method=method,
-        model=model, smoothness=smooth, settings={**settings, "max_correction": max_correction})
+        model=model, smoothness=smooth, settings={**settings, "max_correction": max_correction},
+        columns=tuple(leg_columns(scenario.robot)))
 
 
 def low_pass(cutoff_hz: float, time_step: float):

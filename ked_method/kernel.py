@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 CHECK_EVERY = 50  # steps between the checks of the solution's range
+LINK_KINDS = {"active": 0, "passive": 1, "slider": 2}  # the compiled loop's codes
 SOURCE = Path(__file__).with_name("time_loop.pyx")
 
 
@@ -58,6 +59,9 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "element_length": np.array([lm.reduced.link.element_length for lm in links], float),
         "rho_a": float(links[0].reduced.mass_per_length),
         "G3": np.zeros((n_links, 3, r_max, r_max)),
+        "kinds": np.array([LINK_KINDS[lm.kind] for lm in links], np.int8),
+        "legs": np.full((3, 2), -1, np.int64),   # per leg: its active link (-1: none), its link to the platform
+        "z_columns": np.asarray(model.z_columns, np.int64),
     }
     m_tip = model.rigid.robot.lumped_mass
     for k, lm in enumerate(links):
@@ -66,6 +70,7 @@ def link_constants(model) -> dict[str, np.ndarray]:
         out["sizes"][k] = (r, lm.n_boundary, len(qb))
         out["q_boundary"][k, :len(qb)] = qb
         out["q_interior"][k, :len(qe)] = qe
+        out["legs"][lm.chain, 0 if lm.active else 1] = k
         if lm.active:
             out["root_row"][k, :r] = model.root_curvature[lm.chain]
         for name in ("M", "K", "Mt", "S"):
@@ -93,29 +98,31 @@ def combined_geometric_stiffness(rl, m_tip: float) -> np.ndarray:
 
 def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarray] | None
                         ) -> dict[str, np.ndarray]:
-    """The rigid motion per step and link k (chain k // 2, active link first): angles (n, 6, 3) =
-    (a, a', a''), origin_acc (n, 6, 2) (global: zero for an active link, the elbow's for a passive
-    one), tip_force (n, 6, 2) (the force on the link at its tip joint from the rigid inverse
-    dynamics, from its joint forces (F, G) (n, 3, 2) (`axial_force.rigid_joint_forces`); zero when
-    they are None, without the geometric stiffness), arms (n, 6, 6) (C_j - P and its rates, passive
-    links); the platform load -m (P'' - g, phi'') (n, 3)."""
-    n = len(motion.t)
-    angles = np.zeros((n, 3, 2, 3))
-    angles[:, :, 0] = np.stack([motion.theta, motion.theta_d, motion.theta_dd], -1)
-    angles[:, :, 1] = np.stack([motion.beta, motion.beta_d, motion.beta_dd], -1)
-    origin_acc = np.zeros((n, 3, 2, 2))
-    origin_acc[:, :, 1] = motion.elbow_dd
-    tip_force = np.zeros((n, 3, 2, 2))
-    if joint_forces is not None:
-        F, G = joint_forces
-        tip_force[:, :, 0], tip_force[:, :, 1] = -G, -F   # on the active link at B, the passive at C
-    arms = np.zeros((n, 3, 2, 6))
-    arms[:, :, 1] = np.concatenate([motion.vertex - motion.pose[:, None, :2],
-                                    motion.vertex_d - motion.pose_d[:, None, :2],
-                                    motion.vertex_dd - motion.pose_dd[:, None, :2]], -1)
+    """The rigid motion per step and link k (the model's links, leg by leg, base to platform):
+    angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2) (global: zero for an active link, the
+    elbow's or slider's for a link to the platform), tip_force (n, L, 2) (the force on the link at
+    its tip joint from the rigid inverse dynamics, from its joint forces (F, G) (n, 3, 2)
+    (`axial_force.rigid_joint_forces`); zero when they are None, without the geometric stiffness),
+    arms (n, L, 6) (C_j - P and its rates, links to the platform); the platform load
+    -m (P'' - g, phi'') (n, 3)."""
+    n, L = len(motion.t), len(model.links)
+    proximal = np.stack([motion.theta, motion.theta_d, motion.theta_dd], -1)
+    distal = np.stack([motion.beta, motion.beta_d, motion.beta_dd], -1)
+    arm = np.concatenate([motion.vertex - motion.pose[:, None, :2], motion.vertex_d - motion.pose_d[:, None, :2],
+                          motion.vertex_dd - motion.pose_dd[:, None, :2]], -1)
+    angles, origin_acc = np.zeros((n, L, 3)), np.zeros((n, L, 2))
+    tip_force, arms = np.zeros((n, L, 2)), np.zeros((n, L, 6))
+    for k, lm in enumerate(model.links):
+        i = lm.chain
+        if lm.active:
+            angles[:, k] = proximal[:, i]
+        else:
+            angles[:, k], origin_acc[:, k], arms[:, k] = distal[:, i], motion.elbow_dd[:, i], arm[:, i]
+        if joint_forces is not None:
+            F, G = joint_forces
+            tip_force[:, k] = -G[:, i] if lm.active else -F[:, i]   # on the active link at B, the other at C
     pose_dd = motion.pose_dd - np.array([*model.gravity, 0.0])
-    return {"angles": angles.reshape(n, 6, 3), "origin_acc": origin_acc.reshape(n, 6, 2),
-            "tip_force": tip_force.reshape(n, 6, 2), "arms": arms.reshape(n, 6, 6),
+    return {"angles": angles, "origin_acc": origin_acc, "tip_force": tip_force, "arms": arms,
             "platform_load": -model.platform_mass * pose_dd}
 
 
@@ -130,7 +137,6 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
     quadratic: the second pass's constant arrays (`quadratic.quadratic_constants` of the model)."""
     loop = load_time_loop()
     check_build(loop)
-    assert [lm.active for lm in model.links] == [True, False] * 3, "links ordered chain by chain, active first"
     c = link_constants(model)
     s = rigid_motion_inputs(model, motion, joint_forces)
     terms = model.terms
@@ -143,10 +149,11 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         c["G3"], c["F"], c["n_elements"], c["length"], c["element_length"], c["rho_a"], model.rigid.robot.lumped_mass,
         model.alpha, model.beta, switches, s["angles"], s["origin_acc"], np.asarray(model.gravity, float),
         s["tip_force"], s["arms"], model.platform_mass, s["platform_load"], np.ascontiguousarray(x0, float),
-        CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on)
+        CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on,
+        c["kinds"], c["legs"], c["z_columns"])
     X = X1 + X2 if two else X1
     tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
-                               model.bending_stiffness, model.beta, X)
+                               model.bending_stiffness, model.beta, X, c["legs"])
     return X, tau, good, X1
 
 

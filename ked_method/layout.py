@@ -1,13 +1,18 @@
-"""The layout of the flexible 3-RRR's independent coordinates Q in the KED model (SPEC section 7).
+"""The layout of the robot's independent coordinates Q in the KED model (SPEC sections 7, 10).
 
-Owns the built robot: its six links (`LinkModel`: reduced matrices and the columns of Q each
+Owns the built robot: its links (`LinkModel`: reduced matrices, kind, and the columns of Q each
 link's transformation T_k touches), the layout of Q and the robot's constant data (`RobotModel`),
 their construction from a scenario (`build_robot`, cached), the robots it can build
 (`check_supported`), the link section (`section_of`) and the modes kept per link (`modes_of`).
 
-Independent coordinates Q (the paper's decoupling), per chain i:
-  [eta_a (active link interior), d_B (elbow translation, global), eta_p (passive link interior)];
-then z = (dx, dy, eps) of the platform. The chains couple only through z.
+Independent coordinates Q (the paper's decoupling), per leg i:
+  RRR: [eta_a (active link interior), d_B (elbow translation, global), eta_p (passive link interior)];
+  PRR: [eta (the link's interior)]: the slider follows its prescribed motion exactly, so the link's
+       root translations are zero in its frame (pinned: its rotation free);
+then z = (dx, dy, eps) of the platform. The legs couple only through z. Link kinds: `active` (root
+clamped to the motor, tip at the elbow), `passive` (root at the elbow, tip at the platform joint),
+`slider` (root pinned to the slider, tip at the platform joint; the passive link's basis, its root
+translations held at zero, so that its root rows give the slider's reaction).
 """
 
 from __future__ import annotations
@@ -35,25 +40,31 @@ class LinkModel:
     """One link of the robot: its reduced matrices and where it sits in Q."""
 
     chain: int
-    active: bool
+    kind: str             # "active", "passive" or "slider" (module docstring)
     reduced: mf.ReducedLink
-    columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B] or [d_B, eta, z]
+    columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B], [d_B, eta, z] or [eta, z]
     n_boundary: int
 
     runs: tuple[tuple[slice, slice], ...] = ()  # columns as contiguous runs (see `column_runs`)
 
     @property
+    def active(self) -> bool:
+        return self.kind == "active"
+
+    @property
     def boundary_columns(self) -> np.ndarray:
-        """The columns of Q its boundary translations follow through T_b: d_B (active link), or
-        d_B then z (passive link)."""
+        """The columns of Q its boundary translations follow through T_b: d_B (active link), d_B
+        then z (passive link), z (slider link)."""
         n_eta = self.reduced.size - self.n_boundary
-        return self.columns[n_eta:] if self.active else np.r_[self.columns[:2], self.columns[2 + n_eta:]]
+        if self.kind == "passive":
+            return np.r_[self.columns[:2], self.columns[2 + n_eta:]]
+        return self.columns[n_eta:]
 
     @property
     def interior_columns(self) -> np.ndarray:
         """The columns of Q of its interior coordinates eta (identity rows of T)."""
         n_eta = self.reduced.size - self.n_boundary
-        return self.columns[:n_eta] if self.active else self.columns[2:2 + n_eta]
+        return self.columns[2:2 + n_eta] if self.kind == "passive" else self.columns[:n_eta]
 
 
 def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
@@ -63,10 +74,10 @@ def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
     return tuple((slice(int(a), int(b)), slice(int(columns[a]), int(columns[b - 1]) + 1)) for a, b in zip(starts, ends))
 
 
-def link_model(chain: int, active: bool, reduced: mf.ReducedLink, columns: np.ndarray) -> LinkModel:
-    """The link of `chain` on the given columns of Q (its boundary: 2 root translations active, 4
-    root and tip translations passive)."""
-    return LinkModel(chain, active, reduced, columns, 2 if active else 4, column_runs(columns))
+def link_model(chain: int, kind: str, reduced: mf.ReducedLink, columns: np.ndarray) -> LinkModel:
+    """The link of `chain` on the given columns of Q (its boundary: the 2 tip translations of an
+    active link, the 4 root and tip translations of a passive or slider link)."""
+    return LinkModel(chain, kind, reduced, columns, 2 if kind == "active" else 4, column_runs(columns))
 
 
 @dataclass(frozen=True, eq=False)  # compared and hashed by identity: kernel inputs are cached per model
@@ -81,15 +92,22 @@ class RobotModel:
     alpha: float
     beta: float
     gravity: np.ndarray
-    root_curvature: list[np.ndarray]  # per chain: row giving k at the active root from y_a
+    root_curvature: list[np.ndarray | None]  # per leg: row giving k at the active root from y_a (None: PRR)
     bending_stiffness: float
     chains: list[slice]               # the columns of each chain (coupled only through z)
     rigid: Scenario                   # the rigid robot of the links' masses (its joint forces give N0)
+    slider_mass: np.ndarray           # per leg: the slider's own mass (0 on an RRR leg)
+    rail_directions: np.ndarray       # per leg: the rail's unit direction (3, 2) (unused on an RRR leg)
 
 
 def link_groups(model: RobotModel) -> list[list[LinkModel]]:
-    """The active links and the passive links: each group shares its matrices and is batched."""
-    return [[lm for lm in model.links if lm.active], [lm for lm in model.links if not lm.active]]
+    """The links by kind and reduced model (active, passive, slider links, each of one length):
+    each group shares its matrices and is batched."""
+    groups: dict[tuple[str, int], list[LinkModel]] = {}
+    for lm in model.links:
+        groups.setdefault((lm.kind, id(lm.reduced)), []).append(lm)
+    order = {"active": 0, "passive": 1, "slider": 2}
+    return sorted(groups.values(), key=lambda g: order[g[0].kind])
 
 
 def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
@@ -99,20 +117,14 @@ def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
 
 
 def check_supported(scenario: Scenario) -> None:
-    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it models
-    three RRR legs with flexible links of one length pair and one section (the paper's robot);
-    PRR legs and rigid links are the next step (SPEC section 10)."""
+    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: RRR and
+    PRR legs of flexible links, each of its own length, all with the [links] section; rigid links
+    and per-link sections are the next step (SPEC section 10)."""
     legs = scenario.robot.legs
     for i, leg in enumerate(legs, 1):
-        if leg.kind != "RRR":
-            raise ScenarioError(f"'robot.legs' leg {i} is {leg.kind}: the KED models (ked, ked2) build RRR legs "
-                                "only so far; run it with exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
         if not all(leg.flexible):
             raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
-                                "flexible links only so far")
-        if leg.link_lengths != legs[0].link_lengths:
-            raise ScenarioError(f"'robot.legs' leg {i}: 'link_lengths' = {list(leg.link_lengths)} differ from leg 1's "
-                                f"{list(legs[0].link_lengths)}: the KED models build legs of one length pair only so far")
+                                "flexible links only so far; run it with exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
         if any(link != scenario.links for link in leg.links):
             raise ScenarioError(f"'robot.legs' leg {i}: 'widths' or 'heights' differ from the [links] section: the "
                                 "KED models build every link with the [links] section only so far")
@@ -151,33 +163,48 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     section = section_of(scenario)
     masses = (r.lumped_mass, r.lumped_mass)
     check_supported(scenario)
-    active_length, passive_length = r.legs[0].link_lengths
-    active = lk.assemble_link(section, active_length, n_e, terms, masses)
-    passive = lk.assemble_link(section, passive_length, n_e, terms, masses)
     tip = n_e
-    ra = mf.reduce_link(active, lk.link_basis(
-        active, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
-        [lk.dof(tip, "u"), lk.dof(tip, "v")], modes))
-    rp = mf.reduce_link(passive, lk.link_basis(
-        passive, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")], modes))
-    links, col, chains = [], 0, []
-    for i in range(3):
-        na, np_ = ra.size - 2, rp.size - 4
-        # chain layout [eta_a, d_B, eta_p]: each link's columns are then one run (+ z)
-        eta_a = np.arange(col, col + na)
-        d_b = np.arange(col + na, col + na + 2)
-        eta_p = np.arange(col + na + 2, col + na + 2 + np_)
-        col += na + np_ + 2
-        links.append(link_model(i, True, ra, np.concatenate([eta_a, d_b])))
-        links.append(link_model(i, False, rp, np.concatenate([d_b, eta_p])))
-        chains.append(slice(int(col - na - np_ - 2), int(col)))
+    reduced: dict[tuple[str, float], mf.ReducedLink] = {}
+
+    def reduced_link(kind: str, length: float) -> mf.ReducedLink:
+        """One reduced model per kind and length (legs of equal lengths share it)."""
+        if (kind, length) not in reduced:
+            link = lk.assemble_link(section, length, n_e, terms, masses)
+            if kind == "active":  # clamped to the motor; the tip translations are its boundary
+                basis = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
+                                      [lk.dof(tip, "u"), lk.dof(tip, "v")], modes)
+            else:  # pinned at both ends: root and tip translations (a slider link's root held at zero)
+                basis = lk.link_basis(link, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")],
+                                      modes)
+            reduced[(kind, length)] = mf.reduce_link(link, basis)
+        return reduced[(kind, length)]
+
+    legs, col, chains, roots = [], 0, [], []
+    for i, leg in enumerate(r.legs):
+        start = col
+        if leg.kind == "RRR":
+            ra, rp = reduced_link("active", leg.link_lengths[0]), reduced_link("pinned", leg.link_lengths[1])
+            na, np_ = ra.size - 2, rp.size - 4
+            # leg layout [eta_a, d_B, eta_p]: each link's columns are then one run (+ z)
+            eta_a = np.arange(col, col + na)
+            d_b = np.arange(col + na, col + na + 2)
+            eta_p = np.arange(col + na + 2, col + na + 2 + np_)
+            col += na + np_ + 2
+            legs.append([("active", ra, np.concatenate([eta_a, d_b])), ("passive", rp, np.concatenate([d_b, eta_p]))])
+            roots.append(ra.Phi[lk.dof(0, "k")])
+        else:
+            rs = reduced_link("pinned", leg.link_lengths[0])
+            ns = rs.size - 4
+            legs.append([("slider", rs, np.arange(col, col + ns))])
+            col += ns
+            roots.append(None)
+        chains.append(slice(start, col))
     z = np.arange(col, col + 3)
-    links = [lm if lm.active else link_model(lm.chain, False, lm.reduced, np.concatenate([lm.columns, z]))
-             for lm in links]
-    k_root = ra.Phi[lk.dof(0, "k")]
+    links = [link_model(i, kind, rl, columns if kind == "active" else np.concatenate([columns, z]))
+             for i, leg_links in enumerate(legs) for kind, rl, columns in leg_links]
     # the rigid robot the links' masses make: no end masses when the model leaves them out
     rigid = scenario if terms.lumped_mass else scenario.with_values({"robot.lumped_mass": 0.0})
     return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
                       terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
-                      np.asarray(scenario.gravity.vector, float), [k_root] * 3, section.bending_stiffness,
-                      chains, rigid)
+                      np.asarray(scenario.gravity.vector, float), roots, section.bending_stiffness,
+                      chains, rigid, np.array([leg.slider_mass for leg in r.legs]), r.rail_directions)

@@ -149,41 +149,58 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
     frames = [frame_motion(g, motion, idx, model.gravity) for g in groups]
     N_left = axial_forces(model, motion, idx, frames) if terms.geometric_stiffness else [None] * len(groups)
     ze = model.z_columns[2]
-    eps = (Q[:, ze], V[:, ze], A[:, ze])
-    for group, (a, w, e, ax, ay), n_left in zip(groups, frames, N_left):
-        rl = group[0].reduced
-        rows = strain_rows(rl)
-        T, Td, Tdd = transformation(group, motion, idx, a, w, e)
-        y, y_d, y_dd = link_states(group, T, Td, Tdd, Q, V, A)
-        g = np.zeros_like(y)
-        if terms.foreshortening:
-            g += foreshortening(rows, y @ rows.dv.T, y_d @ rows.dv.T, model.beta)
-        if terms.axial_force_on_slope:
-            N0 = None if n_left is None else axial_force_at_points(rows, n_left, w, ax)
-            g += axial_force_on_slope(rows, y @ rows.du.T, y_d @ rows.du.T, y @ rows.dv.T, model.beta, N0)
-        active = group[0].active
-        if not active and (terms.platform_kinematics or terms.constraint_curvature):
-            Mk, Ck, Kk, fk = mf.link_equations(rl, terms, w, e, ax, ay, model.alpha, model.beta,
-                                               n_left)
-            Mk = np.broadcast_to(Mk, Ck.shape)
-            chains = [lm.chain for lm in group]
-            arm = tuple(stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
-                (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
-                (motion.vertex_dd, motion.pose_dd)))
-            h = frame_vector(rotation_transpose(a, w, e), arm)
-            eps_k = tuple(np.tile(x, len(group)) for x in eps)
-            tip = slice(2, 4)  # the passive link's coordinates [b_root (2), b_tip (2), eta]
-            if terms.platform_kinematics:
-                g += platform_kinematics(Mk, Ck, Kk, platform_offset(eps_k, h), tip)
-            if terms.constraint_curvature:
-                r1 = (np.einsum("nab,nb->na", Mk, y_dd) + np.einsum("nab,nb->na", Ck, y_d)
-                      + np.einsum("nab,nb->na", Kk, y) - fk)
-                curvature = constraint_curvature(eps_k[0], h[0], r1[:, tip])
-                f2[:, ze] += curvature.reshape(len(group), n).sum(axis=0)
+    for group, frame, n_left in zip(groups, frames, N_left):
+        T, g, curvature = link_forcing(model, group, motion, idx, frame, n_left, Q, V, A)
+        f2[:, ze] += curvature
         load = -np.einsum("nrc,nr->nc", T, g)
         for j, lm in enumerate(group):
             f2[:, lm.columns] += load[j * n:(j + 1) * n]
     return f2
+
+
+def link_forcing(model: RobotModel, group: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
+                 frame: tuple[np.ndarray, ...], n_left: np.ndarray | None, Q: np.ndarray, V: np.ndarray,
+                 A: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the links of one group at the instants idx, from the first-order solution there (Q, V,
+    A: (n, N)): their transformation T (k n, r, c), the quadratic terms g (k n, r) in the links'
+    own rows (each link's second-pass equation is L y2 = -g), and the constraint-curvature force
+    on the eps equation, summed over the group (n,)."""
+    terms = model.terms
+    n = len(idx)
+    a, w, e, ax, ay = frame
+    ze = model.z_columns[2]
+    eps = (Q[:, ze], V[:, ze], A[:, ze])
+    curvature_sum = np.zeros(n)
+    rl = group[0].reduced
+    rows = strain_rows(rl)
+    T, Td, Tdd = transformation(group, motion, idx, a, w, e)
+    y, y_d, y_dd = link_states(group, T, Td, Tdd, Q, V, A)
+    g = np.zeros_like(y)
+    if terms.foreshortening:
+        g += foreshortening(rows, y @ rows.dv.T, y_d @ rows.dv.T, model.beta)
+    if terms.axial_force_on_slope:
+        N0 = None if n_left is None else axial_force_at_points(rows, n_left, w, ax)
+        g += axial_force_on_slope(rows, y @ rows.du.T, y_d @ rows.du.T, y @ rows.dv.T, model.beta, N0)
+    active = group[0].active
+    if not active and (terms.platform_kinematics or terms.constraint_curvature):
+        Mk, Ck, Kk, fk = mf.link_equations(rl, terms, w, e, ax, ay, model.alpha, model.beta,
+                                           n_left)
+        Mk = np.broadcast_to(Mk, Ck.shape)
+        chains = [lm.chain for lm in group]
+        arm = tuple(stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
+            (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
+            (motion.vertex_dd, motion.pose_dd)))
+        h = frame_vector(rotation_transpose(a, w, e), arm)
+        eps_k = tuple(np.tile(x, len(group)) for x in eps)
+        tip = slice(2, 4)  # the passive link's coordinates [b_root (2), b_tip (2), eta]
+        if terms.platform_kinematics:
+            g += platform_kinematics(Mk, Ck, Kk, platform_offset(eps_k, h), tip)
+        if terms.constraint_curvature:
+            r1 = (np.einsum("nab,nb->na", Mk, y_dd) + np.einsum("nab,nb->na", Ck, y_d)
+                  + np.einsum("nab,nb->na", Kk, y) - fk)
+            curvature = constraint_curvature(eps_k[0], h[0], r1[:, tip])
+            curvature_sum += curvature.reshape(len(group), n).sum(axis=0)
+    return T, g, curvature_sum
 
 
 def forcing_history(model: RobotModel, motion: RigidMotion, Q1: np.ndarray, V1: np.ndarray,

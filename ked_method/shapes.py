@@ -70,16 +70,15 @@ def link_displacements(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, i
     idx = np.asarray(idx)
     n, n_e = len(idx), scenario.discretization.elements_per_link
     local = np.zeros((n, 3, 2, points_per_link, 2))
-    lengths = dict(zip((True, False), scenario.robot.legs[0].link_lengths))  # one pair (layout.check_supported)
     for group in link_groups(model):
         a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
         T = transformation(group, motion, idx, a, w, e)[0]
         y = np.einsum("nrc,nc->nr", T, np.concatenate([Q[:, lm.columns] for lm in group]))
         q = y @ group[0].reduced.Phi.T
-        Su, Sv = sampling_matrices(lengths[group[0].active], n_e, phi, points_per_link)
+        Su, Sv = sampling_matrices(group[0].reduced.link.length, n_e, phi, points_per_link)
         for j, lm in enumerate(group):
             part = q[j * n:(j + 1) * n]
-            k = ACTIVE if lm.active else PASSIVE
+            k = ACTIVE if lm.active else PASSIVE  # a slider link in the distal slot
             local[:, lm.chain, k, :, 0] = part @ Su.T
             local[:, lm.chain, k, :, 1] = part @ Sv.T
     return local

@@ -165,37 +165,50 @@ cdef inline void axial_force(const double* fr, double tip_axial, double length, 
         N_left[j] = N_tip - rho_a * (ax * (length - x0) - w2 * ((length * length - x0 * x0) / 2.0))
 
 
-cdef inline void boundary_transformation(bint active, const double* Rt, const double* Rt_d, const double* Rt_dd,
+cdef enum:  # link kinds
+    ACTIVE = 0    # root clamped to the motor, tip at the elbow d_B
+    PASSIVE = 1   # root at the elbow d_B, tip at the platform joint
+    SLIDER = 2    # root pinned to the slider (held at zero: a prescribed motion), tip at the platform joint
+
+
+cdef inline int platform_column(int kind) noexcept nogil:
+    """Where z = (dx, dy, eps) starts among a link's boundary columns (passive: after d_B)."""
+    return 2 if kind == PASSIVE else 0
+
+
+cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
                                          const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
     """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
     frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
     [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
-    rate, its acceleration)."""
+    rate, its acceleration). Slider: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
     cdef int i, j
+    cdef int pc = platform_column(kind)
     for i in range(20):
         Tb[i] = 0.0
         Tb_d[i] = 0.0
         Tb_dd[i] = 0.0
-    for i in range(2):
-        for j in range(2):
-            Tb[i * 5 + j] = Rt[i * 2 + j]
-            Tb_d[i * 5 + j] = Rt_d[i * 2 + j]
-            Tb_dd[i * 5 + j] = Rt_dd[i * 2 + j]
-    if active:
+    if kind != SLIDER:
+        for i in range(2):
+            for j in range(2):
+                Tb[i * 5 + j] = Rt[i * 2 + j]
+                Tb_d[i * 5 + j] = Rt_d[i * 2 + j]
+                Tb_dd[i * 5 + j] = Rt_dd[i * 2 + j]
+    if kind == ACTIVE:
         return
     for i in range(2):
         for j in range(2):
-            Tb[(2 + i) * 5 + 2 + j] = Rt[i * 2 + j]
-            Tb_d[(2 + i) * 5 + 2 + j] = Rt_d[i * 2 + j]
-            Tb_dd[(2 + i) * 5 + 2 + j] = Rt_dd[i * 2 + j]
+            Tb[(2 + i) * 5 + pc + j] = Rt[i * 2 + j]
+            Tb_d[(2 + i) * 5 + pc + j] = Rt_d[i * 2 + j]
+            Tb_dd[(2 + i) * 5 + pc + j] = Rt_dd[i * 2 + j]
     # lever h = R^T J arm and its rates, J arm = (-arm_y, arm_x)
     cdef double ja0 = -arm[1], ja1 = arm[0]
     cdef double jd0 = -arm[3], jd1 = arm[2]
     cdef double jdd0 = -arm[5], jdd1 = arm[4]
     for i in range(2):
-        Tb[(2 + i) * 5 + 4] = Rt[i * 2] * ja0 + Rt[i * 2 + 1] * ja1
-        Tb_d[(2 + i) * 5 + 4] = Rt_d[i * 2] * ja0 + Rt_d[i * 2 + 1] * ja1 + Rt[i * 2] * jd0 + Rt[i * 2 + 1] * jd1
-        Tb_dd[(2 + i) * 5 + 4] = (Rt_dd[i * 2] * ja0 + Rt_dd[i * 2 + 1] * ja1
+        Tb[(2 + i) * 5 + pc + 2] = Rt[i * 2] * ja0 + Rt[i * 2 + 1] * ja1
+        Tb_d[(2 + i) * 5 + pc + 2] = Rt_d[i * 2] * ja0 + Rt_d[i * 2 + 1] * ja1 + Rt[i * 2] * jd0 + Rt[i * 2 + 1] * jd1
+        Tb_dd[(2 + i) * 5 + pc + 2] = (Rt_dd[i * 2] * ja0 + Rt_dd[i * 2 + 1] * ja1
                                   + 2 * (Rt_d[i * 2] * jd0 + Rt_d[i * 2 + 1] * jd1)
                                   + Rt[i * 2] * jdd0 + Rt[i * 2 + 1] * jdd1)
 
@@ -291,7 +304,7 @@ cdef inline bint within(int N, const double* q1, const double* q2, const double*
 
 # --- the second pass's forcing ---------------------------------------------------------------
 
-cdef inline void quadratic_forcing(int r, int R, int nb, int n_gp, const double* Du, const double* Dv,
+cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const double* Du, const double* Dv,
                                    const double* weight, const idx_t* elem, const double* s1, const double* s2,
                                    double EA, double rho_a, const char* on, const double* fr,
                                    const double* N_left, const double* arm, bint geometric, double beta,
@@ -332,9 +345,10 @@ cdef inline void quadratic_forcing(int r, int R, int nb, int n_gp, const double*
                 fv = wg * (EA * (up + beta * upd) - N0) * vp
                 for j in range(r):
                     f2[j] -= Dv[g * R + j] * fv
-    if nb == 2 or not (on[2] or on[3]):
+    if kind == ACTIVE or not (on[2] or on[3]):
         return
-    cdef idx_t zc = qb[4]
+    cdef int pc = platform_column(kind)
+    cdef idx_t zc = qb[pc + 2]
     cdef double eps = q1[zc], ed = v1[zc], edd = a1[zc]
     # g = -eps^2/2 arm (global) and its rates; c = R^T g on the tip rows; R^T etc. sit in Tb
     cdef double g0 = -0.5 * eps * eps * arm[0], g1 = -0.5 * eps * eps * arm[1]
@@ -345,11 +359,12 @@ cdef inline void quadratic_forcing(int r, int R, int nb, int n_gp, const double*
     cdef double Rt0, Rt1, c, cd, cdd
     for m in range(2):
         i = 2 + m
-        Rt0 = Tb[i * 5 + 2]
-        Rt1 = Tb[i * 5 + 3]
+        Rt0 = Tb[i * 5 + pc]
+        Rt1 = Tb[i * 5 + pc + 1]
         c = Rt0 * g0 + Rt1 * g1
-        cd = Tb_d[i * 5 + 2] * g0 + Tb_d[i * 5 + 3] * g1 + Rt0 * gd0 + Rt1 * gd1
-        cdd = (Tb_dd[i * 5 + 2] * g0 + Tb_dd[i * 5 + 3] * g1 + 2.0 * (Tb_d[i * 5 + 2] * gd0 + Tb_d[i * 5 + 3] * gd1)
+        cd = Tb_d[i * 5 + pc] * g0 + Tb_d[i * 5 + pc + 1] * g1 + Rt0 * gd0 + Rt1 * gd1
+        cdd = (Tb_dd[i * 5 + pc] * g0 + Tb_dd[i * 5 + pc + 1] * g1
+               + 2.0 * (Tb_d[i * 5 + pc] * gd0 + Tb_d[i * 5 + pc + 1] * gd1)
                + Rt0 * gdd0 + Rt1 * gdd1)
         if on[2]:
             for j in range(r):
@@ -378,9 +393,12 @@ cdef struct Factors:
 
 
 cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, const idx_t* q_interior,
-                     double* rhs, double* rz, double* rd, double* acc) noexcept nogil:
+                     const idx_t* legs, const idx_t* zcol, double* rhs, double* rz, double* rd,
+                     double* acc) noexcept nogil:
     """Q'' of one step from the step's factorization and right-hand sides (rhs per link in
-    [boundary columns, interior] order, rz the platform's own load); rhs is overwritten."""
+    [boundary columns, interior] order, rz the platform's own load); rhs is overwritten. legs
+    (3, 2): per leg its active link (-1: none, a PRR leg) and its link to the platform; zcol the
+    columns of z."""
     cdef int L = fa.L, R = fa.R, RB = R + 5
     cdef int k, r, nb, cb, ne, a, j, i, b, ch, ka, kp
     cdef double s, r0, r1, ad
@@ -394,7 +412,11 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
                 s += fa.Sbe[k * 5 * R + a * R + j] * rhs[k * RB + cb + j]
             rhs[k * RB + a] -= s                                                  # r_b - S_be x_e
     for ch in range(3):
-        ka, kp = 2 * ch, 2 * ch + 1
+        ka, kp = legs[2 * ch], legs[2 * ch + 1]
+        if ka < 0:  # a slider link: its boundary columns are z itself
+            for a in range(3):
+                rz[a] += rhs[kp * RB + a]
+            continue
         r0 = rhs[ka * RB] + rhs[kp * RB]
         r1 = rhs[ka * RB + 1] + rhs[kp * RB + 1]
         rd[2 * ch] = fa.D[4 * ch] * r0 + fa.D[4 * ch + 1] * r1
@@ -404,14 +426,16 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
                       - fa.Czd[6 * ch + 2 * a + 1] * rd[2 * ch + 1])
     lu_solve(fa.schur, 3, 3, fa.zpiv, rz)
     for ch in range(3):
-        ka, kp = 2 * ch, 2 * ch + 1
+        ka, kp = legs[2 * ch], legs[2 * ch + 1]
+        if ka < 0:
+            continue
         for a in range(2):
             ad = (rd[2 * ch + a] - fa.Y[6 * ch + 3 * a] * rz[0] - fa.Y[6 * ch + 3 * a + 1] * rz[1]
                   - fa.Y[6 * ch + 3 * a + 2] * rz[2])
             acc[q_boundary[5 * ka + a]] = ad
             acc[q_boundary[5 * kp + a]] = ad
     for a in range(3):
-        acc[q_boundary[5 * 1 + 2 + a]] = rz[a]
+        acc[zcol[a]] = rz[a]
     for k in range(L):
         r, nb, cb = <int>sizes[3 * k], <int>sizes[3 * k + 1], <int>sizes[3 * k + 2]
         for i in range(r - nb):
@@ -435,10 +459,13 @@ def integrate(double h, int n_steps,
               const double[:, ::1] x0, int check_every, const double[::1] bound,
               bint second_order, const double[:, :, ::1] Du, const double[:, :, ::1] Dv,
               const double[:, ::1] weight, const idx_t[::1] elem, const double[:, ::1] s1,
-              const double[:, ::1] s2, double EA, const char[::1] on):
+              const double[:, ::1] s2, double EA, const char[::1] on,
+              const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns):
     """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
 
-    Per link k (L = 6: chain i's active link 2i, passive 2i+1): sizes[k] = (r, n_b, c_b) (reduced
+    The robot: per link its kind (ACTIVE, PASSIVE, SLIDER), per leg (3, 2) its active link (-1 on
+    a PRR leg) and its link to the platform, the columns of z in Q.
+    Per link k (L of them, leg by leg, base to platform): sizes[k] = (r, n_b, c_b) (reduced
     size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
     q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), the
     geometric stiffness combined G3 (L, 3, R, R), loads F (L, 5, R), the elements per link n_e,
@@ -508,6 +535,8 @@ def integrate(double h, int n_steps,
     cdef const idx_t* sz = &sizes[0, 0]
     cdef const idx_t* qbd = &q_boundary[0, 0]
     cdef const idx_t* qin = &q_interior[0, 0]
+    cdef const idx_t* lg = &legs[0, 0]
+    cdef const idx_t* zc = &z_columns[0]
     cdef const char* sw = &switches[0]
     cdef const char* onq = &on[0]
     cdef bint geometric = switches[3]
@@ -529,7 +558,7 @@ def integrate(double h, int n_steps,
                 tip_axial = tip_force[i1, k, 0] * Rt[0] + tip_force[i1, k, 1] * Rt[1]   # F_tip . e1
                 if geometric and second_order:
                     axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a, m_tip, Nl)
-                boundary_transformation(nb == 2, Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
+                boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
                 link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
                               alpha, beta, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
@@ -583,13 +612,19 @@ def integrate(double h, int n_steps,
                         for j in range(ne):
                             s += fa.Sbe[k * 5 * R + a * R + j] * fa.Xe[k * R * 5 + j * 5 + b]
                         Sck[a * 5 + b] -= s
-            # chains: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z
+            # legs: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z; a
+            # slider link's condensed block is on z already
             for a in range(3):
                 for b in range(3):
                     fa.schur[a * 3 + b] = 0.0
                 fa.schur[a * 3 + a] = platform_mass[a]
             for ch in range(3):
-                ka, kp = 2 * ch, 2 * ch + 1
+                ka, kp = lg[2 * ch], lg[2 * ch + 1]
+                if ka < 0:
+                    for a in range(3):
+                        for b in range(3):
+                            fa.schur[a * 3 + b] += Sc_v[kp, a, b]
+                    continue
                 d00 = Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0]
                 d01 = Sc_v[ka, 0, 1] + Sc_v[kp, 0, 1]
                 d10 = Sc_v[ka, 1, 0] + Sc_v[kp, 1, 0]
@@ -612,7 +647,7 @@ def integrate(double h, int n_steps,
             lu_factor(fa.schur, 3, 3, fa.zpiv)
             for c in range(3):
                 rz[c] = platform_load[i1, c]
-            solve_step(&fa, sz, qbd, qin, &rhs_v[0, 0], rz, rd, acc)
+            solve_step(&fa, sz, qbd, qin, lg, zc, &rhs_v[0, 0], rz, rd, acc)
             for c in range(N):
                 X[2, i1, c] = acc[c]
                 X[0, i1, c] = qs[c] + gq * acc[c]
@@ -634,14 +669,14 @@ def integrate(double h, int n_steps,
                                &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], y, yd, ydd)
                     inertia_load(r, R, &F[k, 0, 0], fr, fk)
                     link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
-                    quadratic_forcing(r, R, nb, n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
+                    quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
                                       &s1[k, 0], &s2[k, 0], EA, rho_a, onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
                     link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                     link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
                     project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
-                solve_step(&fa, sz, qbd, qin, &rhs_v[0, 0], rz, rd, acc)
+                solve_step(&fa, sz, qbd, qin, lg, zc, &rhs_v[0, 0], rz, rd, acc)
                 for c in range(N):
                     X2[2, i1, c] = acc[c]
                     X2[0, i1, c] = qs[c] + gq * acc[c]
@@ -655,9 +690,10 @@ def integrate(double h, int n_steps,
 
 def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
                     const double[:, :, ::1] angles, const double[:, ::1] root_row, double EI, double beta,
-                    const double[:, :, ::1] X):
-    """tau (n, 3): tau_i = -EI (k + beta k') at the root of active link i (the motor's moment is
-    the opposite of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q."""
+                    const double[:, :, ::1] X, const idx_t[:, ::1] legs):
+    """tau (n, 3): tau_i = -EI (k + beta k') at the root of leg i's active link (the motor's moment
+    is the opposite of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q;
+    0 on a leg without one (a PRR leg: its force is computed from the solution apart)."""
     cdef int n = X.shape[1]
     tau_arr = np.zeros((n, 3))
     cdef double[:, ::1] tau = tau_arr
@@ -666,7 +702,9 @@ def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, c
     cdef double curv, curv_d, qb, vb
     with nogil:
         for ch in range(3):
-            k = 2 * ch
+            k = legs[ch, 0]
+            if k < 0:
+                continue
             r, nb = <int>sizes[k, 0], <int>sizes[k, 1]
             for i in range(n):
                 rotation_transpose(angles[i, k, 0], angles[i, k, 1], angles[i, k, 2], Rm, Rm + 4, Rm + 8)

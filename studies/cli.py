@@ -203,12 +203,13 @@ def _inverse(args: argparse.Namespace) -> int:
     result = run_inverse(scenario, out, method=args.method, **settings)
     first, last = result.history[0], result.history[-1]
     s = result.smoothness
+    units = ["m" if p else "rad" for p in scenario.robot.prismatic]  # theta_i (RRR) or s_i (PRR)
+    per_leg = lambda x, u="": ", ".join(f"{v:.3e} {unit}{u}" for v, unit in zip(x, units))  # noqa: E731
     print(f"{result.method} method with {result.model}: {result.status} after {len(result.history) - 1} step(s), "
           f"{last.model_runs} model runs, {last.wall_time:.1f} s; predicted peak errors dx {last.max_dx:.3e} m, "
           f"dy {last.max_dy:.3e} m, dphi {last.max_dphi:.3e} rad (driving force method: {first.max_dx:.3e}, "
-          f"{first.max_dy:.3e}, {first.max_dphi:.3e}); peak joint correction {np.max(s.peak_correction):.3e} rad "
-          f"(bound {np.min(s.bound):.3e}), its peak angular acceleration "
-          f"{np.max(s.peak_correction_acceleration):.3e} rad/s^2")
+          f"{first.max_dy:.3e}, {first.max_dphi:.3e}); peak joint corrections {per_leg(s.peak_correction)} "
+          f"(bounds {per_leg(s.bound)}), their peak accelerations {per_leg(s.peak_correction_acceleration, '/s^2')}")
     if not result.converged:
         print(f"error: {result.reason}; history in {out / 'history.csv'}", file=sys.stderr)
         return 3

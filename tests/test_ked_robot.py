@@ -200,12 +200,11 @@ def _legs(**change):
 
 @pytest.mark.parametrize("change, words", [
     ({"flexible": [True, False]}, "'flexible'"),
-    ({"link_lengths": [0.21, 0.2]}, "'link_lengths'"),
     ({"widths": [0.004, 0.003]}, "'widths' or 'heights'"),
 ])
 def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(change, words):
-    """KED builds three RRR legs of flexible links of one length pair and the [links] section; any
-    other robot is refused naming the leg and the key (it would otherwise run another robot)."""
+    """KED builds RRR and PRR legs of flexible links with the [links] section; any other robot is
+    refused naming the leg and the key (it would otherwise run another robot)."""
     from planar_robot.errors import ScenarioError
     from studies.models import check_input
 
