@@ -279,9 +279,10 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
     seconds = time.perf_counter() - start
     table = entry / "response.csv"
     if isinstance(result, Response):
-        # the studies read the platform errors and moments only: the strain gauges (12 more columns
-        # for a flexible model, 2.5x the text and its writing time) stay out of the cache
-        replace(result, gauges={}).write_csv(table)
+        # the response studies read the platform errors and moments only: the strain gauges (12 more
+        # columns for a flexible model, 2.5x the text and its writing time) stay out of their cache;
+        # a "gauged" task (the architectures study) keeps them
+        (result if task.action == "gauged" else replace(result, gauges={})).write_csv(table)
     else:
         write_table(table, result)
     failure.unlink(missing_ok=True)

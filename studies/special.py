@@ -91,6 +91,10 @@ def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | Non
                 cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
     if study.kind == "frequencies":
         return frequencies_study(study, results, jobs, scheduler, cache, progress)
+    if study.kind == "architectures":
+        from studies.architectures import architectures_study
+
+        return architectures_study(study, results, jobs, scheduler, cache, progress)
     if study.kind == "inverse":
         from studies.inverse import inverse_study
 

@@ -37,6 +37,7 @@ STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "scena
 KINDS = {
     "response": {"self_convergence", "histories"},
     "frequencies": {"times", "count"},
+    "architectures": {"robots", "count"},
     "inverse": {"methods", "inverse_models", "tolerance", "max_iterations", "cutoff_ratio", "relaxation",
                 "extension", "spacing", "max_correction", "time_step"},
 }
@@ -52,7 +53,7 @@ class StudyError(InputError):
 OPTION_TYPES = {"self_convergence": "bool", "histories": "bool", "times": "floats", "count": "int+",
                 "tolerance": "float+", "max_iterations": "int+", "cutoff_ratio": "float+",
                 "relaxation": "float+", "extension": "float0+", "spacing": "float+", "max_correction": "float+",
-                "time_step": "float+", "methods": "strings", "inverse_models": "strings"}
+                "time_step": "float+", "methods": "strings", "inverse_models": "strings", "robots": "strings"}
 RESERVED_NAMES = {"readme.md"}  # files the project writes beside the study folders (casefold: any file system)
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # one path component: no '/', '..' or leading '.'
 

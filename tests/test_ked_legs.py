@@ -162,3 +162,26 @@ def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(name, spacing, f
     after = run_model("exudyn-ancf", s, result.joint_motion())
     for k, factor in enumerate(factors):
         assert np.abs(before.errors[:, k]).max() > factor * np.abs(after.errors[:, k]).max(), k
+
+
+def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
+    """Every robot in every model: measures, discrepancies against the reference, a refused robot
+    recorded with its reason (the KED models and rigid links), the plot written."""
+    import pandas as pd
+
+    from studies.architectures import architectures_study
+    from studies.study import study_from_dict
+
+    study = study_from_dict({
+        "name": "arch", "kind": "architectures", "models": ["ked2", "exudyn-ancf", "rigid"],
+        "reference": "exudyn-ancf", "base": {"trajectory": {"duration": 0.3}},
+        "options": {"robots": ["3prr.toml", "mixed.toml", "3rrr_rigid_passive.toml"], "count": 3}}, folder=ROBOTS)
+    architectures_study(study, tmp_path, jobs=1, cache=tmp_path / "cache", progress=False)
+    table = pd.read_csv(tmp_path / "arch" / "cases.csv").set_index(["robot", "model"])
+    assert table.loc[("3prr", "ked2"), "status"] == "ok" and table.loc[("3prr", "ked2"), "peak_dx"] < 5.0
+    assert table.loc[("mixed", "ked2"), "l2_dy"] < 2.0 and abs(table.loc[("mixed", "ked2"), "f1_diff"]) < 0.5
+    assert table.loc[("3prr", "ked2"), "max_w"] > 1e-5  # the gauges reached the table
+    refused = table.loc[("3rrr_rigid_passive", "ked2")]
+    assert refused.status == "invalid" and "flexible" in refused.reason
+    assert np.isnan(table.loc[("mixed", "rigid"), "peak_dx"])  # no discrepancy for a rigid model
+    assert (tmp_path / "arch" / "discrepancies.png").stat().st_size > 0
