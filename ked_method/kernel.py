@@ -106,21 +106,23 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
     arms (n, L, 6) (C_j - P and its rates, links to the platform); the platform load
     -m (P'' - g, phi'') (n, 3)."""
     n, L = len(motion.t), len(model.links)
-    proximal = np.stack([motion.theta, motion.theta_d, motion.theta_dd], -1)
-    distal = np.stack([motion.beta, motion.beta_d, motion.beta_dd], -1)
-    arm = np.concatenate([motion.vertex - motion.pose[:, None, :2], motion.vertex_d - motion.pose_d[:, None, :2],
-                          motion.vertex_dd - motion.pose_dd[:, None, :2]], -1)
+    leg = np.array([lm.chain for lm in model.links])
+    active = np.array([lm.active for lm in model.links])
+    distal = ~active
     angles, origin_acc = np.zeros((n, L, 3)), np.zeros((n, L, 2))
     tip_force, arms = np.zeros((n, L, 2)), np.zeros((n, L, 6))
-    for k, lm in enumerate(model.links):
-        i = lm.chain
-        if lm.active:
-            angles[:, k] = proximal[:, i]
-        else:
-            angles[:, k], origin_acc[:, k], arms[:, k] = distal[:, i], motion.elbow_dd[:, i], arm[:, i]
-        if joint_forces is not None:
-            F, G = joint_forces
-            tip_force[:, k] = -G[:, i] if lm.active else -F[:, i]   # on the active link at B, the other at C
+    for k, (a, a_d, a_dd) in enumerate(((motion.theta, motion.theta_d, motion.theta_dd),
+                                        (motion.beta, motion.beta_d, motion.beta_dd))):
+        mask = active if k == 0 else distal
+        for j, x in enumerate((a, a_d, a_dd)):
+            angles[:, mask, j] = x[:, leg[mask]]
+    origin_acc[:, distal] = motion.elbow_dd[:, leg[distal]]
+    for j, (v, p) in enumerate(((motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
+                                (motion.vertex_dd, motion.pose_dd))):
+        arms[:, distal, 2 * j:2 * j + 2] = v[:, leg[distal]] - p[:, None, :2]
+    if joint_forces is not None:
+        F, G = joint_forces   # on the active link at B, on the link to the platform at C
+        tip_force[:, active], tip_force[:, distal] = -G[:, leg[active]], -F[:, leg[distal]]
     pose_dd = motion.pose_dd - np.array([*model.gravity, 0.0])
     return {"angles": angles, "origin_acc": origin_acc, "tip_force": tip_force, "arms": arms,
             "platform_load": -model.platform_mass * pose_dd}

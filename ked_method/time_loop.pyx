@@ -176,26 +176,12 @@ cdef inline int platform_column(int kind) noexcept nogil:
     return 2 if kind == PASSIVE else 0
 
 
-cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
-                                         const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
-    """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
-    frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
-    [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
-    rate, its acceleration). Slider: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
+cdef inline void platform_block(int pc, const double* Rt, const double* Rt_d, const double* Rt_dd,
+                                const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
+    """The tip rows of T_b, T_b', T_b'' (rows 2, 3) on the columns of z, which start at pc:
+    [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)). Called with a constant pc, which the compiler
+    folds into the indices."""
     cdef int i, j
-    cdef int pc = platform_column(kind)
-    for i in range(20):
-        Tb[i] = 0.0
-        Tb_d[i] = 0.0
-        Tb_dd[i] = 0.0
-    if kind != SLIDER:
-        for i in range(2):
-            for j in range(2):
-                Tb[i * 5 + j] = Rt[i * 2 + j]
-                Tb_d[i * 5 + j] = Rt_d[i * 2 + j]
-                Tb_dd[i * 5 + j] = Rt_dd[i * 2 + j]
-    if kind == ACTIVE:
-        return
     for i in range(2):
         for j in range(2):
             Tb[(2 + i) * 5 + pc + j] = Rt[i * 2 + j]
@@ -209,8 +195,31 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
         Tb[(2 + i) * 5 + pc + 2] = Rt[i * 2] * ja0 + Rt[i * 2 + 1] * ja1
         Tb_d[(2 + i) * 5 + pc + 2] = Rt_d[i * 2] * ja0 + Rt_d[i * 2 + 1] * ja1 + Rt[i * 2] * jd0 + Rt[i * 2 + 1] * jd1
         Tb_dd[(2 + i) * 5 + pc + 2] = (Rt_dd[i * 2] * ja0 + Rt_dd[i * 2 + 1] * ja1
-                                  + 2 * (Rt_d[i * 2] * jd0 + Rt_d[i * 2 + 1] * jd1)
-                                  + Rt[i * 2] * jdd0 + Rt[i * 2 + 1] * jdd1)
+                                       + 2 * (Rt_d[i * 2] * jd0 + Rt_d[i * 2 + 1] * jd1)
+                                       + Rt[i * 2] * jdd0 + Rt[i * 2 + 1] * jdd1)
+
+
+cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
+                                         const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
+    """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
+    frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
+    [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
+    rate, its acceleration). Slider: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
+    cdef int i, j
+    for i in range(20):
+        Tb[i] = 0.0
+        Tb_d[i] = 0.0
+        Tb_dd[i] = 0.0
+    if kind == SLIDER:
+        platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
+        return
+    for i in range(2):
+        for j in range(2):
+            Tb[i * 5 + j] = Rt[i * 2 + j]
+            Tb_d[i * 5 + j] = Rt_d[i * 2 + j]
+            Tb_dd[i * 5 + j] = Rt_dd[i * 2 + j]
+    if kind == PASSIVE:
+        platform_block(2, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
 
 
 # --- the moving-frame link equations ---------------------------------------------------------
