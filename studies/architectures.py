@@ -66,7 +66,7 @@ def tasks_of(study: Study, robots: list, count: int) -> tuple[list[Task], list[R
     return tasks, invalid
 
 
-def row_of(name: str, model: str, response, rigid_tau: np.ndarray, f1: float | None) -> dict:
+def row_of(name: str, model: str, response, f1: float | None) -> dict:
     """The model's own measures on one robot."""
     w = [np.abs(v).max() for k, v in response.gauges.items() if k.startswith("w_")]
     return {"robot": name, "model": model, "status": "ok", "reason": "",
@@ -105,10 +105,11 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
     robots = robots_of(study)
     tasks, invalid = tasks_of(study, robots, count)
     records = run_tasks(tasks, cache, jobs, scheduler, progress, desc=study.name) + invalid
-    responses = {(r.case, r.model): r for r in records if r.status == "ok" and r.response_path
-                 and "frequency_hz" not in open(r.response_path).readline()}
-    frequencies = {(r.case, r.model): float(r.table()["frequency_hz"].iloc[0]) for r in records
-                   if r.status == "ok" and r.response_path and "frequency_hz" in open(r.response_path).readline()}
+    action = {task.key: task.action for task in tasks}
+    done = [r for r in records if r.status == "ok"]
+    responses = {(r.case, r.model): r for r in done if action[r.key] == "gauged"}
+    frequencies = {(r.case, r.model): float(r.table()["frequency_hz"].iloc[0]) for r in done
+                   if action[r.key] == "frequencies"}
     rows = []
     for i, (name, scenario) in enumerate(robots):
         rigid_tau = simulate_rigid(scenario).tau
@@ -119,7 +120,7 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
                 rows.append({"robot": name, "model": m, "status": bad.status, "reason": bad.reason})
                 continue
             response = responses[(i, m)].response()
-            row = row_of(name, m, response, rigid_tau, frequencies.get((i, m)))
+            row = row_of(name, m, response, frequencies.get((i, m)))
             flexible = m not in ("rigid", "exudyn-rigid")
             if reference is not None and m != study.reference and flexible:
                 row.update(discrepancy_of(response, reference.response(), rigid_tau, frequencies.get((i, m)),
