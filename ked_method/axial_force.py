@@ -30,7 +30,9 @@ def rigid_joint_forces(model: RobotModel, motion: RigidMotion) -> tuple[np.ndarr
     """(F, G) (n, 3, 2) of the rigid robot of the links' masses along the motion
     (`planar_robot.dynamics.joint_forces`): -G acts on the active link at its tip B, -F on the
     passive link at its tip C (rotary inertia as the model's terms say)."""
-    rho_i = model.rigid.links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
+    # rho I of each leg's link to the platform (the KED links carry their rotary inertia)
+    rho_i = (np.array([leg.links[-1].rotary_inertia_per_length for leg in model.rigid.robot.legs])
+             if model.terms.rotary_inertia else 0.0)
     return joint_forces(model.rigid, motion, rotary_inertia=rho_i)
 
 

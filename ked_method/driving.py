@@ -45,7 +45,8 @@ def driving_moments(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np
         y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
         row = model.root_curvature[active[0].chain]
         # EI th'(0+) is the moment the link exerts on the motor: the motor's is its opposite
-        tau = 0.0 - model.bending_stiffness * (y @ row + model.beta * (y_d @ row))  # (no -0.0 at rest)
+        EI = model.bending_stiffness[active[0].chain]  # a group's links share their section
+        tau = 0.0 - EI * (y @ row + model.beta * (y_d @ row))  # (no -0.0 at rest)
         for j, lm in enumerate(active):
             out[:, lm.chain] = tau[j * n:(j + 1) * n]
     return out

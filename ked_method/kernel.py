@@ -57,7 +57,7 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "root_row": np.zeros((n_links, r_max)),  # k at the root of an active link from its y
         "length": np.array([lm.reduced.link.length for lm in links], float),
         "element_length": np.array([lm.reduced.link.element_length for lm in links], float),
-        "rho_a": float(links[0].reduced.mass_per_length),
+        "rho_a": np.array([lm.reduced.mass_per_length for lm in links], float),
         "G3": np.zeros((n_links, 3, r_max, r_max)),
         "kinds": np.array([LINK_KINDS[lm.kind] for lm in links], np.int8),
         "legs": np.full((3, 2), -1, np.int64),   # per leg: its active link (-1: none), its link to the platform
@@ -155,7 +155,7 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         c["kinds"], c["legs"], c["z_columns"])
     X = X1 + X2 if two else X1
     tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
-                               model.bending_stiffness, model.beta, X, c["legs"])
+                               np.asarray(model.bending_stiffness, float), model.beta, X, c["legs"])
     return X, tau, good, X1
 
 

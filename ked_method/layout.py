@@ -30,7 +30,7 @@ from . import moving_frame as mf
 from .terms import Terms
 
 if TYPE_CHECKING:
-    from planar_robot.description import Scenario
+    from planar_robot.description import Links, Scenario
 
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
 
@@ -93,7 +93,7 @@ class RobotModel:
     beta: float
     gravity: np.ndarray
     root_curvature: list[np.ndarray | None]  # per leg: row giving k at the active root from y_a (None: PRR)
-    bending_stiffness: float
+    bending_stiffness: np.ndarray     # per leg: EI of its active link (its root moment; 0 on a PRR leg)
     chains: list[slice]               # the columns of each chain (coupled only through z)
     rigid: Scenario                   # the rigid robot of the links' masses (its joint forces give N0)
     slider_mass: np.ndarray           # per leg: the slider's own mass (0 on an RRR leg)
@@ -117,24 +117,20 @@ def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
 
 
 def check_supported(scenario: Scenario) -> None:
-    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: RRR and
-    PRR legs of flexible links, each of its own length, all with the [links] section; rigid links
-    and per-link sections are the next step (SPEC section 10)."""
+    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it builds
+    RRR and PRR legs of flexible links, each link of its own length and section; rigid links are the
+    next step (SPEC section 10)."""
     legs = scenario.robot.legs
     for i, leg in enumerate(legs, 1):
         if not all(leg.flexible):
             raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
                                 "flexible links only so far; run it with exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
-        if any(link != scenario.links for link in leg.links):
-            raise ScenarioError(f"'robot.legs' leg {i}: 'widths' or 'heights' differ from the [links] section: the "
-                                "KED models build every link with the [links] section only so far")
 
 
-def section_of(scenario: Scenario) -> mx.Section:
-    """The link section from the scenario's derived properties."""
-    ln = scenario.links
-    return mx.Section(ln.mass_per_length, ln.rotary_inertia_per_length, ln.axial_stiffness,
-                      ln.bending_stiffness, ln.shear_stiffness)
+def section_of(links: Links) -> mx.Section:
+    """A link's section from its material and cross-section (`planar_robot.description.Links`)."""
+    return mx.Section(links.mass_per_length, links.rotary_inertia_per_length, links.axial_stiffness,
+                      links.bending_stiffness, links.shear_stiffness)
 
 
 def modes_of(scenario: Scenario) -> int:
@@ -160,30 +156,30 @@ def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None) -> R
 
 def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotModel:
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
-    section = section_of(scenario)
     masses = (r.lumped_mass, r.lumped_mass)
     check_supported(scenario)
     tip = n_e
-    reduced: dict[tuple[str, float], mf.ReducedLink] = {}
+    reduced: dict[tuple[str, float, Links], mf.ReducedLink] = {}
 
-    def reduced_link(kind: str, length: float) -> mf.ReducedLink:
-        """One reduced model per kind and length (legs of equal lengths share it)."""
-        if (kind, length) not in reduced:
-            link = lk.assemble_link(section, length, n_e, terms, masses)
+    def reduced_link(kind: str, length: float, links: Links) -> mf.ReducedLink:
+        """One reduced model per kind, length and section (links alike share it)."""
+        if (kind, length, links) not in reduced:
+            link = lk.assemble_link(section_of(links), length, n_e, terms, masses)
             if kind == "active":  # clamped to the motor; the tip translations are its boundary
                 basis = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
                                       [lk.dof(tip, "u"), lk.dof(tip, "v")], modes)
             else:  # pinned at both ends: root and tip translations (a slider link's root held at zero)
                 basis = lk.link_basis(link, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")],
                                       modes)
-            reduced[(kind, length)] = mf.reduce_link(link, basis)
-        return reduced[(kind, length)]
+            reduced[(kind, length, links)] = mf.reduce_link(link, basis)
+        return reduced[(kind, length, links)]
 
     legs, col, chains, roots = [], 0, [], []
     for i, leg in enumerate(r.legs):
         start = col
         if leg.kind == "RRR":
-            ra, rp = reduced_link("active", leg.link_lengths[0]), reduced_link("pinned", leg.link_lengths[1])
+            ra = reduced_link("active", leg.link_lengths[0], leg.links[0])
+            rp = reduced_link("pinned", leg.link_lengths[1], leg.links[1])
             na, np_ = ra.size - 2, rp.size - 4
             # leg layout [eta_a, d_B, eta_p]: each link's columns are then one run (+ z)
             eta_a = np.arange(col, col + na)
@@ -193,7 +189,7 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
             legs.append([("active", ra, np.concatenate([eta_a, d_b])), ("passive", rp, np.concatenate([d_b, eta_p]))])
             roots.append(ra.Phi[lk.dof(0, "k")])
         else:
-            rs = reduced_link("pinned", leg.link_lengths[0])
+            rs = reduced_link("pinned", leg.link_lengths[0], leg.links[0])
             ns = rs.size - 4
             legs.append([("slider", rs, np.arange(col, col + ns))])
             col += ns
@@ -206,5 +202,6 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     rigid = scenario if terms.lumped_mass else scenario.with_values({"robot.lumped_mass": 0.0})
     return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
                       terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
-                      np.asarray(scenario.gravity.vector, float), roots, section.bending_stiffness,
+                      np.asarray(scenario.gravity.vector, float), roots,
+                      np.array([0.0 if leg.prismatic else leg.links[0].bending_stiffness for leg in r.legs]),
                       chains, rigid, np.array([leg.slider_mass for leg in r.legs]), r.rail_directions)

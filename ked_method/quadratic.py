@@ -41,8 +41,8 @@ def quadratic_constants(model) -> tuple:
     """Constant arrays of the forcing, per link padded to the largest: the rows giving u' and v' at
     every Gauss point from the link's reduced coordinates, the Gauss weights (times the element
     length), the element of each point, and s, x0 s + s^2/2 (s from the element's left node, for
-    N0 inside the element) -- `second_order.strain_rows` of each link; then EA and rho A (cached
-    per model). The kernel passes the term switches beside them."""
+    N0 inside the element) -- `second_order.strain_rows` of each link; then EA and rho A per link
+    (cached per model). The kernel passes the term switches beside them."""
     rows = [strain_rows(lm.reduced) for lm in model.links]
     r_max = max(lm.reduced.size for lm in model.links)
     n_links, n_gp = len(rows), len(rows[0].weight)
@@ -51,4 +51,4 @@ def quadratic_constants(model) -> tuple:
         Du[k, :, :lm.reduced.size], Dv[k, :, :lm.reduced.size] = rk.du, rk.dv
     stack = lambda name: np.array([getattr(rk, name) for rk in rows], float)  # noqa: E731
     return (Du, Dv, stack("weight"), rows[0].element.astype(np.int64), stack("s"), stack("load_arm"),
-            float(rows[0].axial_stiffness), float(rows[0].mass_per_length))
+            stack("axial_stiffness"), stack("mass_per_length"))

@@ -29,9 +29,8 @@ from planar_robot.shapes import (
 
 from . import element as el
 from . import link as lk
-from . import matrices as mx
 from .constraints import frame_motion, transformation
-from .layout import build_robot, link_groups, modes_of, section_of
+from .layout import build_robot, link_groups, modes_of
 from .modes import natural_modes
 from .simulation import simulate_motion
 from .terms import Terms, terms_from_section
@@ -66,7 +65,6 @@ def link_displacements(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, i
     (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: full FE)."""
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes)
-    phi = mx.shear_flexibility(section_of(scenario), terms.shear)
     idx = np.asarray(idx)
     n, n_e = len(idx), scenario.discretization.elements_per_link
     local = np.zeros((n, 3, 2, points_per_link, 2))
@@ -75,7 +73,8 @@ def link_displacements(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, i
         T = transformation(group, motion, idx, a, w, e)[0]
         y = np.einsum("nrc,nc->nr", T, np.concatenate([Q[:, lm.columns] for lm in group]))
         q = y @ group[0].reduced.Phi.T
-        Su, Sv = sampling_matrices(group[0].reduced.link.length, n_e, phi, points_per_link)
+        link = group[0].reduced.link
+        Su, Sv = sampling_matrices(link.length, n_e, link.shear_flexibility, points_per_link)
         for j, lm in enumerate(group):
             part = q[j * n:(j + 1) * n]
             k = ACTIVE if lm.active else PASSIVE  # a slider link in the distal slot

@@ -460,7 +460,7 @@ def integrate(double h, int n_steps,
               const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
               const double[:, :, ::1] M, const double[:, :, ::1] K, const double[:, :, ::1] Mt,
               const double[:, :, ::1] S, const double[:, :, :, ::1] G3, const double[:, :, ::1] F, int n_e,
-              const double[::1] length, const double[::1] element_length, double rho_a, double m_tip,
+              const double[::1] length, const double[::1] element_length, const double[::1] rho_a, double m_tip,
               double alpha, double beta, const char[::1] switches,
               const double[:, :, ::1] angles, const double[:, :, ::1] origin_acc, const double[::1] gravity,
               const double[:, :, ::1] tip_force, const double[:, :, ::1] arms,
@@ -468,7 +468,7 @@ def integrate(double h, int n_steps,
               const double[:, ::1] x0, int check_every, const double[::1] bound,
               bint second_order, const double[:, :, ::1] Du, const double[:, :, ::1] Dv,
               const double[:, ::1] weight, const idx_t[::1] elem, const double[:, ::1] s1,
-              const double[:, ::1] s2, double EA, const char[::1] on,
+              const double[:, ::1] s2, const double[::1] EA, const char[::1] on,
               const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns):
     """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
 
@@ -478,13 +478,13 @@ def integrate(double h, int n_steps,
     size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
     q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), the
     geometric stiffness combined G3 (L, 3, R, R), loads F (L, 5, R), the elements per link n_e,
-    length and element length (L,), rho A, the tip mass.
+    length, element length and rho A (L,), the tip mass.
     The rigid motion, per step and link: angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2)
     (global, gravity not subtracted), tip_force (n, L, 2) (global, on the link at its tip joint),
     arms (n, L, 6) = (C_j - P, its rate, its acceleration) (passive links); the platform's mass
     diagonal and load -m (P'' - g, phi'') (n, 3).
     second_order: also integrate the second pass L(t) Q2 = f2(Q1, Q1', Q1'') with each step's
-    factorization, from the constant arrays of its forcing (Du, Dv, weight, elem, s1, s2, EA; the
+    factorization, from the constant arrays of its forcing (Du, Dv, weight, elem, s1, s2, EA (L,); the
     term switches `on`). Returns X1, X2 (3, n_steps + 1, N) (X2 one step long without the second
     pass) and the last step checked good: the solution (Q1 + Q2) is checked every `check_every`
     steps against bound (|Q_c| <= bound[c], finite); the loop stops at the first failure."""
@@ -566,7 +566,7 @@ def integrate(double h, int n_steps,
                 link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], fr, Rt, Rt + 4, Rt + 8)
                 tip_axial = tip_force[i1, k, 0] * Rt[0] + tip_force[i1, k, 1] * Rt[1]   # F_tip . e1
                 if geometric and second_order:
-                    axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a, m_tip, Nl)
+                    axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a[k], m_tip, Nl)
                 boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
                 link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
                               alpha, beta, sw, Ckk, Kkk)
@@ -679,7 +679,7 @@ def integrate(double h, int n_steps,
                     inertia_load(r, R, &F[k, 0, 0], fr, fk)
                     link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
                     quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
-                                      &s1[k, 0], &s2[k, 0], EA, rho_a, onq, fr, Nl, &arms[i1, k, 0], geometric,
+                                      &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
                     link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
@@ -698,9 +698,9 @@ def integrate(double h, int n_steps,
 
 
 def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, const idx_t[:, ::1] q_interior,
-                    const double[:, :, ::1] angles, const double[:, ::1] root_row, double EI, double beta,
+                    const double[:, :, ::1] angles, const double[:, ::1] root_row, const double[::1] EI, double beta,
                     const double[:, :, ::1] X, const idx_t[:, ::1] legs):
-    """tau (n, 3): tau_i = -EI (k + beta k') at the root of leg i's active link (the motor's moment
+    """tau (n, 3): tau_i = -EI_i (k + beta k') at the root of leg i's active link (the motor's moment
     is the opposite of the one the link exerts on it), k = row . y with y = T Q, y' = T Q' + T' Q;
     0 on a leg without one (a PRR leg: its force is computed from the solution apart)."""
     cdef int n = X.shape[1]
@@ -728,5 +728,5 @@ def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, c
                 for j in range(r - nb):
                     curv += root_row[k, nb + j] * X[0, i, q_interior[k, j]]
                     curv_d += root_row[k, nb + j] * X[1, i, q_interior[k, j]]
-                tau[i, ch] = 0.0 - EI * (curv + beta * curv_d)  # (no -0.0 at rest)
+                tau[i, ch] = 0.0 - EI[ch] * (curv + beta * curv_d)  # (no -0.0 at rest)
     return tau_arr

@@ -56,7 +56,7 @@ class LinkPoints:
 def link_points(scenario, model: RobotModel, active: bool) -> LinkPoints:
     """Gauss points (8 per element) and end masses of the active or passive link."""
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
-    section, terms = section_of(scenario), model.terms
+    section, terms = section_of(scenario.links), model.terms
     length = r.legs[0].link_lengths[0] if active else r.legs[0].link_lengths[1]
     Phi = next(lm for lm in model.links if lm.active == active).reduced.Phi
     Le, phi = length / n_e, mx.shear_flexibility(section, terms.shear)
@@ -336,7 +336,7 @@ def geometric_stiffness_reference(scenario, model: RobotModel, t: np.ndarray) ->
     """sum_k T_k^T (int N0 v'^T v' dx) T_k (n, N, N) with N0 from `rigid_axial_forces`."""
     motion = commanded_motion(scenario, t)
     r, n_e = scenario.robot, scenario.discretization.elements_per_link
-    section = section_of(scenario)
+    section = section_of(scenario.links)
     phi = mx.shear_flexibility(section, model.terms.shear)
     slopes, xs, weights = [], [], []
     for active, length in ((True, r.legs[0].link_lengths[0]), (False, r.legs[0].link_lengths[1])):

@@ -34,7 +34,7 @@ FAST = {"discretization.time_step": 1e-3}
 
 def cantilever(terms: Terms, n: int = 4, length: float = 0.2):
     """The paper's link section as a cantilever clamped at x = 0 (full FE basis)."""
-    section = section_of(paper_case())
+    section = section_of(paper_case().links)
     link = lk.assemble_link(section, length, n, terms)
     Phi = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")], [])
     return mf.reduce_link(link, Phi), section

@@ -76,7 +76,7 @@ def test_stubby_link_built_from_a_scenario_deflects_like_timoshenko():
     scenario = paper_case().with_values({"links.height": 0.04})
     ln = scenario.links
     n, P = DEFAULT_ELEMENTS, 3.0
-    link = lk.assemble_link(section_of(scenario), scenario.robot.legs[0].link_lengths[0], n, Terms())
+    link = lk.assemble_link(section_of(scenario.links), scenario.robot.legs[0].link_lengths[0], n, Terms())
     Phi = lk.link_basis(link, clamped_root(), [])
     F = np.zeros(link.n_dof)
     F[lk.dof(n, "v")] = P

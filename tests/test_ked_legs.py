@@ -185,3 +185,24 @@ def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
     assert refused.status == "invalid" and "flexible" in refused.reason
     assert np.isnan(table.loc[("mixed", "rigid"), "peak_dx"])  # no discrepancy for a rigid model
     assert (tmp_path / "arch" / "discrepancies.png").stat().st_size > 0
+
+
+def test_every_link_has_its_own_section_in_ked():
+    """Per-link sections ([[robot.legs]] widths, heights) reach the KED links: the paper's robot
+    with thicker active links and thinner passive ones agrees with exudyn-ancf (which builds each
+    link from its own section) within 1 % in ked2's platform errors and 2 % in its moments'
+    oscillating part, and differs from the same robot with the [links] section everywhere."""
+    from studies.models import run_model
+
+    legs = load_scenario(ROBOTS / "3rrr_paper.toml").values["robot"]["legs"]
+    sections = [{**leg, "widths": [0.004, 0.003], "heights": [0.004, 0.0025]} for leg in legs]
+    s = load_scenario(ROBOTS / "3rrr_paper.toml").with_values({"robot.legs": sections, "trajectory.duration": 0.8})
+    assert s.robot.legs[0].links[1].height == 0.0025
+    ked2, ref = run_model("ked2", s), run_model("exudyn-ancf", s)
+    rigid = rigid_driving(s, commanded_motion(s, s.output_times()))
+    for k in range(3):
+        assert max(peak_and_l2(ked2.errors[:, k], ref.errors[:, k])) < 0.01, k
+    for i in range(3):
+        assert max(peak_and_l2(ked2.tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
+    plain = run_model("ked2", s.with_values({"robot.legs": legs}))
+    assert np.abs(plain.errors - ked2.errors).max() > 0.3 * np.abs(ked2.errors).max()

@@ -200,11 +200,10 @@ def _legs(**change):
 
 @pytest.mark.parametrize("change, words", [
     ({"flexible": [True, False]}, "'flexible'"),
-    ({"widths": [0.004, 0.003]}, "'widths' or 'heights'"),
 ])
 def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(change, words):
-    """KED builds RRR and PRR legs of flexible links with the [links] section; any other robot is
-    refused naming the leg and the key (it would otherwise run another robot)."""
+    """KED builds RRR and PRR legs of flexible links, each of its own length and section; a rigid
+    link is refused naming the leg and the key (it would otherwise run another robot)."""
     from planar_robot.errors import ScenarioError
     from studies.models import check_input
 

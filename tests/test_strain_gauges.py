@@ -61,7 +61,7 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
 
     L = 0.2
     scenario = paper_case().with_values({"links.height": L / slenderness})
-    section, h, n = section_of(scenario), scenario.links.height, n_elements
+    section, h, n = section_of(scenario.links), scenario.links.height, n_elements
     link = lk.assemble_link(section, L, n, Terms())
     Phi = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(n, "v")], [])
     q = 40.0  # N/m
