@@ -5,9 +5,10 @@ transformation T_k(t) with its two time derivatives (`transformation`), which gi
 coordinates y_k = [b_k; eta_k] from its columns of Q:
   motor:     active root u = v = th = 0 (clamped in the rotating frame, in the link basis);
   elbow:     [u, v]_a,tip = R_a^T d_B,  [u, v]_p,root = R_p^T d_B      (a pin: rotations free);
-  slider:    [u, v]_s,root = 0 (the slider follows its prescribed motion; a pin);
+  pinned:    [u, v]_root = 0 (a slider, or a rigid active link's elbow, follows its prescribed
+             motion; a pin);
   platform:  [u, v]_p,tip = R_p^T ([dx, dy] + eps J (C_j - P))         (kinematic condition),
-             the same at the tip of a slider link.
+             the same at the tip of a pinned link.
 """
 
 from __future__ import annotations
@@ -53,14 +54,14 @@ def frame_motion(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, g
 def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, a: np.ndarray, w: np.ndarray,
                    e: np.ndarray) -> tuple[np.ndarray, ...]:
     """T_k, T_k', T_k'' (k n, r, c) of links of one kind: their coordinates [b; eta] from their
-    columns of Q ([eta, d_B] active, [d_B, eta, z] passive, [eta, z] slider)."""
+    columns of Q ([eta, d_B] active, [d_B, eta, z] passive, [eta, z] pinned)."""
     lm = links[0]
     n, r, c = len(a), lm.reduced.size, len(lm.columns)
     nb = lm.n_boundary
     n_eta = r - nb
     eta = 2 if lm.kind == "passive" else 0   # where eta and d_B sit in the columns
-    elbow = {"active": n_eta, "passive": 0, "slider": None}[lm.kind]
-    platform = eta + n_eta                   # where z starts (passive and slider links)
+    elbow = {"active": n_eta, "passive": 0, "pinned": None}[lm.kind]
+    platform = eta + n_eta                   # where z starts (passive and pinned links)
     T, Td, Tdd = (np.zeros((n, r, c)) for _ in range(3))
     T[:, nb:, eta:eta + n_eta] = np.eye(n_eta)
     Rt = rotation_transpose(a, w, e)

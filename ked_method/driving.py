@@ -3,13 +3,17 @@
 Owns, in plain numpy: `driving_moments`, from Q and Q' through the active links'
 transformations, minus the root bending moment EI (k + beta k') of an RRR leg's active link (the
 compiled time loop computes the same moments, `ked_method.time_loop.driving_moments`; this is
-their reference); and `slider_forces`, the force along its rail that a PRR leg's actuator applies
-to its slider: the slider's own inertia and gravity plus the reaction of the link's root pin,
-    tau = m_s (B'' - g) . d + d . R(beta) r,   r = [M y'' + C y' + K y - f]_root (u, v),
-r the force the slider exerts on the link at its root, in the link frame: the root rows of the
-link's equations, whose root translations the slider holds at zero (it follows its prescribed
-motion). r carries the rigid part too (f holds the rigid inertia loads), as the RRR legs'
-root moment does.
+their reference); and `pinned_drives`, the efforts of the legs whose link to the platform is pinned
+at a point of prescribed motion, from the reaction of that root pin,
+    r = [M y'' + C y' + K y - f]_root (u, v),
+the force the point exerts on the link at its root, in the link frame: the root rows of the link's
+equations, whose root translations the point holds at zero. r carries the rigid part too (f holds
+the rigid inertia loads), as the RRR legs' root moment does. A PRR leg's actuator applies to its
+slider, along the rail d, the slider's own inertia and gravity plus that reaction,
+    tau = m_s (B'' - g) . d + d . R(beta) r;
+the motor of a rigid active link (an RRR leg, `flexible = [false, true]`) its inertia about A
+(rod, section's rotary inertia, the elbow's lumped mass), the moment of gravity and of that reaction,
+    tau = I_A theta'' - (B - A)/2 x m_1 g - (B - A) x m_l g + (B - A) x R(beta) r.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from planar_robot.kinematics import cross
 
 from .axial_force import axial_forces
 from .constraints import frame_motion, rotation_transpose, transformation
@@ -52,16 +58,17 @@ def driving_moments(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np
     return out
 
 
-def slider_forces(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+def pinned_drives(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
                   out: np.ndarray, first: tuple[np.ndarray, ...] | None = None) -> np.ndarray:
-    """Write into `out` (n, 3) the force along its rail that each PRR leg's actuator applies to its
-    slider (module docstring); the other legs' columns are kept. With `first`, the first pass
+    """Write into `out` (n, 3) the effort of each leg whose link to the platform is pinned at a point
+    of prescribed motion (module docstring): the force along a PRR leg's rail, the moment of a rigid
+    active link's motor; the other legs' columns are kept. With `first`, the first pass
     (Q1, Q1', Q1'') of a `ked2` solution Q = Q1 + Q2: its quadratic terms g (the second pass's
     equation is L y2 = -g) then belong to the root rows too, r = [L y - f + g(y1)]_root."""
     n = len(Q)
     idx = np.arange(n)
     g = np.asarray(model.gravity, float)
-    for group in (g_ for g_ in link_groups(model) if g_[0].kind == "slider"):
+    for group in (g_ for g_ in link_groups(model) if g_[0].kind == "pinned"):
         frames = frame_motion(group, motion, idx, model.gravity)
         a, w, e, ax, ay = frames
         T, Td, Tdd = transformation(group, motion, idx, a, w, e)
@@ -82,8 +89,17 @@ def slider_forces(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.n
         R = rotation_transpose(a, w, e)[0].transpose(0, 2, 1)          # R(beta)
         force = np.einsum("nab,nb->na", R, root)                        # on the link, global
         for j, lm in enumerate(group):
-            part = slice(j * n, (j + 1) * n)
-            d = model.rail_directions[lm.chain]
-            slider = model.slider_mass[lm.chain] * ((motion.elbow_dd[:, lm.chain] - g) @ d)
-            out[:, lm.chain] = slider + force[part] @ d
+            part, i = slice(j * n, (j + 1) * n), lm.chain
+            leg = model.rigid.robot.legs[i]
+            if leg.prismatic:
+                d = model.rail_directions[i]
+                out[:, i] = model.slider_mass[i] * ((motion.elbow_dd[:, i] - g) @ d) + force[part] @ d
+                continue
+            arm = motion.elbow[:, i] - motion.base[i]                     # B - A
+            l1, links = leg.link_lengths[0], leg.links[0]
+            m1, m_l = links.mass_per_length * l1, model.rigid.robot.lumped_mass
+            rho_i = links.rotary_inertia_per_length if model.terms.rotary_inertia else 0.0
+            inertia = m1 * l1**2 / 3.0 + rho_i * l1 + m_l * l1**2
+            gravity = cross(0.5 * arm, m1 * g) + cross(arm, m_l * g)
+            out[:, i] = inertia * motion.theta_dd[:, i] - gravity + cross(arm, force[part])
     return out

@@ -120,8 +120,8 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
         c, s = (x[:, lm.chain] for x in turns[lm.active])
         # d_B, and for a passive link z = (dx, dy, eps); a slider link: z alone (its root is held at zero)
         boundary = Q[:, gm.boundary_columns]
-        elbow = 0 if lm.kind != "slider" else None
-        platform = {"active": None, "passive": 2, "slider": 0}[lm.kind]
+        elbow = 0 if lm.kind != "pinned" else None
+        platform = {"active": None, "passive": 2, "pinned": 0}[lm.kind]
         y_rows = np.zeros((len(idx), 7))
         if elbow is not None:
             y_rows = to_link_frame(boundary[:, 0:2], c, s) @ gm.boundary_rows[0:2]
@@ -132,8 +132,9 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
                 joint -= 0.5 * eps1[:, None] ** 2 * arm
             y_rows += to_link_frame(joint, c, s) @ gm.boundary_rows[2:4]
         y_rows += Q[:, gm.interior_columns] @ gm.interior_rows + gm.undeformed
-        # a leg's links counted from the base: an RRR leg's active link 1, passive 2; a PRR leg's link 1
-        readings[:, column[(lm.chain + 1, 2 if lm.kind == "passive" else 1)]] = y_rows
+        # a leg's links counted from the base: an RRR leg's active link 1, its link to the platform 2;
+        # a PRR leg's link 1
+        readings[:, column[(lm.chain + 1, 1 if lm.active else len(scenario.robot.legs[lm.chain].link_lengths))]] = y_rows
     # all links at once: (n, links) views of one array keep the arithmetic cheap
     w, strain = readings_to_gauges(readings, np.array([height for *_, height in links]))
     return gauge_channels(links, w, strain)

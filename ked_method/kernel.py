@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 CHECK_EVERY = 50  # steps between the checks of the solution's range
-LINK_KINDS = {"active": 0, "passive": 1, "slider": 2}  # the compiled loop's codes
+LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2}  # the compiled loop's codes
 SOURCE = Path(__file__).with_name("time_loop.pyx")
 
 
@@ -100,7 +100,7 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
                         ) -> dict[str, np.ndarray]:
     """The rigid motion per step and link k (the model's links, leg by leg, base to platform):
     angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2) (global: zero for an active link, the
-    elbow's or slider's for a link to the platform), tip_force (n, L, 2) (the force on the link at
+    elbow's or slider's for the link to the platform), tip_force (n, L, 2) (the force on the link at
     its tip joint from the rigid inverse dynamics, from its joint forces (F, G) (n, 3, 2)
     (`axial_force.rigid_joint_forces`); zero when they are None, without the geometric stiffness),
     arms (n, L, 6) (C_j - P and its rates, links to the platform); the platform load

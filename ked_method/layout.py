@@ -7,12 +7,14 @@ their construction from a scenario (`build_robot`, cached), the robots it can bu
 
 Independent coordinates Q (the paper's decoupling), per leg i:
   RRR: [eta_a (active link interior), d_B (elbow translation, global), eta_p (passive link interior)];
-  PRR: [eta (the link's interior)]: the slider follows its prescribed motion exactly, so the link's
-       root translations are zero in its frame (pinned: its rotation free);
+  PRR, and RRR with a rigid active link: [eta (the distal link's interior)]: the slider (or the rigid
+       active link's elbow) follows its prescribed motion exactly, so the link's root translations
+       are zero in its frame (pinned: its rotation free);
 then z = (dx, dy, eps) of the platform. The legs couple only through z. Link kinds: `active` (root
 clamped to the motor, tip at the elbow), `passive` (root at the elbow, tip at the platform joint),
-`slider` (root pinned to the slider, tip at the platform joint; the passive link's basis, its root
-translations held at zero, so that its root rows give the slider's reaction).
+`pinned` (root pinned at a point that follows a prescribed motion: a PRR leg's slider, the elbow of
+a rigid active link; tip at the platform joint; the passive link's basis, its root translations
+held at zero, so that its root rows give that point's reaction).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ class LinkModel:
     """One link of the robot: its reduced matrices and where it sits in Q."""
 
     chain: int
-    kind: str             # "active", "passive" or "slider" (module docstring)
+    kind: str             # "active", "passive" or "pinned" (module docstring)
     reduced: mf.ReducedLink
     columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B], [d_B, eta, z] or [eta, z]
     n_boundary: int
@@ -54,7 +56,7 @@ class LinkModel:
     @property
     def boundary_columns(self) -> np.ndarray:
         """The columns of Q its boundary translations follow through T_b: d_B (active link), d_B
-        then z (passive link), z (slider link)."""
+        then z (passive link), z (pinned link)."""
         n_eta = self.reduced.size - self.n_boundary
         if self.kind == "passive":
             return np.r_[self.columns[:2], self.columns[2 + n_eta:]]
@@ -76,7 +78,7 @@ def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
 
 def link_model(chain: int, kind: str, reduced: mf.ReducedLink, columns: np.ndarray) -> LinkModel:
     """The link of `chain` on the given columns of Q (its boundary: the 2 tip translations of an
-    active link, the 4 root and tip translations of a passive or slider link)."""
+    active link, the 4 root and tip translations of a passive or pinned link)."""
     return LinkModel(chain, kind, reduced, columns, 2 if kind == "active" else 4, column_runs(columns))
 
 
@@ -101,12 +103,12 @@ class RobotModel:
 
 
 def link_groups(model: RobotModel) -> list[list[LinkModel]]:
-    """The links by kind and reduced model (active, passive, slider links, each of one length):
+    """The links by kind and reduced model (active, passive, pinned links, each of one length):
     each group shares its matrices and is batched."""
     groups: dict[tuple[str, int], list[LinkModel]] = {}
     for lm in model.links:
         groups.setdefault((lm.kind, id(lm.reduced)), []).append(lm)
-    order = {"active": 0, "passive": 1, "slider": 2}
+    order = {"active": 0, "passive": 1, "pinned": 2}
     return sorted(groups.values(), key=lambda g: order[g[0].kind])
 
 
@@ -118,13 +120,14 @@ def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
 
 def check_supported(scenario: Scenario) -> None:
     """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it builds
-    RRR and PRR legs of flexible links, each link of its own length and section; rigid links are the
-    next step (SPEC section 10)."""
+    RRR and PRR legs, each link of its own length and section, flexible, or rigid for an RRR leg's
+    active link; a rigid link to the platform is the next step (SPEC section 10)."""
     legs = scenario.robot.legs
     for i, leg in enumerate(legs, 1):
-        if not all(leg.flexible):
-            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
-                                "flexible links only so far; run it with exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
+        if not leg.flexible[-1]:  # the link to the platform: its rigid length ties the elbow to the platform
+            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build a "
+                                "rigid active link but not yet a rigid link to the platform; run it with exudyn-ancf, "
+                                "exudyn-ge, exudyn-rigid or rigid")
 
 
 def section_of(links: Links) -> mx.Section:
@@ -168,7 +171,7 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
             if kind == "active":  # clamped to the motor; the tip translations are its boundary
                 basis = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
                                       [lk.dof(tip, "u"), lk.dof(tip, "v")], modes)
-            else:  # pinned at both ends: root and tip translations (a slider link's root held at zero)
+            else:  # pinned at both ends: root and tip translations (a pinned link's root held at zero)
                 basis = lk.link_basis(link, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")],
                                       modes)
             reduced[(kind, length, links)] = mf.reduce_link(link, basis)
@@ -177,7 +180,7 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     legs, col, chains, roots = [], 0, [], []
     for i, leg in enumerate(r.legs):
         start = col
-        if leg.kind == "RRR":
+        if leg.kind == "RRR" and leg.flexible[0]:
             ra = reduced_link("active", leg.link_lengths[0], leg.links[0])
             rp = reduced_link("pinned", leg.link_lengths[1], leg.links[1])
             na, np_ = ra.size - 2, rp.size - 4
@@ -188,10 +191,10 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
             col += na + np_ + 2
             legs.append([("active", ra, np.concatenate([eta_a, d_b])), ("passive", rp, np.concatenate([d_b, eta_p]))])
             roots.append(ra.Phi[lk.dof(0, "k")])
-        else:
-            rs = reduced_link("pinned", leg.link_lengths[0], leg.links[0])
+        else:  # a PRR leg's link, or the passive link of a rigid active link: pinned at a moving point
+            rs = reduced_link("pinned", leg.link_lengths[-1], leg.links[-1])
             ns = rs.size - 4
-            legs.append([("slider", rs, np.arange(col, col + ns))])
+            legs.append([("pinned", rs, np.arange(col, col + ns))])
             col += ns
             roots.append(None)
         chains.append(slice(start, col))
@@ -203,5 +206,6 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     return RobotModel(links, col + 3, z, np.array([r.platform_mass, r.platform_mass, r.platform_inertia]),
                       terms, scenario.damping.mass_proportional, scenario.damping.stiffness_proportional,
                       np.asarray(scenario.gravity.vector, float), roots,
-                      np.array([0.0 if leg.prismatic else leg.links[0].bending_stiffness for leg in r.legs]),
+                      np.array([leg.links[0].bending_stiffness if leg.kind == "RRR" and leg.flexible[0] else 0.0
+                                for leg in r.legs]),
                       chains, rigid, np.array([leg.slider_mass for leg in r.legs]), r.rail_directions)

@@ -22,7 +22,7 @@ from . import kernel
 from . import newmark
 from .assembly import arrow_inverse, system_equations
 from .axial_force import rigid_joint_forces
-from .driving import slider_forces
+from .driving import pinned_drives
 from .layout import RobotModel, build_robot, modes_of
 from .quadratic import quadratic_constants
 from .second_order import forcing_history
@@ -107,8 +107,8 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
     forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
     X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion), bound, forces,
                                   quadratic_constants(model), second_order)
-    if not all(lm.kind != "slider" for lm in model.links):  # the PRR legs' forces, from the solution
-        tau = slider_forces(model, motion, X[0], X[1], X[2], tau, None if second_order is None else tuple(X1))
+    if any(lm.kind == "pinned" for lm in model.links):  # those legs' efforts, from the solution
+        tau = pinned_drives(model, motion, X[0], X[1], X[2], tau, None if second_order is None else tuple(X1))
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "

@@ -168,7 +168,7 @@ cdef inline void axial_force(const double* fr, double tip_axial, double length, 
 cdef enum:  # link kinds
     ACTIVE = 0    # root clamped to the motor, tip at the elbow d_B
     PASSIVE = 1   # root at the elbow d_B, tip at the platform joint
-    SLIDER = 2    # root pinned to the slider (held at zero: a prescribed motion), tip at the platform joint
+    PINNED = 2    # root pinned at a point of prescribed motion (a slider, a rigid active link's elbow), tip at C
 
 
 cdef inline int platform_column(int kind) noexcept nogil:
@@ -204,13 +204,13 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
     """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
     frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
     [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
-    rate, its acceleration). Slider: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
+    rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
     cdef int i, j
     for i in range(20):
         Tb[i] = 0.0
         Tb_d[i] = 0.0
         Tb_dd[i] = 0.0
-    if kind == SLIDER:
+    if kind == PINNED:
         platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         return
     for i in range(2):
@@ -422,7 +422,7 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
             rhs[k * RB + a] -= s                                                  # r_b - S_be x_e
     for ch in range(3):
         ka, kp = legs[2 * ch], legs[2 * ch + 1]
-        if ka < 0:  # a slider link: its boundary columns are z itself
+        if ka < 0:  # a pinned link: its boundary columns are z itself
             for a in range(3):
                 rz[a] += rhs[kp * RB + a]
             continue
@@ -472,7 +472,7 @@ def integrate(double h, int n_steps,
               const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns):
     """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
 
-    The robot: per link its kind (ACTIVE, PASSIVE, SLIDER), per leg (3, 2) its active link (-1 on
+    The robot: per link its kind (ACTIVE, PASSIVE, PINNED), per leg (3, 2) its active link (-1 on
     a PRR leg) and its link to the platform, the columns of z in Q.
     Per link k (L of them, leg by leg, base to platform): sizes[k] = (r, n_b, c_b) (reduced
     size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
@@ -622,7 +622,7 @@ def integrate(double h, int n_steps,
                             s += fa.Sbe[k * 5 * R + a * R + j] * fa.Xe[k * R * 5 + j * 5 + b]
                         Sck[a * 5 + b] -= s
             # legs: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z; a
-            # slider link's condensed block is on z already
+            # pinned link's condensed block is on z already
             for a in range(3):
                 for b in range(3):
                     fa.schur[a * 3 + b] = 0.0

@@ -2,8 +2,8 @@
 follows its prescribed motion, and at the platform) beside RRR legs, each leg of its own length.
 
 Checked: the compiled loop against the numpy reference path (separate code for the constraint
-conditions of a slider link: `constraints.transformation` and `time_loop.boundary_transformation`);
-a slider link against the pinned-pinned beam's closed forms (quasi-static deflection under a
+conditions of a pinned link: `constraints.transformation` and `time_loop.boundary_transformation`);
+a pinned link (a PRR leg's) against the pinned-pinned beam's closed forms (quasi-static deflection under a
 uniform transverse load, natural frequency); the 3-PRR example and the mixed robot against the
 Exudyn reference (the CI gates of issue 19); the slider's driving force against the rigid one and
 the reference; the Newton inverse played in the reference."""
@@ -44,7 +44,7 @@ def runs():
 @pytest.mark.parametrize("name", ["3prr", "mixed"])
 @pytest.mark.parametrize("order", [1, 2])
 def test_the_compiled_loop_is_the_numpy_reference_on_prr_legs(name, order):
-    from ked_method.driving import driving_moments, slider_forces
+    from ked_method.driving import driving_moments, pinned_drives
     from ked_method.layout import build_robot, modes_of
     from ked_method.simulation import reference_time_loop, simulate_motion
     from ked_method.terms import terms_from_section
@@ -56,14 +56,14 @@ def test_the_compiled_loop_is_the_numpy_reference_on_prr_legs(name, order):
     h = motion.t[1] - motion.t[0]
     Q, V, A = reference_time_loop(model, motion, h, order=order)
     first = reference_time_loop(model, motion, h, order=1) if order == 2 else None
-    tau = slider_forces(model, motion, Q, V, A, driving_moments(model, motion, Q, V), first)
+    tau = pinned_drives(model, motion, Q, V, A, driving_moments(model, motion, Q, V), first)
     z = Q[:, model.z_columns]
     assert np.abs(sol.z - z).max() <= 1e-10 * np.abs(z).max()
     assert np.abs(sol.tau - tau).max() <= 1e-10 * np.abs(tau).max()
 
 
-def test_a_slider_link_deflects_like_a_pinned_pinned_timoshenko_beam_under_a_uniform_load():
-    """The slider link of the 3-PRR, its root held by the slider and its tip by the platform (z = 0),
+def test_a_pinned_link_deflects_like_a_pinned_pinned_timoshenko_beam_under_a_uniform_load():
+    """The pinned link of the 3-PRR, its root held by the slider and its tip by the platform (z = 0),
     frozen frame under a uniform transverse acceleration a of its frame: q = rho A a, mid-span
     deflection 5 q L^4 / (384 EI) + q L^2 / (8 kappa G A) (Euler-Bernoulli plus shear), full FE."""
     from ked_method.constraints import transformation
@@ -74,7 +74,7 @@ def test_a_slider_link_deflects_like_a_pinned_pinned_timoshenko_beam_under_a_uni
 
     s = example("3prr")
     model = build_robot(s, terms_from_section(s.ked), modes=-1)
-    link = next(lm for lm in model.links if lm.kind == "slider")
+    link = next(lm for lm in model.links if lm.kind == "pinned")
     rl, ln, L = link.reduced, s.links, link.reduced.link.length
     a = 40.0
     zero = np.zeros(1)
@@ -206,3 +206,26 @@ def test_every_link_has_its_own_section_in_ked():
         assert max(peak_and_l2(ked2.tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
     plain = run_model("ked2", s.with_values({"robot.legs": legs}))
     assert np.abs(plain.errors - ked2.errors).max() > 0.3 * np.abs(ked2.errors).max()
+
+
+def test_a_rigid_active_link_pins_its_passive_link_at_a_moving_elbow():
+    """The paper's robot with rigid active links (flexible = [false, true]): each passive link is a
+    pinned link whose root follows the rigid elbow, the motor's moment the rigid link's inertia
+    and gravity plus the moment of the elbow pin's reaction. Against exudyn-ancf at converged
+    settings (its moments' elastic part, 5e-6 N m, is below the default Newton tolerance and step:
+    1e-8 relative, h = 2.5e-4 s): ked2's platform errors within 2 %, the moments within 1e-5 of
+    their peak and their elastic part's peak within 10 %."""
+    from studies.models import run_model
+
+    legs = [{**leg, "flexible": [False, True]} for leg in load_scenario(ROBOTS / "3rrr_paper.toml").values["robot"]["legs"]]
+    s = load_scenario(ROBOTS / "3rrr_paper.toml").with_values({
+        "robot.legs": legs, "trajectory.duration": 0.8, "exudyn.newton_relative_tolerance": 1e-8,
+        "exudyn.time_step": 2.5e-4})
+    ked2, ref = run_model("ked2", s), run_model("exudyn-ancf", s)
+    assert list(ked2.gauges)[:3] == ["w_1_2", "w_2_2", "w_3_2"]  # the passive links' gauges only
+    for k in range(3):
+        assert max(peak_and_l2(ked2.errors[:, k], ref.errors[:, k])) < 0.02, k
+    rigid = rigid_driving(s, commanded_motion(s, s.output_times()))
+    assert np.abs(ked2.tau - ref.tau).max() < 1e-5 * np.abs(ref.tau).max()
+    for i in range(3):
+        assert peak_and_l2(ked2.tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])[0] < 0.10, i
