@@ -51,6 +51,14 @@ def body_inertia(scenario: Scenario) -> list[tuple[np.ndarray | float, np.ndarra
     ]
 
 
+def moving_mass(scenario: Scenario) -> float:
+    """The mass that moves with the robot (kg): the bodies of `body_inertia` (every link's rod, the
+    lumped masses at the elbows, sliders and platform joints, the sliders, the platform); the lumped
+    mass on a motor's axis stays put and is not counted (the objective of a design study)."""
+    *legs, (platform, _) = body_inertia(scenario)  # the leg bodies (one per leg each), the platform
+    return float(sum(np.sum(np.broadcast_to(m, (3,))) for m, _ in legs) + platform)
+
+
 def _leg_lengths(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
     """l1, l2 shaped (3, 1) to scale (n, 3, 2) vectors."""
     return robot.proximal_lengths[:, None], robot.distal_lengths[:, None]

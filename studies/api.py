@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.errors import InputError
-from planar_robot.dynamics import simulate_rigid
+from planar_robot.dynamics import moving_mass, simulate_rigid
 from planar_robot.joint_motion import JointMotion, read_joint_motion
 from planar_robot.response import Response, read_response
 from planar_robot.scenario import Scenario, ScenarioError, load_scenario, paper_case, scenario_from_dict
@@ -199,6 +199,7 @@ def run_study(study: Study | Mapping | str | Path, out: str | Path = "results", 
 
 __all__ = [
     "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
-    "load_scenario", "load_study", "model_names", "nominal", "paper_case", "read_joint_motion", "read_response",
+    "load_scenario", "load_study", "model_names", "moving_mass", "nominal", "paper_case", "read_joint_motion",
+    "read_response",
     "run", "run_study", "scenario_from_dict", "simulate_many", "study_from_dict", "summary",
 ]

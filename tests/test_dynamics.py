@@ -44,3 +44,21 @@ def test_rigid_response_has_zero_errors(paper):
     r = simulate_rigid(paper)
     assert len(r.t) == 1501 and np.max(np.abs(r.errors)) < 1e-15
     assert 0.1 < np.abs(r.tau).max() < 1.0  # the paper case needs moments of a few tenths of N m
+
+
+def test_the_moving_mass_is_the_links_the_moving_lumped_masses_the_sliders_and_the_platform():
+    """Written from the description alone: every link's rod rho A l, the lumped mass at each link
+    end but those on a motor's axis, each slider, the platform (the objective of a design study)."""
+    from planar_robot.dynamics import moving_mass
+    from planar_robot.scenario import load_scenario, paper_case
+    from studies import ROOT
+
+    for s in (paper_case(), load_scenario(ROOT / "examples" / "robots" / "3prr.toml"),
+              load_scenario(ROOT / "examples" / "robots" / "mixed.toml")):
+        expected = s.robot.platform_mass
+        for leg in s.robot.legs:
+            expected += sum(ln.density * ln.width * ln.height * l for ln, l in zip(leg.links, leg.link_lengths))
+            ends = 2 * len(leg.link_lengths) - (1 if leg.kind == "RRR" else 0)  # an RRR leg's base end stays
+            expected += ends * s.robot.lumped_mass + leg.slider_mass
+        assert abs(moving_mass(s) - expected) < 1e-15 * expected
+    assert abs(moving_mass(paper_case()) - 0.54424) < 1e-12  # 6 x 14.04 g of links, 9 x 40 g, 100 g
