@@ -92,8 +92,8 @@ def pinned_drives(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.n
             part, i = slice(j * n, (j + 1) * n), lm.chain
             leg = model.rigid.robot.legs[i]
             if leg.prismatic:
-                d = model.rail_directions[i]
-                out[:, i] = model.slider_mass[i] * ((motion.elbow_dd[:, i] - g) @ d) + force[part] @ d
+                d = leg.rail_direction
+                out[:, i] = leg.slider_mass * ((motion.elbow_dd[:, i] - g) @ d) + force[part] @ d
                 continue
             arm = motion.elbow[:, i] - motion.base[i]                     # B - A
             l1, links = leg.link_lengths[0], leg.links[0]

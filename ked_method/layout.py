@@ -98,8 +98,6 @@ class RobotModel:
     bending_stiffness: np.ndarray     # per leg: EI of its active link (its root moment; 0 on a PRR leg)
     chains: list[slice]               # the columns of each chain (coupled only through z)
     rigid: Scenario                   # the rigid robot of the links' masses (its joint forces give N0)
-    slider_mass: np.ndarray           # per leg: the slider's own mass (0 on an RRR leg)
-    rail_directions: np.ndarray       # per leg: the rail's unit direction (3, 2) (unused on an RRR leg)
 
 
 def link_groups(model: RobotModel) -> list[list[LinkModel]]:
@@ -162,27 +160,27 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     masses = (r.lumped_mass, r.lumped_mass)
     check_supported(scenario)
     tip = n_e
-    reduced: dict[tuple[str, float, Links], mf.ReducedLink] = {}
+    reduced: dict[tuple[bool, float, Links], mf.ReducedLink] = {}
 
-    def reduced_link(kind: str, length: float, links: Links) -> mf.ReducedLink:
-        """One reduced model per kind, length and section (links alike share it)."""
-        if (kind, length, links) not in reduced:
+    def reduced_link(clamped: bool, length: float, links: Links) -> mf.ReducedLink:
+        """One reduced model per root condition, length and section (links alike share it)."""
+        if (clamped, length, links) not in reduced:
             link = lk.assemble_link(section_of(links), length, n_e, terms, masses)
-            if kind == "active":  # clamped to the motor; the tip translations are its boundary
+            if clamped:  # an active link, clamped to the motor; the tip translations are its boundary
                 basis = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
                                       [lk.dof(tip, "u"), lk.dof(tip, "v")], modes)
             else:  # pinned at both ends: root and tip translations (a pinned link's root held at zero)
                 basis = lk.link_basis(link, [], [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(tip, "u"), lk.dof(tip, "v")],
                                       modes)
-            reduced[(kind, length, links)] = mf.reduce_link(link, basis)
-        return reduced[(kind, length, links)]
+            reduced[(clamped, length, links)] = mf.reduce_link(link, basis)
+        return reduced[(clamped, length, links)]
 
     legs, col, chains, roots = [], 0, [], []
     for i, leg in enumerate(r.legs):
         start = col
         if leg.kind == "RRR" and leg.flexible[0]:
-            ra = reduced_link("active", leg.link_lengths[0], leg.links[0])
-            rp = reduced_link("pinned", leg.link_lengths[1], leg.links[1])
+            ra = reduced_link(True, leg.link_lengths[0], leg.links[0])
+            rp = reduced_link(False, leg.link_lengths[1], leg.links[1])
             na, np_ = ra.size - 2, rp.size - 4
             # leg layout [eta_a, d_B, eta_p]: each link's columns are then one run (+ z)
             eta_a = np.arange(col, col + na)
@@ -192,7 +190,7 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
             legs.append([("active", ra, np.concatenate([eta_a, d_b])), ("passive", rp, np.concatenate([d_b, eta_p]))])
             roots.append(ra.Phi[lk.dof(0, "k")])
         else:  # a PRR leg's link, or the passive link of a rigid active link: pinned at a moving point
-            rs = reduced_link("pinned", leg.link_lengths[-1], leg.links[-1])
+            rs = reduced_link(False, leg.link_lengths[-1], leg.links[-1])
             ns = rs.size - 4
             legs.append([("pinned", rs, np.arange(col, col + ns))])
             col += ns
@@ -208,4 +206,4 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
                       np.asarray(scenario.gravity.vector, float), roots,
                       np.array([leg.links[0].bending_stiffness if leg.kind == "RRR" and leg.flexible[0] else 0.0
                                 for leg in r.legs]),
-                      chains, rigid, np.array([leg.slider_mass for leg in r.legs]), r.rail_directions)
+                      chains, rigid)

@@ -21,8 +21,8 @@ import numpy as np
 
 from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
-    RigidMotion, commanded_motion, cross, joint_axis, normal, per_leg, platform_vertices, solve_link_rates, unit,
-    vertex_rates,
+    RigidMotion, commanded_motion, cross, normal, per_leg, per_vector, platform_vertices,
+    solve_link_rates, unit, vertex_rates,
 )
 from planar_robot.response import Response, pose_errors
 
@@ -59,18 +59,13 @@ def moving_mass(scenario: Scenario) -> float:
     return float(sum(np.sum(np.broadcast_to(m, (3,))) for m, _ in legs) + platform)
 
 
-def _leg_lengths(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
-    """l1, l2 shaped (3, 1) to scale (n, 3, 2) vectors."""
-    return robot.proximal_lengths[:, None], robot.distal_lengths[:, None]
-
-
 def body_states(scenario: Scenario, motion: RigidMotion, pose_d: np.ndarray | None = None):
     """Centre-of-mass position, velocity and angular velocity of each body, (n,k,2) and (n,k)
     with k = 3 legs (k = 1 for the platform), and the rates q' (n,3) of the actuated coordinates.
     With `pose_d` the velocities are those of that (virtual) platform velocity instead of the
     motion's own."""
     r = scenario.robot
-    l1, l2 = _leg_lengths(r)
+    l1, l2 = per_vector(r.proximal_lengths), per_vector(r.distal_lengths)
     if pose_d is None:
         pose_d, joint_d, beta_d = motion.pose_d, motion.joint_d, motion.beta_d
     else:
@@ -96,7 +91,7 @@ def body_states(scenario: Scenario, motion: RigidMotion, pose_d: np.ndarray | No
 def body_accelerations(scenario: Scenario, motion: RigidMotion):
     """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body."""
     r = scenario.robot
-    l1, l2 = _leg_lengths(r)
+    l1, l2 = per_vector(r.proximal_lengths), per_vector(r.distal_lengths)
     td, tdd, bd, bdd = (x[..., None] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd))
     nt, nb = normal(motion.theta), normal(motion.beta)
     et, eb = unit(motion.theta), unit(motion.beta)

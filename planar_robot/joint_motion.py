@@ -19,20 +19,20 @@ from planar_robot.errors import ScenarioError
 COLUMNS = ["t", "theta1", "theta2", "theta3"]  # three RRR legs (the legacy names)
 
 
-def leg_columns(robot) -> list[str]:
-    """The columns of a joint-motion file for this robot: t and theta_i / s_i per leg (the legacy
-    theta1..3 for three RRR legs)."""
-    if robot.all_revolute:
-        return list(COLUMNS)
+def per_leg_columns(robot) -> list[str]:
+    """t and theta_i / s_i per leg, by its kind."""
     return ["t"] + [f"{'s' if leg.prismatic else 'theta'}_{i + 1}" for i, leg in enumerate(robot.legs)]
 
 
-def _accepted(names: list[str]) -> list[list[str]]:
-    """The column sets a file may carry: the legacy one, or theta_i / s_i per leg."""
-    per_leg = [["t"]]
-    for i in range(1, 4):
-        per_leg = [c + [f"{kind}_{i}"] for c in per_leg for kind in ("theta", "s")]
-    return [list(COLUMNS)] + per_leg
+def leg_columns(robot) -> list[str]:
+    """The columns this project writes in a joint-motion file for this robot: `per_leg_columns`,
+    the legacy theta1..3 for three RRR legs."""
+    return list(COLUMNS) if robot.all_revolute else per_leg_columns(robot)
+
+
+# The column sets a file may carry: the legacy one, or theta_i / s_i per leg (any of the 8 mixes).
+ACCEPTED = [list(COLUMNS)] + [["t", f"{a}_1", f"{b}_2", f"{c}_3"]
+                              for a in ("theta", "s") for b in ("theta", "s") for c in ("theta", "s")]
 
 
 @dataclass(frozen=True)
@@ -47,7 +47,7 @@ class JointMotion:
     def check(self, robot) -> None:
         """Refuse a file whose columns do not match the legs' kinds (s_i for an RRR leg, ...)."""
         expected = leg_columns(robot)
-        if list(self.names) != expected and not (robot.all_revolute and list(self.names) == _accepted([])[1]):
+        if list(self.names) not in (expected, per_leg_columns(robot)):
             raise ScenarioError(f"joint motion: columns {', '.join(self.names)} do not match this robot's legs; "
                                 f"expected {', '.join(expected)}")
 
@@ -96,7 +96,7 @@ def read_joint_motion(path: str | Path) -> JointMotion:
         table = pd.read_csv(io.BytesIO(data))
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
         raise ScenarioError(f"joint-motion file {path}: not a readable CSV table ({err})") from None
-    columns = next((c for c in _accepted([]) if all(name in table.columns for name in c)), None)
+    columns = next((c for c in ACCEPTED if all(name in table.columns for name in c)), None)
     if columns is None:
         missing = [c for c in COLUMNS if c not in table.columns]
         raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)} "

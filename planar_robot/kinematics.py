@@ -67,9 +67,9 @@ def per_leg(robot: Robot, revolute: np.ndarray, prismatic) -> np.ndarray:
         return np.where(mask, prismatic(), revolute)
 
 
-def _lengths(values: np.ndarray, ndim: int) -> np.ndarray:
-    """Per-leg values (3,) shaped to broadcast against arrays (n, 3, ...) of `ndim` dimensions."""
-    return values.reshape((3,) + (1,) * (ndim - 2))
+def per_vector(values: np.ndarray) -> np.ndarray:
+    """Per-leg values (3,) shaped (3, 1) to scale per-leg vectors (n, 3, 2)."""
+    return values[:, None]
 
 
 @dataclass(frozen=True)
@@ -123,14 +123,14 @@ def vertex_rates(pose_d: np.ndarray, pose_dd: np.ndarray, arm: np.ndarray) -> tu
 
 def joint_points(robot: Robot, joint: np.ndarray) -> np.ndarray:
     """B_i (n,3,2) for the actuated coordinates (n,3): A + l1 e(theta) or R0 + s d."""
-    l1 = _lengths(robot.proximal_lengths, 3)
+    l1 = per_vector(robot.proximal_lengths)
     base = robot.base_joints[None]
     return per_leg(robot, base + l1 * unit(joint), lambda: base + joint[..., None] * robot.rail_directions)
 
 
 def joint_axis(robot: Robot, theta: np.ndarray) -> np.ndarray:
     """B_q = dB/dq (n,3,2): l1 n(theta) for an RRR leg, the rail direction d for a PRR leg."""
-    l1 = _lengths(robot.proximal_lengths, 3)
+    l1 = per_vector(robot.proximal_lengths)
     return per_leg(robot, l1 * normal(theta), lambda: np.broadcast_to(robot.rail_directions, theta.shape + (2,)))
 
 
@@ -138,7 +138,7 @@ def solve_link_rates(robot: Robot, theta: np.ndarray, beta: np.ndarray, rhs: np.
     """Solve B_q x + l2 y n(beta) = rhs for (x, y) by Cramer's rule; rhs (..., 3, 2). x is the rate
     of the actuated coordinate, y the distal link's."""
     a = joint_axis(robot, theta)
-    b = _lengths(robot.distal_lengths, 3) * normal(beta)
+    b = per_vector(robot.distal_lengths) * normal(beta)
     det = cross(a, b)
     return cross(rhs, b) / det, cross(a, rhs) / det
 
@@ -148,8 +148,8 @@ def _ik_joints(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray
     out of reach where |.| > 1: for an RRR leg the cosine of the elbow triangle's angle at A_i
     (theta = atan2(C - A) + branch acos(.)), for a PRR leg the distance of C from the rail over
     the link's length (s = (C - R0) . d + branch sqrt(l^2 - ((C - R0) . n)^2): branch +1 the larger)."""
-    l1 = _lengths(robot.proximal_lengths, 2)
-    l2 = _lengths(robot.distal_lengths, 2)
+    l1 = robot.proximal_lengths
+    l2 = robot.distal_lengths
     d = vertex - robot.base_joints[None]
     dist = np.linalg.norm(d, axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):  # l1 = 0 on a PRR leg: its own formula below
@@ -205,7 +205,7 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
                        pose_dd: np.ndarray) -> RigidMotion:
     """Rigid motion of all links for the platform pose history (X, Y, phi) and its rates."""
     pose, pose_d, pose_dd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (pose, pose_d, pose_dd))
-    l1, l2 = _lengths(robot.proximal_lengths, 3), _lengths(robot.distal_lengths, 3)
+    l1, l2 = per_vector(robot.proximal_lengths), per_vector(robot.distal_lengths)
     vertex, arm = platform_vertices(robot, pose)
     vertex_d, vertex_dd = vertex_rates(pose_d, pose_dd, arm)
     joint, cos_g = _ik_joints(robot, vertex)
@@ -272,7 +272,7 @@ def motion_from_joints(robot: Robot, t: np.ndarray, joint: np.ndarray, joint_d: 
                        joint_dd: np.ndarray, guess_pose: np.ndarray) -> RigidMotion:
     """Rigid motion of all links when the actuators follow q(t) (forward kinematics + rates)."""
     pose = forward_kinematics(robot, joint, guess_pose)
-    l1, l2 = _lengths(robot.proximal_lengths, 2), _lengths(robot.distal_lengths, 2)
+    l1, l2 = robot.proximal_lengths, robot.distal_lengths
     theta = _proximal_angles(robot, joint)
     elbow = joint_points(robot, joint)
     vertex, arm = platform_vertices(robot, pose)

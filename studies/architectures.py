@@ -17,32 +17,26 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.response import write_atomic, write_table
-from planar_robot.scenario import ScenarioError, load_scenario
+from planar_robot.scenario import ScenarioError, scenario_from_dict
 from studies.metrics import peak, relative_l2
-from studies.models import check_input
+from studies.models import FLEXIBLE_MODELS, check_input
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
-from studies.study import Study, StudyError
-
-FREQUENCY_MODELS = ("ked", "ked2", "exudyn-ancf", "exudyn-ge")  # the models with elastic modes
+from studies.study import Study, StudyError, file_base
 
 
 def robots_of(study: Study) -> list[tuple[str, object]]:
     """(name, scenario) of each robot file (relative to the study file), the study's [base] set over it."""
-    folder = Path(study.folder) if study.folder else Path.cwd()
     files = study.options.get("robots")
     if not files:
         raise StudyError("an architectures study needs options.robots: the scenario files of its robots")
     robots = []
     for name in files:
+        raw = file_base(name, study.base, study.folder, "options.robots")
         try:
-            scenario = load_scenario(folder / name)
-            if study.base:
-                scenario = scenario.with_values({f"{s}.{k}": v for s, values in study.base.items()
-                                                 for k, v in values.items()})
+            robots.append((Path(name).stem, scenario_from_dict(raw)))
         except ScenarioError as err:
             raise StudyError(f"options.robots: {name}: {err}") from None
-        robots.append((Path(name).stem, scenario))
     return robots
 
 
@@ -60,7 +54,7 @@ def tasks_of(study: Study, robots: list, count: int) -> tuple[list[Task], list[R
                 invalid.append(Record(i, name, m, "", "invalid", str(err), 0.0, False, None))
                 continue
             tasks.append(Task(i, name, m, scenario, case_content(values, m, versions[m], "gauged"), "gauged"))
-            if m in FREQUENCY_MODELS:
+            if m in FLEXIBLE_MODELS:  # the models with elastic modes
                 tasks.append(Task(i, name, m, scenario, case_content(values, m, versions[m], "frequencies", (0.0, count)),
                                   "frequencies", (0.0, count)))
     return tasks, invalid
@@ -121,8 +115,7 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
                 continue
             response = responses[(i, m)].response()
             row = row_of(name, m, response, frequencies.get((i, m)))
-            flexible = m not in ("rigid", "exudyn-rigid")
-            if reference is not None and m != study.reference and flexible:
+            if reference is not None and m != study.reference and m in FLEXIBLE_MODELS:
                 row.update(discrepancy_of(response, reference.response(), rigid_tau, frequencies.get((i, m)),
                                           frequencies.get((i, study.reference))))
             rows.append(row)

@@ -265,12 +265,17 @@ def _base(raw: dict[str, Any], folder: str | Path | None) -> dict[str, dict[str,
     base = _table(raw.get("base", {}), "base")
     if "scenario" not in raw:
         return base
-    name = _string(raw, "scenario", None)
+    return file_base(_string(raw, "scenario", None), base, folder, "scenario")
+
+
+def file_base(name: str, base: dict[str, Any], folder: str | Path | None, key: str) -> dict[str, dict[str, Any]]:
+    """The scenario file `name` (relative to `folder`) as a mapping with the `base` values set over
+    it section by section; a missing or bad file is a StudyError naming `key` and the file."""
     path = Path(name) if folder is None else Path(folder) / name
     try:
         content = read_toml(path)
     except ScenarioError as err:
-        raise StudyError(f"scenario = {name!r}: {err}") from None
+        raise StudyError(f"{key} = {name!r}: {err}") from None
     # a relative trajectory.file of that scenario is relative to its own folder
     content = resolve_files(content, path.parent)
     merged = {section: dict(values) if isinstance(values, dict) else values for section, values in content.items()}
