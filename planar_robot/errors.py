@@ -4,6 +4,8 @@
   simulation starts (`ScenarioError` and `studies.study.StudyError` are its kinds).
 - `SolverError` (exit 1): a model failed, or returned a result outside the physically meaningful
   range (`planar_robot.limits.check_response`); the message names the time reached.
+- `NotConverged` (exit 3): an iteration did not converge, found no feasible point, or its result
+  was refuted by its check (`studies.optimize.OptimizationFailed`); what it found was written.
 """
 from __future__ import annotations
 
@@ -37,3 +39,8 @@ def compared(value: float, limit: float, digits: int = 3) -> tuple[str, str]:
         if (float(a) < float(b)) == (value < limit) and (float(a) > float(b)) == (value > limit):
             return a, f"{limit:g}" if float(f"{limit:g}") == limit else b
     return repr(value), repr(limit)
+
+
+class NotConverged(RuntimeError):
+    """An iteration (the design optimisation) did not converge, found no feasible point, or its
+    result did not hold in its verification; the message says which. Exit code 3."""

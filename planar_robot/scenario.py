@@ -516,3 +516,31 @@ def load_scenario(path: str | Path) -> Scenario:
 def paper_case() -> Scenario:
     """The paper case (all defaults)."""
     return scenario_from_dict({})
+
+
+def _toml_value(v: Any) -> str:
+    """One TOML value: booleans, strings, numbers (nan, inf), lists of them."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float) and not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return repr(v)
+
+
+def scenario_text(raw: dict[str, Any]) -> str:
+    """The TOML text of a raw scenario mapping (what `read_toml` reads back): a table per section,
+    the legs as [[robot.legs]] tables after the [robot] keys; floats written to round-trip."""
+    lines: list[str] = []
+    for section, table in raw.items():
+        scalars = {k: v for k, v in table.items() if not (section == "robot" and k == "legs")}
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in scalars.items()]
+        for leg in table.get("legs", []) if section == "robot" else []:
+            lines.append("[[robot.legs]]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in leg.items()]
+        lines.append("")
+    return "\n".join(lines)

@@ -8,6 +8,7 @@
     ref = fx.run(scenario, "exudyn-ancf")
     fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
     table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv
+    best = fx.optimize("studies/definitions/18_lightest_links.toml", out="/tmp/opt")  # best.optimum.values
 
 (`model_names`, not `models`: `studies.models` stays the model registry module.) Every function
 checks its input like the command line (a `ScenarioError` or `StudyError` names
@@ -185,21 +186,41 @@ def run_study(study: Study | Mapping | str | Path, out: str | Path = "results", 
     from studies.sweep import sweep
 
     jobs = _positive_int("jobs", jobs)
-    if isinstance(study, Mapping):
-        study = study_from_dict(dict(study))
-    elif isinstance(study, (str, Path)):
-        study = load_study(study)
-    elif not isinstance(study, Study):
-        raise TypeError(f"study: expected a Study, a mapping like a study file or the path of a TOML file, "
-                        f"got {type(study).__name__}")
+    study = _study(study)
     sweep(study, Path(out), jobs=jobs, cache=Path(cache), progress=progress)
     cases = Path(out) / study.name / "cases.csv"
     return pd.read_csv(cases) if cases.exists() else pd.DataFrame()
 
 
+def optimize(study: Study | Mapping | str | Path, out: str | Path, jobs: int = 2, cache: str | Path = DEFAULT_CACHE,
+             progress: bool = False):
+    """Run a study of kind optimize (a file, a mapping as in a study file, or a `Study`) like
+    `flex3rrr optimize`: writes `out/` and returns the outcome (`studies.optimize.Outcome`: the
+    optimum's `values` and `measures`, the Pareto points, the verification table). Raises
+    `OptimizationFailed` (after writing) when it did not converge or the verification failed."""
+    from studies.optimize import optimize_study
+
+    jobs = _positive_int("jobs", jobs)
+    study = _study(study)
+    if study.kind != "optimize":
+        raise StudyError(f"kind = {study.kind!r}: optimize runs a study of kind \"optimize\" (run_study the others)")
+    return optimize_study(study, Path(out), Path(cache), jobs, progress=progress)
+
+
+def _study(study: Study | Mapping | str | Path) -> Study:
+    if isinstance(study, Mapping):
+        return study_from_dict(dict(study))
+    if isinstance(study, (str, Path)):
+        return load_study(study)
+    if not isinstance(study, Study):
+        raise TypeError(f"study: expected a Study, a mapping like a study file or the path of a TOML file, "
+                        f"got {type(study).__name__}")
+    return study
+
+
 __all__ = [
     "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
-    "load_scenario", "load_study", "model_names", "moving_mass", "nominal", "paper_case", "read_joint_motion",
+    "load_scenario", "load_study", "model_names", "moving_mass", "nominal", "optimize", "paper_case", "read_joint_motion",
     "read_response",
     "run", "run_study", "scenario_from_dict", "simulate_many", "study_from_dict", "summary",
 ]

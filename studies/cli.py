@@ -4,10 +4,12 @@
     flex3rrr animate SCENARIO.toml --model MODEL [--model MODEL2] --out robot.gif  -> the deformed robot
     flex3rrr modes SCENARIO.toml --model ked|exudyn-ancf --out DIR  -> frequencies and mode shapes
     flex3rrr picture SCENARIO.toml --out robot.png [--time T]  -> the rigid robot at one instant
+    flex3rrr optimize STUDY.toml --out DIR [--jobs N] [--scheduler ADDR]  -> a design optimum, verified
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
 non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
-error (naming the file, key, option or instant), 3 non-convergence of `inverse`, 4 a `sweep` none of
+error (naming the file, key, option or instant), 3 non-convergence of `inverse` or `optimize` (or an
+optimum the verification refutes; the best point is written), 4 a `sweep` none of
 whose cases ran (every one failed or was invalid), 130 interrupted (143 for SIGTERM while `animate`
 writes its file).
 """
@@ -21,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planar_robot.errors import InputError
+from planar_robot.errors import InputError, NotConverged
 from planar_robot.joint_motion import read_joint_motion
 from planar_robot.scenario import load_scenario
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
@@ -29,6 +31,7 @@ from studies import DEFAULT_CACHE
 
 
 NOTHING_RAN = 4  # exit code of a sweep none of whose cases ran
+NOT_CONVERGED = 3  # exit code of an inverse or an optimisation that did not converge
 
 
 class OptionError(InputError):
@@ -85,6 +88,8 @@ def _sweep(args: argparse.Namespace) -> int:
     records = sweep(Path(args.study), out_folder(args.out), jobs=args.jobs, scheduler=args.scheduler,
                     cache=out_folder(args.cache, "--cache"), retry_failed=args.retry_failed,
                     progress=not args.quiet)
+    if not records:  # an optimize study: its own lines said what it did
+        return 0
     failed = sum(r.status != "ok" for r in records)
     print(f"{len(records)} case(s), {failed} did not run; see {Path(args.out)}")
     if records and failed == len(records):
@@ -212,7 +217,7 @@ def _inverse(args: argparse.Namespace) -> int:
           f"(bounds {per_leg(s.bound)}), their peak accelerations {per_leg(s.peak_correction_acceleration, '/s^2')}")
     if not result.converged:
         print(f"error: {result.reason}; history in {out / 'history.csv'}", file=sys.stderr)
-        return 3
+        return NOT_CONVERGED
     print(f"wrote {out / 'joint_motion.csv'}, {out / 'moments.csv'}, {out / 'history.csv'}, {out / 'inverse.json'}")
     return 0
 
@@ -222,6 +227,20 @@ def _reproduce(args: argparse.Namespace) -> int:
 
     positive("--jobs", args.jobs)
     reproduce(out_folder(args.out), jobs=args.jobs, cache=out_folder(args.cache, "--cache"))
+    return 0
+
+
+def _optimize(args: argparse.Namespace) -> int:
+    from studies.optimize import optimize_study
+    from studies.study import StudyError, load_study
+
+    positive("--jobs", args.jobs)
+    study = load_study(args.study)
+    if study.kind != "optimize":
+        raise StudyError(f"{args.study}: kind = {study.kind!r}; `optimize` runs a study of kind \"optimize\" "
+                         "(`sweep` runs the others)")
+    optimize_study(study, out_folder(args.out), out_folder(args.cache, "--cache"), args.jobs, args.scheduler,
+                   progress=not args.quiet)
     return 0
 
 
@@ -237,10 +256,18 @@ def _sweep_all(args: argparse.Namespace) -> int:
     out, cache = out_folder(args.out), out_folder(args.cache, "--cache")
     start = time.perf_counter()
     reproduce(out, jobs=args.jobs, cache=cache)
+    failed = []
     for path in standard_studies():
         if load_study(path).name not in ("paper", "small_amplitude"):
-            sweep(path, out, jobs=args.jobs, cache=cache)
+            try:
+                sweep(path, out, jobs=args.jobs, cache=cache)
+            except NotConverged as err:  # written with its best point; the other studies go on
+                print(f"error: {err}", file=sys.stderr)
+                failed.append(path.name)
     print(f"all standard studies: {time.perf_counter() - start:.0f} s wall time")
+    if failed:
+        print(f"error: {', '.join(failed)} did not converge", file=sys.stderr)
+        return NOT_CONVERGED
     return 0
 
 
@@ -319,6 +346,15 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
     rep.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
     rep.set_defaults(func=_reproduce)
+    op = sub.add_parser("optimize", help="design optimisation (a study of kind optimize): the optimum, its "
+                                         "verification, the Pareto front -> DIR/")
+    op.add_argument("study", help="study TOML file of kind \"optimize\" (see studies/definitions/)")
+    op.add_argument("--out", required=True, help="output folder")
+    op.add_argument("--jobs", type=int, default=2, help="local worker processes for the gradients (default 2)")
+    op.add_argument("--scheduler", help="address of an existing Dask scheduler to run the designs on")
+    op.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    op.add_argument("--quiet", action="store_true", help="no progress lines")
+    op.set_defaults(func=_optimize)
     every = sub.add_parser("sweep-all", help="the paper reproduction and every standard study")
     every.add_argument("--out", default="results", help="results folder (default: results)")
     every.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
@@ -342,10 +378,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        cached = args.command in ("sweep", "reproduce", "sweep-all")  # the commands with a case cache
+        cached = args.command in ("sweep", "reproduce", "sweep-all", "optimize")  # the commands with a case cache
         print("interrupted: nothing of the unfinished work was kept"
               + ("; a rerun resumes from the cache" if cached else ""), file=sys.stderr)
         return 130
+    except NotConverged as err:  # what it found was written
+        print(f"error: {err}", file=sys.stderr)
+        return NOT_CONVERGED
     except (RuntimeError, ValueError, ArithmeticError, MemoryError) as err:  # a model failed (SolverError, ...)
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1

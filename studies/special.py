@@ -1,5 +1,5 @@
-"""Studies that are not a sweep of responses: natural frequencies along the trajectory, and the
-inverse dynamics (modified driving force method)."""
+"""Studies that are not a sweep of responses: natural frequencies along the trajectory, the
+architectures, the inverse dynamics (modified driving force method) and design optimisation."""
 from __future__ import annotations
 
 import io
@@ -95,6 +95,15 @@ def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | Non
         from studies.architectures import architectures_study
 
         return architectures_study(study, results, jobs, scheduler, cache, progress)
+    if study.kind == "optimize":
+        from studies.optimize import optimize_study
+
+        try:
+            optimize_study(study, results / study.name, cache, jobs, scheduler, progress)
+        finally:  # the page of a failed optimisation (its best point) is written and listed too
+            if (results / study.name / "summary.md").exists():
+                write_index(results)
+        return []
     if study.kind == "inverse":
         from studies.inverse import inverse_study
 

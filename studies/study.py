@@ -32,12 +32,14 @@ from planar_robot.scenario import (SCHEMA, Scenario, ScenarioError, merge_values
 from studies.models import MODELS
 
 STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "scenario", "base", "sweep", "kind",
-              "options"}
+              "options", "model", "verify", "optimize"}
+OPTIMIZE_ONLY = ("model", "verify", "optimize")  # the keys of an optimize study (`studies.design`)
 # study kinds and the options each takes
 KINDS = {
     "response": {"self_convergence", "histories"},
     "frequencies": {"times", "count"},
     "architectures": {"robots", "count"},
+    "optimize": set(),  # its settings are the [optimize] table (studies.design)
     "inverse": {"methods", "inverse_models", "tolerance", "max_iterations", "cutoff_ratio", "relaxation",
                 "extension", "spacing", "max_correction", "time_step"},
 }
@@ -124,6 +126,7 @@ class Study:
     # folder). The base and the cases keep the paths as written, so that nothing written from them
     # (cases.csv) depends on where the checkout lives; `raw` resolves them.
     folder: str | None = None
+    problem: Any = None  # an optimize study's design problem (`studies.design.Problem`)
 
     def raw(self, case: Case) -> dict[str, dict[str, Any]]:
         """The scenario mapping of one case: the base with the case's dotted values set, a relative
@@ -217,6 +220,21 @@ def _models(raw: dict[str, Any]) -> list[str]:
     return list(models)
 
 
+def _optimize_models(raw: dict[str, Any]) -> list[str]:
+    """[model, verify] of an optimize study: the model in the loop (default ked2) and the one its
+    optimum is verified in (default exudyn-ancf)."""
+    for key in ("models", "reference", "sweep", "x"):
+        if key in raw:
+            raise StudyError(f"'{key}' is not a key of an optimize study: it names model (in the loop) and verify")
+    model, verify = _string(raw, "model", "ked2"), _string(raw, "verify", "exudyn-ancf")
+    for key, name in (("model", model), ("verify", verify)):
+        if name not in MODELS:
+            raise StudyError(f"{key} = {name!r}: unknown model; known: {', '.join(MODELS)}")
+    if model == verify:
+        raise StudyError(f"verify = {verify!r}: the optimum is verified in another model than the one in the loop")
+    return [model, verify]
+
+
 def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: str | Path | None = None) -> Study:
     """Validate a study mapping completely (types of every key, non-empty lists, a name that is one
     safe path component) before anything runs or is written. `folder`: what a relative
@@ -236,15 +254,28 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
     kind = _string(raw, "kind", "response")
     if kind not in KINDS:
         raise StudyError(f"kind = {kind!r}: must be one of {sorted(KINDS)}")
-    models = _models(raw)
-    reference = _string(raw, "reference", "exudyn-ancf" if "exudyn-ancf" in models else None)
-    if reference is not None and reference not in models:
-        raise StudyError(f"reference '{reference}' is not among the models {models}")
+    if kind == "optimize":
+        models, reference = _optimize_models(raw), None
+    else:
+        given = [k for k in OPTIMIZE_ONLY if k in raw]
+        if given:
+            raise StudyError(f"'{given[0]}' is a key of an optimize study (kind = \"optimize\"), not of a {kind} study")
+        models = _models(raw)
+        reference = _string(raw, "reference", "exudyn-ancf" if "exudyn-ancf" in models else None)
+        if reference is not None and reference not in models:
+            raise StudyError(f"reference '{reference}' is not among the models {models}")
     base = _base(raw, folder)
     try:
         scenario_from_dict(_resolved(base, folder), check_motion=False)
     except ScenarioError as err:
         raise StudyError(f"base scenario: {err}") from None
+    problem = None
+    if kind == "optimize":
+        from studies.design import problem_from_table
+
+        if "optimize" not in raw:
+            raise StudyError("an optimize study needs an [optimize] table (objective, variables, constraints)")
+        problem = problem_from_table(raw["optimize"], _resolved(base, folder))
     options = dict(_table(raw.get("options", {}), "options"))
     if set(options) - KINDS[kind]:
         raise StudyError(f"unknown option(s) {sorted(set(options) - KINDS[kind])} for a {kind} study; "
@@ -256,7 +287,7 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
         _check_parameter(x, "study's x")
     return Study(name=name, title=title, description=description, kind=kind, models=models,
                  reference=reference, x=x, base=base, cases=_cases(raw.get("sweep", {})), options=options,
-                 folder=None if folder is None else str(Path(folder).resolve()))
+                 folder=None if folder is None else str(Path(folder).resolve()), problem=problem)
 
 
 def _base(raw: dict[str, Any], folder: str | Path | None) -> dict[str, dict[str, Any]]:
