@@ -367,8 +367,8 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
                     for limit, s in outcome.pareto if not s.converged]
         if not outcome.verified:
             bad = outcome.verification[outcome.verification["holds"] == "no"]
-            reasons += [f"{r.point}: {r.measure} = {r[verify]:.4g} in {verify} violates {r.limit}"
-                        for r in bad.itertuples()]
+            reasons += [f"{r['point']}: {r['measure']} = {r[verify]:.4g} in {verify} violates {r['limit']}"
+                        for _, r in bad.iterrows()]
         raise OptimizationFailed(f"{study.name}: " + "; ".join(reasons) + f" (the best point is in {out})")
     return outcome
 

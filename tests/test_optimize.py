@@ -177,6 +177,20 @@ f1 = { min = 30.0 }
 """
 
 
+def test_an_optimum_the_verification_refutes_exits_3_naming_the_limit(tmp_path, capsys):
+    """No margin: the optimum sits on the limit in the model in the loop (here the Exudyn reference),
+    and the verify model (ked, whose f1 is 0.02 % lower here) puts it just outside."""
+    text = STOPPED_SHORT.replace("max_iterations = 1\n", "").replace('model = "ked"\nverify = "ked2"',
+                                                                     'model = "exudyn-ancf"\nverify = "ked"')
+    out = tmp_path / "out"
+    assert main(["optimize", str(_study_file(tmp_path, text)), "--out", str(out), "--cache", str(tmp_path / "cache"),
+                 "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "optimum: f1 = " in err and "in ked violates >= 30" in err
+    table = pd.read_csv(out / "verification.csv", keep_default_na=False)
+    assert list(table[table.measure == "f1"].holds) == ["no"]
+
+
 def test_an_optimisation_stopped_short_exits_3_with_its_best_point_written(tmp_path, capsys):
     path = _study_file(tmp_path, STOPPED_SHORT)
     out = tmp_path / "out"
@@ -186,3 +200,14 @@ def test_an_optimisation_stopped_short_exits_3_with_its_best_point_written(tmp_p
     assert "did not converge" in (out / "summary.md").read_text()
     best = load_scenario(out / "optimum.toml")
     assert natural_frequencies("ked", best, 0.0, 1)[0] >= 30.0 * (1 - 1e-6)  # a feasible point
+
+
+def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path):
+    import flex3rrr as fx
+
+    outcome = fx.optimize(frequency_study(25.0, margin=0.01), out=tmp_path / "out", jobs=1, cache=tmp_path / "cache")
+    assert outcome.ok and outcome.optimum.measures["f1"] == pytest.approx(25.25, rel=1e-5)
+    assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == pytest.approx(
+        outcome.optimum.values["links.height"], rel=1e-12)
+    with pytest.raises(fx.StudyError, match="kind = 'response'"):
+        fx.optimize({"name": "s", "models": ["ked"]}, out=tmp_path / "other")
