@@ -35,6 +35,7 @@ from planar_robot.response import write_atomic, write_table
 from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
 from studies.design import MEASURES, Constraint, DesignError, Problem, measures, with_design
 from studies.report import TIMINGS, markdown_table, pyplot, save_figure
+from studies.models import check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
 from studies.study import Case, Study
 
@@ -304,6 +305,8 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     model, verify = study.models
     evaluator = Evaluator(study, problem, cache, jobs, scheduler)
     x0 = np.array(problem.start)
+    for name in study.models:  # a robot or size a model refuses: named before any run (exit 2)
+        check_input(name, evaluator.scenario(x0))
     m0 = evaluator.evaluate([x0], "start")[0]
     scaled = Scaled(evaluator, problem.constraints, abs(m0[problem.objective]) or 1.0)
     _check_start(scaled, m0, evaluator.values(x0))

@@ -138,6 +138,7 @@ peak_dx = 0.002
     (('"links.height" = 0.005', '"links.height" = 0.003'), "optimize.constraints.peak_dx"),  # infeasible start
     (('kind = "optimize"', 'kind = "optimize"\nmodels = ["ked"]'), "'models'"),
     (('kind = "optimize"', 'kind = "optimize"\nmodel = "kedd"'), "model = 'kedd'"),
+    (('kind = "optimize"', 'kind = "optimize"\n[base.discretization]\nelements_per_link = 100000'), "elements_per_link = 100000"),
 ])
 def test_a_bad_optimize_study_exits_2_naming_the_key(tmp_path, capsys, change, named):
     old, new = change
