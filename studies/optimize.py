@@ -315,7 +315,7 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     u = scaled.u(optimum.x)
     for limit in problem.pareto_limits:  # loosest first, each from the last feasible point
         extra = Constraint(problem.pareto_measure, limit, False)
-        point = Scaled(evaluator, (*problem.constraints, extra), scaled.objective_scale, f"pareto {limit:g}")
+        point = Scaled(evaluator, (*problem.constraints, extra), scaled.objective_scale, f"pareto {extra.name}")
         solution = solve(point, u, progress, f"{study.name}, {extra.name}")
         pareto.append((limit, solution))
         if solution.feasible:
@@ -465,15 +465,20 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
 
 
 def history_plot(study: Study, evaluator: Evaluator, out: Path) -> str:
+    """history.png: the objective at each design the optimiser stepped to (gradient steps left
+    out), the optimum's run and each Pareto point's in their own colour."""
     problem = study.problem
     model = study.models[0]
     history = pd.DataFrame([h for h in evaluator.history if h["model"] == model and h["purpose"] != "gradient"])
+    history["run"] = history["purpose"].replace({"start": "optimum", "iterate": "optimum"})
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 3.6))
-    ax.plot(np.arange(1, len(history) + 1), history[problem.objective], "o-", ms=3)
+    for k, (run, part) in enumerate(history.groupby("run", sort=False)):
+        ax.plot(part.index + 1, part[problem.objective], "o-", ms=3, color=f"C{k}", label=run)
     ax.set_xlabel(f"design evaluated in {model} (gradient steps left out)")
     ax.set_ylabel(f"{problem.objective} [{MEASURES[problem.objective][0]}]")
     ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
     save_figure(fig, out / "history.png")
     return "![history.png](history.png)\n\n"
 
