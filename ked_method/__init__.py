@@ -55,5 +55,5 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     # the gauges after the loop, from the stored states at the output instants only
     idx = np.rint(t_out / (t[1] - t[0])).astype(int)
     gauges = strain_gauges(scenario, motion, sol.Q[idx], idx, terms=terms,
-                           eps1=None if sol.eps1 is None else sol.eps1[idx])
+                           eps1=None if sol.eps1 is None else sol.eps1[idx], Q1=None if sol.Q1 is None else sol.Q1[idx])
     return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(actual)), sample(sol.tau), gauges)

@@ -3,7 +3,8 @@
 Owns, in plain numpy: `driving_moments`, from Q and Q' through the active links'
 transformations, minus the root bending moment EI (k + beta k') of an RRR leg's active link (the
 compiled time loop computes the same moments, `ked_method.time_loop.driving_moments`; this is
-their reference); and `pinned_drives`, the efforts of the legs whose link to the platform is pinned
+their reference; an active link on a rigid passive link, whose tip carries ked2's offset c_a(Q1),
+only here); and `pinned_drives`, the efforts of the legs whose link to the platform is pinned
 at a point of prescribed motion, from the reaction of that root pin,
     r = [M y'' + C y' + K y - f]_root (u, v),
 the force the point exerts on the link at its root, in the link frame: the root rows of the link's
@@ -26,29 +27,40 @@ from planar_robot.kinematics import cross
 
 from .axial_force import axial_forces
 from .constraints import frame_motion, rotation_transpose, transformation
-from .layout import RobotModel, link_groups
+from .layout import ACTIVE_KINDS, RobotModel, link_groups
 from .moving_frame import link_equations
-from .second_order import link_forcing
+from .second_order import link_forcing, rigid_leg_terms, rigid_legs
 
 if TYPE_CHECKING:
     from planar_robot.kinematics import RigidMotion
 
 
-def driving_moments(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+def driving_moments(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray,
+                    first: tuple[np.ndarray, ...] | None = None, kinds: tuple[str, ...] = ACTIVE_KINDS) -> np.ndarray:
     """Moment the motor applies to each active link: minus the root bending moment EI (k + beta k').
 
     The bending moment includes the viscous (Kelvin-Voigt) part of the stiffness-proportional
-    damping: it is what the root carries (equal to the FE reaction at the clamped rotation)."""
+    damping: it is what the root carries (equal to the FE reaction at the clamped rotation). With
+    `first`, the first pass (Q1, Q1', Q1'') of a `ked2` solution Q = Q1 + Q2: an active link on a
+    rigid passive link then has its tip at y = T Q + c_a(Q1), the elbow's second-order offset along
+    the rigid link (`second_order.rigid_leg_terms`). kinds: the active links' kinds computed (the
+    other legs' columns are zero)."""
     n = len(Q)
     idx = np.arange(n)
     out = np.zeros((n, 3))
-    for active in (g for g in link_groups(model) if g[0].kind == "active"):
+    partner = {la.chain: lr for la, lr in rigid_legs(model)}
+    for active in (g for g in link_groups(model) if g[0].kind in kinds):
         a, w, e, _, _ = frame_motion(active, motion, idx, model.gravity)
         T, Td, _ = transformation(active, motion, idx, a, w, e)
         Qc = np.concatenate([Q[:, lm.columns] for lm in active])
         Vc = np.concatenate([V[:, lm.columns] for lm in active])
         y = np.einsum("nrc,nc->nr", T, Qc)
         y_d = np.einsum("nrc,nc->nr", T, Vc) + np.einsum("nrc,nc->nr", Td, Qc)
+        if first is not None and active[0].kind == "active_on_rigid":
+            for j, lm in enumerate(active):
+                c_a = rigid_leg_terms(model, lm, partner[lm.chain], motion, idx, *first).c_a
+                y[j * n:(j + 1) * n, :2] += c_a[0]
+                y_d[j * n:(j + 1) * n, :2] += c_a[1]
         row = model.root_curvature[active[0].chain]
         # EI th'(0+) is the moment the link exerts on the motor: the motor's is its opposite
         EI = model.bending_stiffness[active[0].chain]  # a group's links share their section

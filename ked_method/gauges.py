@@ -88,12 +88,13 @@ def to_link_frame(g: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: np.ndarray,
-                  modes: int | None = None, terms: Terms | None = None, eps1: np.ndarray | None = None
-                  ) -> dict[str, np.ndarray]:
+                  modes: int | None = None, terms: Terms | None = None, eps1: np.ndarray | None = None,
+                  Q1: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The gauge channels (name -> (n,), `planar_robot.gauges` order) for the coordinates Q
     (n rows) at the instants idx of `motion`. modes: as in `simulate_motion` (None: the
     scenario's); eps1: for `ked2` (Q = Q1 + Q2) the first pass's platform rotation at the
-    instants (`KedSolution.eps1`).
+    instants (`KedSolution.eps1`), and Q1 its coordinates there (`KedSolution.Q1`: an active link
+    on a rigid passive link, below).
 
     Each link's y = T(t) Q is formed from the blocks of T (`constraints.transformation`): the boundary
     translations b are the global d_B and platform joint [dx, dy] + eps J (C_j - P) turned into
@@ -104,7 +105,11 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     off the interior nodes, which the second pass placed consistently with it: a kink of 20 % of
     the 5 um mid-span deflection with the full FE model (`modes_per_link = -1`); with the total
     eps in place of eps1 (they differ by 9 % here) 4 %; with c(Q1) it agrees with the converged
-    exudyn-ancf to 0.2 %."""
+    exudyn-ancf to 0.2 %.
+
+    A rigid passive link has no gauge; its active link's tip, the elbow, is d_B = e_p (e_p . d_C) + n_p nu
+    (`constraints`), for ked2 plus its offset along the rigid link e_p sigma(Q1) as in the second
+    pass (`second_order.rigid_leg_terms`; only positions are read here)."""
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes_of(scenario) if modes is None else modes)
     links = gauge_links(scenario)
@@ -117,7 +122,14 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     quadratic = eps1 is not None and terms.platform_kinematics
     readings = np.empty((len(idx), len(links), 7))
     for lm, gm in zip(model.links, gauge_maps(model)):
+        if lm.kind == "rigid":  # no strain, no gauge (`planar_robot.gauges.gauge_links` has none)
+            continue
         c, s = (x[:, lm.chain] for x in turns[lm.active])
+        if lm.kind == "active_on_rigid":
+            elbow_d = elbow_on_rigid_link(model, lm, motion, Q, idx, terms, eps1 if quadratic else None, Q1)
+            y_rows = to_link_frame(elbow_d, c, s) @ gm.boundary_rows + Q[:, gm.interior_columns] @ gm.interior_rows
+            readings[:, column[(lm.chain + 1, 1)]] = y_rows + gm.undeformed
+            continue
         # d_B, and for a passive link z = (dx, dy, eps); a slider link: z alone (its root is held at zero)
         boundary = Q[:, gm.boundary_columns]
         elbow = 0 if lm.kind != "pinned" else None
@@ -138,3 +150,31 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     # all links at once: (n, links) views of one array keep the arithmetic cheap
     w, strain = readings_to_gauges(readings, np.array([height for *_, height in links]))
     return gauge_channels(links, w, strain)
+
+
+def elbow_on_rigid_link(model: RobotModel, lm, motion: RigidMotion, Q: np.ndarray, idx: np.ndarray, terms: Terms,
+                        eps1: np.ndarray | None, Q1: np.ndarray | None) -> np.ndarray:
+    """The elbow's translation d_B (n, 2, global) of the leg of `lm`, an active link on a rigid passive
+    link, from Q at the instants idx: e_p (e_p . d_C) + n_p nu, with the platform joint's d_C (its
+    offset -1/2 eps1^2 (C_j - P) given eps1); with Q1 (the first pass, ked2) plus the elbow's offset
+    e_p (s1^2 / 2L) along the link, s1 = n_p . d_C1 - nu1 (the rigid length, with foreshortening)."""
+    i = lm.chain
+    b = motion.beta[idx, i]
+    e_p, n_p = np.column_stack([np.cos(b), np.sin(b)]), np.column_stack([-np.sin(b), np.cos(b)])
+    arm = motion.vertex[idx, i] - motion.pose[idx, :2]
+    Jarm = np.column_stack([-arm[:, 1], arm[:, 0]])
+    z = model.z_columns
+    nu = lm.boundary_columns[0]
+    joint = Q[:, z[:2]] + Q[:, z[2], None] * Jarm
+    if eps1 is not None:
+        joint -= 0.5 * eps1[:, None] ** 2 * arm
+    along = np.einsum("na,na->n", e_p, joint)
+    if Q1 is not None and terms.foreshortening:
+        s1 = np.einsum("na,na->n", n_p, Q1[:, z[:2]] + Q1[:, z[2], None] * Jarm) - Q1[:, nu]
+        along = along + s1**2 / (2 * model_length(model, i))
+    return e_p * along[:, None] + n_p * Q[:, nu, None]
+
+
+def model_length(model: RobotModel, chain: int) -> float:
+    """The length of the rigid passive link of leg `chain`."""
+    return next(x.reduced.link.length for x in model.links if x.chain == chain and x.kind == "rigid")

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 CHECK_EVERY = 50  # steps between the checks of the solution's range
-LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2}  # the compiled loop's codes
+LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2, "active_on_rigid": 3, "rigid": 4}  # the compiled loop's codes
 SOURCE = Path(__file__).with_name("time_loop.pyx")
 
 
@@ -61,6 +61,7 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "G3": np.zeros((n_links, 3, r_max, r_max)),
         "kinds": np.array([LINK_KINDS[lm.kind] for lm in links], np.int8),
         "legs": np.full((3, 2), -1, np.int64),   # per leg: its active link (-1: none), its link to the platform
+        "moment_legs": np.full((3, 2), -1, np.int64),  # the same for the loop's moments (not on a rigid link)
         "z_columns": np.asarray(model.z_columns, np.int64),
     }
     m_tip = model.rigid.robot.lumped_mass
@@ -71,6 +72,8 @@ def link_constants(model) -> dict[str, np.ndarray]:
         out["q_boundary"][k, :len(qb)] = qb
         out["q_interior"][k, :len(qe)] = qe
         out["legs"][lm.chain, 0 if lm.active else 1] = k
+        if lm.kind != "active_on_rigid":  # its moment reads ked2's elbow offset: `driving.driving_moments`
+            out["moment_legs"][lm.chain, 0 if lm.active else 1] = k
         if lm.active:
             out["root_row"][k, :r] = model.root_curvature[lm.chain]
         for name in ("M", "K", "Mt", "S"):
@@ -155,7 +158,7 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         c["kinds"], c["legs"], c["z_columns"])
     X = X1 + X2 if two else X1
     tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
-                               np.asarray(model.bending_stiffness, float), model.beta, X, c["legs"])
+                               np.asarray(model.bending_stiffness, float), model.beta, X, c["moment_legs"])
     return X, tau, good, X1
 
 

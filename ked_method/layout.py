@@ -3,10 +3,14 @@
 Owns the built robot: its links (`LinkModel`: reduced matrices, kind, and the columns of Q each
 link's transformation T_k touches), the layout of Q and the robot's constant data (`RobotModel`),
 their construction from a scenario (`build_robot`, cached), the robots it can build
-(`check_supported`), the link section (`section_of`) and the modes kept per link (`modes_of`).
+(`check_supported`), the link section (`section_of`), the modes kept per link (`modes_of`) and
+the basis of a rigid link (`rigid_basis`).
 
 Independent coordinates Q (the paper's decoupling), per leg i:
   RRR: [eta_a (active link interior), d_B (elbow translation, global), eta_p (passive link interior)];
+  RRR with a rigid passive link: [eta_a, nu], nu = n_p . d_B the elbow's translation across the
+       rigid link (n_p = R_p J e_1): its rigid length ties the elbow's translation along it to the
+       platform joint's, e_p . d_B = e_p . d_C to first order (`constraints`);
   PRR, and RRR with a rigid active link: [eta (the distal link's interior)]: the slider (or the rigid
        active link's elbow) follows its prescribed motion exactly, so the link's root translations
        are zero in its frame (pinned: its rotation free);
@@ -14,12 +18,21 @@ then z = (dx, dy, eps) of the platform. The legs couple only through z. Link kin
 clamped to the motor, tip at the elbow), `passive` (root at the elbow, tip at the platform joint),
 `pinned` (root pinned at a point that follows a prescribed motion: a PRR leg's slider, the elbow of
 a rigid active link; tip at the platform joint; the passive link's basis, its root translations
-held at zero, so that its root rows give that point's reaction).
+held at zero, so that its root rows give that point's reaction); on an RRR leg with a rigid
+passive link, `active_on_rigid` (an active link whose tip, the elbow d_B, follows nu and z) and
+`rigid` (the passive link as a rigid body: its FE model on the basis of its rigid-body motions,
+the translations of its two ends [u_r, v_r, u_t, v_t] interpolated linearly, no strain energy,
+`rigid_basis`; its coordinates from nu and z, no interior ones).
+
+Refused by name (`check_supported`): a rigid link to the platform whose root is not an elastic
+elbow, i.e. a PRR leg's rigid link and an all-rigid RRR leg: such a leg is a pure constraint on
+the platform's z (its platform joint prescribed by the rigid motion plus z), which this layout,
+z free, does not eliminate.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -35,6 +48,8 @@ if TYPE_CHECKING:
     from planar_robot.description import Links, Scenario
 
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
+ACTIVE_KINDS = ("active", "active_on_rigid")  # clamped to a motor
+KIND_ORDER = {"active": 0, "active_on_rigid": 1, "passive": 2, "rigid": 3, "pinned": 4}
 
 
 @dataclass(frozen=True)
@@ -42,21 +57,24 @@ class LinkModel:
     """One link of the robot: its reduced matrices and where it sits in Q."""
 
     chain: int
-    kind: str             # "active", "passive" or "pinned" (module docstring)
+    kind: str             # "active", "passive", "pinned", "active_on_rigid" or "rigid" (module docstring)
     reduced: mf.ReducedLink
-    columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B], [d_B, eta, z] or [eta, z]
+    columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B] (active), [d_B, eta, z]
+                          # (passive), [eta, z] (pinned), [eta, nu, z] (active_on_rigid), [nu, z] (rigid)
     n_boundary: int
 
     runs: tuple[tuple[slice, slice], ...] = ()  # columns as contiguous runs (see `column_runs`)
 
     @property
     def active(self) -> bool:
-        return self.kind == "active"
+        """Clamped to a motor (its leg's driving moment): an active link, on an elastic elbow or on a
+        rigid passive link."""
+        return self.kind in ACTIVE_KINDS
 
     @property
     def boundary_columns(self) -> np.ndarray:
         """The columns of Q its boundary translations follow through T_b: d_B (active link), d_B
-        then z (passive link), z (pinned link)."""
+        then z (passive link), z (pinned link), nu then z (active_on_rigid and rigid links)."""
         n_eta = self.reduced.size - self.n_boundary
         if self.kind == "passive":
             return np.r_[self.columns[:2], self.columns[2 + n_eta:]]
@@ -78,8 +96,8 @@ def column_runs(columns: np.ndarray) -> tuple[tuple[slice, slice], ...]:
 
 def link_model(chain: int, kind: str, reduced: mf.ReducedLink, columns: np.ndarray) -> LinkModel:
     """The link of `chain` on the given columns of Q (its boundary: the 2 tip translations of an
-    active link, the 4 root and tip translations of a passive or pinned link)."""
-    return LinkModel(chain, kind, reduced, columns, 2 if kind == "active" else 4, column_runs(columns))
+    active link, the 4 root and tip translations of a passive, pinned or rigid link)."""
+    return LinkModel(chain, kind, reduced, columns, 2 if kind in ACTIVE_KINDS else 4, column_runs(columns))
 
 
 @dataclass(frozen=True, eq=False)  # compared and hashed by identity: kernel inputs are cached per model
@@ -101,13 +119,12 @@ class RobotModel:
 
 
 def link_groups(model: RobotModel) -> list[list[LinkModel]]:
-    """The links by kind and reduced model (active, passive, pinned links, each of one length):
-    each group shares its matrices and is batched."""
+    """The links by kind and reduced model (active, active_on_rigid, passive, rigid, pinned links,
+    each of one length and section): each group shares its matrices and is batched."""
     groups: dict[tuple[str, int], list[LinkModel]] = {}
     for lm in model.links:
         groups.setdefault((lm.kind, id(lm.reduced)), []).append(lm)
-    order = {"active": 0, "passive": 1, "pinned": 2}
-    return sorted(groups.values(), key=lambda g: order[g[0].kind])
+    return sorted(groups.values(), key=lambda g: KIND_ORDER[g[0].kind])
 
 
 def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
@@ -118,14 +135,33 @@ def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
 
 def check_supported(scenario: Scenario) -> None:
     """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it builds
-    RRR and PRR legs, each link of its own length and section, flexible, or rigid for an RRR leg's
-    active link; a rigid link to the platform is the next step (SPEC section 10)."""
-    legs = scenario.robot.legs
-    for i, leg in enumerate(legs, 1):
-        if not leg.flexible[-1]:  # the link to the platform: its rigid length ties the elbow to the platform
-            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build a "
-                                "rigid active link but not yet a rigid link to the platform; run it with exudyn-ancf, "
-                                "exudyn-ge, exudyn-rigid or rigid")
+    RRR and PRR legs, each link of its own length and section, flexible or rigid, except a rigid
+    link to the platform whose root is not an elastic elbow (a PRR leg's rigid link, an all-rigid
+    RRR leg): that leg is a pure constraint on the platform's z (module docstring)."""
+    for i, leg in enumerate(scenario.robot.legs, 1):
+        if not leg.flexible[-1] and not (leg.kind == "RRR" and leg.flexible[0]):
+            which = "a PRR leg's rigid link" if leg.kind == "PRR" else "an RRR leg of two rigid links"
+            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
+                                f"flexible links, rigid active links and rigid passive links on a flexible active "
+                                f"link, but not yet {which} (a pure constraint on the platform); run it with "
+                                "exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
+
+
+def rigid_basis(link: lk.Link) -> np.ndarray:
+    """Phi (n_dof, 4) of a link's rigid-body motions in its frame, y = [u_r, v_r, u_t, v_t] (the
+    translations of its root and tip): u and v linear in x, th = (v_t - v_r) / L and k = 0 at every
+    node. The elements reproduce these fields exactly (no bending or shear strain); the axial strain
+    (u_t - u_r) / L is the link's rigid length, which the leg's coordinates hold (`constraints`),
+    so the reduced link has no stiffness. The field is the exact rigid motion for any rotation psi
+    of the link, L sin psi = v_t - v_r, when u_t - u_r = -L (1 - cos psi) (second order in KED)."""
+    Phi = np.zeros((link.n_dof, 4))
+    L = link.length
+    for node in range(link.n_elements + 1):
+        x = node * link.element_length
+        Phi[lk.dof(node, "u"), [0, 2]] = (1.0 - x / L, x / L)
+        Phi[lk.dof(node, "v"), [1, 3]] = (1.0 - x / L, x / L)
+        Phi[lk.dof(node, "th"), [1, 3]] = (-1.0 / L, 1.0 / L)
+    return Phi
 
 
 def section_of(links: Links) -> mx.Section:
@@ -160,12 +196,17 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     masses = (r.lumped_mass, r.lumped_mass)
     check_supported(scenario)
     tip = n_e
-    reduced: dict[tuple[bool, float, Links], mf.ReducedLink] = {}
+    reduced: dict[tuple[bool | None, float, Links], mf.ReducedLink] = {}
 
-    def reduced_link(clamped: bool, length: float, links: Links) -> mf.ReducedLink:
-        """One reduced model per root condition, length and section (links alike share it)."""
+    def reduced_link(clamped: bool | None, length: float, links: Links) -> mf.ReducedLink:
+        """One reduced model per root condition (None: a rigid link), length and section (links
+        alike share it)."""
         if (clamped, length, links) not in reduced:
             link = lk.assemble_link(section_of(links), length, n_e, terms, masses)
+            if clamped is None:  # a rigid body: its end translations, no strain energy (`rigid_basis`)
+                rl = mf.reduce_link(link, rigid_basis(link))
+                reduced[(clamped, length, links)] = replace(rl, K=np.zeros_like(rl.K))
+                return reduced[(clamped, length, links)]
             if clamped:  # an active link, clamped to the motor; the tip translations are its boundary
                 basis = lk.link_basis(link, [lk.dof(0, "u"), lk.dof(0, "v"), lk.dof(0, "th")],
                                       [lk.dof(tip, "u"), lk.dof(tip, "v")], modes)
@@ -178,7 +219,16 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
     legs, col, chains, roots = [], 0, [], []
     for i, leg in enumerate(r.legs):
         start = col
-        if leg.kind == "RRR" and leg.flexible[0]:
+        if leg.kind == "RRR" and leg.flexible[0] and not leg.flexible[1]:
+            ra = reduced_link(True, leg.link_lengths[0], leg.links[0])
+            rr = reduced_link(None, leg.link_lengths[1], leg.links[1])
+            na = ra.size - 2
+            # leg layout [eta_a, nu]: the active link's columns one run (+ z), the rigid link's [nu] (+ z)
+            eta_a, nu = np.arange(col, col + na), np.array([col + na])
+            col += na + 1
+            legs.append([("active_on_rigid", ra, np.concatenate([eta_a, nu])), ("rigid", rr, nu)])
+            roots.append(ra.Phi[lk.dof(0, "k")])
+        elif leg.kind == "RRR" and leg.flexible[0]:
             ra = reduced_link(True, leg.link_lengths[0], leg.links[0])
             rp = reduced_link(False, leg.link_lengths[1], leg.links[1])
             na, np_ = ra.size - 2, rp.size - 4

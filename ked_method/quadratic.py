@@ -21,6 +21,13 @@ solution (y1 = T Q1 and its rates, at the same instant):
   works against the joint force the first-order solution carries,
   r1 = M y1'' + C y1' + K y1 - f at the tip rows:   f2_eps += eps1 (R^T (C_j - P)) . r1_tip.
 
+- on a leg with a rigid passive link (no strain terms there), the rigid length carried to second
+  order: the elbow's offset along the link sigma = s1^2 / (2L) (s1 = v_t1 - v_r1; with
+  foreshortening) plus e_p . c (with platform kinematics), f2 -= M c'' + C c' + K c on both links at
+  the elbow; the axial constraint force beyond the rigid motion's, Lambda1 - N0_mean, on the link's
+  rotation (with axial force on the slope); the platform's curvature also times Lambda1 (with
+  constraint curvature): `second_order.rigid_leg_terms` derives them.
+
 Each term has its `[ked]` switch (read by `ked2` only), in `terms.SECOND_ORDER_TERMS` order:
 foreshortening, axial_force_on_slope, platform_kinematics, constraint_curvature. The plain numpy
 evaluation of the same terms over a whole history is `ked_method.second_order` (the tests' check).

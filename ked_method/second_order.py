@@ -25,6 +25,26 @@ translations, so its chord's rotation relative to its frame counts):
   c = -1/2 eps1^2 h,  h = R_p^T (C_j - P),  with c', c'' by the product rule;
 - constraint_curvature: dc/deps = -eps h, so -(dc/dQ)^T r1 = + eps1 h . r1_tip on the eps equation
   (r1_tip: the tip-translation rows of the passive link's r1).
+
+A rigid passive link (an RRR leg's, `layout.rigid_basis`: y_r = [u_r, v_r, u_t, v_t], no strain)
+has none of the strain terms; its rigid length takes their place. Exactly, |L e_p + d_C - d_B| = L
+with s = n_p . (d_C - d_B) = v_t - v_r = L sin psi (psi its rotation) gives
+e_p . (d_C - d_B) = -L (1 - cos psi) = -s^2 / (2L) + O(s^4): with nu = n_p . d_B the elbow is
+  d_B = e_p (e_p . d_C + sigma) + n_p nu,   sigma = s1^2 / (2L)  (+ e_p . c_P of the platform term),
+so both links at the elbow carry the offset c_B = e_p sigma: the rigid link's root rows [sigma, 0],
+the active link's tip rows W_0 sigma (W_0 = R_a^T e_p), and the rigid link's tip rows the platform
+term's c. Their terms (`rigid_leg_terms`), in the same perturbation:
+- foreshortening (its rigid counterpart): sigma = s1^2 / (2L), the elbow pulled towards the
+  platform joint along the link by the link's rotation, in M c'' + C c' + K c of both links;
+- axial_force_on_slope (its counterpart): -(d sigma / dQ)^T Lambda1 with Lambda1 = e_p . F_B the
+  force of the linear solution conjugate to the elbow's translation along the link (F_B = R_a r1_a,tip
+  + R_p r1_r,root: the rigid link's axial constraint force, the multiplier the elimination hides),
+  minus its rigid-motion part, the link's mean N0 (its geometric stiffness in the linear model is
+  exactly (N0_mean / L) s ds/dQ), like N1 = EA u1' - N0:  f2 -= (s1 / L) (Lambda1 - N0_mean) ds/dQ,
+  ds/dQ = T_r[v_t] - T_r[v_r];
+- platform_kinematics: sigma also holds e_p . c_P: the rigid link carries the joint's offset along
+  itself to the elbow;
+- constraint_curvature: on the eps equation eps1 (h . r1_r,tip + h_0 Lambda1), h = R_p^T (C_j - P).
 Bending and shear strains stay linear: their cubic terms (Reissner's eps = u' + v' th - th^2/2,
 g = v' - th - u' th) differ from the above by products with the shear strain, negligible here.
 
@@ -42,7 +62,7 @@ import numpy as np
 from . import element as el
 from . import moving_frame as mf
 from .axial_force import axial_forces
-from .constraints import frame_motion, rotation_transpose, transformation
+from .constraints import elbow_map, frame_motion, rotation_transpose, transformation
 from .layout import LinkModel, RobotModel, link_groups, stack_chains
 from .link import element_dofs
 
@@ -155,7 +175,91 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
         load = -np.einsum("nrc,nr->nc", T, g)
         for j, lm in enumerate(group):
             f2[:, lm.columns] += load[j * n:(j + 1) * n]
+    for la, lr in rigid_legs(model):
+        f2 += rigid_leg_terms(model, la, lr, motion, idx, Q, V, A).forcing
     return f2
+
+
+def rigid_legs(model: RobotModel) -> list[tuple[LinkModel, LinkModel]]:
+    """(active_on_rigid link, rigid link) of each RRR leg with a rigid passive link."""
+    by_chain = {}
+    for lm in model.links:
+        if lm.kind in ("active_on_rigid", "rigid"):
+            by_chain.setdefault(lm.chain, []).append(lm)
+    return [tuple(pair) for _, pair in sorted(by_chain.items())]
+
+
+@dataclass(frozen=True)
+class RigidLegTerms:
+    """The second-order quantities of one RRR leg with a rigid passive link at the instants idx
+    (module docstring), from the first-order solution there: the elbow's offset along the link
+    sigma (n,) with its rates; the offset's rows in the active link's tip c_a and in the rigid
+    link's coordinates c_r, each (c, c', c''); the force conjugate to the elbow's translation along
+    the link, Lambda1 (n,), and the link's mean rigid-motion axial force N0_mean (n,); and the
+    leg's second-pass forcing in Q (n, N)."""
+
+    sigma: tuple[np.ndarray, ...]
+    c_a: tuple[np.ndarray, ...]
+    c_r: tuple[np.ndarray, ...]
+    Lambda1: np.ndarray
+    N0_mean: np.ndarray
+    forcing: np.ndarray
+
+
+def rigid_leg_terms(model: RobotModel, la: LinkModel, lr: LinkModel, motion: RigidMotion, idx: np.ndarray,
+                    Q: np.ndarray, V: np.ndarray, A: np.ndarray) -> RigidLegTerms:
+    """`RigidLegTerms` of the leg of la (its active_on_rigid link) and lr (its rigid link) from the
+    first-order solution (Q, V, A at the instants idx, (n, N)), the terms as the model's switches say."""
+    terms = model.terms
+    n = len(idx)
+    ze = model.z_columns[2]
+    eps = (Q[:, ze], V[:, ze], A[:, ze])
+    out = {}
+    for lm in (la, lr):
+        frame = frame_motion([lm], motion, idx, model.gravity)
+        n_left = axial_forces(model, motion, idx, [frame], groups=[[lm]])[0] if terms.geometric_stiffness else None
+        a, w, e, ax, ay = frame
+        T = transformation([lm], motion, idx, a, w, e)
+        y = link_states([lm], *T, Q, V, A)
+        Mk, Ck, Kk, fk = mf.link_equations(lm.reduced, terms, w, e, ax, ay, model.alpha, model.beta, n_left)
+        Mk = np.broadcast_to(Mk, Ck.shape)
+        r1 = (np.einsum("nab,nb->na", Mk, y[2]) + np.einsum("nab,nb->na", Ck, y[1])
+              + np.einsum("nab,nb->na", Kk, y[0]) - fk)
+        out[lm.kind] = (frame, n_left, T, y, (Mk, Ck, Kk), r1)
+    (fa, _, Ta, _, mat_a, r1_a) = out["active_on_rigid"]
+    (fr, n_left, Tr, yr, mat_r, r1_r) = out["rigid"]
+    L = lr.reduced.link.length
+    Rt_a, Rt_p = rotation_transpose(*fa[:3]), rotation_transpose(*fr[:3])
+    W0 = tuple(x[:, :, 0] for x in elbow_map(Rt_a, Rt_p))          # R_a^T e_p and its rates
+    s = tuple(x[:, 3] - x[:, 1] for x in yr)                         # v_t - v_r and its rates
+    zero = np.zeros(n)
+    sigma = [zero, zero, zero]
+    if terms.foreshortening:   # the rigid length: the elbow's offset s^2 / (2L) along the link
+        sigma = [s[0] ** 2 / (2 * L), s[0] * s[1] / L, (s[1] ** 2 + s[0] * s[2]) / L]
+    arm = tuple(v[idx, lr.chain] - p[idx, :2] for v, p in (
+        (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
+    h = frame_vector(Rt_p, arm)
+    c_tip = [np.zeros((n, 2))] * 3
+    if terms.platform_kinematics:  # the platform joint's offset, and its part along the link at the elbow
+        c_tip = list(platform_offset(eps, h))
+        sigma = [x + c[:, 0] for x, c in zip(sigma, c_tip)]
+    c_a = (W0[0] * sigma[0][:, None], W0[1] * sigma[0][:, None] + W0[0] * sigma[1][:, None],
+           W0[2] * sigma[0][:, None] + 2 * W0[1] * sigma[1][:, None] + W0[0] * sigma[2][:, None])
+    c_r = tuple(np.column_stack([x, zero, c]) for x, c in zip(sigma, c_tip))
+    f2 = np.zeros((n, model.size))
+    g_a = platform_kinematics(*mat_a, c_a, slice(0, 2))              # M c'' + C c' + K c on the tip rows
+    g_r = platform_kinematics(*mat_r, c_r, slice(0, 4))
+    f2[:, la.columns] -= np.einsum("nrc,nr->nc", Ta[0], g_a)
+    f2[:, lr.columns] -= np.einsum("nrc,nr->nc", Tr[0], g_r)
+    Lambda1 = np.einsum("na,na->n", W0[0], r1_a[:, 0:2]) + r1_r[:, 0]
+    rows = strain_rows(lr.reduced)
+    N0_mean = zero if n_left is None else axial_force_at_points(rows, n_left, fr[1], fr[3]) @ rows.weight / L
+    if terms.axial_force_on_slope:   # the axial constraint force beyond N0 on the link's rotation
+        ds = Tr[0][:, 3] - Tr[0][:, 1]
+        f2[:, lr.columns] -= (s[0] / L * (Lambda1 - N0_mean))[:, None] * ds
+    if terms.constraint_curvature:
+        f2[:, ze] += eps[0] * (np.einsum("na,na->n", h[0], r1_r[:, 2:4]) + h[0][:, 0] * Lambda1)
+    return RigidLegTerms(tuple(sigma), c_a, c_r, Lambda1, N0_mean, f2)
 
 
 def link_forcing(model: RobotModel, group: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
@@ -176,6 +280,8 @@ def link_forcing(model: RobotModel, group: list[LinkModel], motion: RigidMotion,
     T, Td, Tdd = transformation(group, motion, idx, a, w, e)
     y, y_d, y_dd = link_states(group, T, Td, Tdd, Q, V, A)
     g = np.zeros_like(y)
+    if group[0].kind == "rigid":  # no strain: its leg's terms are `rigid_leg_terms`
+        return T, g, curvature_sum
     if terms.foreshortening:
         g += foreshortening(rows, y @ rows.dv.T, y_d @ rows.dv.T, model.beta)
     if terms.axial_force_on_slope:

@@ -22,7 +22,7 @@ from . import kernel
 from . import newmark
 from .assembly import arrow_inverse, system_equations
 from .axial_force import rigid_joint_forces
-from .driving import pinned_drives
+from .driving import driving_moments, pinned_drives
 from .layout import RobotModel, build_robot, modes_of
 from .quadratic import quadratic_constants
 from .second_order import forcing_history
@@ -39,7 +39,8 @@ class KedSolution:
     the driving moments tau (n, 3) (root bending moments, rigid part included), all coordinates Q
     (with order 2 all of them the totals of both passes, Q1 + Q2), and with order 2 the first
     pass's platform rotation eps1 (n,), which the second pass's platform kinematics
-    c = -1/2 eps1^2 (C_j - P) reads (None with order 1)."""
+    c = -1/2 eps1^2 (C_j - P) reads, and all its coordinates Q1 (the offset of an elbow on a rigid
+    link reads them; both None with order 1)."""
 
     t: np.ndarray
     z: np.ndarray
@@ -48,6 +49,7 @@ class KedSolution:
     tau: np.ndarray
     Q: np.ndarray
     eps1: np.ndarray | None = None
+    Q1: np.ndarray | None = None
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
@@ -72,7 +74,7 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second)
     z = model.z_columns
     eps1 = X1[0][:, z[2]].copy() if order == 2 else None
-    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1)
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0] if order == 2 else None)
 
 
 def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
@@ -109,6 +111,11 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
                                   quadratic_constants(model), second_order)
     if any(lm.kind == "pinned" for lm in model.links):  # those legs' efforts, from the solution
         tau = pinned_drives(model, motion, X[0], X[1], X[2], tau, None if second_order is None else tuple(X1))
+    legs = [lm.chain for lm in model.links if lm.kind == "active_on_rigid"]
+    if legs:  # an active link on a rigid link: its tip carries ked2's offset c_a(Q1) besides T Q
+        moments = driving_moments(model, motion, X[0], X[1], None if second_order is None else tuple(X1),
+                                  kinds=("active_on_rigid",))
+        tau[:, legs] = moments[:, legs]
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "

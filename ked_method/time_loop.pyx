@@ -28,12 +28,15 @@ combines them once per model); N0 itself is evaluated per element only for the s
 Structure used (no global matrix is ever formed): T_k is the identity on the link's interior
 coordinates eta and a small block T_b (rotation R^T, and the platform lever R^T J (C_j - P)) on
 its boundary translations; the effective matrix of a link is condensed onto its boundary columns
-of Q (the elbow translation d_B, and z for a passive link); a chain is condensed onto z through
-its elbow; the platform's 3 x 3 Schur complement is solved, then back-substitution. Scratch
+of Q (the elbow translation d_B, and z for a passive link; nu and z for both links of a leg whose
+passive link is rigid, `ked_method.constraints`); a chain is condensed onto z through its elbow
+(d_B's 2 x 2 block, or nu's 1 x 1 on a rigid passive link); the platform's 3 x 3 Schur complement
+is solved, then back-substitution. Scratch
 arrays are allocated once per run; a step allocates nothing.
 
 The second pass (`ked2`) reuses each step's factorization for its right-hand side, the quadratic
-forcing of the first-order solution (`quadratic_forcing`, whose terms `ked_method.quadratic`
+forcing of the first-order solution (`quadratic_forcing`, and on a leg with a rigid passive link
+`rigid_leg_offset`, `rigid_leg_forcing` and `rigid_leg_curvature`, whose terms `ked_method.quadratic`
 documents and `ked_method.second_order` evaluates in plain numpy for the tests).
 
 Arrays are C-contiguous float64 (int64 for indices); a link's matrices are padded to the largest
@@ -169,11 +172,16 @@ cdef enum:  # link kinds
     ACTIVE = 0    # root clamped to the motor, tip at the elbow d_B
     PASSIVE = 1   # root at the elbow d_B, tip at the platform joint
     PINNED = 2    # root pinned at a point of prescribed motion (a slider, a rigid active link's elbow), tip at C
+    ACTIVE_ON_RIGID = 3   # an active link whose tip, the elbow d_B = e_p (e_p . d_C) + n_p nu, rides a rigid link
+    RIGID = 4     # a rigid passive link, [u_r, v_r, u_t, v_t] = [e_p . d_C, nu, R_p^T d_C] on [nu, z]
 
 
 cdef inline int platform_column(int kind) noexcept nogil:
-    """Where z = (dx, dy, eps) starts among a link's boundary columns (passive: after d_B)."""
-    return 2 if kind == PASSIVE else 0
+    """Where z = (dx, dy, eps) starts among a link's boundary columns (passive: after d_B; rigid and
+    active on rigid: after nu)."""
+    if kind == PASSIVE:
+        return 2
+    return 1 if kind == RIGID or kind == ACTIVE_ON_RIGID else 0
 
 
 cdef inline void platform_block(int pc, const double* Rt, const double* Rt_d, const double* Rt_dd,
@@ -199,19 +207,68 @@ cdef inline void platform_block(int pc, const double* Rt, const double* Rt_d, co
                                        + Rt[i * 2] * jdd0 + Rt[i * 2 + 1] * jdd1)
 
 
+cdef inline void elbow_map(const double* Ra, const double* Rp, double* W) noexcept nogil:
+    """W = R_a^T R_p and its two rates (3 x 4, row-major 2 x 2 each) from R_a^T, R_p^T and their
+    rates (12 each): an elbow translation in the rigid link's frame, seen in the active link's."""
+    cdef int i, j, m
+    for i in range(2):
+        for j in range(2):
+            W[i * 2 + j] = 0.0
+            W[4 + i * 2 + j] = 0.0
+            W[8 + i * 2 + j] = 0.0
+            for m in range(2):
+                W[i * 2 + j] += Ra[i * 2 + m] * Rp[j * 2 + m]
+                W[4 + i * 2 + j] += Ra[4 + i * 2 + m] * Rp[j * 2 + m] + Ra[i * 2 + m] * Rp[4 + j * 2 + m]
+                W[8 + i * 2 + j] += (Ra[8 + i * 2 + m] * Rp[j * 2 + m] + 2.0 * Ra[4 + i * 2 + m] * Rp[4 + j * 2 + m]
+                                     + Ra[i * 2 + m] * Rp[8 + j * 2 + m])
+
+
 cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
-                                         const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
+                                         const double* arm, const double* Rp, double* Tb, double* Tb_d,
+                                         double* Tb_dd) noexcept nogil:
     """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
     frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
     [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
-    rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone)."""
+    rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone).
+    Rigid (R = R_p, columns [nu, z]): [u_r, v_r] = [e_p . d_C, nu], [u_t, v_t] = R_p^T d_C.
+    Active on rigid (columns [nu, z]; Rp: R_p^T and its rates, arm: its leg's): [u, v]_tip =
+    R^T d_B = W_0 (e_p . d_C) + W_1 nu, W = R^T R_p."""
     cdef int i, j
+    cdef double P[20]
+    cdef double Pd[20]
+    cdef double Pdd[20]
+    cdef double W[12]
     for i in range(20):
         Tb[i] = 0.0
         Tb_d[i] = 0.0
         Tb_dd[i] = 0.0
     if kind == PINNED:
         platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
+        return
+    if kind == RIGID:
+        platform_block(1, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
+        Tb[5] = 1.0                                  # v_r = nu
+        for j in range(1, 4):                        # u_r = u_t = e_p . d_C
+            Tb[j] = Tb[10 + j]
+            Tb_d[j] = Tb_d[10 + j]
+            Tb_dd[j] = Tb_dd[10 + j]
+        return
+    if kind == ACTIVE_ON_RIGID:
+        for i in range(20):
+            P[i] = 0.0
+            Pd[i] = 0.0
+            Pdd[i] = 0.0
+        platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z]
+        elbow_map(Rt, Rp, W)
+        for i in range(2):
+            Tb[i * 5] = W[i * 2 + 1]
+            Tb_d[i * 5] = W[4 + i * 2 + 1]
+            Tb_dd[i * 5] = W[8 + i * 2 + 1]
+            for j in range(1, 4):
+                Tb[i * 5 + j] = W[i * 2] * P[10 + j]
+                Tb_d[i * 5 + j] = W[4 + i * 2] * P[10 + j] + W[i * 2] * Pd[10 + j]
+                Tb_dd[i * 5 + j] = (W[8 + i * 2] * P[10 + j] + 2.0 * W[4 + i * 2] * Pd[10 + j]
+                                    + W[i * 2] * Pdd[10 + j])
         return
     for i in range(2):
         for j in range(2):
@@ -331,6 +388,8 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
     cdef double w = fr[W_], ax = fr[AX_]
     for i in range(r):
         f2[i] = 0.0
+    if kind == RIGID:   # no strain: its leg's terms are `rigid_leg_offset` and `rigid_leg_forcing`
+        return
     if on[0] or on[1]:
         for g in range(n_gp):
             up = 0.0
@@ -354,7 +413,7 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
                 fv = wg * (EA * (up + beta * upd) - N0) * vp
                 for j in range(r):
                     f2[j] -= Dv[g * R + j] * fv
-    if kind == ACTIVE or not (on[2] or on[3]):
+    if kind == ACTIVE or kind == ACTIVE_ON_RIGID or not (on[2] or on[3]):
         return
     cdef int pc = platform_column(kind)
     cdef idx_t zc = qb[pc + 2]
@@ -382,6 +441,122 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
             rz[2] -= eps * (Rt0 * arm[0] + Rt1 * arm[1]) * res1[i]
 
 
+cdef inline void rigid_leg_offset(int ka, int kp, int R, const idx_t* sizes, const idx_t* q_boundary,
+                                  const double* Rt_v, const double* Tb_v, const double* arm, double length,
+                                  const char* on, idx_t ze, const double* q1, const double* v1, const double* a1,
+                                  double* leg) noexcept nogil:
+    """The second-order offset of the elbow of an RRR leg with a rigid passive link (`ked_method.
+    second_order`): with s = v_t - v_r of the rigid link kp's first-order state, sigma = s^2 / (2L)
+    (foreshortening's rigid counterpart, on[0]) plus e_p . c_P (platform kinematics, on[2]). Writes
+    leg[0:3] = sigma and rates, leg[3:9] = the platform joint's offset c_P in the rigid link's frame
+    (c, c', c'' on its tip rows), leg[9:12] = s and rates, leg[12:18] = W_0 = R_a^T e_p and rates
+    (the offset's direction in the active link ka's frame), leg[18] = 0 (Lambda1, summed later)."""
+    cdef int i, m, j
+    cdef double y[4]
+    cdef double yd[4]
+    cdef double ydd[4]
+    cdef const double* Tb = Tb_v + kp * 60
+    cdef const double* Ra = Rt_v + ka * 12
+    cdef const double* Rp = Rt_v + kp * 12
+    cdef idx_t c
+    for i in range(4):
+        y[i] = 0.0
+        yd[i] = 0.0
+        ydd[i] = 0.0
+        for j in range(4):
+            c = q_boundary[5 * kp + j]
+            y[i] += Tb[i * 5 + j] * q1[c]
+            yd[i] += Tb[i * 5 + j] * v1[c] + Tb[20 + i * 5 + j] * q1[c]
+            ydd[i] += Tb[i * 5 + j] * a1[c] + 2.0 * Tb[20 + i * 5 + j] * v1[c] + Tb[40 + i * 5 + j] * q1[c]
+    leg[9] = y[3] - y[1]
+    leg[10] = yd[3] - yd[1]
+    leg[11] = ydd[3] - ydd[1]
+    for i in range(9):
+        leg[i] = 0.0
+    if on[0]:
+        leg[0] = leg[9] * leg[9] / (2.0 * length)
+        leg[1] = leg[9] * leg[10] / length
+        leg[2] = (leg[10] * leg[10] + leg[9] * leg[11]) / length
+    cdef double eps = q1[ze], ed = v1[ze], edd = a1[ze]
+    cdef double g0, g1, gd0, gd1, gdd0, gdd1
+    if on[2]:   # c_P = -eps^2/2 arm (global) and rates, in the rigid link's frame
+        g0, g1 = -0.5 * eps * eps * arm[0], -0.5 * eps * eps * arm[1]
+        gd0 = -eps * ed * arm[0] - 0.5 * eps * eps * arm[2]
+        gd1 = -eps * ed * arm[1] - 0.5 * eps * eps * arm[3]
+        gdd0 = -(ed * ed + eps * edd) * arm[0] - 2.0 * eps * ed * arm[2] - 0.5 * eps * eps * arm[4]
+        gdd1 = -(ed * ed + eps * edd) * arm[1] - 2.0 * eps * ed * arm[3] - 0.5 * eps * eps * arm[5]
+        for m in range(2):
+            leg[3 + m] = Rp[m * 2] * g0 + Rp[m * 2 + 1] * g1
+            leg[5 + m] = Rp[4 + m * 2] * g0 + Rp[4 + m * 2 + 1] * g1 + Rp[m * 2] * gd0 + Rp[m * 2 + 1] * gd1
+            leg[7 + m] = (Rp[8 + m * 2] * g0 + Rp[8 + m * 2 + 1] * g1
+                          + 2.0 * (Rp[4 + m * 2] * gd0 + Rp[4 + m * 2 + 1] * gd1) + Rp[m * 2] * gdd0
+                          + Rp[m * 2 + 1] * gdd1)
+        leg[0] += leg[3]
+        leg[1] += leg[5]
+        leg[2] += leg[7]
+    for i in range(2):   # W_0 = R_a^T e_p, e_p the first row of R_p^T
+        leg[12 + i] = Ra[i * 2] * Rp[0] + Ra[i * 2 + 1] * Rp[1]
+        leg[14 + i] = Ra[4 + i * 2] * Rp[0] + Ra[4 + i * 2 + 1] * Rp[1] + Ra[i * 2] * Rp[4] + Ra[i * 2 + 1] * Rp[5]
+        leg[16 + i] = (Ra[8 + i * 2] * Rp[0] + Ra[8 + i * 2 + 1] * Rp[1]
+                       + 2.0 * (Ra[4 + i * 2] * Rp[4] + Ra[4 + i * 2 + 1] * Rp[5])
+                       + Ra[i * 2] * Rp[8] + Ra[i * 2 + 1] * Rp[9])
+    leg[18] = 0.0
+
+
+cdef inline void rigid_leg_forcing(int kind, int r, int R, const double* M, const double* Ck, const double* Kk,
+                                   const double* res1, double* leg, double* f2) noexcept nogil:
+    """The offset's residual on a link of a rigid leg, f2 -= M c'' + C c' + K c: the active link's tip
+    rows c_a = W_0 sigma, the rigid link's rows c_r = [sigma, 0, c_P]; and that link's part of
+    Lambda1 = W_0 . r1_a,tip + r1_r[u_r] into leg[18] (res1 = -r1)."""
+    cdef double c[4]
+    cdef double cd[4]
+    cdef double cdd[4]
+    cdef int i, j, nc
+    if kind == ACTIVE_ON_RIGID:
+        nc = 2
+        for i in range(2):
+            c[i] = leg[12 + i] * leg[0]
+            cd[i] = leg[14 + i] * leg[0] + leg[12 + i] * leg[1]
+            cdd[i] = leg[16 + i] * leg[0] + 2.0 * leg[14 + i] * leg[1] + leg[12 + i] * leg[2]
+        leg[18] -= leg[12] * res1[0] + leg[13] * res1[1]
+    else:
+        nc = 4
+        c[0], cd[0], cdd[0] = leg[0], leg[1], leg[2]
+        c[1], cd[1], cdd[1] = 0.0, 0.0, 0.0
+        for i in range(2):
+            c[2 + i], cd[2 + i], cdd[2 + i] = leg[3 + i], leg[5 + i], leg[7 + i]
+        leg[18] -= res1[0]
+    for j in range(r):
+        for i in range(nc):
+            f2[j] -= M[j * R + i] * cdd[i] + Ck[j * R + i] * cd[i] + Kk[j * R + i] * c[i]
+
+
+cdef inline void rigid_leg_curvature(int n_gp, const double* weight, const idx_t* elem, const double* s1,
+                                     const double* s2, double rho_a, double length, const double* fr,
+                                     const double* N_left, bint geometric, const double* Tb, const double* arm,
+                                     const char* on, double eps, const double* res1, const double* leg,
+                                     double* rhs, double* rz) noexcept nogil:
+    """The curvature terms of a rigid leg, on its rigid link's boundary columns [nu, z] (rhs, after
+    `project`) and on eps (rz[2]): the axial constraint force beyond the rigid motion's,
+    Lambda1 - N0_mean, on the link's rotation (on[1]): rhs -= (s/L) (Lambda1 - N0_mean) (T[v_t] - T[v_r]);
+    the platform's (on[3]): rz[2] += eps (h . r1_tip + h_0 Lambda1), h = R_p^T (C_j - P) (res1 = -r1)."""
+    cdef int a, g
+    cdef double N0 = 0.0, lam, h0, h1
+    cdef double w = fr[W_], ax = fr[AX_]
+    if on[1]:
+        if geometric:
+            for g in range(n_gp):
+                N0 += weight[g] * (N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g])
+            N0 /= length
+        lam = leg[9] / length * (leg[18] - N0)
+        for a in range(4):
+            rhs[a] -= lam * (Tb[15 + a] - Tb[5 + a])
+    if on[3]:
+        h0 = Tb[10 + 1] * arm[0] + Tb[10 + 2] * arm[1]    # R_p^T (C_j - P): the tip rows' R_p^T
+        h1 = Tb[15 + 1] * arm[0] + Tb[15 + 2] * arm[1]
+        rz[2] += eps * (h0 * leg[18] - h0 * res1[2] - h1 * res1[3])
+
+
 # --- one step's solve from its factorization --------------------------------------------------
 
 cdef struct Factors:
@@ -402,12 +577,13 @@ cdef struct Factors:
 
 
 cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, const idx_t* q_interior,
-                     const idx_t* legs, const idx_t* zcol, double* rhs, double* rz, double* rd,
+                     const idx_t* legs, const idx_t* zcol, const char* kinds, double* rhs, double* rz, double* rd,
                      double* acc) noexcept nogil:
     """Q'' of one step from the step's factorization and right-hand sides (rhs per link in
     [boundary columns, interior] order, rz the platform's own load); rhs is overwritten. legs
     (3, 2): per leg its active link (-1: none, a PRR leg) and its link to the platform; zcol the
-    columns of z."""
+    columns of z; kinds: the links' kinds (a leg whose active link rides a rigid link has the one
+    elbow column nu, its links' boundary columns [nu, z])."""
     cdef int L = fa.L, R = fa.R, RB = R + 5
     cdef int k, r, nb, cb, ne, a, j, i, b, ch, ka, kp
     cdef double s, r0, r1, ad
@@ -426,6 +602,11 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
             for a in range(3):
                 rz[a] += rhs[kp * RB + a]
             continue
+        if kinds[ka] == ACTIVE_ON_RIGID:  # the elbow's one column nu, then z, in both links
+            rd[2 * ch] = fa.D[4 * ch] * (rhs[ka * RB] + rhs[kp * RB])
+            for a in range(3):
+                rz[a] += rhs[ka * RB + 1 + a] + rhs[kp * RB + 1 + a] - fa.Czd[6 * ch + 2 * a] * rd[2 * ch]
+            continue
         r0 = rhs[ka * RB] + rhs[kp * RB]
         r1 = rhs[ka * RB + 1] + rhs[kp * RB + 1]
         rd[2 * ch] = fa.D[4 * ch] * r0 + fa.D[4 * ch + 1] * r1
@@ -437,6 +618,10 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
     for ch in range(3):
         ka, kp = legs[2 * ch], legs[2 * ch + 1]
         if ka < 0:
+            continue
+        if kinds[ka] == ACTIVE_ON_RIGID:
+            ad = rd[2 * ch] - fa.Y[6 * ch] * rz[0] - fa.Y[6 * ch + 1] * rz[1] - fa.Y[6 * ch + 2] * rz[2]
+            acc[q_boundary[5 * ka]] = ad
             continue
         for a in range(2):
             ad = (rd[2 * ch + a] - fa.Y[6 * ch + 3 * a] * rz[0] - fa.Y[6 * ch + 3 * a + 1] * rz[1]
@@ -472,8 +657,8 @@ def integrate(double h, int n_steps,
               const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns):
     """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
 
-    The robot: per link its kind (ACTIVE, PASSIVE, PINNED), per leg (3, 2) its active link (-1 on
-    a PRR leg) and its link to the platform, the columns of z in Q.
+    The robot: per link its kind (ACTIVE, PASSIVE, PINNED, ACTIVE_ON_RIGID, RIGID), per leg (3, 2)
+    its active link (-1 on a PRR leg) and its link to the platform, the columns of z in Q.
     Per link k (L of them, leg by leg, base to platform): sizes[k] = (r, n_b, c_b) (reduced
     size, boundary translations, boundary columns of Q), q_boundary[k, :c_b] and
     q_interior[k, :r - n_b] its columns of Q; constant matrices M, K, Mt, S (L, R, R), the
@@ -481,7 +666,8 @@ def integrate(double h, int n_steps,
     length, element length and rho A (L,), the tip mass.
     The rigid motion, per step and link: angles (n, L, 3) = (a, a', a''), origin_acc (n, L, 2)
     (global, gravity not subtracted), tip_force (n, L, 2) (global, on the link at its tip joint),
-    arms (n, L, 6) = (C_j - P, its rate, its acceleration) (passive links); the platform's mass
+    arms (n, L, 6) = (C_j - P, its rate, its acceleration) (links to the platform; an active link on
+    a rigid link reads its partner's arm and frame); the platform's mass
     diagonal and load -m (P'' - g, phi'') (n, 3).
     second_order: also integrate the second pass L(t) Q2 = f2(Q1, Q1', Q1'') with each step's
     factorization, from the constant arrays of its forcing (Du, Dv, weight, elem, s1, s2, EA (L,); the
@@ -499,6 +685,24 @@ def integrate(double h, int n_steps,
     cdef double[:, :, ::1] X2 = X2_arr
     cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
     cdef double s, d00, d01, d10, d11, det, tip_axial
+    cdef int kq
+    cdef bint rigid
+    cdef double qf[4]
+    cdef double* lp
+    # per link: the rigid link an active link rides (-1: none); per link its leg; per leg the
+    # second pass's scratch of a rigid leg (`rigid_leg_offset`)
+    partner_a = np.full(L, -1, dtype=np.int64)
+    leg_of_a = np.zeros(L, dtype=np.int64)
+    for ch in range(3):
+        for j in range(2):
+            if legs[ch, j] >= 0:
+                leg_of_a[legs[ch, j]] = ch
+        if legs[ch, 0] >= 0 and kinds[legs[ch, 0]] == ACTIVE_ON_RIGID:
+            partner_a[legs[ch, 0]] = legs[ch, 1]
+    cdef idx_t[::1] partner = partner_a
+    cdef idx_t[::1] leg_of = leg_of_a
+    leg_a = np.zeros((3, 20))
+    cdef double[:, ::1] leg_v = leg_a
     for c in range(N):
         X[0, 0, c] = x0[0, c]
         X[1, 0, c] = x0[1, c]
@@ -546,6 +750,7 @@ def integrate(double h, int n_steps,
     cdef const idx_t* qin = &q_interior[0, 0]
     cdef const idx_t* lg = &legs[0, 0]
     cdef const idx_t* zc = &z_columns[0]
+    cdef const char* kd = &kinds[0]
     cdef const char* sw = &switches[0]
     cdef const char* onq = &on[0]
     cdef bint geometric = switches[3]
@@ -556,6 +761,9 @@ def integrate(double h, int n_steps,
             for c in range(N):  # predictor
                 qs[c] = X[0, n, c] + h * X[1, n, c] + (0.5 - BETA) * h * h * X[2, n, c]
                 vs[c] = X[1, n, c] + (1.0 - GAMMA) * h * X[2, n, c]
+            for k in range(L):  # the links' frames first: an active link on a rigid link reads that link's
+                link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], &fr_v[k, 0], &Rt_v[k, 0, 0],
+                           &Rt_v[k, 1, 0], &Rt_v[k, 2, 0])
             for k in range(L):
                 r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                 ne = r - nb
@@ -563,11 +771,11 @@ def integrate(double h, int n_steps,
                 Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
                 Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
                 Rt, fr, Nl = &Rt_v[k, 0, 0], &fr_v[k, 0], &Nl_v[k, 0]
-                link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], fr, Rt, Rt + 4, Rt + 8)
+                kq = partner[k] if partner[k] >= 0 else k   # whose frame and platform arm T_b also reads
                 tip_axial = tip_force[i1, k, 0] * Rt[0] + tip_force[i1, k, 1] * Rt[1]   # F_tip . e1
                 if geometric and second_order:
                     axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a[k], m_tip, Nl)
-                boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
+                boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, kq, 0], &Rt_v[kq, 0, 0], Tb, Tb_d, Tb_dd)
                 link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
                               alpha, beta, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
@@ -634,6 +842,16 @@ def integrate(double h, int n_steps,
                         for b in range(3):
                             fa.schur[a * 3 + b] += Sc_v[kp, a, b]
                     continue
+                if kinds[ka] == ACTIVE_ON_RIGID:  # both links on [nu, z]: the elbow block is nu's 1 x 1
+                    fa.D[4 * ch] = 1.0 / (Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0])
+                    for b in range(3):
+                        fa.Y[6 * ch + b] = fa.D[4 * ch] * (Sc_v[ka, 0, 1 + b] + Sc_v[kp, 0, 1 + b])
+                    for a in range(3):
+                        fa.Czd[6 * ch + 2 * a] = Sc_v[ka, 1 + a, 0] + Sc_v[kp, 1 + a, 0]
+                        for b in range(3):
+                            fa.schur[a * 3 + b] += (Sc_v[ka, 1 + a, 1 + b] + Sc_v[kp, 1 + a, 1 + b]
+                                                    - fa.Czd[6 * ch + 2 * a] * fa.Y[6 * ch + b])
+                    continue
                 d00 = Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0]
                 d01 = Sc_v[ka, 0, 1] + Sc_v[kp, 0, 1]
                 d10 = Sc_v[ka, 1, 0] + Sc_v[kp, 1, 0]
@@ -656,7 +874,7 @@ def integrate(double h, int n_steps,
             lu_factor(fa.schur, 3, 3, fa.zpiv)
             for c in range(3):
                 rz[c] = platform_load[i1, c]
-            solve_step(&fa, sz, qbd, qin, lg, zc, &rhs_v[0, 0], rz, rd, acc)
+            solve_step(&fa, sz, qbd, qin, lg, zc, kd, &rhs_v[0, 0], rz, rd, acc)
             for c in range(N):
                 X[2, i1, c] = acc[c]
                 X[0, i1, c] = qs[c] + gq * acc[c]
@@ -668,6 +886,12 @@ def integrate(double h, int n_steps,
                     vs[c] = X2[1, n, c] + (1.0 - GAMMA) * h * X2[2, n, c]
                 for c in range(3):
                     rz[c] = 0.0
+                for ch in range(3):  # a rigid leg's elbow offset along its rigid link, from the first pass
+                    ka, kp = lg[2 * ch], lg[2 * ch + 1]
+                    if ka >= 0 and kinds[ka] == ACTIVE_ON_RIGID:
+                        rigid_leg_offset(ka, kp, R, sz, qbd, &Rt_v[0, 0, 0], &Tb_v[0, 0, 0], &arms[i1, kp, 0],
+                                         length[kp], onq, zc[2], &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
+                                         &leg_v[ch, 0])
                 for k in range(L):
                     r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                     Mk = <double*>&M[k, 0, 0]
@@ -682,10 +906,23 @@ def integrate(double h, int n_steps,
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
+                    rigid = kinds[k] == ACTIVE_ON_RIGID or kinds[k] == RIGID
+                    if rigid:
+                        lp = &leg_v[leg_of[k], 0]
+                        rigid_leg_forcing(kinds[k], r, R, Mk, Ckk, Kkk, res, lp, f2)
+                        for a in range(4):
+                            qf[a] = 0.0
+                        if kinds[k] == RIGID:
+                            rigid_leg_curvature(n_gp, &weight[k, 0], &elem[0], &s1[k, 0], &s2[k, 0], rho_a[k],
+                                                length[k], fr, Nl, geometric, Tb, &arms[i1, k, 0], onq,
+                                                X[0, i1, zc[2]], res, lp, qf, rz)
                     link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                     link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
                     project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
-                solve_step(&fa, sz, qbd, qin, lg, zc, &rhs_v[0, 0], rz, rd, acc)
+                    if rigid:
+                        for a in range(4):
+                            rhs_v[k, a] += qf[a]
+                solve_step(&fa, sz, qbd, qin, lg, zc, kd, &rhs_v[0, 0], rz, rd, acc)
                 for c in range(N):
                     X2[2, i1, c] = acc[c]
                     X2[0, i1, c] = qs[c] + gq * acc[c]

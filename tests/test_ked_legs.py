@@ -56,7 +56,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_prr_legs(name, order):
     h = motion.t[1] - motion.t[0]
     Q, V, A = reference_time_loop(model, motion, h, order=order)
     first = reference_time_loop(model, motion, h, order=1) if order == 2 else None
-    tau = pinned_drives(model, motion, Q, V, A, driving_moments(model, motion, Q, V), first)
+    tau = pinned_drives(model, motion, Q, V, A, driving_moments(model, motion, Q, V, first), first)
     z = Q[:, model.z_columns]
     assert np.abs(sol.z - z).max() <= 1e-10 * np.abs(z).max()
     assert np.abs(sol.tau - tau).max() <= 1e-10 * np.abs(tau).max()
@@ -166,22 +166,28 @@ def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(name, spacing, f
 
 def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
     """Every robot in every model: measures, discrepancies against the reference, a refused robot
-    recorded with its reason (the KED models and rigid links), the plot written."""
+    recorded with its reason (the KED models and a PRR leg's rigid link), the plot written."""
     import pandas as pd
 
     from studies.architectures import architectures_study
     from studies.study import study_from_dict
 
+    rigid_prr = (ROBOTS / "mixed.toml").read_text().replace("slider_mass = 0.2", "slider_mass = 0.2\nflexible = [false]")
+    assert rigid_prr.count("flexible = [false]") == 1
+    (tmp_path / "mixed_rigid_prr.toml").write_text(rigid_prr)
     study = study_from_dict({
         "name": "arch", "kind": "architectures", "models": ["ked2", "exudyn-ancf", "rigid"],
         "reference": "exudyn-ancf", "base": {"trajectory": {"duration": 0.3}},
-        "options": {"robots": ["3prr.toml", "mixed.toml", "3rrr_rigid_passive.toml"], "count": 3}}, folder=ROBOTS)
+        "options": {"robots": ["3prr.toml", "mixed.toml", "3rrr_rigid_passive.toml",
+                               str(tmp_path / "mixed_rigid_prr.toml")], "count": 3}}, folder=ROBOTS)
     architectures_study(study, tmp_path, jobs=1, cache=tmp_path / "cache", progress=False)
     table = pd.read_csv(tmp_path / "arch" / "cases.csv").set_index(["robot", "model"])
     assert table.loc[("3prr", "ked2"), "status"] == "ok" and table.loc[("3prr", "ked2"), "peak_dx"] < 5.0
     assert table.loc[("mixed", "ked2"), "l2_dy"] < 2.0 and abs(table.loc[("mixed", "ked2"), "f1_diff"]) < 0.5
     assert table.loc[("3prr", "ked2"), "max_w"] > 1e-5  # the gauges reached the table
-    refused = table.loc[("3rrr_rigid_passive", "ked2")]
+    built = table.loc[("3rrr_rigid_passive", "ked2")]
+    assert built.status == "ok" and built.l2_dphi < 2.0 and abs(built.f1_diff) < 0.5
+    refused = table.loc[("mixed_rigid_prr", "ked2")]
     assert refused.status == "invalid" and "flexible" in refused.reason
     assert np.isnan(table.loc[("mixed", "rigid"), "peak_dx"])  # no discrepancy for a rigid model
     assert (tmp_path / "arch" / "discrepancies.png").stat().st_size > 0

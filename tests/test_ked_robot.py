@@ -198,16 +198,32 @@ def _legs(**change):
     return scenario_from_dict({"robot": {"legs": legs}})
 
 
-@pytest.mark.parametrize("change, words", [
-    ({"flexible": [True, False]}, "'flexible'"),
+def _mixed_with_a_rigid_prr_link():
+    """The mixed robot (legs 1, 2 RRR, leg 3 PRR) with its PRR leg's link rigid."""
+    from planar_robot.scenario import load_scenario
+    from studies import ROOT
+
+    s = load_scenario(ROOT / "examples" / "robots" / "mixed.toml")
+    legs = [dict(leg) for leg in s.values["robot"]["legs"]]
+    legs[2]["flexible"] = [False]
+    return s.with_values({"robot.legs": legs})
+
+
+@pytest.mark.parametrize("robot, leg, words", [
+    (lambda: _legs(flexible=[False, False]), "leg 2", "an RRR leg of two rigid links"),
+    (_mixed_with_a_rigid_prr_link, "leg 3", "a PRR leg's rigid link"),
 ])
-def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(change, words):
-    """KED builds RRR and PRR legs of flexible links, each of its own length and section; a rigid
-    link is refused naming the leg and the key (it would otherwise run another robot)."""
+def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(robot, leg, words):
+    """KED builds RRR and PRR legs, each link of its own length and section, flexible or rigid,
+    except a rigid link to the platform whose root is not an elastic elbow (that leg is a pure
+    constraint on the platform): refused naming the leg and the key (it would otherwise run another
+    robot). A rigid active link and a rigid passive link on a flexible active link are built."""
     from planar_robot.errors import ScenarioError
     from studies.models import check_input
 
-    check_input("ked", _legs())  # the paper's legs themselves are fine
-    with pytest.raises(ScenarioError, match="leg 2") as err:
-        check_input("ked", _legs(**change))
-    assert words in str(err.value)
+    check_input("ked", _legs())  # the paper's legs themselves are fine, and rigid links to an elastic elbow
+    check_input("ked", _legs(flexible=[True, False]))
+    check_input("ked", _legs(flexible=[False, True]))
+    with pytest.raises(ScenarioError, match=leg) as err:
+        check_input("ked", robot())
+    assert "'flexible'" in str(err.value) and words in str(err.value)
