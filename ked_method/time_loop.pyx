@@ -223,13 +223,10 @@ cdef inline void elbow_map(const double* Ra, const double* Rp, double* W) noexce
                                      + Ra[i * 2 + m] * Rp[8 + j * 2 + m])
 
 
-cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
-                                         const double* arm, const double* Rp, double* Tb, double* Tb_d,
-                                         double* Tb_dd) noexcept nogil:
-    """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
-    frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
-    [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
-    rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone).
+cdef void rigid_leg_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
+                                   const double* arm, const double* Rp, double* Tb, double* Tb_d,
+                                   double* Tb_dd) noexcept nogil:
+    """`boundary_transformation` of the links of a leg with a rigid passive link.
     Rigid (R = R_p, columns [nu, z]): [u_r, v_r] = [e_p . d_C, nu], [u_t, v_t] = R_p^T d_C.
     Active on rigid (columns [nu, z]; Rp: R_p^T and its rates, arm: its leg's): [u, v]_tip =
     R^T d_B = W_0 (e_p . d_C) + W_1 nu, W = R^T R_p."""
@@ -242,9 +239,6 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
         Tb[i] = 0.0
         Tb_d[i] = 0.0
         Tb_dd[i] = 0.0
-    if kind == PINNED:
-        platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
-        return
     if kind == RIGID:
         platform_block(1, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         Tb[5] = 1.0                                  # v_r = nu
@@ -253,22 +247,53 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
             Tb_d[j] = Tb_d[10 + j]
             Tb_dd[j] = Tb_dd[10 + j]
         return
-    if kind == ACTIVE_ON_RIGID:
-        for i in range(20):
-            P[i] = 0.0
-            Pd[i] = 0.0
-            Pdd[i] = 0.0
-        platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z]
-        elbow_map(Rt, Rp, W)
-        for i in range(2):
-            Tb[i * 5] = W[i * 2 + 1]
-            Tb_d[i * 5] = W[4 + i * 2 + 1]
-            Tb_dd[i * 5] = W[8 + i * 2 + 1]
-            for j in range(1, 4):
-                Tb[i * 5 + j] = W[i * 2] * P[10 + j]
-                Tb_d[i * 5 + j] = W[4 + i * 2] * P[10 + j] + W[i * 2] * Pd[10 + j]
-                Tb_dd[i * 5 + j] = (W[8 + i * 2] * P[10 + j] + 2.0 * W[4 + i * 2] * Pd[10 + j]
-                                    + W[i * 2] * Pdd[10 + j])
+    for i in range(20):
+        P[i] = 0.0
+        Pd[i] = 0.0
+        Pdd[i] = 0.0
+    platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z]
+    elbow_map(Rt, Rp, W)
+    for i in range(2):
+        Tb[i * 5] = W[i * 2 + 1]
+        Tb_d[i * 5] = W[4 + i * 2 + 1]
+        Tb_dd[i * 5] = W[8 + i * 2 + 1]
+        for j in range(1, 4):
+            Tb[i * 5 + j] = W[i * 2] * P[10 + j]
+            Tb_d[i * 5 + j] = W[4 + i * 2] * P[10 + j] + W[i * 2] * Pd[10 + j]
+            Tb_dd[i * 5 + j] = (W[8 + i * 2] * P[10 + j] + 2.0 * W[4 + i * 2] * Pd[10 + j]
+                                + W[i * 2] * Pdd[10 + j])
+
+
+cdef void rigid_leg_boundary(int kind, int k, const idx_t* legs, const double* angles, const double* origin_acc,
+                             const double* gravity, const double* arms, double* fr, double* Rt, double* Tb) noexcept nogil:
+    """T_b, T_b', T_b'' (Tb, Tb + 20, Tb + 40) of link k of a leg with a rigid passive link at one step
+    (angles (L, 3), origin_acc (L, 2), arms (L, 6), the frames fr (L, 5) and Rt (L, 12) of the step;
+    legs (3, 2)): an active link on a rigid link reads that link's frame, computed here first, and its arm."""
+    cdef int kq = k, ch
+    for ch in range(3):
+        if kind == ACTIVE_ON_RIGID and legs[2 * ch] == k:
+            kq = <int>legs[2 * ch + 1]
+    if kq != k:
+        link_frame(angles + 3 * kq, origin_acc + 2 * kq, gravity, fr + 5 * kq, Rt + 12 * kq, Rt + 12 * kq + 4,
+                   Rt + 12 * kq + 8)
+    rigid_leg_transformation(kind, Rt + 12 * k, Rt + 12 * k + 4, Rt + 12 * k + 8, arms + 6 * kq, Rt + 12 * kq,
+                             Tb, Tb + 20, Tb + 40)
+
+
+cdef inline void boundary_transformation(int kind, const double* Rt, const double* Rt_d, const double* Rt_dd,
+                                         const double* arm, double* Tb, double* Tb_d, double* Tb_dd) noexcept nogil:
+    """T_b, T_b', T_b'' (4 x 5, row-major) of a link: rows = its boundary translations in the link
+    frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
+    [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
+    rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone).
+    The links of a leg with a rigid passive link: `rigid_leg_transformation`."""
+    cdef int i, j
+    for i in range(20):
+        Tb[i] = 0.0
+        Tb_d[i] = 0.0
+        Tb_dd[i] = 0.0
+    if kind == PINNED:
+        platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         return
     for i in range(2):
         for j in range(2):
@@ -503,7 +528,21 @@ cdef inline void rigid_leg_offset(int ka, int kp, int R, const idx_t* sizes, con
     leg[18] = 0.0
 
 
-cdef inline void rigid_leg_forcing(int kind, int r, int R, const double* M, const double* Ck, const double* Kk,
+cdef void rigid_leg_offsets(const idx_t* legs, const char* kinds, int R, const idx_t* sizes, const idx_t* q_boundary,
+                            const double* Rt_v, const double* Tb_v, const double* arms, const double* length,
+                            const char* on, idx_t ze, const double* q1, const double* v1, const double* a1,
+                            double* leg) noexcept nogil:
+    """`rigid_leg_offset` of every leg with a rigid passive link (arms (L, 6) of the step, leg (3, 24):
+    per leg its 20 values, then 4 for its curvature force on [nu, z])."""
+    cdef int ch, ka, kp
+    for ch in range(3):
+        ka, kp = <int>legs[2 * ch], <int>legs[2 * ch + 1]
+        if ka >= 0 and kinds[ka] == ACTIVE_ON_RIGID:
+            rigid_leg_offset(ka, kp, R, sizes, q_boundary, Rt_v, Tb_v, arms + 6 * kp, length[kp], on, ze, q1, v1,
+                             a1, leg + 24 * ch)
+
+
+cdef void rigid_leg_forcing(int kind, int r, int R, const double* M, const double* Ck, const double* Kk,
                                    const double* res1, double* leg, double* f2) noexcept nogil:
     """The offset's residual on a link of a rigid leg, f2 -= M c'' + C c' + K c: the active link's tip
     rows c_a = W_0 sigma, the rigid link's rows c_r = [sigma, 0, c_P]; and that link's part of
@@ -531,7 +570,7 @@ cdef inline void rigid_leg_forcing(int kind, int r, int R, const double* M, cons
             f2[j] -= M[j * R + i] * cdd[i] + Ck[j * R + i] * cd[i] + Kk[j * R + i] * c[i]
 
 
-cdef inline void rigid_leg_curvature(int n_gp, const double* weight, const idx_t* elem, const double* s1,
+cdef void rigid_leg_curvature(int n_gp, const double* weight, const idx_t* elem, const double* s1,
                                      const double* s2, double rho_a, double length, const double* fr,
                                      const double* N_left, bint geometric, const double* Tb, const double* arm,
                                      const char* on, double eps, const double* res1, const double* leg,
@@ -557,6 +596,40 @@ cdef inline void rigid_leg_curvature(int n_gp, const double* weight, const idx_t
         rz[2] += eps * (h0 * leg[18] - h0 * res1[2] - h1 * res1[3])
 
 
+cdef int leg_of(int k, const idx_t* legs) noexcept nogil:
+    """The leg of link k (legs (3, 2))."""
+    cdef int ch
+    for ch in range(3):
+        if legs[2 * ch] == k or legs[2 * ch + 1] == k:
+            return ch
+    return 0
+
+
+cdef void rigid_leg_link(int kind, int k, const idx_t* legs, int r, int R, const double* M, const double* Ck,
+                         const double* Kk, const double* res1, int n_gp, const double* weight, const idx_t* elem,
+                         const double* s1, const double* s2, double rho_a, double length, const double* fr,
+                         const double* N_left, bint geometric, const double* Tb, const double* arm, const char* on,
+                         double eps, double* legs_scratch, double* f2, double* rz) noexcept nogil:
+    """The second pass's terms of link k of a rigid leg (`rigid_leg_forcing`; for the rigid link also
+    `rigid_leg_curvature`, its force on [nu, z] kept in the leg's scratch for `add_curvature`)."""
+    cdef double* leg = legs_scratch + 24 * leg_of(k, legs)
+    cdef int a
+    rigid_leg_forcing(kind, r, R, M, Ck, Kk, res1, leg, f2)
+    if kind == RIGID:
+        for a in range(4):
+            leg[20 + a] = 0.0
+        rigid_leg_curvature(n_gp, weight, elem, s1, s2, rho_a, length, fr, N_left, geometric, Tb, arm, on, eps,
+                            res1, leg, leg + 20, rz)
+
+
+cdef void add_curvature(int k, const idx_t* legs, const double* legs_scratch, double* rhs) noexcept nogil:
+    """rhs[0:4] += the rigid link k's curvature force on [nu, z] (after `project`)."""
+    cdef const double* leg = legs_scratch + 24 * leg_of(k, legs)
+    cdef int a
+    for a in range(4):
+        rhs[a] += leg[20 + a]
+
+
 # --- one step's solve from its factorization --------------------------------------------------
 
 cdef struct Factors:
@@ -574,6 +647,21 @@ cdef struct Factors:
     double* Czd
     double* schur
     idx_t* zpiv
+
+
+cdef void condense_rigid_leg(Factors* fa, int ch, const double* Sa, const double* Sp) noexcept nogil:
+    """Leg ch with a rigid passive link: both links' condensed blocks Sa, Sp (5 x 5, on [nu, z]) onto
+    z through the elbow's one column nu (its 1 x 1 block inverted into D[4 ch], Y = D S_nu,z,
+    C_z,nu), added to the platform's Schur complement."""
+    cdef int a, b
+    fa.D[4 * ch] = 1.0 / (Sa[0] + Sp[0])
+    for b in range(3):
+        fa.Y[6 * ch + b] = fa.D[4 * ch] * (Sa[1 + b] + Sp[1 + b])
+    for a in range(3):
+        fa.Czd[6 * ch + 2 * a] = Sa[(1 + a) * 5] + Sp[(1 + a) * 5]
+        for b in range(3):
+            fa.schur[a * 3 + b] += (Sa[(1 + a) * 5 + 1 + b] + Sp[(1 + a) * 5 + 1 + b]
+                                    - fa.Czd[6 * ch + 2 * a] * fa.Y[6 * ch + b])
 
 
 cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, const idx_t* q_interior,
@@ -685,24 +773,6 @@ def integrate(double h, int n_steps,
     cdef double[:, :, ::1] X2 = X2_arr
     cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
     cdef double s, d00, d01, d10, d11, det, tip_axial
-    cdef int kq
-    cdef bint rigid
-    cdef double qf[4]
-    cdef double* lp
-    # per link: the rigid link an active link rides (-1: none); per link its leg; per leg the
-    # second pass's scratch of a rigid leg (`rigid_leg_offset`)
-    partner_a = np.full(L, -1, dtype=np.int64)
-    leg_of_a = np.zeros(L, dtype=np.int64)
-    for ch in range(3):
-        for j in range(2):
-            if legs[ch, j] >= 0:
-                leg_of_a[legs[ch, j]] = ch
-        if legs[ch, 0] >= 0 and kinds[legs[ch, 0]] == ACTIVE_ON_RIGID:
-            partner_a[legs[ch, 0]] = legs[ch, 1]
-    cdef idx_t[::1] partner = partner_a
-    cdef idx_t[::1] leg_of = leg_of_a
-    leg_a = np.zeros((3, 20))
-    cdef double[:, ::1] leg_v = leg_a
     for c in range(N):
         X[0, 0, c] = x0[0, c]
         X[1, 0, c] = x0[1, c]
@@ -714,7 +784,7 @@ def integrate(double h, int n_steps,
     Tb_a = np.zeros((L, 3, 20)); E_a = np.zeros((R, 5))
     See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
     Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
-    vec_a = np.zeros((6, R)); state_a = np.zeros((4, N))
+    vec_a = np.zeros((6, R)); state_a = np.zeros((5, max(N, 72)))
     D_a = np.zeros(12); Y_a = np.zeros(18); Czd_a = np.zeros(18); schur_a = np.zeros(9)
     zpiv_a = np.zeros(3, dtype=np.int64); rz_a = np.zeros(3); rd_a = np.zeros(6)
     cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
@@ -750,7 +820,6 @@ def integrate(double h, int n_steps,
     cdef const idx_t* qin = &q_interior[0, 0]
     cdef const idx_t* lg = &legs[0, 0]
     cdef const idx_t* zc = &z_columns[0]
-    cdef const char* kd = &kinds[0]
     cdef const char* sw = &switches[0]
     cdef const char* onq = &on[0]
     cdef bint geometric = switches[3]
@@ -761,9 +830,6 @@ def integrate(double h, int n_steps,
             for c in range(N):  # predictor
                 qs[c] = X[0, n, c] + h * X[1, n, c] + (0.5 - BETA) * h * h * X[2, n, c]
                 vs[c] = X[1, n, c] + (1.0 - GAMMA) * h * X[2, n, c]
-            for k in range(L):  # the links' frames first: an active link on a rigid link reads that link's
-                link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], &fr_v[k, 0], &Rt_v[k, 0, 0],
-                           &Rt_v[k, 1, 0], &Rt_v[k, 2, 0])
             for k in range(L):
                 r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                 ne = r - nb
@@ -771,11 +837,15 @@ def integrate(double h, int n_steps,
                 Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
                 Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
                 Rt, fr, Nl = &Rt_v[k, 0, 0], &fr_v[k, 0], &Nl_v[k, 0]
-                kq = partner[k] if partner[k] >= 0 else k   # whose frame and platform arm T_b also reads
+                link_frame(&angles[i1, k, 0], &origin_acc[i1, k, 0], &gravity[0], fr, Rt, Rt + 4, Rt + 8)
                 tip_axial = tip_force[i1, k, 0] * Rt[0] + tip_force[i1, k, 1] * Rt[1]   # F_tip . e1
                 if geometric and second_order:
                     axial_force(fr, tip_axial, length[k], element_length[k], n_e, rho_a[k], m_tip, Nl)
-                boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, kq, 0], &Rt_v[kq, 0, 0], Tb, Tb_d, Tb_dd)
+                if kinds[k] < ACTIVE_ON_RIGID:
+                    boundary_transformation(kinds[k], Rt, Rt + 4, Rt + 8, &arms[i1, k, 0], Tb, Tb_d, Tb_dd)
+                else:
+                    rigid_leg_boundary(kinds[k], k, lg, &angles[i1, 0, 0], &origin_acc[i1, 0, 0], &gravity[0],
+                                       &arms[i1, 0, 0], &fr_v[0, 0], &Rt_v[0, 0, 0], Tb)
                 link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
                               alpha, beta, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
@@ -842,15 +912,8 @@ def integrate(double h, int n_steps,
                         for b in range(3):
                             fa.schur[a * 3 + b] += Sc_v[kp, a, b]
                     continue
-                if kinds[ka] == ACTIVE_ON_RIGID:  # both links on [nu, z]: the elbow block is nu's 1 x 1
-                    fa.D[4 * ch] = 1.0 / (Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0])
-                    for b in range(3):
-                        fa.Y[6 * ch + b] = fa.D[4 * ch] * (Sc_v[ka, 0, 1 + b] + Sc_v[kp, 0, 1 + b])
-                    for a in range(3):
-                        fa.Czd[6 * ch + 2 * a] = Sc_v[ka, 1 + a, 0] + Sc_v[kp, 1 + a, 0]
-                        for b in range(3):
-                            fa.schur[a * 3 + b] += (Sc_v[ka, 1 + a, 1 + b] + Sc_v[kp, 1 + a, 1 + b]
-                                                    - fa.Czd[6 * ch + 2 * a] * fa.Y[6 * ch + b])
+                if kinds[ka] == ACTIVE_ON_RIGID:
+                    condense_rigid_leg(&fa, ch, &Sc_v[ka, 0, 0], &Sc_v[kp, 0, 0])
                     continue
                 d00 = Sc_v[ka, 0, 0] + Sc_v[kp, 0, 0]
                 d01 = Sc_v[ka, 0, 1] + Sc_v[kp, 0, 1]
@@ -874,7 +937,7 @@ def integrate(double h, int n_steps,
             lu_factor(fa.schur, 3, 3, fa.zpiv)
             for c in range(3):
                 rz[c] = platform_load[i1, c]
-            solve_step(&fa, sz, qbd, qin, lg, zc, kd, &rhs_v[0, 0], rz, rd, acc)
+            solve_step(&fa, sz, qbd, qin, lg, zc, &kinds[0], &rhs_v[0, 0], rz, rd, acc)
             for c in range(N):
                 X[2, i1, c] = acc[c]
                 X[0, i1, c] = qs[c] + gq * acc[c]
@@ -886,12 +949,9 @@ def integrate(double h, int n_steps,
                     vs[c] = X2[1, n, c] + (1.0 - GAMMA) * h * X2[2, n, c]
                 for c in range(3):
                     rz[c] = 0.0
-                for ch in range(3):  # a rigid leg's elbow offset along its rigid link, from the first pass
-                    ka, kp = lg[2 * ch], lg[2 * ch + 1]
-                    if ka >= 0 and kinds[ka] == ACTIVE_ON_RIGID:
-                        rigid_leg_offset(ka, kp, R, sz, qbd, &Rt_v[0, 0, 0], &Tb_v[0, 0, 0], &arms[i1, kp, 0],
-                                         length[kp], onq, zc[2], &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
-                                         &leg_v[ch, 0])
+                # a rigid leg's elbow offset along its rigid link, from the first pass (scratch: state_v[4])
+                rigid_leg_offsets(lg, &kinds[0], R, sz, qbd, &Rt_v[0, 0, 0], &Tb_v[0, 0, 0], &arms[i1, 0, 0],
+                                  &length[0], onq, zc[2], &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], &state_v[4, 0])
                 for k in range(L):
                     r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                     Mk = <double*>&M[k, 0, 0]
@@ -906,23 +966,16 @@ def integrate(double h, int n_steps,
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
-                    rigid = kinds[k] == ACTIVE_ON_RIGID or kinds[k] == RIGID
-                    if rigid:
-                        lp = &leg_v[leg_of[k], 0]
-                        rigid_leg_forcing(kinds[k], r, R, Mk, Ckk, Kkk, res, lp, f2)
-                        for a in range(4):
-                            qf[a] = 0.0
-                        if kinds[k] == RIGID:
-                            rigid_leg_curvature(n_gp, &weight[k, 0], &elem[0], &s1[k, 0], &s2[k, 0], rho_a[k],
-                                                length[k], fr, Nl, geometric, Tb, &arms[i1, k, 0], onq,
-                                                X[0, i1, zc[2]], res, lp, qf, rz)
+                    if kinds[k] >= ACTIVE_ON_RIGID:  # the rigid leg's offset and curvature terms
+                        rigid_leg_link(kinds[k], k, lg, r, R, Mk, Ckk, Kkk, res, n_gp, &weight[k, 0], &elem[0],
+                                       &s1[k, 0], &s2[k, 0], rho_a[k], length[k], fr, Nl, geometric, Tb,
+                                       &arms[i1, k, 0], onq, X[0, i1, zc[2]], &state_v[4, 0], f2, rz)
                     link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                     link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
                     project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
-                    if rigid:
-                        for a in range(4):
-                            rhs_v[k, a] += qf[a]
-                solve_step(&fa, sz, qbd, qin, lg, zc, kd, &rhs_v[0, 0], rz, rd, acc)
+                    if kinds[k] == RIGID:
+                        add_curvature(k, lg, &state_v[4, 0], &rhs_v[k, 0])
+                solve_step(&fa, sz, qbd, qin, lg, zc, &kinds[0], &rhs_v[0, 0], rz, rd, acc)
                 for c in range(N):
                     X2[2, i1, c] = acc[c]
                     X2[0, i1, c] = qs[c] + gq * acc[c]
