@@ -48,10 +48,13 @@ MEASURES: dict[str, tuple[str, str]] = {
     "peak_position": ("m", "max sqrt(dx^2 + dy^2) over the run"),
     "rms_position": ("m", "root mean square of sqrt(dx^2 + dy^2) over the run"),
     "peak_tau": ("N m or N", "max |tau_i| over the legs and the run (moments of RRR legs, forces of PRR legs)"),
+    "peak_deflection": ("m", "max |w| over the flexible links' mid-span deflections (the strain gauges) and the run"),
+    "peak_strain": ("1", "max |eps| over the flexible links' mid-span surface strains (the strain gauges) and the run"),
     "f1": ("Hz", "the lowest first natural frequency, actuators locked, over the poses of frequency_times"),
 }
 OBJECTIVES = [m for m in MEASURES if m != "f1"]
-RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau"}
+GAUGE_MEASURES = {"peak_deflection": "w_", "peak_strain": "eps_"}  # measure -> its gauges' prefix
+RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau", *GAUGE_MEASURES}
 OPTIMIZE_KEYS = {"objective", "variables", "start", "constraints", "pareto", "margin", "frequency_times",
                  "max_iterations"}
 PER_LINK_KEYS = ("link_lengths", "widths", "heights")
@@ -111,6 +114,10 @@ class Problem:
     @property
     def needs_response(self) -> bool:
         return any(m in RESPONSE_MEASURES for m in self.measures)
+
+    @property
+    def needs_gauges(self) -> bool:
+        return any(m in GAUGE_MEASURES for m in self.measures)
 
     @property
     def needs_frequency(self) -> bool:
@@ -354,6 +361,12 @@ def measures(problem: Problem, scenario: Scenario, response=None, frequencies: l
             out[name] = moving_mass(scenario)
         elif name == "f1":
             out[name] = float(min(frequencies))
+        elif name in GAUGE_MEASURES:
+            gauges = [np.max(np.abs(v)) for k, v in response.gauges.items() if k.startswith(GAUGE_MEASURES[name])]
+            if not gauges:
+                raise DesignError(f"optimize: '{name}' reads the strain gauges of the flexible links, and this robot "
+                                  "(or model) has none")
+            out[name] = float(max(gauges))
         else:
             dx, dy, dphi = response.dx, response.dy, response.dphi
             position = np.hypot(dx, dy)

@@ -88,8 +88,9 @@ class Evaluator:
         version = self.versions.setdefault(model, code_version(model))
         content = scenario.to_dict()
         tasks = []
-        if self.problem.needs_response:
-            tasks.append(Task(k, f"design {k}", model, scenario, case_content(content, model, version)))
+        if self.problem.needs_response:  # a gauged response keeps the strain gauges in its cache entry
+            action = "gauged" if self.problem.needs_gauges else "response"
+            tasks.append(Task(k, f"design {k}", model, scenario, case_content(content, model, version, action), action))
         if self.problem.needs_frequency:
             for t in self.problem.frequency_times:
                 args = (t, 1)
@@ -109,7 +110,7 @@ class Evaluator:
             bad = next((r for r in mine if r.status != "ok"), None)
             if bad is not None:
                 raise ModelFailure(f"{model} failed on the design {self.values(x)}: {bad.reason}")
-            response = next((r.response() for r in mine if action[r.key] == "response"), None)
+            response = next((r.response() for r in mine if action[r.key] in ("response", "gauged")), None)
             frequencies = [float(r.table()["frequency_hz"].iloc[0]) for r in mine if action[r.key] == "frequencies"]
             found = measures(self.problem, self.scenario(x), response, frequencies)
             self.done[(model, tuple(x))] = found

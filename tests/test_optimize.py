@@ -209,6 +209,31 @@ def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path
     outcome = fx.optimize(frequency_study(25.0, margin=0.01), out=tmp_path / "out", jobs=1, cache=tmp_path / "cache")
     assert outcome.ok and outcome.optimum.measures["f1"] == pytest.approx(25.25, rel=1e-5)
     assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == pytest.approx(
-        outcome.optimum.values["links.height"], rel=1e-12)
+        outcome.optimum.values["links.height"], rel=1e-15)
     with pytest.raises(fx.StudyError, match="kind = 'response'"):
         fx.optimize({"name": "s", "models": ["ked"]}, out=tmp_path / "other")
+
+
+def test_the_measures_of_a_design_are_those_of_its_run(tmp_path):
+    """Each response measure of the evaluator against the model's own response of the same design
+    (the strain gauges kept in the cache when a gauge measure is asked)."""
+    from studies.models import run_model
+    from studies.optimize import Evaluator
+
+    raw = {"name": "s", "kind": "optimize", "base": {"links": {"height": 0.005}},
+           "optimize": {"objective": "peak_position", "variables": {"links.width": [0.002, 0.006]},
+                        "constraints": {"peak_strain": 1.0, "peak_deflection": 1.0, "peak_tau": 100.0,
+                                        "rms_position": 1.0, "peak_dphi": 1.0}}}
+    study = study_from_dict(raw)
+    x = np.array([0.0035])
+    found = Evaluator(study, study.problem, tmp_path, jobs=1).evaluate([x], "start")[0]
+    r = run_model("ked2", scenario_from_dict({"links": {"height": 0.005, "width": 0.0035}}))
+    position = np.hypot(r.dx, r.dy)  # rel 1e-9: the cache's response.csv keeps 11 digits
+    assert found["peak_position"] == pytest.approx(position.max(), rel=1e-9)
+    assert found["rms_position"] == pytest.approx(np.sqrt(np.mean(position ** 2)), rel=1e-9)
+    assert found["peak_dphi"] == pytest.approx(np.abs(r.dphi).max(), rel=1e-9)
+    assert found["peak_tau"] == pytest.approx(np.abs(r.tau).max(), rel=1e-9)
+    assert found["peak_strain"] == pytest.approx(max(np.abs(v).max() for k, v in r.gauges.items()
+                                                     if k.startswith("eps_")), rel=1e-9)
+    assert found["peak_deflection"] == pytest.approx(max(np.abs(v).max() for k, v in r.gauges.items()
+                                                         if k.startswith("w_")), rel=1e-9)
