@@ -20,9 +20,13 @@ coordinates y_k = [b_k; eta_k] from its columns of Q:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from itertools import combinations
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from planar_robot.errors import SolverError
 
 from .layout import LinkModel, stack_chains
 
@@ -62,7 +66,7 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
                    e: np.ndarray) -> tuple[np.ndarray, ...]:
     """T_k, T_k', T_k'' (k n, r, c) of links of one kind: their coordinates [b; eta] from their
     columns of Q ([eta, d_B] active, [d_B, eta, z] passive, [eta, z] pinned, [eta, nu, z]
-    active_on_rigid, [nu, z] rigid)."""
+    active_on_rigid, [nu, z] rigid, [z] rigid_pinned)."""
     lm = links[0]
     if lm.kind in ("active_on_rigid", "rigid"):
         return rigid_leg_transformation(links, motion, idx, rotation_transpose(a, w, e))
@@ -70,7 +74,7 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
     nb = lm.n_boundary
     n_eta = r - nb
     eta = 2 if lm.kind == "passive" else 0   # where eta and d_B sit in the columns
-    elbow = {"active": n_eta, "passive": 0, "pinned": None}[lm.kind]
+    elbow = {"active": n_eta, "passive": 0, "pinned": None, "rigid_pinned": None}[lm.kind]
     platform = eta + n_eta                   # where z starts (passive and pinned links)
     T, Td, Tdd = (np.zeros((n, r, c)) for _ in range(3))
     T[:, nb:, eta:eta + n_eta] = np.eye(n_eta)
@@ -149,3 +153,139 @@ def rigid_leg_transformation(links: list[LinkModel], motion: RigidMotion, idx: n
         X[:, :2, n_eta] = Wk[:, :, 1]
         X[:, :2, n_eta + 1:] = Zk
     return tuple(T)
+
+
+# --- rigid links from a point of prescribed motion: constraints on the platform's z -------------
+
+def constrained_links(model) -> list[LinkModel]:
+    """The rigid_pinned links of the model (a PRR leg's rigid link, the rigid passive link of an
+    all-rigid RRR leg), leg by leg: each is one constraint row on z."""
+    return [lm for lm in model.links if lm.kind == "rigid_pinned"]
+
+
+def constraint_rows(model, motion: RigidMotion, idx: np.ndarray) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """(G, G', G'') and (S, S', S''), each (n, m, 3): per constrained leg the rows of its rigid link's
+    tip translations on z, u_t = G z (along the link: e^T [I | J (C_j - P)]) and v_t = S z (across it,
+    n^T [I | J (C_j - P)]), with their time derivatives."""
+    n = len(idx)
+    G = [np.zeros((n, 0, 3)) for _ in range(3)]
+    S = [np.zeros((n, 0, 3)) for _ in range(3)]
+    for lm in constrained_links(model):
+        a, w, e, _, _ = frame_motion([lm], motion, idx, model.gravity)
+        T = transformation([lm], motion, idx, a, w, e)
+        G = [np.concatenate([X, Tk[:, None, 2, :]], axis=1) for X, Tk in zip(G, T)]
+        S = [np.concatenate([X, Tk[:, None, 3, :]], axis=1) for X, Tk in zip(S, T)]
+    return tuple(G), tuple(S)
+
+
+def dependent_columns(model, motion: RigidMotion) -> np.ndarray:
+    """The components of z (0 dx, 1 dy, 2 eps) that the constraints G z = g give, one per constrained
+    leg (none without rigid_pinned links): of the subsets of that size, the one whose block G_D of
+    the rows (the rotation scaled by the platform's circumradius, each row normalised) stays best
+    conditioned along the motion (largest smallest |det|). SolverError when the constraints are
+    dependent somewhere along it (two rigid links in line with one platform motion)."""
+    m = len(constrained_links(model))
+    if m == 0:
+        return np.zeros(0, np.int64)
+    (G, _, _), _ = constraint_rows(model, motion, np.arange(len(motion.t)))
+    radius = np.linalg.norm(motion.vertex[0] - motion.pose[0, None, :2], axis=1).max()
+    Gs = G * np.array([1.0, 1.0, 1.0 / radius])
+    Gs = Gs / np.linalg.norm(Gs, axis=2, keepdims=True)
+    best, score = None, -1.0
+    for D in combinations(range(3), m):
+        s = np.abs(np.linalg.det(Gs[:, :, list(D)])).min()
+        if s > score:
+            best, score = D, s
+    if score < 1e-6:
+        raise SolverError("KED: the rigid links' constraints on the platform are singular along the motion "
+                          f"(the best-conditioned determinant {score:.2g})", float(motion.t[0]))
+    return np.array(best, np.int64)
+
+
+@dataclass(frozen=True)
+class NullSpace:
+    """z = N(t) zeta + z_p(t) at the instants idx: the null space of the constraints G z = g (each
+    (n, 3, 3), N and its two rates) in coordinate partitioning, zeta = z on the independent
+    components I (N[I, I] = 1) and the dependent ones D given by the constraints
+    (N[D, I] = -G_D^-1 G_I; N[:, D] = 0: a dependent column of Q carries no unknown); the rows G and
+    rates (n, m, 3); D."""
+
+    N: tuple[np.ndarray, ...]
+    G: tuple[np.ndarray, ...]
+    dependent: np.ndarray
+
+    def particular(self, g: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+        """z_p and its two rates (n, 3) with G z_p = g (g (n, m) and rates), zero on I."""
+        G, Gd, Gdd = self.G
+        D = self.dependent
+        GD = G[:, :, D]
+        zp = [np.zeros(G.shape[0:1] + (3,)) for _ in range(3)]
+        mv = lambda A, b: np.einsum("nij,nj->ni", A, b)  # noqa: E731
+        zp[0][:, D] = np.linalg.solve(GD, g[0][..., None])[..., 0]
+        zp[1][:, D] = np.linalg.solve(GD, (g[1] - mv(Gd, zp[0]))[..., None])[..., 0]
+        zp[2][:, D] = np.linalg.solve(GD, (g[2] - 2 * mv(Gd, zp[1]) - mv(Gdd, zp[0]))[..., None])[..., 0]
+        return tuple(zp)
+
+    def multipliers(self, residual: np.ndarray) -> np.ndarray:
+        """lambda (n, m) with G^T lambda = residual (n, 3) on the dependent components (the generalized
+        constraint force on z; exact when N^T residual = 0, as the solution makes it)."""
+        GD = self.G[0][:, :, self.dependent]
+        return np.linalg.solve(GD.transpose(0, 2, 1), residual[:, self.dependent, None])[..., 0]
+
+
+def null_space_map(model, motion: RigidMotion, idx: np.ndarray, dependent: np.ndarray) -> NullSpace:
+    """`NullSpace` of the model's constraints at the instants idx (dependent: `dependent_columns`).
+    With G N = 0 differentiated: G_D N'[D] = -G' N, G_D N''[D] = -(G'' N + 2 G' N')."""
+    n = len(idx)
+    (G, Gd, Gdd), _ = constraint_rows(model, motion, idx)
+    D = np.asarray(dependent, np.int64)
+    I = np.setdiff1d(np.arange(3), D)
+    N = np.zeros((n, 3, 3))
+    N[:, I, I] = 1.0
+    Nd, Ndd = np.zeros((n, 3, 3)), np.zeros((n, 3, 3))
+    if len(D):
+        GD = G[:, :, D]
+        N[:, D[:, None], I[None, :]] = -np.linalg.solve(GD, G[:, :, I])
+        Nd[:, D, :] = -np.linalg.solve(GD, Gd @ N)
+        Ndd[:, D, :] = -np.linalg.solve(GD, Gdd @ N + 2 * Gd @ Nd)
+    return NullSpace((N, Nd, Ndd), (G, Gd, Gdd), D)
+
+
+def reduce_system(model, pm: NullSpace, M: np.ndarray, C: np.ndarray, K: np.ndarray, f: np.ndarray
+                  ) -> tuple[np.ndarray, ...]:
+    """The system (n, Nq, Nq) and (n, Nq) in the coordinates Q_new of Q = B(t) Q_new, B the identity
+    but N(t) on z: B^T M B, B^T (2 M B' + C B), B^T (M B'' + C B' + K B), B^T f (as each link's
+    q = T Q). A dependent column of z carries a unit mass and no load (its Q_new stays zero; its z
+    follows from the others, `expand`)."""
+    z = model.z_columns
+    N, Nd, Ndd = pm.N
+    Mz, Cz, Kz = M[:, :, z], C[:, :, z], K[:, :, z]
+    M, C, K, f = M.copy(), C.copy(), K.copy(), f.copy()
+    M[:, :, z] = Mz @ N
+    C[:, :, z] = Cz @ N + 2 * Mz @ Nd
+    K[:, :, z] = Kz @ N + Cz @ Nd + Mz @ Ndd
+    Nt = N.transpose(0, 2, 1)
+    for X in (M, C, K):
+        X[:, z, :] = Nt @ X[:, z, :]
+    f[:, z] = np.einsum("nij,nj->ni", Nt, f[:, z])
+    d = z[pm.dependent]
+    M[:, d, d] = 1.0
+    return M, C, K, f
+
+
+def expand(model, pm: NullSpace, X: tuple[np.ndarray, ...], zp: tuple[np.ndarray, ...] | None = None
+           ) -> tuple[np.ndarray, ...]:
+    """(Q, Q', Q'') of the robot from those of Q_new (`reduce_system`) and the particular z_p:
+    z = N zeta + z_p, z' = N zeta' + N' zeta + z_p', z'' = N zeta'' + 2 N' zeta' + N'' zeta + z_p''."""
+    z = model.z_columns
+    N, Nd, Ndd = pm.N
+    mv = lambda A, b: np.einsum("nij,nj->ni", A, b)  # noqa: E731
+    q, v, a = (x.copy() for x in X)
+    zeta = [x[:, z] for x in X]
+    q[:, z] = mv(N, zeta[0])
+    v[:, z] = mv(N, zeta[1]) + mv(Nd, zeta[0])
+    a[:, z] = mv(N, zeta[2]) + 2 * mv(Nd, zeta[1]) + mv(Ndd, zeta[0])
+    if zp is not None:
+        for x, p in zip((q, v, a), zp):
+            x[:, z] += p
+    return q, v, a

@@ -15,6 +15,12 @@ slider, along the rail d, the slider's own inertia and gravity plus that reactio
 the motor of a rigid active link (an RRR leg, `flexible = [false, true]`) its inertia about A
 (rod, section's rotary inertia, the elbow's lumped mass), the moment of gravity and of that reaction,
     tau = I_A theta'' - (B - A)/2 x m_1 g - (B - A) x m_l g + (B - A) x R(beta) r.
+A rigid link to the platform from such a point (kind rigid_pinned: a PRR leg's rigid link, an
+all-rigid RRR leg's passive link) carries besides its axial constraint force, the multiplier of its
+length (`second_order.ConstraintTerms`: tension Lambda, from the platform's residual E_z = G^T lambda,
+Lambda = -lambda), which acts on its root along the link, and with ked2 along its rotation s1 / L
+beyond the rigid motion's N0_mean that its geometric stiffness carries:
+    r += -[Lambda, (Lambda1 - N0_mean) s1 / L]   (link frame; the second part with ked2 only).
 """
 
 from __future__ import annotations
@@ -26,10 +32,10 @@ import numpy as np
 from planar_robot.kinematics import cross
 
 from .axial_force import axial_forces
-from .constraints import frame_motion, rotation_transpose, transformation
+from .constraints import constrained_links, dependent_columns, frame_motion, null_space_map, rotation_transpose, transformation
 from .layout import ACTIVE_KINDS, RobotModel, link_groups
 from .moving_frame import link_equations
-from .second_order import link_forcing, rigid_leg_terms, rigid_legs
+from .second_order import constraint_terms, forcing_history, link_forcing, platform_residual, rigid_leg_terms, rigid_legs
 
 if TYPE_CHECKING:
     from planar_robot.kinematics import RigidMotion
@@ -80,7 +86,8 @@ def pinned_drives(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.n
     n = len(Q)
     idx = np.arange(n)
     g = np.asarray(model.gravity, float)
-    for group in (g_ for g_ in link_groups(model) if g_[0].kind == "pinned"):
+    tension = constraint_tension(model, motion, Q, V, A, first) if constrained_links(model) else None
+    for group in (g_ for g_ in link_groups(model) if g_[0].kind in ("pinned", "rigid_pinned")):
         frames = frame_motion(group, motion, idx, model.gravity)
         a, w, e, ax, ay = frames
         T, Td, Tdd = transformation(group, motion, idx, a, w, e)
@@ -98,6 +105,8 @@ def pinned_drives(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.n
                 + np.einsum("nac,nc->na", K[:, :2, :], y) - f[:, :2])   # (k n, 2), link frame
         if first is not None:
             root += link_forcing(model, group, motion, idx, frames, n0, *first)[1][:, :2]
+        if group[0].kind == "rigid_pinned":  # its length's constraint force (module docstring)
+            root -= np.concatenate([tension[lm.chain] for lm in group])
         R = rotation_transpose(a, w, e)[0].transpose(0, 2, 1)          # R(beta)
         force = np.einsum("nab,nb->na", R, root)                        # on the link, global
         for j, lm in enumerate(group):
@@ -115,3 +124,23 @@ def pinned_drives(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.n
             gravity = cross(0.5 * arm, m1 * g) + cross(arm, m_l * g)
             out[:, i] = inertia * motion.theta_dd[:, i] - gravity + cross(arm, force[part])
     return out
+
+
+def constraint_tension(model: RobotModel, motion: RigidMotion, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+                       first: tuple[np.ndarray, ...] | None = None) -> dict[int, np.ndarray]:
+    """Per leg with a rigid_pinned link, [Lambda, (Lambda1 - N0_mean) s1 / L] (n, 2) (module
+    docstring): Lambda from the generalized force on z the constraints supply, G^T lambda =
+    E_z(Q) - f2_z(Q1) (with ked2 the second pass's forcing on z, its constraint terms included)."""
+    n = len(Q)
+    idx = np.arange(n)
+    dependent = dependent_columns(model, motion)
+    residual = platform_residual(model, motion, idx, Q, V, A)
+    second = np.zeros((n, len(dependent)))
+    if first is not None:
+        residual = residual - forcing_history(model, motion, *first)[:, model.z_columns]
+        ct = constraint_terms(model, motion, idx, *first, dependent)
+        if model.terms.axial_force_on_slope:
+            length = np.array([lm.reduced.link.length for lm in constrained_links(model)])
+            second = (ct.Lambda1 - ct.N0_mean) * ct.s[0] / length
+    Lambda = -null_space_map(model, motion, idx, dependent).multipliers(residual)
+    return {lm.chain: np.column_stack([Lambda[:, j], second[:, j]]) for j, lm in enumerate(constrained_links(model))}

@@ -122,7 +122,7 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     quadratic = eps1 is not None and terms.platform_kinematics
     readings = np.empty((len(idx), len(links), 7))
     for lm, gm in zip(model.links, gauge_maps(model)):
-        if lm.kind == "rigid":  # no strain, no gauge (`planar_robot.gauges.gauge_links` has none)
+        if lm.kind in ("rigid", "rigid_pinned"):  # no strain, no gauge (`planar_robot.gauges.gauge_links` has none)
             continue
         c, s = (x[:, lm.chain] for x in turns[lm.active])
         if lm.kind == "active_on_rigid":

@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 CHECK_EVERY = 50  # steps between the checks of the solution's range
-LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2, "active_on_rigid": 3, "rigid": 4}  # the compiled loop's codes
+LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2, "active_on_rigid": 3, "rigid": 4,
+              "rigid_pinned": 5}  # the compiled loop's codes
 SOURCE = Path(__file__).with_name("time_loop.pyx")
 
 
@@ -63,6 +64,9 @@ def link_constants(model) -> dict[str, np.ndarray]:
         "legs": np.full((3, 2), -1, np.int64),   # per leg: its active link (-1: none), its link to the platform
         "moment_legs": np.full((3, 2), -1, np.int64),  # the same for the loop's moments (not on a rigid link)
         "z_columns": np.asarray(model.z_columns, np.int64),
+        # the rigid_pinned links (constraints on z), leg by leg, padded with -1
+        "constraints": np.array([k for k, lm in enumerate(links) if lm.kind == "rigid_pinned"] + [-1] * 3,
+                                np.int64)[:3],
     }
     m_tip = model.rigid.robot.lumped_mass
     for k, lm in enumerate(links):
@@ -133,13 +137,16 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
 
 def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         joint_forces: tuple[np.ndarray, np.ndarray] | None, quadratic: tuple,
-        second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+        second_order: np.ndarray | None = None, dependent: np.ndarray | None = None
+        ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
     """X = (Q, Q', Q'') along the rigid motion (uniform step h) from x0 (3, N): the first pass, plus
     the second when `second_order` gives the switches of its terms (`terms.SECOND_ORDER_TERMS`);
     the driving moments (n, 3) of X; the last step checked good (len(t) - 1 when every step
     stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass).
     joint_forces: the rigid joint forces (F, G) for N0 (None without the geometric stiffness);
-    quadratic: the second pass's constant arrays (`quadratic.quadratic_constants` of the model)."""
+    quadratic: the second pass's constant arrays (`quadratic.quadratic_constants` of the model);
+    dependent: the components of z the constraints of the rigid_pinned links give, one per such
+    link (`constraints.dependent_columns`; None or empty without them)."""
     loop = load_time_loop()
     check_build(loop)
     c = link_constants(model)
@@ -149,13 +156,15 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
     two = second_order is not None
     Du, Dv, weight, elem, s1, s2, EA, _ = quadratic
     on = np.asarray(second_order if two else np.zeros(4), np.int8)
+    ncon = 0 if dependent is None else len(dependent)
+    deps = np.array(list(() if dependent is None else dependent) + [-1] * 3, np.int64)[:3]
     X1, X2, good = loop.integrate(
         h, len(motion.t) - 1, c["sizes"], c["q_boundary"], c["q_interior"], c["M"], c["K"], c["Mt"], c["S"],
         c["G3"], c["F"], c["n_elements"], c["length"], c["element_length"], c["rho_a"], model.rigid.robot.lumped_mass,
         model.alpha, model.beta, switches, s["angles"], s["origin_acc"], np.asarray(model.gravity, float),
         s["tip_force"], s["arms"], model.platform_mass, s["platform_load"], np.ascontiguousarray(x0, float),
         CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on,
-        c["kinds"], c["legs"], c["z_columns"])
+        c["kinds"], c["legs"], c["z_columns"], ncon, c["constraints"], deps)
     X = X1 + X2 if two else X1
     tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
                                np.asarray(model.bending_stiffness, float), model.beta, X, c["moment_legs"])

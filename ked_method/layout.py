@@ -49,7 +49,7 @@ if TYPE_CHECKING:
 
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
 ACTIVE_KINDS = ("active", "active_on_rigid")  # clamped to a motor
-KIND_ORDER = {"active": 0, "active_on_rigid": 1, "passive": 2, "rigid": 3, "pinned": 4}
+KIND_ORDER = {"active": 0, "active_on_rigid": 1, "passive": 2, "rigid": 3, "pinned": 4, "rigid_pinned": 5}
 
 
 @dataclass(frozen=True)
@@ -57,10 +57,12 @@ class LinkModel:
     """One link of the robot: its reduced matrices and where it sits in Q."""
 
     chain: int
-    kind: str             # "active", "passive", "pinned", "active_on_rigid" or "rigid" (module docstring)
+    kind: str             # "active", "passive", "pinned", "active_on_rigid", "rigid" or "rigid_pinned"
+                          # (module docstring)
     reduced: mf.ReducedLink
     columns: np.ndarray   # columns of Q this link's T_k touches: [eta, d_B] (active), [d_B, eta, z]
-                          # (passive), [eta, z] (pinned), [eta, nu, z] (active_on_rigid), [nu, z] (rigid)
+                          # (passive), [eta, z] (pinned), [eta, nu, z] (active_on_rigid), [nu, z] (rigid),
+                          # [z] (rigid_pinned)
     n_boundary: int
 
     runs: tuple[tuple[slice, slice], ...] = ()  # columns as contiguous runs (see `column_runs`)
@@ -74,7 +76,8 @@ class LinkModel:
     @property
     def boundary_columns(self) -> np.ndarray:
         """The columns of Q its boundary translations follow through T_b: d_B (active link), d_B
-        then z (passive link), z (pinned link), nu then z (active_on_rigid and rigid links)."""
+        then z (passive link), z (pinned and rigid_pinned links), nu then z (active_on_rigid and rigid
+        links)."""
         n_eta = self.reduced.size - self.n_boundary
         if self.kind == "passive":
             return np.r_[self.columns[:2], self.columns[2 + n_eta:]]
@@ -134,17 +137,12 @@ def stack_chains(x: np.ndarray, chains: list[int]) -> np.ndarray:
 
 
 def check_supported(scenario: Scenario) -> None:
-    """Refuse (ScenarioError, naming the leg) a robot this KED model does not build yet: it builds
-    RRR and PRR legs, each link of its own length and section, flexible or rigid, except a rigid
-    link to the platform whose root is not an elastic elbow (a PRR leg's rigid link, an all-rigid
-    RRR leg): that leg is a pure constraint on the platform's z (module docstring)."""
+    """Every robot of RRR and PRR legs, each link of its own length and section, flexible or rigid,
+    is built (module docstring): nothing is refused any more. Kept as the one place that would
+    refuse, by name, a leg this layout does not build."""
     for i, leg in enumerate(scenario.robot.legs, 1):
-        if not leg.flexible[-1] and not (leg.kind == "RRR" and leg.flexible[0]):
-            which = "a PRR leg's rigid link" if leg.kind == "PRR" else "an RRR leg of two rigid links"
-            raise ScenarioError(f"'robot.legs' leg {i}: 'flexible' = {list(leg.flexible)}: the KED models build "
-                                f"flexible links, rigid active links and rigid passive links on a flexible active "
-                                f"link, but not yet {which} (a pure constraint on the platform); run it with "
-                                "exudyn-ancf, exudyn-ge, exudyn-rigid or rigid")
+        if leg.kind not in ("RRR", "PRR"):  # (the scenario's own validation refuses these first)
+            raise ScenarioError(f"'robot.legs' leg {i}: 'kind' = {leg.kind!r}: the KED models build RRR and PRR legs")
 
 
 def rigid_basis(link: lk.Link) -> np.ndarray:
@@ -239,6 +237,10 @@ def _build_robot(scenario: Scenario, terms: Terms, modes: int | None) -> RobotMo
             col += na + np_ + 2
             legs.append([("active", ra, np.concatenate([eta_a, d_b])), ("passive", rp, np.concatenate([d_b, eta_p]))])
             roots.append(ra.Phi[lk.dof(0, "k")])
+        elif not leg.flexible[-1]:  # a rigid link from a point of prescribed motion: a constraint on z
+            rr = reduced_link(None, leg.link_lengths[-1], leg.links[-1])
+            legs.append([("rigid_pinned", rr, np.arange(col, col))])
+            roots.append(None)
         else:  # a PRR leg's link, or the passive link of a rigid active link: pinned at a moving point
             rs = reduced_link(False, leg.link_lengths[-1], leg.links[-1])
             ns = rs.size - 4

@@ -14,7 +14,7 @@ import numpy as np
 from planar_robot.kinematics import commanded_motion
 
 from . import link as lk
-from .constraints import frame_motion, transformation
+from .constraints import dependent_columns, frame_motion, null_space_map, transformation
 from .layout import build_robot, link_groups
 from .terms import Terms, terms_from_section
 
@@ -39,10 +39,19 @@ def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Te
             M[ix] += Tk.T @ lm.reduced.M @ Tk
             K[ix] += Tk.T @ lm.reduced.K @ Tk
     M[model.z_columns, model.z_columns] += model.platform_mass
+    # rigid links from points of prescribed motion: on the null space of their constraints, z = N zeta
+    # (Q = B Q_r, B the identity but N on z; the dependent components of z are not coordinates)
+    dependent = dependent_columns(model, motion)
+    B = np.eye(model.size)
+    if len(dependent):
+        z = model.z_columns
+        B[np.ix_(z, z)] = null_space_map(model, motion, idx, dependent).N[0][0]
+        B = np.delete(B, z[dependent], axis=1)
+    M, K = B.T @ M @ B, B.T @ K @ B
     # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
-    count = min(count, model.size)
+    count = min(count, len(M))
     mu, X = lk.largest_modes(M, K, count)
-    return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), X[:, ::-1], model.z_columns
+    return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), B @ X[:, ::-1], model.z_columns
 
 
 def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:

@@ -21,7 +21,7 @@ desired motion, links' inertia included; what it misses (damping, the link modes
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from typing import Callable
 
@@ -34,6 +34,7 @@ from planar_robot.trajectory import nominal_pose
 from .inverse import (INVERSE_TIME_STEP, MAX_CORRECTION_RATIO, MODEL_ORDERS, InverseResult, Iteration,
                       ModelRuns, finish, inverse_scenario, peaks)
 from .assembly import system_equations
+from .constraints import dependent_columns, expand, null_space_map, reduce_system
 from .layout import build_robot, modes_of
 from .modes import natural_frequencies
 from .terms import Terms, terms_from_section
@@ -172,7 +173,16 @@ def quasi_static_compliance(scenario: Scenario, t: np.ndarray, terms: Terms | No
 
     def deflection(acceleration: np.ndarray) -> np.ndarray:
         motion = inverse_kinematics(scenario.robot, t, pose, np.zeros_like(pose), acceleration)
-        _, _, K, f = system_equations(model, motion, idx, static=True)
+        M, C, K, f = system_equations(model, motion, idx, static=True)
+        dependent = dependent_columns(model, motion)
+        if len(dependent):  # rigid links from points of prescribed motion: on their constraints' null space
+            pm = null_space_map(model, motion, idx, dependent)
+            rest = tuple(np.zeros_like(x) for x in pm.N[1:])  # at rest: no rates of N in a static solve
+            M, C, K, f = reduce_system(model, replace(pm, N=(pm.N[0], *rest)), M, C, K, f)
+            d = model.z_columns[dependent]
+            K[:, d, d] = 1.0
+            Q = np.linalg.solve(K, f[..., None])[..., 0]
+            return expand(model, pm, (Q, Q, Q))[0][:, model.z_columns]
         return np.linalg.solve(K, f[..., None])[..., 0][:, model.z_columns]
 
     at_rest = deflection(np.zeros_like(pose))  # gravity alone

@@ -62,7 +62,8 @@ import numpy as np
 from . import element as el
 from . import moving_frame as mf
 from .axial_force import axial_forces
-from .constraints import elbow_map, frame_motion, rotation_transpose, transformation
+from .constraints import (constrained_links, constraint_rows, dependent_columns, elbow_map, frame_motion,
+                          null_space_map, rotation_transpose, transformation)
 from .layout import LinkModel, RobotModel, link_groups, stack_chains
 from .link import element_dofs
 
@@ -177,6 +178,8 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
             f2[:, lm.columns] += load[j * n:(j + 1) * n]
     for la, lr in rigid_legs(model):
         f2 += rigid_leg_terms(model, la, lr, motion, idx, Q, V, A).forcing
+    if constrained_links(model):
+        f2 += constraint_terms(model, motion, idx, Q, V, A, dependent_columns(model, motion)).forcing
     return f2
 
 
@@ -282,9 +285,10 @@ def link_forcing(model: RobotModel, group: list[LinkModel], motion: RigidMotion,
     g = np.zeros_like(y)
     if group[0].kind == "rigid":  # no strain: its leg's terms are `rigid_leg_terms`
         return T, g, curvature_sum
-    if terms.foreshortening:
+    strain = group[0].kind != "rigid_pinned"  # a rigid link to the platform: its terms `constraint_terms`
+    if terms.foreshortening and strain:
         g += foreshortening(rows, y @ rows.dv.T, y_d @ rows.dv.T, model.beta)
-    if terms.axial_force_on_slope:
+    if terms.axial_force_on_slope and strain:
         N0 = None if n_left is None else axial_force_at_points(rows, n_left, w, ax)
         g += axial_force_on_slope(rows, y @ rows.du.T, y_d @ rows.du.T, y @ rows.dv.T, model.beta, N0)
     active = group[0].active
@@ -315,3 +319,99 @@ def forcing_history(model: RobotModel, motion: RigidMotion, Q1: np.ndarray, V1: 
     n = len(Q1)
     return np.concatenate([second_order_forcing(model, motion, Q1, V1, A1, np.arange(i, min(i + chunk, n)))
                            for i in range(0, n, chunk)])
+
+
+def platform_residual(model: RobotModel, motion: RigidMotion, idx: np.ndarray, Q: np.ndarray, V: np.ndarray,
+                      A: np.ndarray) -> np.ndarray:
+    """E_z (n, 3): the rows of z of the linear residual L Q - f, sum_k T_k^T (M y'' + C y' + K y - f)
+    over the links that reach the platform plus m_P (z'' + P'' - g): the generalized force on z that
+    the constraints of the rigid_pinned links supply (G^T lambda; zero without them)."""
+    n = len(idx)
+    out = np.zeros((n, 3))
+    for group in link_groups(model):
+        if group[0].kind == "active":
+            continue
+        frame = frame_motion(group, motion, idx, model.gravity)
+        n_left = (axial_forces(model, motion, idx, [frame], groups=[group])[0] if model.terms.geometric_stiffness
+                  else None)
+        a, w, e, ax, ay = frame
+        T = transformation(group, motion, idx, a, w, e)
+        y = link_states(group, *T, Q, V, A)
+        Mk, Ck, Kk, fk = mf.link_equations(group[0].reduced, model.terms, w, e, ax, ay, model.alpha, model.beta,
+                                           n_left)
+        r = y[2] @ Mk.T + np.einsum("nab,nb->na", Ck, y[1]) + np.einsum("nab,nb->na", Kk, y[0]) - fk
+        Ez = np.einsum("nrc,nr->nc", T[0][:, :, -3:], r)      # z: the last three of a link's columns
+        out += Ez.reshape(len(group), n, 3).sum(axis=0)
+    z = model.z_columns
+    return out + model.platform_mass * (A[:, z] + motion.pose_dd[idx] - np.array([*model.gravity, 0.0]))
+
+
+@dataclass(frozen=True)
+class ConstraintTerms:
+    """The second-order quantities of the rigid_pinned legs at the instants idx (module docstring),
+    per constrained leg (n, m): the rigid link's rotation times L, s1 = v_t1, and the offset
+    sigma = s1^2 / (2L) + e . c_P along it, each with its rates; the platform's particular
+    z_p (n, 3) with its rates, G z_p = -sigma; the linear solution's axial constraint force
+    Lambda1 (tension positive: G^T lambda1 = E_z1, Lambda1 = -lambda1) and the link's mean rigid-motion
+    axial force N0_mean; and the second pass's forcing on z (n, N)."""
+
+    s: tuple[np.ndarray, ...]
+    sigma: tuple[np.ndarray, ...]
+    zp: tuple[np.ndarray, ...]
+    Lambda1: np.ndarray
+    N0_mean: np.ndarray
+    forcing: np.ndarray
+
+
+def constraint_terms(model: RobotModel, motion: RigidMotion, idx: np.ndarray, Q: np.ndarray, V: np.ndarray,
+                     A: np.ndarray, dependent: np.ndarray) -> ConstraintTerms:
+    """`ConstraintTerms` from the first-order solution (Q, V, A at the instants idx, (n, N)), the terms
+    as the model's switches say (dependent: `constraints.dependent_columns`). A rigid link pinned at
+    B (prescribed) has |L e + d_C| = L exactly, d_C = [dx, dy] + eps J (C_j - P) + c_P the platform
+    joint: e . d_C = -|d_C|^2 / (2L), so to second order G z2 = -sigma(z1),
+    sigma = s1^2 / (2L) (foreshortening) + e . c_P (platform_kinematics). Its multiplier
+    lambda (the generalized force G^T lambda on z) turns with the link: the virtual work of the
+    length's second-order part, (d sigma / dz)^T lambda1, gives on z
+        - (s1 / L) (Lambda1 - N0_mean) S^T   (axial_force_on_slope: the linear model's geometric
+          stiffness of the rigid link is (N0_mean / L) s ds, so only the excess is second order)
+        + eps1 (e . (C_j - P)) Lambda1 on eps   (constraint_curvature: c_P = -eps^2/2 (C_j - P))."""
+    terms = model.terms
+    n = len(idx)
+    links = constrained_links(model)
+    m = len(links)
+    z = model.z_columns
+    pm = null_space_map(model, motion, idx, dependent)
+    _, (S, Sd, Sdd) = constraint_rows(model, motion, idx)
+    zq, zv, za = Q[:, z], V[:, z], A[:, z]
+    mv = lambda X, b: np.einsum("nij,nj->ni", X, b)  # noqa: E731
+    s = (mv(S, zq), mv(Sd, zq) + mv(S, zv), mv(Sdd, zq) + 2 * mv(Sd, zv) + mv(S, za))
+    eps = (zq[:, 2], zv[:, 2], za[:, 2])
+    sigma = [np.zeros((n, m)) for _ in range(3)]
+    N0_mean, h0 = np.zeros((n, m)), np.zeros((n, m))
+    for j, lm in enumerate(links):
+        L = lm.reduced.link.length
+        frame = frame_motion([lm], motion, idx, model.gravity)
+        arm = tuple(v[idx, lm.chain] - p[idx, :2] for v, p in (
+            (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
+        h = frame_vector(rotation_transpose(*frame[:3]), arm)
+        h0[:, j] = h[0][:, 0]
+        if terms.foreshortening:
+            sj = [x[:, j] for x in s]
+            for x, v in zip(sigma, (sj[0] ** 2 / (2 * L), sj[0] * sj[1] / L, (sj[1] ** 2 + sj[0] * sj[2]) / L)):
+                x[:, j] += v
+        if terms.platform_kinematics:
+            for x, c in zip(sigma, platform_offset(eps, h)):
+                x[:, j] += c[:, 0]
+        if terms.geometric_stiffness:
+            n_left = axial_forces(model, motion, idx, [frame], groups=[[lm]])[0]
+            rows = strain_rows(lm.reduced)
+            N0_mean[:, j] = axial_force_at_points(rows, n_left, frame[1], frame[3]) @ rows.weight / L
+    zp = pm.particular(tuple(-x for x in sigma))
+    Lambda1 = -pm.multipliers(platform_residual(model, motion, idx, Q, V, A))
+    f2 = np.zeros((n, model.size))
+    length = np.array([lm.reduced.link.length for lm in links])
+    if terms.axial_force_on_slope:
+        f2[:, z] -= np.einsum("nj,nja->na", s[0] / length * (Lambda1 - N0_mean), S)
+    if terms.constraint_curvature:
+        f2[:, z[2]] += eps[0] * np.einsum("nj,nj->n", h0, Lambda1)
+    return ConstraintTerms(s, tuple(sigma), zp, Lambda1, N0_mean, f2)

@@ -22,10 +22,11 @@ from . import kernel
 from . import newmark
 from .assembly import arrow_inverse, system_equations
 from .axial_force import rigid_joint_forces
+from .constraints import dependent_columns, expand, null_space_map, reduce_system
 from .driving import driving_moments, pinned_drives
 from .layout import RobotModel, build_robot, modes_of
 from .quadratic import quadratic_constants
-from .second_order import forcing_history
+from .second_order import constraint_terms, forcing_history
 from .terms import SECOND_ORDER_TERMS, Terms, terms_from_section
 
 if TYPE_CHECKING:
@@ -107,9 +108,10 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
     """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass)."""
     # the kernel takes arrays: the rigid joint forces (for N0) and the second pass's constants
     forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
-    X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion), bound, forces,
-                                  quadratic_constants(model), second_order)
-    if any(lm.kind == "pinned" for lm in model.links):  # those legs' efforts, from the solution
+    dependent = dependent_columns(model, motion)  # the constraints' components of z (rigid_pinned links)
+    X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion, dependent), bound, forces,
+                                  quadratic_constants(model), second_order, dependent)
+    if any(lm.kind in ("pinned", "rigid_pinned") for lm in model.links):  # those legs' efforts, from the solution
         tau = pinned_drives(model, motion, X[0], X[1], X[2], tau, None if second_order is None else tuple(X1))
     legs = [lm.chain for lm in model.links if lm.kind == "active_on_rigid"]
     if legs:  # an active link on a rigid link: its tip carries ked2's offset c_a(Q1) besides T Q
@@ -125,15 +127,22 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
     return X, tau, X1
 
 
-def initial_state(model: RobotModel, motion: RigidMotion) -> np.ndarray:
+def initial_state(model: RobotModel, motion: RigidMotion, dependent: np.ndarray | None = None) -> np.ndarray:
     """(Q, Q', Q'') at t_0: at rest, with the consistent acceleration (least squares: massless
-    coordinates have none); zero when the motion starts at rest and unloaded."""
+    coordinates have none); zero when the motion starts at rest and unloaded. With rigid_pinned
+    links (dependent: `constraints.dependent_columns`) on their constraints' null space."""
     x0 = np.zeros((3, model.size))
     start = [x[0] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd,
                             motion.elbow_dd, motion.pose_dd)]
     if not np.any(model.gravity) and not any(np.any(x) for x in start):
         return x0
-    M0, C0, K0, f0 = system_equations(model, motion, np.array([0]))
+    idx = np.array([0])
+    M0, C0, K0, f0 = system_equations(model, motion, idx)
+    if dependent is not None and len(dependent):
+        pm = null_space_map(model, motion, idx, dependent)
+        M0, C0, K0, f0 = reduce_system(model, pm, M0, C0, K0, f0)
+        x0[2] = np.linalg.lstsq(M0[0], f0[0], rcond=None)[0]
+        return np.stack(expand(model, pm, tuple(x[None] for x in x0))).reshape(3, model.size)
     x0[2] = np.linalg.lstsq(M0[0], f0[0], rcond=None)[0]
     return x0
 
@@ -141,13 +150,36 @@ def initial_state(model: RobotModel, motion: RigidMotion) -> np.ndarray:
 def reference_time_loop(model: RobotModel, motion: RigidMotion, h: float, order: int = 1
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The same time loop in plain numpy (`system_equations` and `newmark.integrate`; order 2 adds
-    the second pass forced by `second_order.forcing_history`): the check of the kernel."""
+    the second pass forced by `second_order.forcing_history`): the check of the kernel. With
+    rigid_pinned links, on the null space of their constraints (`constraints.reduce_system`:
+    z = N zeta, and in the second pass z = N zeta + z_p with the constraints' second-order part)."""
     def solve(assemble):
         return newmark.integrate(assemble, len(motion.t) - 1, h, inverse=lambda S: arrow_inverse(model, S))
 
-    Q, V, A = solve(lambda idx: system_equations(model, motion, idx))
+    dependent = dependent_columns(model, motion)
+    z = model.z_columns
+
+    def system(idx, f=None, zp=None):
+        M, C, K, f0 = system_equations(model, motion, idx)
+        f0 = f0 if f is None else f[idx]
+        if not len(dependent):
+            return M, C, K, f0
+        if zp is not None:  # the particular part's residual M z_p'' + C z_p' + K z_p, moved to the load
+            f0 = f0 - sum(np.einsum("nij,nj->ni", X[:, :, z], p[idx]) for X, p in zip((K, C, M), zp))
+        return reduce_system(model, null_space_map(model, motion, idx, dependent), M, C, K, f0)
+
+    def full(X, zp=None):
+        if not len(dependent):
+            return X
+        idx = np.arange(len(motion.t))
+        return expand(model, null_space_map(model, motion, idx, dependent), X, zp)
+
+    Q, V, A = full(solve(system))
     if order == 2:  # pass 2: the same system, forced by the quadratic terms of pass 1
         f2 = forcing_history(model, motion, Q, V, A)
-        Q2, V2, A2 = solve(lambda idx: (*system_equations(model, motion, idx)[:3], f2[idx]))
+        zp = None
+        if len(dependent):
+            zp = constraint_terms(model, motion, np.arange(len(motion.t)), Q, V, A, dependent).zp
+        Q2, V2, A2 = full(solve(lambda idx: system(idx, f2, zp)), zp)
         Q, V, A = Q + Q2, V + V2, A + A2
     return Q, V, A

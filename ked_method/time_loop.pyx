@@ -174,6 +174,8 @@ cdef enum:  # link kinds
     PINNED = 2    # root pinned at a point of prescribed motion (a slider, a rigid active link's elbow), tip at C
     ACTIVE_ON_RIGID = 3   # an active link whose tip, the elbow d_B = e_p (e_p . d_C) + n_p nu, rides a rigid link
     RIGID = 4     # a rigid passive link, [u_r, v_r, u_t, v_t] = [e_p . d_C, nu, R_p^T d_C] on [nu, z]
+    RIGID_PINNED = 5  # a rigid link from a point of prescribed motion to C: [0, 0, R^T d_C] on z, a
+                      # constraint on z (u_t = G z = 0 to first order)
 
 
 cdef inline int platform_column(int kind) noexcept nogil:
@@ -270,6 +272,10 @@ cdef void rigid_leg_boundary(int kind, int k, const idx_t* legs, const double* a
     (angles (L, 3), origin_acc (L, 2), arms (L, 6), the frames fr (L, 5) and Rt (L, 12) of the step;
     legs (3, 2)): an active link on a rigid link reads that link's frame, computed here first, and its arm."""
     cdef int kq = k, ch
+    if kind == RIGID_PINNED:   # a pinned link's T_b (its root held, its tip at C)
+        boundary_transformation(PINNED, Rt + 12 * k, Rt + 12 * k + 4, Rt + 12 * k + 8, arms + 6 * k, Tb, Tb + 20,
+                                Tb + 40)
+        return
     for ch in range(3):
         if kind == ACTIVE_ON_RIGID and legs[2 * ch] == k:
             kq = <int>legs[2 * ch + 1]
@@ -415,7 +421,7 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
         f2[i] = 0.0
     if kind == RIGID:   # no strain: its leg's terms are `rigid_leg_offset` and `rigid_leg_forcing`
         return
-    if on[0] or on[1]:
+    if (on[0] or on[1]) and kind != RIGID_PINNED:   # (a rigid link to C: `constraint_forcing`)
         for g in range(n_gp):
             up = 0.0
             vp = 0.0
@@ -480,7 +486,7 @@ cdef inline void rigid_leg_offset(int ka, int kp, int R, const idx_t* sizes, con
     cdef double y[4]
     cdef double yd[4]
     cdef double ydd[4]
-    cdef const double* Tb = Tb_v + kp * 60
+    cdef const double* Tb = Tb_v + kp * 120
     cdef const double* Ra = Rt_v + ka * 12
     cdef const double* Rp = Rt_v + kp * 12
     cdef idx_t c
@@ -572,9 +578,9 @@ cdef void rigid_leg_forcing(int kind, int r, int R, const double* M, const doubl
 
 cdef void rigid_leg_curvature(int n_gp, const double* weight, const idx_t* elem, const double* s1,
                                      const double* s2, double rho_a, double length, const double* fr,
-                                     const double* N_left, bint geometric, const double* Tb, const double* arm,
-                                     const char* on, double eps, const double* res1, const double* leg,
-                                     double* rhs, double* rz) noexcept nogil:
+                                     const double* N_left, bint geometric, const double* Tb, const double* Traw,
+                                     const double* arm, const char* on, double eps, const double* res1,
+                                     const double* leg, double* rhs, double* rz) noexcept nogil:
     """The curvature terms of a rigid leg, on its rigid link's boundary columns [nu, z] (rhs, after
     `project`) and on eps (rz[2]): the axial constraint force beyond the rigid motion's,
     Lambda1 - N0_mean, on the link's rotation (on[1]): rhs -= (s/L) (Lambda1 - N0_mean) (T[v_t] - T[v_r]);
@@ -591,8 +597,8 @@ cdef void rigid_leg_curvature(int n_gp, const double* weight, const idx_t* elem,
         for a in range(4):
             rhs[a] -= lam * (Tb[15 + a] - Tb[5 + a])
     if on[3]:
-        h0 = Tb[10 + 1] * arm[0] + Tb[10 + 2] * arm[1]    # R_p^T (C_j - P): the tip rows' R_p^T
-        h1 = Tb[15 + 1] * arm[0] + Tb[15 + 2] * arm[1]
+        h0 = Traw[10 + 1] * arm[0] + Traw[10 + 2] * arm[1]    # R_p^T (C_j - P): the tip rows' R_p^T
+        h1 = Traw[15 + 1] * arm[0] + Traw[15 + 2] * arm[1]
         rz[2] += eps * (h0 * leg[18] - h0 * res1[2] - h1 * res1[3])
 
 
@@ -608,18 +614,21 @@ cdef int leg_of(int k, const idx_t* legs) noexcept nogil:
 cdef void rigid_leg_link(int kind, int k, const idx_t* legs, int r, int R, const double* M, const double* Ck,
                          const double* Kk, const double* res1, int n_gp, const double* weight, const idx_t* elem,
                          const double* s1, const double* s2, double rho_a, double length, const double* fr,
-                         const double* N_left, bint geometric, const double* Tb, const double* arm, const char* on,
-                         double eps, double* legs_scratch, double* f2, double* rz) noexcept nogil:
+                         const double* N_left, bint geometric, const double* Tb, const double* Traw, const double* arm,
+                         const char* on, double eps, double* legs_scratch, double* f2, double* rz) noexcept nogil:
     """The second pass's terms of link k of a rigid leg (`rigid_leg_forcing`; for the rigid link also
-    `rigid_leg_curvature`, its force on [nu, z] kept in the leg's scratch for `add_curvature`)."""
+    `rigid_leg_curvature`, its force on [nu, z] kept in the leg's scratch for `add_curvature`). Tb: its
+    T_b as the loop solves with it (on the null space of z's constraints, if any), Traw as built."""
+    if kind == RIGID_PINNED:   # not a rigid passive link's leg: `constraint_link`
+        return
     cdef double* leg = legs_scratch + 24 * leg_of(k, legs)
     cdef int a
     rigid_leg_forcing(kind, r, R, M, Ck, Kk, res1, leg, f2)
     if kind == RIGID:
         for a in range(4):
             leg[20 + a] = 0.0
-        rigid_leg_curvature(n_gp, weight, elem, s1, s2, rho_a, length, fr, N_left, geometric, Tb, arm, on, eps,
-                            res1, leg, leg + 20, rz)
+        rigid_leg_curvature(n_gp, weight, elem, s1, s2, rho_a, length, fr, N_left, geometric, Tb, Traw, arm, on,
+                            eps, res1, leg, leg + 20, rz)
 
 
 cdef void add_curvature(int k, const idx_t* legs, const double* legs_scratch, double* rhs) noexcept nogil:
@@ -727,6 +736,301 @@ cdef void solve_step(Factors* fa, const idx_t* sizes, const idx_t* q_boundary, c
             acc[q_interior[k * R + i]] = s
 
 
+
+# --- rigid links from a point of prescribed motion: constraints on z, its null space ------------
+# Scratch `cs` of a step (doubles): N, N', N'' (3 x 3 each) at 0, 9, 18; per constrained leg j the
+# rows G (u_t = G z, along its link) and S (v_t = S z, across), with rates, at 27 + 9 r + 3 j and
+# 54 + 9 r + 3 j (r: value, rate, second rate); z_p, z_p', z_p'' at 90, 93, 96; E_z1 at 99; per leg s1
+# and its rates at 102 + 3 j.
+
+cdef void small_solve(int m, const idx_t* dep, const double* G, bint transpose, double* x) noexcept nogil:
+    """x[:m] <- G_D^-1 x (or G_D^-T x), G_D = the rows G (m x 3, ld 3) on the dependent columns."""
+    cdef double A[9]
+    cdef idx_t piv[3]
+    cdef int r, s
+    for r in range(m):
+        for s in range(m):
+            A[r * 3 + s] = G[s * 3 + dep[r]] if transpose else G[r * 3 + dep[s]]
+    lu_factor(A, m, 3, piv)
+    lu_solve(A, m, 3, piv, x)
+
+
+cdef void null_space(int m, const idx_t* con, const idx_t* dep, const double* angles, const double* arms,
+                     double* cs) noexcept nogil:
+    """N, N', N'' of the step into cs (see above), from the constrained links' rows G (their frames
+    and platform arms: angles (L, 3), arms (L, 6) of the step): N = 1 on the independent components,
+    N[D, I] = -G_D^-1 G_I, N[:, D] = 0; G_D N'[D] = -G' N, G_D N''[D] = -(G'' N + 2 G' N')."""
+    cdef double Rt[12]
+    cdef double Tb[60]
+    cdef double x[3]
+    cdef int j, i, r, c, a, s
+    cdef idx_t kc
+    cdef int dependent[3]
+    for j in range(m):
+        kc = con[j]
+        rotation_transpose(angles[3 * kc], angles[3 * kc + 1], angles[3 * kc + 2], Rt, Rt + 4, Rt + 8)
+        for i in range(60):
+            Tb[i] = 0.0
+        platform_block(0, Rt, Rt + 4, Rt + 8, arms + 6 * kc, Tb, Tb + 20, Tb + 40)
+        for r in range(3):
+            for c in range(3):
+                cs[27 + 9 * r + 3 * j + c] = Tb[20 * r + 10 + c]
+                cs[54 + 9 * r + 3 * j + c] = Tb[20 * r + 15 + c]
+    for i in range(27):
+        cs[i] = 0.0
+    for c in range(3):
+        dependent[c] = 0
+    for s in range(m):
+        dependent[dep[s]] = 1
+    for c in range(3):
+        if dependent[c]:
+            continue
+        cs[c * 3 + c] = 1.0
+        for r in range(m):
+            x[r] = cs[27 + 3 * r + c]
+        small_solve(m, dep, cs + 27, False, x)
+        for s in range(m):
+            cs[dep[s] * 3 + c] = -x[s]
+    for c in range(3):
+        for r in range(m):
+            x[r] = 0.0
+            for a in range(3):
+                x[r] += cs[36 + 3 * r + a] * cs[a * 3 + c]
+        small_solve(m, dep, cs + 27, False, x)
+        for s in range(m):
+            cs[9 + dep[s] * 3 + c] = -x[s]
+    for c in range(3):
+        for r in range(m):
+            x[r] = 0.0
+            for a in range(3):
+                x[r] += cs[45 + 3 * r + a] * cs[a * 3 + c] + 2.0 * cs[36 + 3 * r + a] * cs[9 + a * 3 + c]
+        small_solve(m, dep, cs + 27, False, x)
+        for s in range(m):
+            cs[18 + dep[s] * 3 + c] = -x[s]
+
+
+cdef void compose_platform(int kind, double* Tb, const double* cs) noexcept nogil:
+    """A link's T_b, T_b', T_b'' (Tb[0:60]) on the columns of z composed with z = N zeta: T N,
+    T' N + T N', T'' N + 2 T' N' + T N''; the T_b as built kept in Tb[60:120]."""
+    cdef int i, c, a, pc = platform_column(kind)
+    cdef double v0, v1, v2, T0, T1, T2
+    for i in range(60):
+        Tb[60 + i] = Tb[i]
+    if kind == ACTIVE:
+        return
+    for i in range(4):
+        for c in range(3):
+            v0 = 0.0
+            v1 = 0.0
+            v2 = 0.0
+            for a in range(3):
+                T0 = Tb[60 + i * 5 + pc + a]
+                T1 = Tb[80 + i * 5 + pc + a]
+                T2 = Tb[100 + i * 5 + pc + a]
+                v0 += T0 * cs[a * 3 + c]
+                v1 += T1 * cs[a * 3 + c] + T0 * cs[9 + a * 3 + c]
+                v2 += T2 * cs[a * 3 + c] + 2.0 * T1 * cs[9 + a * 3 + c] + T0 * cs[18 + a * 3 + c]
+            Tb[i * 5 + pc + c] = v0
+            Tb[20 + i * 5 + pc + c] = v1
+            Tb[40 + i * 5 + pc + c] = v2
+
+
+cdef void platform_schur(int m, const idx_t* dep, const double* mass, const double* cs, double gv, double gq,
+                         double* schur) noexcept nogil:
+    """The platform's share of the Schur complement on z = N zeta: N^T diag(m) (N + 2 gv N' + gq N'')
+    in place of diag(m); a unit on each dependent component (its zeta stays zero)."""
+    cdef int a, b, c
+    cdef double s
+    for a in range(3):
+        schur[a * 3 + a] -= mass[a]
+        for b in range(3):
+            s = 0.0
+            for c in range(3):
+                s += cs[c * 3 + a] * mass[c] * (cs[c * 3 + b] + 2.0 * gv * cs[9 + c * 3 + b] + gq * cs[18 + c * 3 + b])
+            schur[a * 3 + b] += s
+    for a in range(m):
+        schur[dep[a] * 4] = 1.0
+
+
+cdef void platform_rhs(const double* mass, const double* cs, const double* qs, const double* vs, const idx_t* zc,
+                       const double* zpdd, double* rz) noexcept nogil:
+    """rz (the forces on z) <- N^T (rz - diag(m) (2 N' zeta'* + N'' zeta* + z_p'')): the platform's
+    predictor residual and the projection on the null space."""
+    cdef double g[3]
+    cdef int a, c
+    cdef double s
+    for a in range(3):
+        s = zpdd[a]
+        for c in range(3):
+            s += 2.0 * cs[9 + a * 3 + c] * vs[zc[c]] + cs[18 + a * 3 + c] * qs[zc[c]]
+        g[a] = rz[a] - mass[a] * s
+    for a in range(3):
+        rz[a] = cs[a] * g[0] + cs[3 + a] * g[1] + cs[6 + a] * g[2]
+
+
+cdef void fill_dependent(int m, const idx_t* dep, const idx_t* zc, const double* cs, const double* zp, double* q,
+                         double* v, double* a) noexcept nogil:
+    """The dependent components of z (and rates) from the others: z_D = N[D] zeta + z_p[D],
+    z_D' = N[D] zeta' + N'[D] zeta + z_p'[D], z_D'' = N[D] zeta'' + 2 N'[D] zeta' + N''[D] zeta + z_p''[D]."""
+    cdef int j, c, d
+    cdef double z0, z1, z2
+    for j in range(m):
+        d = <int>dep[j]
+        z0 = zp[d]
+        z1 = zp[3 + d]
+        z2 = zp[6 + d]
+        for c in range(3):
+            z0 += cs[d * 3 + c] * q[zc[c]]
+            z1 += cs[d * 3 + c] * v[zc[c]] + cs[9 + d * 3 + c] * q[zc[c]]
+            z2 += cs[d * 3 + c] * a[zc[c]] + 2.0 * cs[9 + d * 3 + c] * v[zc[c]] + cs[18 + d * 3 + c] * q[zc[c]]
+        q[zc[d]] = z0
+        v[zc[d]] = z1
+        a[zc[d]] = z2
+
+
+cdef void constraint_offsets(int m, const idx_t* dep, const idx_t* con, const idx_t* zc, const double* length,
+                             const double* arms, const char* on, const double* q1, const double* v1,
+                             const double* a1, double* cs) noexcept nogil:
+    """The second pass's particular z_p (`second_order.constraint_terms`): per constrained leg
+    s1 = S z1 and rates, sigma = s1^2 / (2L) (on[0]) + e . c_P (on[2], c_P = -eps1^2 / 2 (C_j - P)),
+    G z_p = -sigma with z_p zero on the independent components; E_z1 reset."""
+    cdef double sig[9]
+    cdef double x[3]
+    cdef double z0[3]
+    cdef double z1[3]
+    cdef double z2[3]
+    cdef int j, c, r, a
+    cdef idx_t kc
+    cdef double s0, s1, s2, L, g0, g1, gd0, gd1, gdd0, gdd1
+    cdef const double* arm
+    cdef double eps = q1[zc[2]], ed = v1[zc[2]], edd = a1[zc[2]]
+    for c in range(3):
+        z0[c] = q1[zc[c]]
+        z1[c] = v1[zc[c]]
+        z2[c] = a1[zc[c]]
+    for j in range(m):
+        kc = con[j]
+        L = length[kc]
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for c in range(3):
+            s0 += cs[54 + 3 * j + c] * z0[c]
+            s1 += cs[63 + 3 * j + c] * z0[c] + cs[54 + 3 * j + c] * z1[c]
+            s2 += cs[72 + 3 * j + c] * z0[c] + 2.0 * cs[63 + 3 * j + c] * z1[c] + cs[54 + 3 * j + c] * z2[c]
+        cs[102 + 3 * j] = s0
+        cs[103 + 3 * j] = s1
+        cs[104 + 3 * j] = s2
+        sig[j] = 0.0
+        sig[3 + j] = 0.0
+        sig[6 + j] = 0.0
+        if on[0]:
+            sig[j] = s0 * s0 / (2.0 * L)
+            sig[3 + j] = s0 * s1 / L
+            sig[6 + j] = (s1 * s1 + s0 * s2) / L
+        if on[2]:   # e . c_P, e = the first two entries of G's row, with rates
+            arm = arms + 6 * kc
+            g0, g1 = -0.5 * eps * eps * arm[0], -0.5 * eps * eps * arm[1]
+            gd0 = -eps * ed * arm[0] - 0.5 * eps * eps * arm[2]
+            gd1 = -eps * ed * arm[1] - 0.5 * eps * eps * arm[3]
+            gdd0 = -(ed * ed + eps * edd) * arm[0] - 2.0 * eps * ed * arm[2] - 0.5 * eps * eps * arm[4]
+            gdd1 = -(ed * ed + eps * edd) * arm[1] - 2.0 * eps * ed * arm[3] - 0.5 * eps * eps * arm[5]
+            sig[j] += cs[27 + 3 * j] * g0 + cs[28 + 3 * j] * g1
+            sig[3 + j] += cs[36 + 3 * j] * g0 + cs[37 + 3 * j] * g1 + cs[27 + 3 * j] * gd0 + cs[28 + 3 * j] * gd1
+            sig[6 + j] += (cs[45 + 3 * j] * g0 + cs[46 + 3 * j] * g1
+                           + 2.0 * (cs[36 + 3 * j] * gd0 + cs[37 + 3 * j] * gd1)
+                           + cs[27 + 3 * j] * gdd0 + cs[28 + 3 * j] * gdd1)
+    for c in range(12):
+        cs[90 + c] = 0.0
+    for r in range(m):
+        x[r] = -sig[r]
+    small_solve(m, dep, cs + 27, False, x)
+    for j in range(m):
+        cs[90 + dep[j]] = x[j]
+    for r in range(m):
+        x[r] = -sig[3 + r]
+        for a in range(3):
+            x[r] -= cs[36 + 3 * r + a] * cs[90 + a]
+    small_solve(m, dep, cs + 27, False, x)
+    for j in range(m):
+        cs[93 + dep[j]] = x[j]
+    for r in range(m):
+        x[r] = -sig[6 + r]
+        for a in range(3):
+            x[r] -= 2.0 * cs[36 + 3 * r + a] * cs[93 + a] + cs[45 + 3 * r + a] * cs[90 + a]
+    small_solve(m, dep, cs + 27, False, x)
+    for j in range(m):
+        cs[96 + dep[j]] = x[j]
+
+
+cdef void constraint_link(int kind, int r, int R, const double* M, const double* Ck, const double* Kk,
+                          const double* Traw, const double* res1, double* cs, double* f2) noexcept nogil:
+    """A link's part of the second pass on a robot with constraints on z: its share of
+    E_z1 = sum T_z^T r1 (res1 = -r1; T_b as built), and the residual of z_p on its boundary rows,
+    f2 -= M c'' + C c' + K c with c = T_z z_p (and rates by the product rule)."""
+    if kind == ACTIVE:
+        return
+    cdef int i, a, j, pc = platform_column(kind)
+    cdef int nb = 2 if kind == ACTIVE_ON_RIGID else 4
+    cdef double c0[4]
+    cdef double c1[4]
+    cdef double c2[4]
+    cdef double T0, T1, T2
+    for i in range(nb):
+        c0[i] = 0.0
+        c1[i] = 0.0
+        c2[i] = 0.0
+        for a in range(3):
+            T0 = Traw[i * 5 + pc + a]
+            T1 = Traw[20 + i * 5 + pc + a]
+            T2 = Traw[40 + i * 5 + pc + a]
+            cs[99 + a] -= T0 * res1[i]
+            c0[i] += T0 * cs[90 + a]
+            c1[i] += T1 * cs[90 + a] + T0 * cs[93 + a]
+            c2[i] += T2 * cs[90 + a] + 2.0 * T1 * cs[93 + a] + T0 * cs[96 + a]
+    for j in range(r):
+        for i in range(nb):
+            f2[j] -= M[j * R + i] * c2[i] + Ck[j * R + i] * c1[i] + Kk[j * R + i] * c0[i]
+
+
+cdef void constraint_forcing(int m, const idx_t* dep, const idx_t* con, const idx_t* zc, const double* mass,
+                             const double* load, const double* a1, const double* length, const double* arms,
+                             const double* weight, const idx_t* elem, const double* s1g, const double* s2g,
+                             int n_gp, const double* rho_a, const double* fr_v, const double* Nl_v, int nl,
+                             bint geometric, const char* on, double eps, double* cs, double* rz) noexcept nogil:
+    """The constraints' second-order forces on z (`second_order.constraint_terms`), added to rz: the
+    multipliers of the linear solution, G^T lambda1 = E_z1 (+ the platform's m z1'' - load),
+    Lambda1 = -lambda1 (each rigid link's axial tension); -(s1/L) (Lambda1 - N0_mean) S on z (on[1]),
+    eps1 (e . (C_j - P)) Lambda1 on eps (on[3])."""
+    cdef double x[3]
+    cdef int j, a, g
+    cdef idx_t kc
+    cdef double N0, lam, L, w, ax
+    cdef const double* arm
+    for a in range(3):
+        cs[99 + a] += mass[a] * a1[zc[a]] - load[a]
+    for j in range(m):
+        x[j] = cs[99 + dep[j]]
+    small_solve(m, dep, cs + 27, True, x)
+    for j in range(m):
+        kc = con[j]
+        L = length[kc]
+        if on[1]:
+            N0 = 0.0
+            if geometric:
+                w, ax = fr_v[5 * kc + W_], fr_v[5 * kc + AX_]
+                for g in range(n_gp):
+                    N0 += weight[kc * n_gp + g] * (Nl_v[kc * nl + elem[g]] + rho_a[kc] * ax * s1g[kc * n_gp + g]
+                                                  - rho_a[kc] * w * w * s2g[kc * n_gp + g])
+                N0 /= L
+            lam = cs[102 + 3 * j] / L * (-x[j] - N0)
+            for a in range(3):
+                rz[a] -= lam * cs[54 + 3 * j + a]
+        if on[3]:
+            arm = arms + 6 * kc
+            rz[2] -= eps * (cs[27 + 3 * j] * arm[0] + cs[28 + 3 * j] * arm[1]) * x[j]
+
+
 # --- the time loop ---------------------------------------------------------------------------
 
 def integrate(double h, int n_steps,
@@ -742,7 +1046,8 @@ def integrate(double h, int n_steps,
               bint second_order, const double[:, :, ::1] Du, const double[:, :, ::1] Dv,
               const double[:, ::1] weight, const idx_t[::1] elem, const double[:, ::1] s1,
               const double[:, ::1] s2, const double[::1] EA, const char[::1] on,
-              const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns):
+              const char[::1] kinds, const idx_t[:, ::1] legs, const idx_t[::1] z_columns, int ncon,
+              const idx_t[::1] constraints, const idx_t[::1] dependent):
     """Q, Q', Q'' (3, n_steps + 1, N) from x0 = (Q, Q', Q'') at step 0, and the second pass.
 
     The robot: per link its kind (ACTIVE, PASSIVE, PINNED, ACTIVE_ON_RIGID, RIGID), per leg (3, 2)
@@ -781,10 +1086,10 @@ def integrate(double h, int n_steps,
     # scratch
     Ck_a = np.zeros((L, R, R)); Kk_a = np.zeros((L, R, R)); Sk_a = np.zeros((R, R))
     fk_a = np.zeros(R); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
-    Tb_a = np.zeros((L, 3, 20)); E_a = np.zeros((R, 5))
+    Tb_a = np.zeros((L, 6, 20)); E_a = np.zeros((R, 5))   # T_b as solved with, then as built
     See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
     Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
-    vec_a = np.zeros((6, R)); state_a = np.zeros((5, max(N, 72)))
+    vec_a = np.zeros((6, R)); state_a = np.zeros((6, max(N, 120)))   # [5]: the constraints' scratch
     D_a = np.zeros(12); Y_a = np.zeros(18); Czd_a = np.zeros(18); schur_a = np.zeros(9)
     zpiv_a = np.zeros(3, dtype=np.int64); rz_a = np.zeros(3); rd_a = np.zeros(6)
     cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
@@ -830,6 +1135,8 @@ def integrate(double h, int n_steps,
             for c in range(N):  # predictor
                 qs[c] = X[0, n, c] + h * X[1, n, c] + (0.5 - BETA) * h * h * X[2, n, c]
                 vs[c] = X[1, n, c] + (1.0 - GAMMA) * h * X[2, n, c]
+            if ncon:   # the null space of the constraints on z at t_{n+1}
+                null_space(ncon, &constraints[0], &dependent[0], &angles[i1, 0, 0], &arms[i1, 0, 0], &state_v[5, 0])
             for k in range(L):
                 r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                 ne = r - nb
@@ -846,6 +1153,8 @@ def integrate(double h, int n_steps,
                 else:
                     rigid_leg_boundary(kinds[k], k, lg, &angles[i1, 0, 0], &origin_acc[i1, 0, 0], &gravity[0],
                                        &arms[i1, 0, 0], &fr_v[0, 0], &Rt_v[0, 0, 0], Tb)
+                if ncon:
+                    compose_platform(kinds[k], Tb, &state_v[5, 0])
                 link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
                               alpha, beta, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
@@ -934,14 +1243,20 @@ def integrate(double h, int n_steps,
                     for b in range(3):
                         fa.schur[a * 3 + b] += (Sc_v[kp, 2 + a, 2 + b] - fa.Czd[6 * ch + 2 * a] * fa.Y[6 * ch + b]
                                                 - fa.Czd[6 * ch + 2 * a + 1] * fa.Y[6 * ch + 3 + b])
+            if ncon:
+                platform_schur(ncon, &dependent[0], &platform_mass[0], &state_v[5, 0], gv, gq, fa.schur)
             lu_factor(fa.schur, 3, 3, fa.zpiv)
             for c in range(3):
                 rz[c] = platform_load[i1, c]
+            if ncon:
+                platform_rhs(&platform_mass[0], &state_v[5, 0], qs, vs, zc, zero, rz)
             solve_step(&fa, sz, qbd, qin, lg, zc, &kinds[0], &rhs_v[0, 0], rz, rd, acc)
             for c in range(N):
                 X[2, i1, c] = acc[c]
                 X[0, i1, c] = qs[c] + gq * acc[c]
                 X[1, i1, c] = vs[c] + gv * acc[c]
+            if ncon:
+                fill_dependent(ncon, &dependent[0], zc, &state_v[5, 0], zero, &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0])
             if second_order:
                 # second pass: forcing of the quadratic terms of the first-order solution at t_{n+1}
                 for c in range(N):
@@ -952,6 +1267,9 @@ def integrate(double h, int n_steps,
                 # a rigid leg's elbow offset along its rigid link, from the first pass (scratch: state_v[4])
                 rigid_leg_offsets(lg, &kinds[0], R, sz, qbd, &Rt_v[0, 0, 0], &Tb_v[0, 0, 0], &arms[i1, 0, 0],
                                   &length[0], onq, zc[2], &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], &state_v[4, 0])
+                if ncon:   # the constraints' second-order part: the particular z_p
+                    constraint_offsets(ncon, &dependent[0], &constraints[0], zc, &length[0], &arms[i1, 0, 0], onq,
+                                       &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], &state_v[5, 0])
                 for k in range(L):
                     r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                     Mk = <double*>&M[k, 0, 0]
@@ -964,22 +1282,35 @@ def integrate(double h, int n_steps,
                     link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
                     quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
-                                      beta, Mk, Ckk, Kkk, Tb, Tb_d, Tb_dd, &X[0, i1, 0], &X[1, i1, 0],
+                                      beta, Mk, Ckk, Kkk, &Tb_v[k, 3 * (ncon > 0), 0], &Tb_v[k, 3 * (ncon > 0) + 1, 0],
+                                      &Tb_v[k, 3 * (ncon > 0) + 2, 0], &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
                     if kinds[k] >= ACTIVE_ON_RIGID:  # the rigid leg's offset and curvature terms
                         rigid_leg_link(kinds[k], k, lg, r, R, Mk, Ckk, Kkk, res, n_gp, &weight[k, 0], &elem[0],
                                        &s1[k, 0], &s2[k, 0], rho_a[k], length[k], fr, Nl, geometric, Tb,
-                                       &arms[i1, k, 0], onq, X[0, i1, zc[2]], &state_v[4, 0], f2, rz)
+                                       &Tb_v[k, 3 * (ncon > 0), 0], &arms[i1, k, 0], onq, X[0, i1, zc[2]],
+                                       &state_v[4, 0], f2, rz)
+                    if ncon:
+                        constraint_link(kinds[k], r, R, Mk, Ckk, Kkk, &Tb_v[k, 3, 0], res, &state_v[5, 0], f2)
                     link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                     link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
                     project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
                     if kinds[k] == RIGID:
                         add_curvature(k, lg, &state_v[4, 0], &rhs_v[k, 0])
+                if ncon:   # the constraints' forces of the second pass, then all on the null space
+                    constraint_forcing(ncon, &dependent[0], &constraints[0], zc, &platform_mass[0], &platform_load[i1, 0],
+                                       &X[2, i1, 0], &length[0], &arms[i1, 0, 0], &weight[0, 0], &elem[0], &s1[0, 0],
+                                       &s2[0, 0], n_gp, &rho_a[0], &fr_v[0, 0], &Nl_v[0, 0], Nl_v.shape[1], geometric,
+                                       onq, X[0, i1, zc[2]], &state_v[5, 0], rz)
+                    platform_rhs(&platform_mass[0], &state_v[5, 0], qs, vs, zc, &state_v[5, 96], rz)
                 solve_step(&fa, sz, qbd, qin, lg, zc, &kinds[0], &rhs_v[0, 0], rz, rd, acc)
                 for c in range(N):
                     X2[2, i1, c] = acc[c]
                     X2[0, i1, c] = qs[c] + gq * acc[c]
                     X2[1, i1, c] = vs[c] + gv * acc[c]
+                if ncon:
+                    fill_dependent(ncon, &dependent[0], zc, &state_v[5, 0], &state_v[5, 90], &X2[0, i1, 0],
+                                   &X2[1, i1, 0], &X2[2, i1, 0])
             if i1 % check_every == 0 or i1 == n_steps:
                 if not within(N, &X[0, i1, 0], &X2[0, i1 if second_order else 0, 0], &bound[0]):
                     break

@@ -165,8 +165,8 @@ def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(name, spacing, f
 
 
 def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
-    """Every robot in every model: measures, discrepancies against the reference, a refused robot
-    recorded with its reason (the KED models and a PRR leg's rigid link), the plot written."""
+    """Every robot in every model: measures, discrepancies against the reference (a PRR leg's
+    rigid link included), the plot written."""
     import pandas as pd
 
     from studies.architectures import architectures_study
@@ -187,8 +187,8 @@ def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
     assert table.loc[("3prr", "ked2"), "max_w"] > 1e-5  # the gauges reached the table
     built = table.loc[("3rrr_rigid_passive", "ked2")]
     assert built.status == "ok" and built.l2_dphi < 2.0 and abs(built.f1_diff) < 0.5
-    refused = table.loc[("mixed_rigid_prr", "ked2")]
-    assert refused.status == "invalid" and "flexible" in refused.reason
+    rigid_prr = table.loc[("mixed_rigid_prr", "ked2")]   # a PRR leg's rigid link: built (a constraint on z)
+    assert rigid_prr.status == "ok" and rigid_prr.l2_dy < 2.0
     assert np.isnan(table.loc[("mixed", "rigid"), "peak_dx"])  # no discrepancy for a rigid model
     assert (tmp_path / "arch" / "discrepancies.png").stat().st_size > 0
 

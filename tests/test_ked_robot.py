@@ -209,21 +209,18 @@ def _mixed_with_a_rigid_prr_link():
     return s.with_values({"robot.legs": legs})
 
 
-@pytest.mark.parametrize("robot, leg, words", [
-    (lambda: _legs(flexible=[False, False]), "leg 2", "an RRR leg of two rigid links"),
-    (_mixed_with_a_rigid_prr_link, "leg 3", "a PRR leg's rigid link"),
-])
-def test_ked_refuses_by_name_the_robots_it_does_not_build_yet(robot, leg, words):
-    """KED builds RRR and PRR legs, each link of its own length and section, flexible or rigid,
-    except a rigid link to the platform whose root is not an elastic elbow (that leg is a pure
-    constraint on the platform): refused naming the leg and the key (it would otherwise run another
-    robot). A rigid active link and a rigid passive link on a flexible active link are built."""
-    from planar_robot.errors import ScenarioError
+@pytest.mark.parametrize("robot", [lambda: _legs(flexible=[False, False]), _mixed_with_a_rigid_prr_link,
+                                   lambda: _legs(flexible=[True, False]), lambda: _legs(flexible=[False, True])])
+def test_ked_builds_every_leg_mix_of_rigid_and_flexible_links(robot):
+    """KED builds RRR and PRR legs, each link of its own length and section, flexible or rigid: a
+    rigid link to an elastic elbow, a rigid active link, and a rigid link to the platform from a
+    point of prescribed motion (a PRR leg's rigid link, an all-rigid RRR leg: a constraint on z,
+    `layout`). Nothing of SPEC section 10 is refused by name any more."""
+    from ked_method.layout import build_robot
+    from ked_method.terms import Terms
     from studies.models import check_input
 
-    check_input("ked", _legs())  # the paper's legs themselves are fine, and rigid links to an elastic elbow
-    check_input("ked", _legs(flexible=[True, False]))
-    check_input("ked", _legs(flexible=[False, True]))
-    with pytest.raises(ScenarioError, match=leg) as err:
-        check_input("ked", robot())
-    assert "'flexible'" in str(err.value) and words in str(err.value)
+    check_input("ked", robot())
+    check_input("ked2", robot())
+    kinds = {lm.kind for lm in build_robot(robot(), Terms()).links}
+    assert kinds - {"active", "passive", "pinned", "active_on_rigid", "rigid", "rigid_pinned"} == set()
