@@ -14,6 +14,10 @@ Independent coordinates Q (the paper's decoupling), per leg i:
   PRR, and RRR with a rigid active link: [eta (the distal link's interior)]: the slider (or the rigid
        active link's elbow) follows its prescribed motion exactly, so the link's root translations
        are zero in its frame (pinned: its rotation free);
+  PRR with a rigid link, and RRR with two rigid links: nothing: the rigid link joins the platform
+       joint C to a point B of prescribed motion (the slider, the rigid elbow), so |L e + d_C| = L is
+       a constraint on z itself, G z = e^T [I | J (C_j - P)] z = 0 to first order (`constraints`:
+       the robot is integrated on the null space of these rows, z = N(t) zeta + z_p);
 then z = (dx, dy, eps) of the platform. The legs couple only through z. Link kinds: `active` (root
 clamped to the motor, tip at the elbow), `passive` (root at the elbow, tip at the platform joint),
 `pinned` (root pinned at a point that follows a prescribed motion: a PRR leg's slider, the elbow of
@@ -22,12 +26,13 @@ held at zero, so that its root rows give that point's reaction); on an RRR leg w
 passive link, `active_on_rigid` (an active link whose tip, the elbow d_B, follows nu and z) and
 `rigid` (the passive link as a rigid body: its FE model on the basis of its rigid-body motions,
 the translations of its two ends [u_r, v_r, u_t, v_t] interpolated linearly, no strain energy,
-`rigid_basis`; its coordinates from nu and z, no interior ones).
+`rigid_basis`; its coordinates from nu and z, no interior ones); `rigid_pinned` (a rigid link from
+a point of prescribed motion to the platform joint: the rigid basis with its root translations
+held at zero, its tip R^T d_C on z alone; its rigid inertia follows d_C, its root rows give the
+pin's reaction, and its leg's constraint force is the multiplier of its length, `driving`).
 
-Refused by name (`check_supported`): a rigid link to the platform whose root is not an elastic
-elbow, i.e. a PRR leg's rigid link and an all-rigid RRR leg: such a leg is a pure constraint on
-the platform's z (its platform joint prescribed by the rigid motion plus z), which this layout,
-z free, does not eliminate.
+Every leg of SPEC section 10 is built, each link flexible or rigid; `check_supported` is where a
+leg this layout does not build would be refused by name.
 """
 
 from __future__ import annotations

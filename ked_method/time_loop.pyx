@@ -406,7 +406,7 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
                                    double EA, double rho_a, const char* on, const double* fr,
                                    const double* N_left, const double* arm, bint geometric, double beta,
                                    const double* M, const double* Ck, const double* Kk,
-                                   const double* Tb, const double* Tb_d, const double* Tb_dd,
+                                   const double* Rt,
                                    const double* q1, const double* v1, const double* a1, const idx_t* qb,
                                    const double* y1, const double* yd1, const double* res1,
                                    double* f2, double* rz) noexcept nogil:
@@ -449,7 +449,7 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
     cdef int pc = platform_column(kind)
     cdef idx_t zc = qb[pc + 2]
     cdef double eps = q1[zc], ed = v1[zc], edd = a1[zc]
-    # g = -eps^2/2 arm (global) and its rates; c = R^T g on the tip rows; R^T etc. sit in Tb
+    # g = -eps^2/2 arm (global) and its rates; c = R^T g on the tip rows (Rt: the link's R^T and rates)
     cdef double g0 = -0.5 * eps * eps * arm[0], g1 = -0.5 * eps * eps * arm[1]
     cdef double gd0 = -eps * ed * arm[0] - 0.5 * eps * eps * arm[2]
     cdef double gd1 = -eps * ed * arm[1] - 0.5 * eps * eps * arm[3]
@@ -458,12 +458,12 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
     cdef double Rt0, Rt1, c, cd, cdd
     for m in range(2):
         i = 2 + m
-        Rt0 = Tb[i * 5 + pc]
-        Rt1 = Tb[i * 5 + pc + 1]
+        Rt0 = Rt[m * 2]
+        Rt1 = Rt[m * 2 + 1]
         c = Rt0 * g0 + Rt1 * g1
-        cd = Tb_d[i * 5 + pc] * g0 + Tb_d[i * 5 + pc + 1] * g1 + Rt0 * gd0 + Rt1 * gd1
-        cdd = (Tb_dd[i * 5 + pc] * g0 + Tb_dd[i * 5 + pc + 1] * g1
-               + 2.0 * (Tb_d[i * 5 + pc] * gd0 + Tb_d[i * 5 + pc + 1] * gd1)
+        cd = Rt[4 + m * 2] * g0 + Rt[4 + m * 2 + 1] * g1 + Rt0 * gd0 + Rt1 * gd1
+        cdd = (Rt[8 + m * 2] * g0 + Rt[8 + m * 2 + 1] * g1
+               + 2.0 * (Rt[4 + m * 2] * gd0 + Rt[4 + m * 2 + 1] * gd1)
                + Rt0 * gdd0 + Rt1 * gdd1)
         if on[2]:
             for j in range(r):
@@ -1282,8 +1282,7 @@ def integrate(double h, int n_steps,
                     link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
                     quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
-                                      beta, Mk, Ckk, Kkk, &Tb_v[k, 3 * (ncon > 0), 0], &Tb_v[k, 3 * (ncon > 0) + 1, 0],
-                                      &Tb_v[k, 3 * (ncon > 0) + 2, 0], &X[0, i1, 0], &X[1, i1, 0],
+                                      beta, Mk, Ckk, Kkk, &Rt_v[k, 0, 0], &X[0, i1, 0], &X[1, i1, 0],
                                       &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
                     if kinds[k] >= ACTIVE_ON_RIGID:  # the rigid leg's offset and curvature terms
                         rigid_leg_link(kinds[k], k, lg, r, R, Mk, Ckk, Kkk, res, n_gp, &weight[k, 0], &elem[0],
