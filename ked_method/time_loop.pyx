@@ -31,7 +31,13 @@ its boundary translations; the effective matrix of a link is condensed onto its 
 of Q (the elbow translation d_B, and z for a passive link; nu and z for both links of a leg whose
 passive link is rigid, `ked_method.constraints`); a chain is condensed onto z through its elbow
 (d_B's 2 x 2 block, or nu's 1 x 1 on a rigid passive link); the platform's 3 x 3 Schur complement
-is solved, then back-substitution. Scratch
+is solved, then back-substitution. A robot with rigid links from points of prescribed motion to the
+platform (RIGID_PINNED) is integrated on the null space of their constraints on z, z = N(t) zeta + z_p
+(`null_space`: coordinate partitioning, the dependent components of z written from the others after
+each step, `fill_dependent`): each link's T_b on z is composed with N and its rates
+(`compose_platform`, the T_b as built kept beside it), the platform's mass with N (`platform_schur`,
+`platform_rhs`); the second pass adds the particular z_p of the constraints' second-order part and
+their multipliers' forces (`constraint_offsets`, `constraint_link`, `constraint_forcing`). Scratch
 arrays are allocated once per run; a step allocates nothing.
 
 The second pass (`ked2`) reuses each step's factorization for its right-hand side, the quadratic
