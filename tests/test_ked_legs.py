@@ -44,19 +44,16 @@ def runs():
 @pytest.mark.parametrize("name", ["3prr", "mixed"])
 @pytest.mark.parametrize("order", [1, 2])
 def test_the_compiled_loop_is_the_numpy_reference_on_prr_legs(name, order):
-    from ked_method.driving import driving_moments, pinned_drives
     from ked_method.layout import build_robot, modes_of
-    from ked_method.simulation import reference_time_loop, simulate_motion
+    from ked_method.simulation import simulate_motion
     from ked_method.terms import terms_from_section
+    from ked_numpy_path import numpy_path  # tests/ helper
 
     s = example(name, **{"trajectory.duration": 0.3})
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, order=order)
     model = build_robot(s, terms_from_section(s.ked), modes_of(s))
-    h = motion.t[1] - motion.t[0]
-    Q, V, A = reference_time_loop(model, motion, h, order=order)
-    first = reference_time_loop(model, motion, h, order=1) if order == 2 else None
-    tau = pinned_drives(model, motion, Q, V, A, driving_moments(model, motion, Q, V, first), first)
+    Q, tau = numpy_path(model, motion, order)
     z = Q[:, model.z_columns]
     assert np.abs(sol.z - z).max() <= 1e-10 * np.abs(z).max()
     assert np.abs(sol.tau - tau).max() <= 1e-10 * np.abs(tau).max()

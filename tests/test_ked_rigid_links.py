@@ -240,9 +240,9 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_passive_links(values,
     pass's offset and curvature terms) against the numpy path, on the robot with one rigid leg
     among flexible ones, with terms off, under gravity (a load at rest) and with the full FE model;
     the moments too (`driving.driving_moments`, ked2's elbow offset included)."""
-    from ked_method.driving import driving_moments
-    from ked_method.simulation import reference_time_loop, simulate_motion
+    from ked_method.simulation import simulate_motion
     from ked_method.terms import Terms
+    from ked_numpy_path import numpy_path  # tests/ helper
 
     s = one_rigid_leg(**{"trajectory.duration": 0.3, "discretization.time_step": 1e-3,
                          "discretization.output_step": 1e-3, **values})
@@ -250,10 +250,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_passive_links(values,
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    h = motion.t[1] - motion.t[0]
-    Q, V, A = reference_time_loop(model, motion, h, order=order)
-    first = reference_time_loop(model, motion, h, order=1) if order == 2 else None
-    tau = driving_moments(model, motion, Q, V, first)
+    Q, tau = numpy_path(model, motion, order)
     z = Q[:, model.z_columns]
     # to round-off, as `test_ked_kernel` (the full FE model's stiff axial coordinates: 2e-10 measured)
     assert np.abs(sol.z - z).max() <= 1e-9 * np.abs(z).max()

@@ -64,9 +64,9 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_links_to_the_platform
     zeta, the dependent components of z, the second pass's z_p and constraint forces) against the
     numpy path, terms on and off, under gravity (a load at rest) and with the full FE model; the
     driving forces too (`driving.pinned_drives`: the constraint force of the rigid link)."""
-    from ked_method.driving import driving_moments, pinned_drives
-    from ked_method.simulation import reference_time_loop, simulate_motion
+    from ked_method.simulation import simulate_motion
     from ked_method.terms import Terms
+    from ked_numpy_path import numpy_path  # tests/ helper
 
     s = load_scenario(ROBOTS[name]).with_values({"trajectory.duration": 0.3, "discretization.time_step": 1e-3,
                                                 "discretization.output_step": 1e-3, **values})
@@ -74,10 +74,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_links_to_the_platform
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    h = motion.t[1] - motion.t[0]
-    Q, V, A = reference_time_loop(model, motion, h, order=order)
-    first = reference_time_loop(model, motion, h, order=1) if order == 2 else None
-    tau = pinned_drives(model, motion, Q, V, A, driving_moments(model, motion, Q, V, first), first)
+    Q, tau = numpy_path(model, motion, order)
     z = Q[:, model.z_columns]
     # to round-off (measured 3e-12 on Q; the forces, from the residual of stiff links, 3e-10, and
     # 1.1e-8 with the full FE model, whose axial stiffness amplifies Q's round-off there)
