@@ -237,3 +237,24 @@ def test_the_measures_of_a_design_are_those_of_its_run(tmp_path):
                                                      if k.startswith("eps_")), rel=1e-9)
     assert found["peak_deflection"] == pytest.approx(max(np.abs(v).max() for k, v in r.gauges.items()
                                                          if k.startswith("w_")), rel=1e-9)
+
+
+def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_the_cache(tmp_path):
+    """Ctrl-C after the first iteration (waiting for its progress line, not for a time): exit 130,
+    no output folder; the designs run before it are cached, so a rerun starts from them."""
+    import signal
+    import subprocess
+    import sys
+
+    out, cache = tmp_path / "out", tmp_path / "cache"
+    command = [sys.executable, "-m", "studies", "optimize", str(DEFINITIONS / "18_lightest_links.toml"),
+               "--out", str(out), "--cache", str(cache)]
+    process = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    for line in process.stderr:
+        if "iteration 1:" in line:
+            process.send_signal(signal.SIGINT)
+            break
+    rest = process.stderr.read()
+    assert process.wait() == 130 and "a rerun resumes from the cache" in rest
+    assert not out.exists()
+    assert len([e for e in cache.iterdir() if (e / "meta.json").exists()]) >= 3  # the start and its gradient
