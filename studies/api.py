@@ -201,10 +201,7 @@ def optimize(study: Study | Mapping | str | Path, out: str | Path, jobs: int = 2
     from studies.optimize import optimize_study
 
     jobs = _positive_int("jobs", jobs)
-    study = _study(study)
-    if study.kind != "optimize":
-        raise StudyError(f"kind = {study.kind!r}: optimize runs a study of kind \"optimize\" (run_study the others)")
-    return optimize_study(study, Path(out), Path(cache), jobs, progress=progress)
+    return optimize_study(_study(study), Path(out), Path(cache), jobs, progress=progress)
 
 
 def _study(study: Study | Mapping | str | Path) -> Study:

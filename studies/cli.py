@@ -232,14 +232,10 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 def _optimize(args: argparse.Namespace) -> int:
     from studies.optimize import optimize_study
-    from studies.study import StudyError, load_study
+    from studies.study import load_study
 
     positive("--jobs", args.jobs)
-    study = load_study(args.study)
-    if study.kind != "optimize":
-        raise StudyError(f"{args.study}: kind = {study.kind!r}; `optimize` runs a study of kind \"optimize\" "
-                         "(`sweep` runs the others)")
-    optimize_study(study, out_folder(args.out), out_folder(args.cache, "--cache"), args.jobs, args.scheduler,
+    optimize_study(load_study(args.study), out_folder(args.out), out_folder(args.cache, "--cache"), args.jobs, args.scheduler,
                    progress=not args.quiet)
     return 0
 

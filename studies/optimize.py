@@ -37,7 +37,7 @@ from studies.design import MEASURES, Constraint, DesignError, Problem, measures,
 from studies.report import TIMINGS, markdown_table, pyplot, save_figure
 from studies.models import check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
-from studies.study import Case, Study
+from studies.study import Case, Study, StudyError
 
 FD_STEP = 1e-5          # forward-difference step in the scaled variables (a fraction of each range)
 FTOL = 1e-7             # SLSQP's tolerance on the scaled objective
@@ -72,19 +72,20 @@ class Evaluator:
         self.base = self.study.raw(Case("base", {}))
         self.versions: dict[str, str] = {}
 
-    def scenario(self, x: np.ndarray):
-        return scenario_from_dict(with_design(self.base, self.values(x)))
-
     def values(self, x: np.ndarray) -> dict[str, float]:
         return {v.key: float(xi) for v, xi in zip(self.problem.variables, x)}
 
-    def tasks(self, k: int, x: np.ndarray, model: str) -> list[Task]:
-        """The runner tasks of one design: its response and its frequencies at the poses asked."""
+    def scenario(self, x: np.ndarray):
+        """The design's scenario; one the validation refuses inside the bounds (away from the
+        corners checked at the start) is a DesignError."""
         try:
-            scenario = self.scenario(x)
-        except ScenarioError as err:  # inside the bounds, away from the corners checked at the start
+            return scenario_from_dict(with_design(self.base, self.values(x)))
+        except ScenarioError as err:
             raise DesignError(f"optimize.variables: the design {self.values(x)} is not a valid scenario ({err}); "
                               "narrow the bounds") from None
+
+    def tasks(self, k: int, scenario, model: str) -> list[Task]:
+        """The runner tasks of one design: its response and its frequencies at the poses asked."""
         version = self.versions.setdefault(model, code_version(model))
         content = scenario.to_dict()
         tasks = []
@@ -102,7 +103,8 @@ class Evaluator:
         """The measures of each design (the new ones run together; those seen before are not run again)."""
         model = model or self.study.models[0]
         new = list({tuple(x): np.asarray(x, float) for x in xs if (model, tuple(x)) not in self.done}.values())
-        tasks = [t for k, x in enumerate(new) for t in self.tasks(k, x, model)]
+        scenarios = [self.scenario(x) for x in new]
+        tasks = [t for k, scenario in enumerate(scenarios) for t in self.tasks(k, scenario, model)]
         records = run_tasks(tasks, self.cache, min(self.jobs, len(tasks)), self.scheduler, progress=False) if tasks else []
         action = {t.key: t.action for t in tasks}
         for k, x in enumerate(new):
@@ -112,7 +114,7 @@ class Evaluator:
                 raise ModelFailure(f"{model} failed on the design {self.values(x)}: {bad.reason}")
             response = next((r.response() for r in mine if action[r.key] in ("response", "gauged")), None)
             frequencies = [float(r.table()["frequency_hz"].iloc[0]) for r in mine if action[r.key] == "frequencies"]
-            found = measures(self.problem, self.scenario(x), response, frequencies)
+            found = measures(self.problem, scenarios[k], response, frequencies)
             self.done[(model, tuple(x))] = found
             self.seconds.setdefault(model, []).append(sum(r.seconds for r in mine))
             self.history.append({"evaluation": len(self.history) + 1, "purpose": purpose, "model": model,
@@ -346,7 +348,11 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
 def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
                    progress: bool = True) -> Outcome:
     """Run an optimize study and write what --out receives; raises OptimizationFailed (after
-    writing, the best point included) when it did not converge or the verification failed."""
+    writing, the best point included) when it did not converge or the verification failed, and
+    StudyError (before anything runs) for a study of another kind."""
+    if study.kind != "optimize":
+        raise StudyError(f"{study.name}: kind = {study.kind!r}; optimize runs a study of kind \"optimize\" "
+                         "(sweep and run_study run the others)")
     start = time.perf_counter()
     outcome, evaluator = optimize(study, cache, jobs, scheduler, progress)
     wall = time.perf_counter() - start
