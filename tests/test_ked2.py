@@ -28,6 +28,8 @@ from planar_robot.dynamics import body_accelerations, driving_moments, joint_for
 from planar_robot.kinematics import commanded_motion, cross, inverse_kinematics
 from studies.metrics import discrepancies
 
+from cubic_energy import first_order_state, forcing_and_cubic_gradient  # tests/ helper
+
 SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}
 FAST = {"discretization.time_step": 1e-3}
 
@@ -196,19 +198,9 @@ def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
     model = build_robot(sc, Terms())
     start = commanded_motion(sc, np.array([0.0]))
     frozen = inverse_kinematics(sc.robot, start.t, start.pose, 0 * start.pose, 0 * start.pose)
-    rng = np.random.default_rng(1)
-    Q1 = 2e-4 * rng.standard_normal(model.size)
-    Q1[model.z_columns] = [2e-3, -1e-3, 0.02]
+    Q1 = first_order_state(model)
     zero = np.zeros((1, model.size))
-    f2 = so.second_order_forcing(model, frozen, Q1[None], zero, zero)[0]
-    # -grad of the cubic part: the even part in lambda of grad Pi(lambda Q1), by complex steps
-    lam, d = 1e-3, 1e-30
-
-    def grad(Q):
-        return np.array([potential(model, frozen, Q + 1j * d * np.eye(model.size)[j]).imag / d
-                         for j in range(model.size)])
-
-    expected = -(grad(lam * Q1) + grad(-lam * Q1)) / (2 * lam**2)
+    f2, expected = forcing_and_cubic_gradient(model, frozen, Q1, potential, lam=1e-3)
     mismatch = np.linalg.norm(f2 - expected)
     assert mismatch < 1e-6 * np.linalg.norm(expected)
     for name in SECOND_ORDER_TERMS:  # each term matters: its sign flipped breaks the equality

@@ -21,6 +21,8 @@ from planar_robot.kinematics import commanded_motion, inverse_kinematics
 from planar_robot.scenario import load_scenario
 from studies import ROOT
 
+from cubic_energy import first_order_state, forcing_and_cubic_gradient  # tests/ helper
+
 ROBOT = ROOT / "examples" / "robots" / "3rrr_rigid_passive.toml"
 
 
@@ -176,20 +178,11 @@ def test_static_forcing_of_a_rigid_leg_is_minus_the_gradient_of_the_cubic_energy
     sc = one_rigid_leg()
     model = model_of(sc, Terms())
     frozen = frozen_start(sc)
-    rng = np.random.default_rng(1)
-    Q1 = 2e-4 * rng.standard_normal(model.size)
-    Q1[model.z_columns] = [2e-3, -1e-3, 0.02]
+    Q1 = first_order_state(model)
     zero = np.zeros((1, model.size))
-    f2 = so.second_order_forcing(model, frozen, Q1[None], zero, zero)[0]
     # lam: the even part cancels the linear forces, whose round-off grows as 1 / lam (measured
     # mismatch 9e-6 at 1e-4, 1e-6 at 1e-3, 8e-9 at 1e-2: no truncation error of O(lam^2) there)
-    lam, d = 1e-2, 1e-30
-
-    def grad(Q):
-        return np.array([potential(model, frozen, Q + 1j * d * np.eye(model.size)[j]).imag / d
-                         for j in range(model.size)])
-
-    expected = -(grad(lam * Q1) + grad(-lam * Q1)) / (2 * lam**2)
+    f2, expected = forcing_and_cubic_gradient(model, frozen, Q1, potential, lam=1e-2)
     mismatch = np.linalg.norm(f2 - expected)
     assert mismatch < 1e-6 * np.linalg.norm(expected)
     la, lr = so.rigid_legs(model)[0]
