@@ -19,7 +19,7 @@ from ked_method import newmark
 from ked_method import second_order as so
 from ked_method.assembly import quasi_static_axial_forces
 from ked_method.axial_force import axial_forces
-from ked_method.constraints import J, frame_motion, rotation_transpose, transformation
+from ked_method.constraints import frame_motion, rotation_transpose
 from ked_method.layout import build_robot, link_groups, section_of, stack_chains
 from ked_method.simulation import simulate_motion
 from ked_method.terms import SECOND_ORDER_TERMS, Terms, terms_from_section
@@ -28,7 +28,7 @@ from planar_robot.dynamics import body_accelerations, driving_moments, joint_for
 from planar_robot.kinematics import commanded_motion, cross, inverse_kinematics
 from studies.metrics import discrepancies
 
-from cubic_energy import first_order_state, forcing_and_cubic_gradient  # tests/ helper
+from cubic_energy import first_order_state, forcing_and_cubic_gradient, potential  # tests/ helper
 
 SMALL = {"trajectory.radius": 0.001, "trajectory.orientation_amplitude": 0.0007}
 FAST = {"discretization.time_step": 1e-3}
@@ -160,38 +160,6 @@ def test_platform_offset_rates_are_its_time_derivatives():
 
 
 # --- the robot: the second-order forcing from the potential energy ---------------------------------
-
-def potential(model, motion, Q: np.ndarray) -> complex:
-    """Elastic energy of the frozen robot with Green's axial strain and the exact platform joints:
-    sum_k 1/2 y^T K y + 1/2 int EA u' v'^2, y = T Q + c, c = R_p^T (R(eps) - I - eps J)(C_j - P).
-    Complex-safe (for complex-step derivatives); its own quadrature (5 Gauss points)."""
-    xi, wq = np.polynomial.legendre.leggauss(5)
-    xi, wq = (xi + 1) / 2, wq / 2
-    idx = np.array([0])
-    eps = Q[model.z_columns[2]]
-    total = 0.0
-    for group in link_groups(model):
-        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
-        T = transformation(group, motion, idx, a, w, e)[0]
-        rl = group[0].reduced
-        link = rl.link
-        Le = link.element_length
-        for lm, Tk, ak in zip(group, T, a):
-            y = Tk @ Q[lm.columns]
-            if not lm.active:
-                arm = motion.vertex[0, lm.chain] - motion.pose[0, :2]
-                Rp = np.array([[np.cos(ak), -np.sin(ak)], [np.sin(ak), np.cos(ak)]])
-                exact = np.array([[np.cos(eps) - 1, -np.sin(eps)], [np.sin(eps), np.cos(eps) - 1]]) @ arm
-                y = y + np.concatenate([[0, 0], Rp.T @ (exact - eps * J @ arm), np.zeros(len(y) - 4)])
-            total = total + 0.5 * y @ rl.K @ y
-            q = rl.Phi @ y
-            for el_ in range(link.n_elements):
-                qe = q[lk.element_dofs(el_)]
-                du = lk.el.shape_u_dx(xi, Le) @ qe
-                dv = lk.el.shape_v_dx(xi, Le, link.shear_flexibility) @ qe
-                total = total + 0.5 * link.axial_stiffness * np.sum(wq * Le * du * dv**2)
-    return total
-
 
 def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
     sc = paper_case()

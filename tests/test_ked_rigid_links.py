@@ -21,7 +21,7 @@ from planar_robot.kinematics import commanded_motion, inverse_kinematics
 from planar_robot.scenario import load_scenario
 from studies import ROOT
 
-from cubic_energy import first_order_state, forcing_and_cubic_gradient  # tests/ helper
+from cubic_energy import first_order_state, forcing_and_cubic_gradient, potential  # tests/ helper
 
 ROBOT = ROOT / "examples" / "robots" / "3rrr_rigid_passive.toml"
 
@@ -111,59 +111,6 @@ def test_the_rigid_leg_keeps_the_link_length_to_third_order_and_one_elbow():
         assert np.allclose(Ra @ ca[:2], Rp @ cr[:2], rtol=0, atol=1e-16)          # and its offset
     assert 3.5 < first[0] / first[1] < 4.5             # second order without the offset
     assert second[0] / second[1] > 7.5 and second[0] < 0.1 * first[0]   # third order with it
-
-
-def potential(model, motion, Q: np.ndarray) -> complex:
-    """Elastic energy of the frozen robot, exact in the kinematics of its rigid links and platform:
-    sum over flexible links of 1/2 y^T K y + 1/2 int EA u' v'^2 (Green's axial strain), y = T Q plus
-    the exact offsets: a passive link's tip R_p^T (R(eps) - I - eps J)(C_j - P), an active link
-    on a rigid link its tip R_a^T (d_B - d_B,lin) with the exact elbow
-    d_B = e_p (e_p . d_C + L - sqrt(L^2 - s^2)) + n_p nu, s = n_p . d_C - nu, d_C the exact platform
-    joint; a rigid link has none. Complex-safe (complex-step derivatives)."""
-    from ked_method import link as lk
-    from ked_method.constraints import J, frame_motion, transformation
-    from ked_method.layout import link_groups
-
-    xi, wq = np.polynomial.legendre.leggauss(5)
-    xi, wq = (xi + 1) / 2, wq / 2
-    idx = np.array([0])
-    z = model.z_columns
-    eps = Q[z[2]]
-    rot = np.array([[np.cos(eps) - 1, -np.sin(eps)], [np.sin(eps), np.cos(eps) - 1]])
-    total = 0.0
-    for group in link_groups(model):
-        if group[0].kind == "rigid":
-            continue
-        a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
-        T = transformation(group, motion, idx, a, w, e)[0]
-        rl = group[0].reduced
-        link = rl.link
-        Le = link.element_length
-        for lm, Tk, ak in zip(group, T, a):
-            y = Tk @ Q[lm.columns]
-            R = np.array([[np.cos(ak), -np.sin(ak)], [np.sin(ak), np.cos(ak)]])
-            arm = motion.vertex[0, lm.chain] - motion.pose[0, :2]
-            joint_lin = Q[z[:2]] + eps * J @ arm
-            joint = Q[z[:2]] + rot @ arm
-            if lm.kind in ("passive", "pinned"):
-                y = y + np.concatenate([[0, 0], R.T @ (joint - joint_lin), np.zeros(len(y) - 4)])
-            if lm.kind == "active_on_rigid":
-                b = motion.beta[0, lm.chain]
-                e_p, n_p = np.array([np.cos(b), np.sin(b)]), np.array([-np.sin(b), np.cos(b)])
-                L = next(x.reduced.link.length for x in model.links if x.chain == lm.chain and x.kind == "rigid")
-                nu = Q[lm.boundary_columns[0]]
-                s = n_p @ joint - nu
-                exact = e_p * (e_p @ joint + L - np.sqrt(L**2 - s**2)) + n_p * nu
-                lin = e_p * (e_p @ joint_lin) + n_p * nu
-                y = y + np.concatenate([R.T @ (exact - lin), np.zeros(len(y) - 2)])
-            total = total + 0.5 * y @ rl.K @ y
-            q = rl.Phi @ y
-            for el_ in range(link.n_elements):
-                qe = q[lk.element_dofs(el_)]
-                du = lk.el.shape_u_dx(xi, Le) @ qe
-                dv = lk.el.shape_v_dx(xi, Le, link.shear_flexibility) @ qe
-                total = total + 0.5 * link.axial_stiffness * np.sum(wq * Le * du * dv**2)
-    return total
 
 
 def test_static_forcing_of_a_rigid_leg_is_minus_the_gradient_of_the_cubic_energy():
