@@ -12,7 +12,10 @@ model); the second-order constraint keeps the link's length to third order; the 
 axial constraint force tends to the rigid motion's N0 as 1/E; the natural frequencies, the
 platform errors, the driving forces' oscillating part and the gauges against exudyn-ancf on the
 two test robots (tests/robots: the mixed robot with its PRR leg's link rigid, the paper's robot
-with leg 1 all rigid); the Newton inverse (ked2) played in the reference."""
+with leg 1 all rigid); the Newton inverse (ked2) played in the reference. On a third robot with two
+rigid links to the platform beside an active link on a rigid link (tests/robots/two_rigid_links):
+the compiled loop against the numpy path, and the driving forces against the rigid inverse
+dynamics as the links are stiffened (the multipliers of two constraints)."""
 import numpy as np
 import pytest
 
@@ -23,6 +26,9 @@ from studies import ROOT
 
 ROBOTS = {"mixed_rigid_prr": ROOT / "tests" / "robots" / "mixed_rigid_prr.toml",
           "3rrr_rigid_leg": ROOT / "tests" / "robots" / "3rrr_rigid_leg.toml"}
+# two constraints on z (leg 1 all rigid, leg 3's PRR link rigid) and leg 2's active link on a rigid
+# link: checked against the numpy path and the rigid dynamics only (no reference gates)
+TWO_RIGID = ROOT / "tests" / "robots" / "two_rigid_links.toml"
 
 
 def peak_and_l2(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -50,7 +56,7 @@ def test_the_rigid_link_is_a_constraint_row_and_no_coordinate():
         assert model.root_curvature[chain] is None and model.bending_stiffness[chain] == 0.0
 
 
-@pytest.mark.parametrize("name", list(ROBOTS))
+@pytest.mark.parametrize("name", [*ROBOTS, "two_rigid_links"])
 @pytest.mark.parametrize("values, terms, modes", [
     ({}, None, None),
     ({"gravity.vector": [0.0, -9.81], "damping.mass_proportional": 2.0}, ("coriolis", "shear"), 1),
@@ -68,7 +74,8 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_links_to_the_platform
     from ked_method.terms import Terms
     from ked_numpy_path import numpy_path  # tests/ helper
 
-    s = load_scenario(ROBOTS[name]).with_values({"trajectory.duration": 0.3, "discretization.time_step": 1e-3,
+    path = ROBOTS.get(name, TWO_RIGID)
+    s = load_scenario(path).with_values({"trajectory.duration": 0.3, "discretization.time_step": 1e-3,
                                                 "discretization.output_step": 1e-3, **values})
     t = Terms() if terms is None else Terms().without(*terms)
     model = model_of(s, t, modes)
@@ -142,6 +149,26 @@ def test_the_axial_constraint_force_is_the_rigid_motions_plus_a_first_order_part
         assert np.abs(ct.N0_mean).max() > 0.5   # N
         gaps.append(np.abs(ct.Lambda1 - ct.N0_mean).max() / np.abs(ct.N0_mean).max())
     assert gaps[0] < 3e-3 and gaps[0] / gaps[1] > 8
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_two_rigid_links_to_the_platform_carry_the_rigid_driving_forces_when_stiffened(order):
+    """Two rigid links from points of prescribed motion (an all-rigid RRR leg, a rigid PRR link:
+    two multipliers, G^T lambda = E_z on two dependent components of z) beside a flexible active
+    link on a rigid link. With every link 10^4 times stiffer than steel the robot is rigid: each
+    leg's driving force (the motors' moments, the slider's force, each carrying its rigid link's
+    constraint force) is the rigid inverse dynamics' to 1e-3 of its peak (measured at most 1.0e-4,
+    on leg 2), and the gap closes as E grows (measured 6.4e-4 ... 1.2e-3 at 100 times steel)."""
+    from ked_method.simulation import simulate_motion
+
+    gaps = []
+    for E in (2.1e13, 2.1e15):
+        s = load_scenario(TWO_RIGID).with_values({"trajectory.duration": 0.6, "links.youngs_modulus": E})
+        motion = commanded_motion(s, s.integration_times())
+        tau, rigid = simulate_motion(s, motion, order=order).tau, rigid_driving(s, motion)
+        gaps.append(np.abs(tau - rigid).max(axis=0) / np.abs(rigid).max(axis=0))
+    assert np.all(gaps[1] < 1e-3), gaps[1]
+    assert np.all(gaps[0] > 5 * gaps[1]), gaps
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
