@@ -21,6 +21,8 @@ import pytest
 from planar_robot import paper_case
 from planar_robot.gauges import column_names, gauge_links
 from planar_robot.response import COLUMNS, Response, read_response
+from planar_robot.scenario import load_scenario
+from studies import ROOT
 
 LINKS = [(i, k) for i in (1, 2, 3) for k in (1, 2)]
 NAMES = column_names(LINKS)
@@ -79,27 +81,37 @@ def test_ked_gauge_of_a_simply_supported_link_under_a_uniform_load(n_elements, s
     assert w > 0 and eps > 0
 
 
-@pytest.mark.parametrize("order,elements", [(1, 4), (2, 4), (1, 5)])
-def test_ked_deflections_are_those_of_its_deformed_shapes(order, elements):
+@pytest.mark.parametrize("robot,order,elements", [("paper", 1, 4), ("paper", 2, 4), ("paper", 1, 5),
+                                                  ("mixed", 1, 4), ("mixed", 2, 4), ("3prr", 1, 5)])
+def test_ked_deflections_are_those_of_its_deformed_shapes(robot, order, elements):
     """The gauges' deflection, from the reduced coordinates through the link blocks of T(t), equals
     the one measured on the deformed centre lines of `deformed_shapes` (global coordinates, through
     the full transformation T Q), for ked and ked2 (Q1 + Q2), a mid-span node or the middle of an
-    element. (ked2 without its platform kinematics: the shapes leave out its c(Q1), the gauges
-    do not; `test_ked2_with_the_full_fe_model_agrees_with_refined_exudyn_ancf` checks that.)"""
+    element, on the paper's robot and on robots with PRR legs (a slider link: its root held at the
+    slider, its tip at the platform joint). (ked2 without its platform kinematics: the shapes leave
+    out its c(Q1), the gauges do not; `test_ked2_with_the_full_fe_model_agrees_with_refined_exudyn_ancf`
+    checks that.) Both are the same numbers by two routes: they agree to round-off, measured at most
+    1.3e-11 of the peak (the passive and slider links' 4-5 um deflections out of positions of
+    0.2-0.4 m: 1e-16 relative in the positions is 1e-11 of w); 1e-9 allows for that."""
     import ked_method
     from ked_method.shapes import deformed_shapes
+    from planar_robot.shapes import ACTIVE, PASSIVE
 
-    sc = paper_case().with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements,
-                                   "ked.platform_kinematics": False})
+    base = paper_case() if robot == "paper" else load_scenario(ROOT / "examples" / "robots" / f"{robot}.toml")
+    sc = base.with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements,
+                           "ked.platform_kinematics": False})
     response = ked_method.simulate(sc, order=order)
     points = deformed_shapes(sc, points_per_link=21, order=order).points  # point 10 is at L/2
-    root, mid, tip = points[..., 0, :], points[..., 10, :], points[..., -1, :]
-    chord = tip - root
-    normal = np.stack([-chord[..., 1], chord[..., 0]], -1) / np.linalg.norm(chord, axis=-1)[..., None]
-    w = np.einsum("nika,nika->nik", mid - 0.5 * (root + tip), normal)
-    for i, k in LINKS:
-        expected = w[:, i - 1, k - 1]
-        assert np.abs(response.gauges[f"w_{i}_{k}"] - expected).max() < 1e-9 * np.abs(expected).max()
+    links = gauge_links(sc)
+    assert len(links) == sum(len(leg.link_lengths) for leg in sc.robot.legs)  # every link is gauged
+    for i, k, _, _ in links:
+        # a leg's links from the base in the gauges; a slider link sits in the shapes' distal slot
+        slot = PASSIVE if k == 2 or sc.robot.legs[i - 1].prismatic else ACTIVE
+        root, mid, tip = (points[:, i - 1, slot, j] for j in (0, 10, -1))
+        chord = tip - root
+        normal = np.stack([-chord[:, 1], chord[:, 0]], -1) / np.linalg.norm(chord, axis=-1)[:, None]
+        expected = np.einsum("na,na->n", mid - 0.5 * (root + tip), normal)
+        assert np.abs(response.gauges[f"w_{i}_{k}"] - expected).max() < 1e-9 * np.abs(expected).max(), (i, k)
 
 
 # --- the models against each other ---------------------------------------------------------------
@@ -222,6 +234,27 @@ def test_strain_and_deflection_have_the_sign_and_ratio_of_beam_theory(paper_runs
         expected, tolerance = (4.0, 0.03) if k == 1 else (4.8, 0.06)
         assert np.all(ratio > 0), (i, k)
         assert np.abs(ratio / expected - 1).max() < tolerance, (i, k, ratio.min(), ratio.max())
+
+
+def test_the_strain_of_a_strip_is_read_at_its_height_in_the_plane_of_motion():
+    """The 3-PRR's links are 10 mm x 1 mm strips, 1 mm (`links.height`) in the plane of motion:
+    the surface fibre is at h/2 = 0.5 mm from the centre line, not at half the width. Each link is
+    pinned at both ends; ked's default reduced link (two fixed-interface modes) reads its mid-span
+    w and curvature from the first mode alone (the second, antisymmetric, has neither there), a
+    half sine w = a sin(pi x / L): kappa(L/2) = -a pi^2 / L^2, so eps / w = pi^2 h / (2 L^2)
+    exactly (measured 4.9454 / 4.9348: the first mode at 4 elements, +0.2 %). A fibre distance
+    taken from the width would be 10 times that."""
+    import ked_method
+
+    sc = load_scenario(ROOT / "examples" / "robots" / "3prr.toml").with_values({"trajectory.duration": 0.6})
+    response = ked_method.simulate(sc)
+    for i, leg in enumerate(sc.robot.legs, 1):
+        (L,), (section,) = leg.link_lengths, leg.links
+        assert (section.width, section.height) == (0.01, 0.001)
+        w, eps = response.gauges[f"w_{i}_1"], response.gauges[f"eps_{i}_1"]
+        large = np.abs(w) > 0.2 * np.abs(w).max()
+        ratio = eps[large] / w[large] * L**2 / section.height
+        assert np.abs(ratio / (np.pi**2 / 2) - 1).max() < 0.01, (i, ratio.min(), ratio.max())
 
 
 # --- the table -----------------------------------------------------------------------------------
