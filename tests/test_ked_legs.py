@@ -5,8 +5,8 @@ Checked: the compiled loop against the numpy reference path (separate code for t
 conditions of a pinned link: `constraints.transformation` and `time_loop.boundary_transformation`);
 a pinned link (a PRR leg's) against the pinned-pinned beam's closed forms (quasi-static deflection under a
 uniform transverse load, natural frequency); the 3-PRR example and the mixed robot against the
-Exudyn reference (the CI gates of issue 19); the slider's driving force against the rigid one and
-the reference; the Newton inverse played in the reference."""
+Exudyn reference (the CI gates of issue 19); the slider's driving force against the rigid one (with
+and without gravity along the rails) and the reference; the Newton inverse played in the reference."""
 import math
 
 import numpy as np
@@ -139,6 +139,26 @@ def test_the_slider_force_is_the_rigid_one_plus_a_small_elastic_part(runs):
     rigid = rigid_driving(s, commanded_motion(s, s.output_times()))
     for model in ("ked", "ked2"):
         assert np.abs(r[model].tau - rigid).max() < 1e-3 * np.abs(rigid).max()
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_the_slider_force_under_gravity_along_the_rails_is_the_rigid_one(order):
+    """The 3-PRR under gravity along leg 1's rail (-x; the other rails at 120 and 240 deg take half
+    of it): the slider force carries the slider's own weight, m_s g . d, beside its inertia and
+    the link's root reaction. Against the rigid inverse dynamics (planar_robot.dynamics, by virtual
+    power; gravity changes its forces by up to 3.8 N of 6.8), once the transient of gravity applied
+    at t = 0 to undeformed links has died out (4.5e-3 of the peak after 10 ms, 2.9e-5 after
+    0.1 s, measured), within 1e-3 of the peak from t = 0.2 s. The slider's weight with the wrong
+    sign is off by 2 m_s g . d = 3.9 N on leg 1."""
+    from ked_method.simulation import simulate_motion
+
+    s = example("3prr", **{"trajectory.duration": 0.6, "gravity.vector": [-9.81, 0.0]})
+    motion = commanded_motion(s, s.integration_times())
+    tau, rigid = simulate_motion(s, motion, order=order).tau, rigid_driving(s, motion)
+    still = rigid_driving(s.with_values({"gravity.vector": [0.0, 0.0]}), motion)
+    assert np.abs(rigid - still).max() > 0.3 * np.abs(rigid).max()  # gravity is a large part of the force
+    late = motion.t >= 0.2
+    assert np.abs(tau[late] - rigid[late]).max() < 1e-3 * np.abs(rigid).max()
 
 
 @pytest.mark.parametrize("name, spacing, factors", [("mixed", None, (100, 100, 30)), ("3prr", 0.004, (10, 10, 10))])
