@@ -89,6 +89,28 @@ def test_an_unreachable_prr_start_says_how_far_the_rail_is():
         scenario_from_dict(changed("3prr", 1, rail_point=[0.5, 0.5]))
 
 
+@pytest.mark.parametrize("lengths", [1.1, 1.5, 1.9])
+def test_a_rail_one_to_two_link_lengths_away_is_out_of_reach_not_a_singularity(lengths):
+    """Leg 1's rail (horizontal) moved down until its platform joint is `lengths` link lengths
+    from it at the start: the link cannot reach it (the reach measure, distance over the link's
+    length, is above 1). Refused as out of reach, naming the leg and that distance, both by the
+    trajectory check of the scenario and by the inverse kinematics of the pose itself; not as the
+    serial singularity of a link across its rail, which is where a leg stands at exactly one
+    link's length."""
+    from planar_robot.kinematics import commanded_motion
+
+    base = load_scenario(ROBOTS / "3prr.toml")
+    C1 = platform_vertices(base.robot, nominal_pose(base.trajectory, np.array([0.0]))[0])[0][0, 0]
+    distance = lengths * 0.2
+    doc = changed("3prr", 0, rail_point=[-0.03, float(C1[1] - distance)])
+    words = rf"out of reach of leg 1 \(PRR\): {distance:.4f} m from its rail, more than its link's 0\.2 m"
+    with pytest.raises(ScenarioError, match=r"trajectory unreachable at t = 0 s: .*" + words):
+        scenario_from_dict(doc)
+    unchecked = scenario_from_dict(doc, check_motion=False)
+    with pytest.raises(ScenarioError, match=r"pose out of reach at t = 0 s: .*" + words):
+        commanded_motion(unchecked, np.array([0.0, 0.01]))
+
+
 @pytest.mark.parametrize("count", [2, 4])
 def test_a_platform_on_other_than_three_legs_is_refused(tmp_path, capsys, count):
     doc = example("3prr")
