@@ -2,7 +2,9 @@
 flexible link relative to its chord and the bending strain eps of its +normal surface fibre.
 
 - KED against closed forms: a simply supported Timoshenko link under a uniform load (the gauge rows
-  of the element shape functions), and the robot's gauges against its sampled deformed shapes;
+  of the element shape functions), the robot's gauges against its sampled deformed shapes (the
+  paper's robot, the mixed robot, the 3-PRR), the strain of the 3-PRR's 10 x 1 mm strips read at
+  half their height in the plane of motion;
 - the models against each other on the paper case: ked against exudyn-ancf, exudyn-ancf against
   exudyn-ge (active links at the default meshes; passive links, whose mid-span strain is a small
   quantity the default meshes resolve to 3-4 %, at refined meshes), ked2 with the full FE model
