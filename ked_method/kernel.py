@@ -166,9 +166,21 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on,
         c["kinds"], c["legs"], c["z_columns"], ncon, c["constraints"], deps)
     X = X1 + X2 if two else X1
-    tau = loop.driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
-                               np.asarray(model.bending_stiffness, float), model.beta, X, c["moment_legs"])
+    tau = moments(model, c, s, X)
     return X, tau, good, X1
+
+
+def moments(model, c: dict[str, np.ndarray], s: dict[str, np.ndarray], X: np.ndarray) -> np.ndarray:
+    """The driving moments (n, 3) of the states X (3, n, N) by the compiled loop (`link_constants`
+    c, `rigid_motion_inputs` s)."""
+    return load_time_loop().driving_moments(c["sizes"], c["q_boundary"], c["q_interior"], s["angles"], c["root_row"],
+                                            np.asarray(model.bending_stiffness, float), model.beta, X,
+                                            c["moment_legs"])
+
+
+def first_pass_moments(model, motion, X1: np.ndarray) -> np.ndarray:
+    """The driving moments (n, 3) of the first pass X1 alone (the `ked` part of a two-pass run)."""
+    return moments(model, link_constants(model), rigid_motion_inputs(model, motion, None), X1)
 
 
 @lru_cache(maxsize=1)

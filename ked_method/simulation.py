@@ -41,7 +41,9 @@ class KedSolution:
     (with order 2 all of them the totals of both passes, Q1 + Q2), and with order 2 the first
     pass's platform rotation eps1 (n,), which the second pass's platform kinematics
     c = -1/2 eps1^2 (C_j - P) reads, and all its coordinates Q1 (the offset of an elbow on a rigid
-    link reads them; both None with order 1)."""
+    link reads them; both None with order 1). With `with_first` (order 2): the first pass's own
+    driving moments tau1 (n, 3), and the states X = (Q, Q', Q'') of the sum and X1 of the first pass
+    (3, n, N), which `ked_method.estimate` reads (None otherwise)."""
 
     t: np.ndarray
     z: np.ndarray
@@ -51,10 +53,13 @@ class KedSolution:
     Q: np.ndarray
     eps1: np.ndarray | None = None
     Q1: np.ndarray | None = None
+    tau1: np.ndarray | None = None
+    X: np.ndarray | None = None
+    X1: np.ndarray | None = None
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
-                    modes: int | None = None, order: int = 1) -> KedSolution:
+                    modes: int | None = None, order: int = 1, with_first: bool = False) -> KedSolution:
     """Run KED along a given rigid motion (uniform times motion.t, from rest).
 
     modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
@@ -75,6 +80,9 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second)
     z = model.z_columns
     eps1 = X1[0][:, z[2]].copy() if order == 2 else None
+    if order == 2 and with_first:  # the first pass's moments besides (its own, as `ked` gives them)
+        tau1 = drives(model, motion, X1, kernel.first_pass_moments(model, motion, X1), None)
+        return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0], tau1, X, X1)
     return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0] if order == 2 else None)
 
 
@@ -111,13 +119,7 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
     dependent = dependent_columns(model, motion)  # the constraints' components of z (rigid_pinned links)
     X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion, dependent), bound, forces,
                                   quadratic_constants(model), second_order, dependent)
-    if any(lm.kind in ("pinned", "rigid_pinned") for lm in model.links):  # those legs' efforts, from the solution
-        tau = pinned_drives(model, motion, X[0], X[1], X[2], tau, None if second_order is None else tuple(X1))
-    legs = [lm.chain for lm in model.links if lm.kind == "active_on_rigid"]
-    if legs:  # an active link on a rigid link: its tip carries ked2's offset c_a(Q1) besides T Q
-        moments = driving_moments(model, motion, X[0], X[1], None if second_order is None else tuple(X1),
-                                  kinds=("active_on_rigid",))
-        tau[:, legs] = moments[:, legs]
+    tau = drives(model, motion, X, tau, None if second_order is None else X1)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)
         raise SolverError(f"KED left the physically meaningful range (an elbow or platform joint moved by more "
@@ -125,6 +127,21 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
                           f"{motion.t[bad]:.6g} s (checked inside at t = {motion.t[good]:.6g} s)",
                           float(motion.t[good]))
     return X, tau, X1
+
+
+def drives(model: RobotModel, motion: RigidMotion, X: np.ndarray, tau: np.ndarray,
+           X1: np.ndarray | None) -> np.ndarray:
+    """The compiled loop's moments tau of the states X, with the efforts of the legs it leaves to
+    the model: the pinned legs' (`pinned_drives`) and an active link's on a rigid link
+    (`driving_moments`), both with ked2's first pass X1 (None: a first-order solution)."""
+    if any(lm.kind in ("pinned", "rigid_pinned") for lm in model.links):  # those legs' efforts, from the solution
+        tau = pinned_drives(model, motion, X[0], X[1], X[2], tau, None if X1 is None else tuple(X1))
+    legs = [lm.chain for lm in model.links if lm.kind == "active_on_rigid"]
+    if legs:  # an active link on a rigid link: its tip carries ked2's offset c_a(Q1) besides T Q
+        moments = driving_moments(model, motion, X[0], X[1], None if X1 is None else tuple(X1),
+                                  kinds=("active_on_rigid",))
+        tau[:, legs] = moments[:, legs]
+    return tau
 
 
 def initial_state(model: RobotModel, motion: RigidMotion, dependent: np.ndarray | None = None) -> np.ndarray:

@@ -41,6 +41,7 @@ class Links:
     width: float
     height: float
     shear_coefficient: float
+    yield_strength: float | None = None  # Pa; optional: flexible models warn above it (planar_robot.stress)
 
     @property
     def area(self) -> float:

@@ -22,6 +22,8 @@ from planar_robot.gauges import valid_column_names
 if TYPE_CHECKING:
     import pandas as pd
 
+    from planar_robot.discrepancy import Estimate
+
 COLUMNS = ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 ERRORS = ["dx", "dy", "dphi"]
 MOMENTS = ["tau1", "tau2", "tau3"]
@@ -30,7 +32,9 @@ MOMENTS = ["tau1", "tau2", "tau3"]
 @dataclass(frozen=True)
 class Response:
     """A model's response at the output instants t: pose errors, driving moments tau (n, 3) and
-    the strain-gauge channels `gauges`, name -> (n,) in column order (empty for rigid links)."""
+    the strain-gauge channels `gauges`, name -> (n,) in column order (empty for rigid links);
+    `estimate`: a KED run's estimate of its own discrepancy against the nonlinear reference
+    (`planar_robot.discrepancy.Estimate`, SPEC section 14; None for the other models)."""
 
     t: np.ndarray
     dx: np.ndarray
@@ -38,6 +42,7 @@ class Response:
     dphi: np.ndarray
     tau: np.ndarray  # (n, 3)
     gauges: dict[str, np.ndarray] = field(default_factory=dict)
+    estimate: "Estimate | None" = None
 
     @classmethod
     def from_errors(cls, t: np.ndarray, errors: np.ndarray, tau: np.ndarray,

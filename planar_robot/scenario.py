@@ -110,6 +110,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "width": Key("float", 0.003, _positive),
         "height": Key("float", 0.003, _positive),
         "shear_coefficient": Key("float", None, _positive),  # default 10(1+nu)/(12+11nu)
+        # optional (Pa): every flexible model warns when a link's peak surface stress exceeds it
+        "yield_strength": Key("float", None, _positive),
     },
     "trajectory": {
         "kind": Key("str", "circle", _known_kind),
@@ -186,6 +188,7 @@ LEG_KEYS: dict[str, Key] = {
     "platform_vertex_angle_deg": Key("float", None),  # the platform joint's angle from P
     "widths": Key("floats", None, _positive_entries),   # per link; default links.width
     "heights": Key("floats", None, _positive_entries),  # per link (in the plane); default links.height
+    "yield_strengths": Key("floats", None, _positive_entries),  # per link (Pa); default links.yield_strength
 }
 LEG_KIND_ONLY = {"base_point": "RRR", "rail_point": "PRR", "rail_angle_deg": "PRR", "slider_mass": "PRR"}
 LEG_REQUIRED = {"RRR": ("base_point", "platform_vertex_angle_deg"),
@@ -251,12 +254,15 @@ def _leg(k: int, given: Any, links: dict[str, Any]) -> Leg:
     flexible = v["flexible"] if v["flexible"] is not None else [True] * n
     widths = v["widths"] or [links["width"]] * n
     heights = v["heights"] or [links["height"]] * n
-    for name, entries in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights)):
+    strengths = v["yield_strengths"] or [links["yield_strength"]] * n
+    for name, entries in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights),
+                          ("yield_strengths", strengths)):
         if len(entries) != n:  # a default has the right length: only a given list can be wrong
             what = "[active, passive]" if kind == "RRR" else "[link]"
             raise ScenarioError(f"{where}: '{name}' = {_shown(given[name])}: must have {n} entr{'ies' if n > 1 else 'y'}, "
                                 f"one per link of {_article(kind)} {kind} leg {what}")
-    sections = tuple(Links(**{**links, "width": w, "height": h}) for w, h in zip(widths, heights))
+    sections = tuple(Links(**{**links, "width": w, "height": h, "yield_strength": y})
+                     for w, h, y in zip(widths, heights, strengths))
     base = v["base_point"] if kind == "RRR" else v["rail_point"]
     return Leg(kind=kind, base=tuple(base), link_lengths=tuple(lengths), flexible=tuple(flexible),
                branch=v["branch"], platform_vertex_angle_deg=v["platform_vertex_angle_deg"], links=sections,

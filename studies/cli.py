@@ -78,7 +78,27 @@ def _run(args: argparse.Namespace) -> int:
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
     response.write_csv(out)
     print(f"wrote {out}")
+    write_estimate(response, out.parent, args.model)
     return 0
+
+
+def write_estimate(response, folder: Path, model: str) -> None:
+    """A KED run's estimate.csv beside its response.csv (SPEC section 14; another model's run
+    removes one an earlier run left there), and a warning on stderr when an estimate exceeds 2 %."""
+    from planar_robot.discrepancy import ESTIMATE_FILE, WARN_ABOVE
+
+    path = folder / ESTIMATE_FILE
+    if response.estimate is None:
+        path.unlink(missing_ok=True)
+        return
+    response.estimate.write_csv(path)
+    print(f"wrote {path}")
+    above = response.estimate.above(WARN_ABOVE)
+    if above:
+        listed = ", ".join(f"{c} {m} {100 * v:.2g} %" for c, m, v in above[:6]) + (", ..." if len(above) > 6 else "")
+        print(f"warning: {model} estimates its own discrepancy against the nonlinear reference above "
+              f"{100 * WARN_ABOVE:g} % ({listed}; every channel in {path}): a higher-order model or the "
+              f"reference may be needed", file=sys.stderr)
 
 
 def _sweep(args: argparse.Namespace) -> int:

@@ -50,11 +50,15 @@ MEASURES: dict[str, tuple[str, str]] = {
     "peak_tau": ("N m or N", "max |tau_i| over the legs and the run (moments of RRR legs, forces of PRR legs)"),
     "peak_deflection": ("m", "max |w| over the flexible links' mid-span deflections (the strain gauges) and the run"),
     "peak_strain": ("1", "max |eps| over the flexible links' mid-span surface strains (the strain gauges) and the run"),
+    "peak_stress": ("Pa", "max surface stress over the flexible links and the run: E |eps| at mid-span, and at an "
+                          "RRR leg's active link's root |tau| h / (2 I) (planar_robot.stress)"),
     "f1": ("Hz", "the lowest first natural frequency, actuators locked, over the poses of frequency_times"),
 }
 OBJECTIVES = [m for m in MEASURES if m != "f1"]
 GAUGE_MEASURES = {"peak_deflection": "w_", "peak_strain": "eps_"}  # measure -> its gauges' prefix
-RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau", *GAUGE_MEASURES}
+STRESS_MEASURE = "peak_stress"  # reads the strain gauges too
+RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau", *GAUGE_MEASURES,
+                     STRESS_MEASURE}
 OPTIMIZE_KEYS = {"objective", "variables", "start", "constraints", "pareto", "margin", "frequency_times",
                  "max_iterations"}
 PER_LINK_KEYS = ("link_lengths", "widths", "heights")
@@ -117,7 +121,7 @@ class Problem:
 
     @property
     def needs_gauges(self) -> bool:
-        return any(m in GAUGE_MEASURES for m in self.measures)
+        return any(m in GAUGE_MEASURES or m == STRESS_MEASURE for m in self.measures)
 
     @property
     def needs_frequency(self) -> bool:
@@ -361,6 +365,13 @@ def measures(problem: Problem, scenario: Scenario, response=None, frequencies: l
             out[name] = moving_mass(scenario)
         elif name == "f1":
             out[name] = float(min(frequencies))
+        elif name == STRESS_MEASURE:
+            from planar_robot.stress import peak_stress
+
+            out[name] = peak_stress(scenario, response)
+            if not np.isfinite(out[name]):
+                raise DesignError(f"optimize: '{name}' reads the strain gauges of the flexible links, and this robot "
+                                  "(or model) has none")
         elif name in GAUGE_MEASURES:
             gauges = [np.max(np.abs(v)) for k, v in response.gauges.items() if k.startswith(GAUGE_MEASURES[name])]
             if not gauges:

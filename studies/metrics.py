@@ -11,24 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from planar_robot.discrepancy import channels, peak, relative_l2  # noqa: F401 (defined once, re-exported)
 from planar_robot.response import ERRORS, MOMENTS, Response
-
-
-def peak(model: np.ndarray, reference: np.ndarray) -> float:
-    ref = np.max(np.abs(reference))
-    return float(abs(np.max(np.abs(model)) - ref) / ref) if ref > 0 else float("nan")
-
-
-def relative_l2(model: np.ndarray, reference: np.ndarray) -> float:
-    ref = np.linalg.norm(reference)
-    return float(np.linalg.norm(np.asarray(model) - reference) / ref) if ref > 0 else float("nan")
-
-
-def channels(response: Response, rigid: Response) -> dict[str, np.ndarray]:
-    """The compared signals: dx, dy, dphi and the oscillating moments tau_i - tau_rigid_i."""
-    out = dict(zip(ERRORS, response.errors.T))
-    out.update(zip(MOMENTS, (response.tau - rigid.tau).T))
-    return out
 
 
 def discrepancies(model: Response, reference: Response, rigid: Response) -> dict[str, float]:

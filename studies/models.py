@@ -32,10 +32,11 @@ def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool 
 
 def _ked(order: int) -> Callable[..., Response]:
     def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
-        # no progress bar: a KED run takes well under the few seconds that would call for one
+        # no progress bar: a KED run takes well under the few seconds that would call for one;
+        # every run carries its estimate of its own discrepancy (`ked_method.estimate`)
         import ked_method
 
-        return ked_method.simulate(scenario, joint_motion, order=order)
+        return ked_method.simulate(scenario, joint_motion, order=order, estimate=True)
 
     return simulate
 
@@ -218,6 +219,10 @@ def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = 
     # progress only when asked: a model function may take just (scenario, joint_motion)
     response = MODELS[name](scenario, joint_motion, **({"progress": True} if progress else {}))
     limits.check_response(scenario, response, name)
+    if name in FLEXIBLE_MODELS:  # a link stressed beyond links.yield_strength: said on stderr
+        from planar_robot.stress import warn_yield
+
+        warn_yield(scenario, response, name)
     return response
 
 

@@ -45,6 +45,7 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                 rigid_cache[r.case] = simulate_rigid(scenario), rest_windows(scenario.trajectory)
             rigid, windows = rigid_cache[r.case]
             row.update(amplitudes(responses[(r.case, r.model)], rigid))
+            row.update(estimate_columns(responses[(r.case, r.model)]))
             row.update(residual_vibration(responses[(r.case, r.model)], windows))
             ref = responses.get((r.case, study.reference)) if study.reference else None
             if ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS:
@@ -53,6 +54,15 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                                                   residual_vibration(ref, windows)))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def estimate_columns(response: Response) -> dict[str, float]:
+    """est_peak_<c> and est_l2_<c> (fractions) of a KED run's estimate (SPEC section 14), for the
+    channels cases.csv compares (dx, dy, dphi, tau1..3); none for the other models."""
+    if response.estimate is None:
+        return {}
+    compared = set(CHANNEL_UNITS)
+    return {k: v for k, v in response.estimate.columns().items() if k.split("_", 2)[2] in compared}
 
 
 def _fmt(v: Any) -> str:
@@ -75,7 +85,7 @@ def percent(frame: pd.DataFrame) -> pd.DataFrame:
     """Discrepancy columns in per cent, for reading."""
     out = frame.copy()
     for c in out.columns:
-        if c.startswith(("peak_", "l2_")):
+        if c.startswith(("peak_", "l2_", "est_peak_", "est_l2_")):
             out[c] = 100.0 * out[c]
     return out
 
@@ -146,6 +156,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
 
 def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
     metric_cols = [f"{m}_{c}" for c in ERRORS for m in ("peak", "l2")] + ["peak_tau1", "l2_tau1"]
+    if study.reference:  # a KED run's estimate of its discrepancy beside the measured one
+        metric_cols = [x for m in metric_cols for x in (m, f"est_{m}")]
     residual_cols = [f"{p}residual_{c}" for p in ("", "peak_") for c in ERRORS]
     parameters = [p for p in study.parameters if p not in LONG_PARAMETERS]
     return ["case", *parameters, "model", "status", "max_dx", "max_dy", "max_dphi",
@@ -260,7 +272,8 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(f"Models: {', '.join(study.models)}; discrepancies against `{study.reference}` "
              "(peak: | max|c_K| - max|c_R| | / max|c_R|; l2: ||c_K - c_R|| / ||c_R||; in per cent; "
-             "tau1: the oscillating part tau1 - tau1_rigid). max_* in m, rad, N m."
+             "tau1: the oscillating part tau1 - tau1_rigid; est_*: a KED run's estimate of that discrepancy from "
+             "its own perturbation series, SPEC section 14). max_* in m, rad, N m."
              + (" residual_*: peak error after the stops (within the rest windows), peak_residual_*: its "
                 "discrepancy." if any(c.startswith("residual_") for c in table.columns) else "") + "\n\n")
     md.write(extra_md)

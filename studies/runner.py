@@ -4,7 +4,8 @@ Each (case, model) is a task. Its cache entry `cache/<key>/` is named by a hash 
 the result: the scenario values the model reads, the model, and the source code of the packages it
 runs (so an edit to a model invalidates its entries). An entry holds `response.csv` (the seven
 channels the studies read, without the strain gauges) and `meta.json` (or `failure.json` with the
-reason), each written atomically: an interrupted sweep leaves only
+reason; a KED run's `estimate.csv` beside its response, its digest in meta.json too), each
+written atomically: an interrupted sweep leaves only
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
 
@@ -42,6 +43,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from planar_robot.discrepancy import ESTIMATE_FILE, read_estimate
 from planar_robot.errors import InputError
 from planar_robot.response import Response, read_response, write_atomic, write_table
 from planar_robot.scenario import Scenario, ScenarioError
@@ -95,7 +97,12 @@ class Record:
     response_path: str | None
 
     def response(self):
-        return read_response(self.response_path) if self.response_path else None
+        """The cached response, with its estimate (`estimate.csv` beside it: a KED run's, SPEC 14)."""
+        if not self.response_path:
+            return None
+        response = read_response(self.response_path)
+        estimate = Path(self.response_path).with_name(ESTIMATE_FILE)
+        return replace(response, estimate=read_estimate(estimate)) if estimate.exists() else response
 
     def table(self) -> pd.DataFrame | None:
         return pd.read_csv(self.response_path) if self.response_path else None
@@ -184,6 +191,8 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             meta = json.loads(done.read_text())
             if meta.get("digest") != file_digest(table):
                 raise ValueError("response.csv does not match the digest in meta.json")
+            if "estimate_digest" in meta and meta["estimate_digest"] != file_digest(entry / ESTIMATE_FILE):
+                raise ValueError(f"{ESTIMATE_FILE} does not match the digest in meta.json")
             # the entry's name is the hash of what meta.json says it holds: a model or scenario
             # edited in it, or another task's meta.json, no longer hashes to it
             if meta.get("model") != task.model or content_key(meta.get("content")) != entry.name:
@@ -285,9 +294,15 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
         (result if task.action == "gauged" else replace(result, gauges={})).write_csv(table)
     else:
         write_table(table, result)
+    meta = {"model": task.model, "content": task.content, "seconds": seconds, "digest": file_digest(table)}
+    estimate = entry / ESTIMATE_FILE
+    if isinstance(result, Response) and result.estimate is not None:  # kept with its response, checked like it
+        result.estimate.write_csv(estimate)
+        meta["estimate_digest"] = file_digest(estimate)
+    else:
+        estimate.unlink(missing_ok=True)
     failure.unlink(missing_ok=True)
-    write_atomic(done, json.dumps({"model": task.model, "content": task.content, "seconds": seconds,
-                                   "digest": file_digest(table)}, indent=1))
+    write_atomic(done, json.dumps(meta, indent=1))
     return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False, str(table))
 
 

@@ -1,0 +1,99 @@
+"""A KED run's estimate of its own discrepancy against the nonlinear reference (SPEC section 14),
+from the perturbation series it computes.
+
+KED is a regular perturbation of the nonlinear equations in the elastic amplitude:
+Q = Q1 + Q2 + Q3 + ..., every order solving the same linear time-varying system L(t) of the first
+pass (`ked_method.second_order`),
+
+    L Q1 = f,   L Q2 = B(Q1, Q1),   L Q3 = 2 B(Q1, Q2) + C(Q1, Q1, Q1),   ...
+
+with B the quadratic terms of `ked2` (symmetric bilinear form; `second_order_forcing` evaluates
+B(Q, Q) and any linear part it carries). `ked` stops after Q1: its error is Q2 + Q3 + ...; `ked2`
+after Q2: its error is Q3 + .... Q2 is computed (the second pass, in the same compiled loop,
+reusing the first pass's factorization). Q3's forcing from the quadratic terms, 2 B(Q1, Q2), is
+the polarisation f(Q1 + Q2) - f(Q1) - f(Q2) of the computed forcing f = second_order_forcing
+(exact for a forcing of degree two, its linear part cancelling); it drives the same system L as
+B(Q1, Q1) drives Q2, so the next term is the last one scaled by the ratio of their forcings,
+
+    Q3 ~ rho Q2,   rho = || 2 B(Q1, Q2) || / || B(Q1, Q1) ||   (`series_ratio`),
+
+in the dual norm of the mass, ||f||^2 = sum f_i^2 / M_ii over the coordinates with mass and the
+history (a force measured by the acceleration it gives). The cubic terms C of the exact kinematics
+and strains (e.g. the platform rotation's -eps^3/6 J (C_j - P)) are not in the model: they are of
+the same order as 2 B(Q1, Q2) and left out of rho. The estimated reference of every channel c
+(dx, dy, dphi, tau_i - tau_i,rigid, every gauge) is the series summed to that term,
+
+    c_ref ~ c1 + (1 + rho) c2,
+
+and a run's estimate is its discrepancy against it in the studies' two measures
+(`planar_robot.discrepancy`): `ked` c1, `ked2` c1 + c2. A `ked` run therefore runs the second pass
+too (its own output is the first pass's, unchanged); the forcing is evaluated at about
+`RATIO_SAMPLES` instants of the history only.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.discrepancy import Estimate, peak, relative_l2
+
+from .assembly import system_equations
+from .axial_force import motion_at
+from .second_order import second_order_forcing
+
+if TYPE_CHECKING:
+    from planar_robot.kinematics import RigidMotion
+
+    from .layout import RobotModel
+
+RATIO_SAMPLES = 150  # instants of the history at which the forcings of rho are compared
+MASS_SAMPLES = 3     # instants whose mass matrix diagonal weighs the forcing's coordinates
+
+
+def sample_instants(n: int, count: int) -> np.ndarray:
+    """About `count` evenly spread indices of an n-step history (all of them if fewer)."""
+    return np.arange(0, n, max(1, n // count))
+
+
+def mass_weights(model: RobotModel, motion: RigidMotion, n: int) -> np.ndarray:
+    """1 / M_ii (mean over `MASS_SAMPLES` instants) per coordinate of Q: the dual norm of the mass;
+    0 on coordinates without mass (they carry no acceleration, their forcing is quasi-static)."""
+    M = system_equations(model, motion, sample_instants(n, MASS_SAMPLES))[0]
+    diagonal = np.abs(np.einsum("nii->ni", M)).mean(axis=0)
+    weights = np.zeros_like(diagonal)
+    massive = diagonal > 1e-12 * diagonal.max()
+    weights[massive] = 1.0 / diagonal[massive]
+    return weights
+
+
+def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray) -> float:
+    """rho = ||2 B(Q1, Q2)|| / ||B(Q1, Q1)||: the third order's forcing by the quadratic terms
+    relative to the second order's (module docstring), X1 the first pass's states (Q, Q', Q'')
+    (3, n, N), X both passes' sum. 0 when the second order has no forcing (no quadratic term on)."""
+    idx = sample_instants(X1.shape[1], RATIO_SAMPLES)
+    m = len(idx)
+    # the forcing of Q1, Q1 + Q2 and Q2 in one call, at those instants only (the rigid motion's
+    # terms computed there, thrice over)
+    at = motion_at(motion, np.tile(idx, 3))
+    Y = np.concatenate([X1[:, idx], X[:, idx], (X - X1)[:, idx]], axis=1)
+    f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
+    second = f[:m]
+    third = f[m:2 * m] - second - f[2 * m:]   # the polarisation: 2 B(Q1, Q2)
+    w = mass_weights(model, at, m)
+    den = float(np.einsum("ni,i,ni->", second, w, second))
+    return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0
+
+
+def estimate(order: int, first: dict[str, np.ndarray], second: dict[str, np.ndarray], ratio: float) -> Estimate:
+    """The estimate of a run of `order` (1: ked, 2: ked2) from each channel's first-order signal
+    c1 (`first`) and second-order part c2 (`second`), in the same channel order, and the series'
+    ratio rho: its peak and L2 discrepancy against c1 + (1 + rho) c2."""
+    peaks, l2s = {}, {}
+    for c, c1 in first.items():
+        c2 = second[c]
+        reference = c1 + (1.0 + ratio) * c2
+        run = c1 if order == 1 else c1 + c2
+        peaks[c], l2s[c] = peak(run, reference), relative_l2(run, reference)
+    return Estimate(peaks, l2s, ratio)
