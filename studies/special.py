@@ -95,6 +95,10 @@ def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | Non
         from studies.architectures import architectures_study
 
         return architectures_study(study, results, jobs, scheduler, cache, progress)
+    if study.kind == "estimate":
+        from studies.estimate_study import estimate_study
+
+        return estimate_study(study, results, jobs, scheduler, cache, progress)
     if study.kind == "optimize":
         from studies.optimize import optimize_study
 
