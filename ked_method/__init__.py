@@ -39,46 +39,40 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     of every link (`planar_robot.gauges`). order 1: the paper's linear KED (`ked`); 2: the
     second-order KED (`ked2`). estimate: the response carries the run's estimate of its own
     discrepancy against the nonlinear reference (`Response.estimate`, `ked_method.estimate`;
-    a `ked` run then runs the second pass too, its response unchanged)."""
+    for `ked` from a two-pass run on a coarser step, its own response unchanged)."""
     from dataclasses import replace
 
-    from planar_robot.dynamics import driving_moments as rigid_moments
     from planar_robot.kinematics import commanded_motion
-    from planar_robot.response import Response, pose_errors
-    from planar_robot.discrepancy import estimated_channels
 
-    from .axial_force import motion_at
-    from .estimate import estimate as estimate_of, series_ratio
-    from .gauges import strain_gauges
-    from .layout import build_robot, modes_of
-    from .terms import terms_from_section
+    from .estimate import run_estimate
 
     if order not in (1, 2):
         raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")
-    t = scenario.integration_times()
-    motion = commanded_motion(scenario, t, joint_motion)
-    sol = simulate_motion(scenario, motion, terms, order=2 if estimate else order, with_first=estimate)
-    t_out = scenario.output_times()
-    # output instants are integration instants
+    motion = commanded_motion(scenario, scenario.integration_times(), joint_motion)
+    sol = simulate_motion(scenario, motion, terms, order=order, with_first=estimate)
+    response = solution_response(scenario, motion, sol.z, sol.tau, sol.Q, sol.eps1, sol.Q1, terms)
+    if not estimate:
+        return response
+    found = run_estimate(scenario, motion, terms, order, sol if order == 2 else None)
+    return replace(response, estimate=found)
+
+
+def solution_response(scenario: Scenario, motion, z: np.ndarray, tau: np.ndarray, Q: np.ndarray,
+                      eps1: np.ndarray | None, Q1: np.ndarray | None, terms: Terms | None = None) -> Response:
+    """The response (at the output instants) of a solution along `motion` (z, tau, Q at its
+    instants; ked2's first-pass eps1 and Q1, or None); the gauges from the states at the output
+    instants only, which are instants of the motion."""
+    from planar_robot.response import Response, pose_errors
+
+    from .gauges import strain_gauges
+
+    t, t_out = motion.t, scenario.output_times()
     idx = np.rint(t_out / (t[1] - t[0])).astype(int)
 
     def sample(X: np.ndarray) -> np.ndarray:
         return np.column_stack([np.interp(t_out, t, X[:, j]) for j in range(X.shape[1])])
 
-    def response(z: np.ndarray, tau: np.ndarray, Q: np.ndarray, eps1, Q1) -> Response:
-        """The response of one solution; the gauges from its stored states at the output instants."""
-        gauges = strain_gauges(scenario, motion, Q[idx], idx, terms=terms,
-                               eps1=None if eps1 is None else eps1[idx], Q1=None if Q1 is None else Q1[idx])
-        # the rigid pose of the commanded motion plus the elastic error
-        return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(motion.pose + z)), sample(tau), gauges)
-
-    if not estimate:
-        return response(sol.z, sol.tau, sol.Q, sol.eps1, sol.Q1)
-    both = response(sol.z, sol.tau, sol.Q, sol.eps1, sol.Q1)
-    model = build_robot(scenario, terms_from_section(scenario.ked) if terms is None else terms, modes_of(scenario))
-    first = response(sol.X1[0][:, model.z_columns], sol.tau1, sol.X1[0], None, None)
-    # the rigid model's response (its moments give the oscillating part tau - tau_rigid) from this motion
-    rigid = Response.from_errors(t_out, first.errors * 0.0, rigid_moments(scenario, motion_at(motion, idx)))
-    c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
-    found = estimate_of(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, sol.X1, sol.X))
-    return replace(first if order == 1 else both, estimate=found)
+    gauges = strain_gauges(scenario, motion, Q[idx], idx, terms=terms,
+                           eps1=None if eps1 is None else eps1[idx], Q1=None if Q1 is None else Q1[idx])
+    # the rigid pose of the commanded motion plus the elastic error
+    return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(motion.pose + z)), sample(tau), gauges)

@@ -27,8 +27,8 @@ the same order as 2 B(Q1, Q2) and left out of rho. The estimated reference of ev
 
 and a run's estimate is its discrepancy against it in the studies' two measures
 (`planar_robot.discrepancy`): `ked` c1, `ked2` c1 + c2. A `ked` run therefore runs the second pass
-too (its own output is the first pass's, unchanged); the forcing is evaluated at about
-`RATIO_SAMPLES` instants of the history only.
+too, on a coarser step (`coarse_factor`: its own output is the first pass's on its own step,
+unchanged); the forcing is evaluated at about `RATIO_SAMPLES` instants of the history only.
 """
 
 from __future__ import annotations
@@ -37,19 +37,60 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from planar_robot.discrepancy import Estimate, peak, relative_l2
+from planar_robot.discrepancy import Estimate, estimated_channels, peak, relative_l2
+from planar_robot.dynamics import driving_moments as rigid_moments
+from planar_robot.response import Response
 
 from .assembly import system_equations
 from .axial_force import motion_at
 from .second_order import second_order_forcing
+from .terms import terms_from_section
 
 if TYPE_CHECKING:
+    from planar_robot.description import Scenario
     from planar_robot.kinematics import RigidMotion
 
     from .layout import RobotModel
+    from .simulation import KedSolution
+    from .terms import Terms
 
-RATIO_SAMPLES = 150  # instants of the history at which the forcings of rho are compared
+RATIO_SAMPLES = 60   # instants at which the forcings of rho are compared (rho within 2 % of 1000 instants', 1-4 Hz)
 MASS_SAMPLES = 3     # instants whose mass matrix diagonal weighs the forcing's coordinates
+COARSE_STEPS = 4     # ked's estimate: its two passes on a step up to this many times the run's
+
+
+def coarse_factor(scenario: Scenario) -> int:
+    """The largest k <= COARSE_STEPS whose k time steps divide the output step: ked's estimate runs
+    both passes on k h (within 0.5 % of the converged response at 4 h = 1 ms in every channel, paper
+    case and 4 Hz: results/ked_step), its output instants still instants of that run."""
+    d = scenario.discretization
+    per_output = int(round(d.output_step / d.time_step))
+    return max(k for k in range(1, COARSE_STEPS + 1) if per_output % k == 0)
+
+
+def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, order: int,
+                 solution: KedSolution | None = None) -> Estimate:
+    """The estimate of a run of `order` along `motion`: from its own two-pass solution (ked2, run
+    `with_first`), or for ked (solution None) from both passes on the coarser step of
+    `coarse_factor` (the second pass doubles a run's cost on its own step)."""
+    from . import solution_response
+    from .layout import build_robot, modes_of
+    from .simulation import simulate_motion
+
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    if solution is None:
+        motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))
+        solution = simulate_motion(scenario, motion, terms, order=2, with_first=True)
+    model = build_robot(scenario, terms, modes_of(scenario))
+    both = solution_response(scenario, motion, solution.z, solution.tau, solution.Q, solution.eps1, solution.Q1,
+                             terms)
+    first = solution_response(scenario, motion, solution.X1[0][:, model.z_columns], solution.tau1, solution.X1[0],
+                              None, None, terms)
+    # the rigid model's response at the output instants (its moments give tau - tau_rigid), from this motion
+    idx = np.rint(both.t / (motion.t[1] - motion.t[0])).astype(int)
+    rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
+    c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
+    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X))
 
 
 def sample_instants(n: int, count: int) -> np.ndarray:
@@ -57,10 +98,11 @@ def sample_instants(n: int, count: int) -> np.ndarray:
     return np.arange(0, n, max(1, n // count))
 
 
-def mass_weights(model: RobotModel, motion: RigidMotion, n: int) -> np.ndarray:
-    """1 / M_ii (mean over `MASS_SAMPLES` instants) per coordinate of Q: the dual norm of the mass;
-    0 on coordinates without mass (they carry no acceleration, their forcing is quasi-static)."""
-    M = system_equations(model, motion, sample_instants(n, MASS_SAMPLES))[0]
+def mass_weights(model: RobotModel, motion: RigidMotion) -> np.ndarray:
+    """1 / M_ii (mean over `MASS_SAMPLES` instants of the motion) per coordinate of Q: the dual norm
+    of the mass; 0 on coordinates without mass (no acceleration: their forcing is quasi-static)."""
+    few = motion_at(motion, sample_instants(len(motion.t), MASS_SAMPLES))
+    M = system_equations(model, few, np.arange(len(few.t)))[0]
     diagonal = np.abs(np.einsum("nii->ni", M)).mean(axis=0)
     weights = np.zeros_like(diagonal)
     massive = diagonal > 1e-12 * diagonal.max()
@@ -81,7 +123,7 @@ def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.n
     f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
     second = f[:m]
     third = f[m:2 * m] - second - f[2 * m:]   # the polarisation: 2 B(Q1, Q2)
-    w = mass_weights(model, at, m)
+    w = mass_weights(model, motion_at(motion, idx))
     den = float(np.einsum("ni,i,ni->", second, w, second))
     return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0
 

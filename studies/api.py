@@ -4,6 +4,7 @@
     scenario = fx.load_scenario("my.toml")                     # or fx.paper_case()
     scenario = scenario.with_values({"links.height": 0.004})   # a validated copy
     ked = fx.run(scenario, "ked")                              # any model by name -> Response
+    ked.estimate.l2["dphi"]                                    # a KED run's estimate of its own discrepancy
     frame = ked.to_frame()                                     # pandas: t, dx, dy, dphi, tau1..3, gauges
     ref = fx.run(scenario, "exudyn-ancf")
     fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
@@ -73,7 +74,9 @@ def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
         joint_motion: JointMotion | str | Path | None = None) -> Response:
     """Run a scenario (a `Scenario`, a mapping like a scenario file, or a TOML file's path) on the
     named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a `JointMotion` or the path
-    of a joint-motion CSV (t, theta1, theta2, theta3)."""
+    of a joint-motion CSV (t, theta1, theta2, theta3). A KED response's `estimate` is its estimate
+    of its own discrepancy against the nonlinear reference (`planar_robot.discrepancy.Estimate`:
+    peak and l2 per channel, fractions; SPEC section 14)."""
     scenario = _scenario(scenario)
     if isinstance(joint_motion, (str, Path)):
         joint_motion = read_joint_motion(joint_motion)
@@ -83,7 +86,7 @@ def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
 
 
 def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
-                  on_error: str = "raise") -> list[Response | Exception]:
+                  on_error: str = "raise", estimate: bool = False) -> list[Response | Exception]:
     """Run many scenarios on one model, in order; the batch form of `run` for design loops.
 
     Every scenario is checked first (a `ScenarioError` names the first bad one, before anything
@@ -92,7 +95,9 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     every case with the same robot geometry and trajectory. jobs > 1 runs the cases in that many
     worker processes, forked once with the model loaded, each taking a contiguous share of the
     cases (so cases that share a robot land in one worker). A case that fails raises its error
-    (on_error="raise", naming the case) or takes its place in the list (on_error="return")."""
+    (on_error="raise", naming the case) or takes its place in the list (on_error="return").
+    estimate: a KED response carries its estimate of its own discrepancy (`Response.estimate`, as
+    `run` gives it); off by default in this batch form, where it would cost a ked run 1.7 times."""
     if on_error not in ("raise", "return"):
         raise ValueError(f"on_error must be 'raise' or 'return', not {on_error!r}")
     jobs = _positive_int("jobs", jobs)
@@ -107,7 +112,7 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
         except ScenarioError as err:
             raise ScenarioError(f"scenario {i}: {err}") from None
     if jobs == 1 or len(scenarios) < 2:
-        results = _run_share(model, scenarios)
+        results = _run_share(model, scenarios, estimate)
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
@@ -118,7 +123,8 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
         bounds = [round(k * len(scenarios) / jobs) for k in range(jobs + 1)]
         shares = [scenarios[a:b] for a, b in zip(bounds, bounds[1:]) if b > a]
         with ProcessPoolExecutor(len(shares), mp_context=multiprocessing.get_context("fork")) as pool:
-            results = [r for part in pool.map(_run_share, [model] * len(shares), shares) for r in part]
+            results = [r for part in pool.map(_run_share, [model] * len(shares), shares, [estimate] * len(shares))
+                       for r in part]
     if on_error == "raise":
         for i, r in enumerate(results):
             if isinstance(r, Exception):
@@ -126,7 +132,7 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     return results
 
 
-def _run_share(model: str, scenarios: list[Scenario]) -> list[Response | Exception]:
+def _run_share(model: str, scenarios: list[Scenario], estimate: bool = False) -> list[Response | Exception]:
     """Run scenarios in this process, one BLAS thread; a failure is returned in its place."""
     from studies.runner import one_blas_thread
 
@@ -134,7 +140,7 @@ def _run_share(model: str, scenarios: list[Scenario]) -> list[Response | Excepti
     with one_blas_thread():
         for scenario in scenarios:
             try:
-                out.append(run_model(model, scenario))
+                out.append(run_model(model, scenario, estimate=estimate))
             except (RuntimeError, ValueError, ArithmeticError) as err:   # the model failed on this case
                 out.append(err)
     return out

@@ -86,8 +86,25 @@ def discrepancy_of(response, reference, rigid_tau: np.ndarray, f1: float | None,
     return out
 
 
-COLUMNS = ["robot", "model", "status", "max_dx", "max_dy", "max_dphi", "max_w", "f1", "peak_dx", "l2_dx", "peak_dy",
-           "l2_dy", "peak_dphi", "l2_dphi", "peak_tau", "l2_tau", "peak_w", "l2_w", "f1_diff", "reason"]
+def estimate_of(response) -> dict:
+    """Per cent: a KED run's estimate of the discrepancies above (SPEC section 14; tau and w the
+    largest over the legs and links, as measured); none for the other models."""
+    e = response.estimate
+    if e is None:
+        return {}
+    out = {}
+    for kind, table in (("peak", e.peak), ("l2", e.l2)):
+        for c in ("dx", "dy", "dphi"):
+            out[f"est_{kind}_{c}"] = 100 * table[c]
+        for group, prefix in (("tau", "tau"), ("w", "w_")):
+            values = [v for k, v in table.items() if k.startswith(prefix)]
+            out[f"est_{kind}_{group}"] = 100 * max(values) if values else np.nan
+    return out
+
+
+MEASURED = ["peak_dx", "l2_dx", "peak_dy", "l2_dy", "peak_dphi", "l2_dphi", "peak_tau", "l2_tau", "peak_w", "l2_w"]
+COLUMNS = ["robot", "model", "status", "max_dx", "max_dy", "max_dphi", "max_w", "f1",
+           *[x for m in MEASURED for x in (m, f"est_{m}")], "f1_diff", "reason"]
 
 
 def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
@@ -118,6 +135,7 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
             if reference is not None and m != study.reference and m in FLEXIBLE_MODELS:
                 row.update(discrepancy_of(response, reference.response(), rigid_tau, frequencies.get((i, m)),
                                           frequencies.get((i, study.reference))))
+                row.update(estimate_of(response))
             rows.append(row)
     table = pd.DataFrame(rows).reindex(columns=COLUMNS)
     out = results / study.name
@@ -126,7 +144,8 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(f"Discrepancies against `{study.reference}` in per cent (peak: | max|c| - max|c_ref| | / max|c_ref|; "
              "l2: ||c - c_ref|| / ||c_ref||); tau: the oscillating part tau - tau_rigid of the driving forces, the "
-             "largest over the legs; w: the mid-span deflections of the links, the largest over the links; f1: the "
+             "largest over the legs; w: the mid-span deflections of the links, the largest over the links; est_*: a "
+             "KED run's estimate of that discrepancy from its own perturbation series (SPEC section 14); f1: the "
              "first natural frequency with the actuators locked (Hz) and its relative difference. max_* in m and "
              "rad.\n\n")
     md.write(markdown_table(table, COLUMNS) + "\n\n")

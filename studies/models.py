@@ -31,12 +31,13 @@ def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool 
 
 
 def _ked(order: int) -> Callable[..., Response]:
-    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False,
+                 estimate: bool = True) -> Response:
         # no progress bar: a KED run takes well under the few seconds that would call for one;
-        # every run carries its estimate of its own discrepancy (`ked_method.estimate`)
+        # a run carries its estimate of its own discrepancy (`ked_method.estimate`) unless told not to
         import ked_method
 
-        return ked_method.simulate(scenario, joint_motion, order=order, estimate=True)
+        return ked_method.simulate(scenario, joint_motion, order=order, estimate=estimate)
 
     return simulate
 
@@ -120,6 +121,8 @@ MODE_SHAPES: dict[str, Callable[[Scenario, float, int], ModeShapes]] = {
     "exudyn-ancf": _exudyn_modes("ancf"),
     "exudyn-ge": _exudyn_modes("ge"),
 }
+
+KED_MODELS = ("ked", "ked2")  # the models whose runs estimate their own discrepancy (SPEC section 14)
 
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
 FLEXIBLE_MODELS = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
@@ -212,12 +215,17 @@ def check_input(name: str, scenario: Scenario) -> None:
 
 
 def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
-              progress: bool = False) -> Response:
+              progress: bool = False, estimate: bool = True) -> Response:
     """Run one scenario on the named model (progress: a progress bar on a terminal, if it has one);
-    a response outside the physically meaningful range raises SolverError naming the first instant."""
+    a response outside the physically meaningful range raises SolverError naming the first instant.
+    A KED model's response carries its estimate of its own discrepancy (`Response.estimate`) unless
+    `estimate` is false (a design loop that never reads it: ked's run then costs 1/1.7 of it)."""
     check_input(name, scenario)
-    # progress only when asked: a model function may take just (scenario, joint_motion)
-    response = MODELS[name](scenario, joint_motion, **({"progress": True} if progress else {}))
+    # progress and estimate only when they apply: a model function may take just (scenario, joint_motion)
+    options = {"progress": True} if progress else {}
+    if name in KED_MODELS and not estimate:
+        options["estimate"] = False
+    response = MODELS[name](scenario, joint_motion, **options)
     limits.check_response(scenario, response, name)
     if name in FLEXIBLE_MODELS:  # a link stressed beyond links.yield_strength: said on stderr
         from planar_robot.stress import warn_yield
