@@ -7,7 +7,8 @@ fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
 Public API:
 - `simulate(scenario, joint_motion=None, terms=None, order=1) -> Response` at
   scenario.output_times() (order 2: the second-order model `ked2`, `ked_method.second_order`),
-  with the strain-gauge channels of its six links (`ked_method.gauges`);
+  with the strain-gauge channels of its six links (`ked_method.gauges`); with estimate=True its
+  estimate of its own discrepancy against the nonlinear reference (`ked_method.estimate`);
 - `simulate_motion(scenario, motion, terms=None, order=1) -> KedSolution` along a given
   `RigidMotion` (z, z', z'' and the driving moments at the integration times);
 - `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, motors locked);
@@ -45,6 +46,7 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
     from planar_robot.kinematics import commanded_motion
 
     from .estimate import run_estimate
+    from .output import solution_response
 
     if order not in (1, 2):
         raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")
@@ -55,24 +57,3 @@ def simulate(scenario: Scenario, joint_motion: JointMotion | None = None,
         return response
     found = run_estimate(scenario, motion, terms, order, sol if order == 2 else None)
     return replace(response, estimate=found)
-
-
-def solution_response(scenario: Scenario, motion, z: np.ndarray, tau: np.ndarray, Q: np.ndarray,
-                      eps1: np.ndarray | None, Q1: np.ndarray | None, terms: Terms | None = None) -> Response:
-    """The response (at the output instants) of a solution along `motion` (z, tau, Q at its
-    instants; ked2's first-pass eps1 and Q1, or None); the gauges from the states at the output
-    instants only, which are instants of the motion."""
-    from planar_robot.response import Response, pose_errors
-
-    from .gauges import strain_gauges
-
-    t, t_out = motion.t, scenario.output_times()
-    idx = np.rint(t_out / (t[1] - t[0])).astype(int)
-
-    def sample(X: np.ndarray) -> np.ndarray:
-        return np.column_stack([np.interp(t_out, t, X[:, j]) for j in range(X.shape[1])])
-
-    gauges = strain_gauges(scenario, motion, Q[idx], idx, terms=terms,
-                           eps1=None if eps1 is None else eps1[idx], Q1=None if Q1 is None else Q1[idx])
-    # the rigid pose of the commanded motion plus the elastic error
-    return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(motion.pose + z)), sample(tau), gauges)

@@ -73,8 +73,8 @@ def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, o
     """The estimate of a run of `order` along `motion`: from its own two-pass solution (ked2, run
     `with_first`), or for ked (solution None) from both passes on the coarser step of
     `coarse_factor` (the second pass doubles a run's cost on its own step)."""
-    from . import solution_response
     from .layout import build_robot, modes_of
+    from .output import solution_response
     from .simulation import simulate_motion
 
     terms = terms_from_section(scenario.ked) if terms is None else terms

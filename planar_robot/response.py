@@ -12,7 +12,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,8 +21,6 @@ from planar_robot.gauges import valid_column_names
 
 if TYPE_CHECKING:
     import pandas as pd
-
-    from planar_robot.discrepancy import Estimate
 
 COLUMNS = ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 ERRORS = ["dx", "dy", "dphi"]
@@ -42,7 +40,7 @@ class Response:
     dphi: np.ndarray
     tau: np.ndarray  # (n, 3)
     gauges: dict[str, np.ndarray] = field(default_factory=dict)
-    estimate: "Estimate | None" = None
+    estimate: Any = None  # planar_robot.discrepancy.Estimate (which imports this module) or None
 
     @classmethod
     def from_errors(cls, t: np.ndarray, errors: np.ndarray, tau: np.ndarray,

@@ -166,8 +166,9 @@ def scatter(table: pd.DataFrame, reference: str, path: Path) -> None:
     ax.axvspan(lo, APPLIES_ABOVE, color="0.96", zorder=0)
     markers = {"ked": "o", "ked2": "s"}
     for (model, measure), part in shown.groupby(["model", "measure"]):
-        ax.scatter(part.measured, part.estimate, s=14, marker=markers.get(model, "^"),
-                   facecolors="none" if measure == "peak" else None, label=f"{model} {measure}", alpha=0.8)
+        color = f"C{sorted(set(shown.model)).index(model)}"
+        ax.scatter(part.measured, part.estimate, s=16, marker=markers.get(model, "^"), edgecolors=color,
+                   facecolors="none" if measure == "peak" else color, label=f"{model} {measure}", alpha=0.8)
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlim(lo, hi)
