@@ -22,7 +22,8 @@ from studies.estimate_study import APPLIES_ABOVE, RATIO_RANGE, comparison_rows
 from studies.metrics import discrepancies
 from studies.models import run_model
 from studies.runner import Task, case_content, code_version, run_task
-from tests.legs_toml import example
+
+from legs_toml import example  # tests/ helper
 
 
 def test_ked_response_is_unchanged_by_its_estimate():
