@@ -89,8 +89,9 @@ class Estimate:
 
 
 def _percent(value: float) -> str:
-    """Per cent with 6 significant digits; a channel without a measure (nan: a zero signal) is empty."""
-    return f"{100.0 * value:.6g}" if np.isfinite(value) else ""
+    """Per cent with 10 significant digits (the tables' precision: a cached estimate reads back as
+    computed); a channel without a measure (nan: a zero signal) is empty."""
+    return f"{100.0 * value:.10g}" if np.isfinite(value) else ""
 
 
 def read_estimate(path: str | Path) -> Estimate:

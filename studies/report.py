@@ -45,13 +45,13 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                 rigid_cache[r.case] = simulate_rigid(scenario), rest_windows(scenario.trajectory)
             rigid, windows = rigid_cache[r.case]
             row.update(amplitudes(responses[(r.case, r.model)], rigid))
-            row.update(estimate_columns(responses[(r.case, r.model)]))
             row.update(residual_vibration(responses[(r.case, r.model)], windows))
             ref = responses.get((r.case, study.reference)) if study.reference else None
             if ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS:
                 row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
+            row.update(estimate_columns(responses[(r.case, r.model)]))  # after the measured ones
         rows.append(row)
     return pd.DataFrame(rows)
 

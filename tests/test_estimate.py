@@ -175,3 +175,21 @@ def test_flexible_models_warn_beyond_the_yield_strength(capsys):
     assert "exceeds its yield strength" in err and "leg " in err and "MPa" in err and "t = " in err
     assert warn_yield(s.with_values({"links.yield_strength": 1.1 * top}), r, "ked") == []
     assert capsys.readouterr().err == ""
+
+
+def test_a_sweep_carries_the_estimates_in_cases_csv(tmp_path):
+    """cases.csv: est_peak_<c>, est_l2_<c> (fractions) of the KED rows, the run's own estimate; the
+    summary shows them beside the measured discrepancy."""
+    import pandas as pd
+
+    from studies.api import run_study
+
+    study = {"name": "tiny", "models": ["ked2", "exudyn-ancf"], "reference": "exudyn-ancf",
+             "sweep": {"grid": {"trajectory.frequency": [2.5]}}}
+    table = run_study(study, out=tmp_path / "out", cache=tmp_path / "cache", jobs=1).set_index("model")
+    expected = run_model("ked2", paper_case()).estimate
+    assert table.loc["ked2", "est_l2_dphi"] == pytest.approx(expected.l2["dphi"], rel=1e-9)
+    assert table.loc["ked2", "est_peak_tau3"] == pytest.approx(expected.peak["tau3"], rel=1e-9)
+    assert pd.isna(table.loc["exudyn-ancf", "est_l2_dphi"])
+    header = (tmp_path / "out" / "tiny" / "summary.md").read_text()
+    assert "| l2_dphi | est_l2_dphi |" in header
