@@ -8,19 +8,23 @@ pass (`ked_method.second_order`),
     L Q1 = f,   L Q2 = B(Q1, Q1),   L Q3 = 2 B(Q1, Q2) + C(Q1, Q1, Q1),   ...
 
 with B the quadratic terms of `ked2` (symmetric bilinear form; `second_order_forcing` evaluates
-B(Q, Q) and any linear part it carries). `ked` stops after Q1: its error is Q2 + Q3 + ...; `ked2`
-after Q2: its error is Q3 + .... Q2 is computed (the second pass, in the same compiled loop,
-reusing the first pass's factorization). Q3's forcing from the quadratic terms, 2 B(Q1, Q2), is
-the polarisation f(Q1 + Q2) - f(Q1) - f(Q2) of the computed forcing f = second_order_forcing
-(exact for a forcing of degree two, its linear part cancelling); it drives the same system L as
-B(Q1, Q1) drives Q2, so the next term is the last one scaled by the ratio of their forcings,
+B(Q, Q) and any linear part it carries) and C the cubic terms of the exact strains and kinematics,
+which the model does not have. `ked` stops after Q1: its error is Q2 + Q3 + ...; `ked2` after Q2:
+its error is Q3 + .... Q2 is computed (the second pass, in the same compiled loop, reusing the first
+pass's factorization). Q3 is not: 2 B(Q1, Q2) and C cancel in large part (the membrane force:
+EA u2' v1' against the Green strain's EA v1'^3 / 2), so a third pass driven by 2 B(Q1, Q2) alone is
+no third order (on the paper case at 3 Hz its platform part comes out 700-2800 times Q2, still
+9-63 times with the axial force on the slope switched off; measured on the numpy path). What the
+forcing does give is the series' expansion ratio: the polarisation f(Q1 + Q2) - f(Q1) - f(Q2) of
+the computed forcing f = second_order_forcing (exact for a forcing of degree two, its linear part
+cancelling) is 2 B(Q1, Q2), and its size against B(Q1, Q1) = f(Q1) measures the second-order state
+against the first where the nonlinear terms act,
 
-    Q3 ~ rho Q2,   rho = || 2 B(Q1, Q2) || / || B(Q1, Q1) ||   (`series_ratio`),
+    rho = || 2 B(Q1, Q2) || / || B(Q1, Q1) ||   (`series_ratio`),
 
 in the dual norm of the mass, ||f||^2 = sum f_i^2 / M_ii over the coordinates with mass and the
-history (a force measured by the acceleration it gives). The cubic terms C of the exact kinematics
-and strains (e.g. the platform rotation's -eps^3/6 J (C_j - P)) are not in the model: they are of
-the same order as 2 B(Q1, Q2) and left out of rho. The estimated reference of every channel c
+history (a force measured by the acceleration it gives). Taking each order rho times the last (a
+geometric series), the next term is Q3 ~ rho Q2, channel by channel. The estimated reference of every channel c
 (dx, dy, dphi, tau_i - tau_i,rigid, every gauge) is the series summed to that term,
 
     c_ref ~ c1 + (1 + rho) c2,
