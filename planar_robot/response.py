@@ -12,7 +12,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,7 +30,9 @@ MOMENTS = ["tau1", "tau2", "tau3"]
 @dataclass(frozen=True)
 class Response:
     """A model's response at the output instants t: pose errors, driving moments tau (n, 3) and
-    the strain-gauge channels `gauges`, name -> (n,) in column order (empty for rigid links)."""
+    the strain-gauge channels `gauges`, name -> (n,) in column order (empty for rigid links);
+    `estimate`: a KED run's estimate of its own discrepancy against the nonlinear reference
+    (`planar_robot.discrepancy.Estimate`, SPEC section 14; None for the other models)."""
 
     t: np.ndarray
     dx: np.ndarray
@@ -38,6 +40,7 @@ class Response:
     dphi: np.ndarray
     tau: np.ndarray  # (n, 3)
     gauges: dict[str, np.ndarray] = field(default_factory=dict)
+    estimate: Any = None  # planar_robot.discrepancy.Estimate (which imports this module) or None
 
     @classmethod
     def from_errors(cls, t: np.ndarray, errors: np.ndarray, tau: np.ndarray,
