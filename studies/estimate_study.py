@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
-from planar_robot.response import write_atomic, write_table
+from planar_robot.result_files import resolved_table, write_result, write_result_table
 from planar_robot.scenario import ScenarioError
 from studies.metrics import discrepancies
 from studies.models import check_input
@@ -110,7 +110,7 @@ def estimate_study(study: Study, results: Path, jobs: int = 2, scheduler: str | 
             rows += comparison_rows(source, label, m, measured, response.estimate)
     table = pd.DataFrame(rows)
     out = results / study.name
-    write_table(out / "cases.csv", table if not table.empty else pd.DataFrame(columns=["source"]))
+    write_result_table(out / "cases.csv", resolved_table(table) if not table.empty else pd.DataFrame(columns=["source"]))
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(criterion_text(table))
@@ -121,7 +121,7 @@ def estimate_study(study: Study, results: Path, jobs: int = 2, scheduler: str | 
         scatter(table, study.reference, out / "estimate.png")
         md.write("![estimate.png](estimate.png)\n\n")
     md.write("Full table (fractions): [cases.csv](cases.csv).\n")
-    write_atomic(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue())
     write_index(results)
     return records
 
