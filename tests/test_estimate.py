@@ -182,14 +182,16 @@ def test_a_sweep_carries_the_estimates_in_cases_csv(tmp_path):
     summary shows them beside the measured discrepancy."""
     import pandas as pd
 
+    from planar_robot.result_files import column_resolution
     from studies.api import run_study
 
     study = {"name": "tiny", "models": ["ked2", "exudyn-ancf"], "reference": "exudyn-ancf",
              "sweep": {"grid": {"trajectory.frequency": [2.5]}}}
     table = run_study(study, out=tmp_path / "out", cache=tmp_path / "cache", jobs=1).set_index("model")
     expected = run_model("ked2", paper_case()).estimate
-    assert table.loc["ked2", "est_l2_dphi"] == pytest.approx(expected.l2["dphi"], rel=1e-9)
-    assert table.loc["ked2", "est_peak_tau3"] == pytest.approx(expected.peak["tau3"], rel=1e-9)
+    # cases.csv holds the committed results' precision: within one resolution of its column
+    for column, value in (("est_l2_dphi", expected.l2["dphi"]), ("est_peak_tau3", expected.peak["tau3"])):
+        assert table.loc["ked2", column] == pytest.approx(value, abs=column_resolution(table[column].to_numpy()))
     assert pd.isna(table.loc["exudyn-ancf", "est_l2_dphi"])
     header = (tmp_path / "out" / "tiny" / "summary.md").read_text()
     assert "| l2_dphi | est_l2_dphi |" in header
