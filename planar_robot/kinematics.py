@@ -170,9 +170,9 @@ REACH_ROUNDOFF = 1e-12  # |cos| above 1 by less than this is round-off of a full
 
 def out_of_reach(robot: Robot, i: int, vertex: np.ndarray) -> str:
     """Why platform joint i (0-based) at `vertex` (2,) is out of its leg's reach, naming the leg and
-    the keys that set the reach: "out of reach of chain 1: 0.4512 m from its base A1, more than
-    l1 + l2 = 0.4 m" (RRR), "out of reach of leg 3 (PRR): 0.2512 m from its rail, more than its
-    link's 0.2 m" (PRR)."""
+    the keys that set the reach: "out of reach of leg 1 (RRR): 0.4512 m from its base point, more
+    than its links' 0.2 + 0.2 = 0.4 m" (RRR), "out of reach of leg 3 (PRR): 0.2512 m from its rail,
+    more than its link's 0.2 m" (PRR)."""
     leg, d = robot.legs[i], vertex - robot.base_joints[i]
     where = f"platform joint {i + 1} at ({vertex[0]:.4f}, {vertex[1]:.4f}) m is out of reach of "
     if leg.prismatic:
@@ -181,8 +181,9 @@ def out_of_reach(robot: Robot, i: int, vertex: np.ndarray) -> str:
                 f"{leg.distal_length:g} m (robot.legs leg {i + 1}: rail_point, rail_angle_deg, link_lengths)")
     l1, l2 = leg.link_lengths
     dist = float(np.hypot(*d))
-    bound = f"more than l1 + l2 = {l1 + l2:g} m" if dist > l1 + l2 else f"less than |l1 - l2| = {abs(l1 - l2):g} m"
-    return where + f"chain {i + 1}: {dist:.4f} m from its base A{i + 1}, {bound}"
+    bound = (f"more than its links' {l1:g} + {l2:g} = {l1 + l2:g} m" if dist > l1 + l2
+             else f"less than their difference |{l1:g} - {l2:g}| = {abs(l1 - l2):g} m")
+    return where + f"leg {i + 1} (RRR): {dist:.4f} m from its base point, {bound}"
 
 
 def _refuse_unreachable(robot: Robot, vertex: np.ndarray, cos_g: np.ndarray, t: np.ndarray | None) -> None:
@@ -247,31 +248,59 @@ def platform_jacobian(robot: Robot, pose: np.ndarray, beta: np.ndarray) -> np.nd
 
 
 def forward_kinematics(robot: Robot, joint: np.ndarray, guess_pose: np.ndarray,
-                       tol: float = 1e-14, max_iter: int = 50) -> np.ndarray:
+                       tol: float = 1e-14, max_iter: int = 50, t: np.ndarray | None = None) -> np.ndarray:
     """Platform pose (n,3) for the actuated coordinates (n,3), by Newton from guess_pose.
 
     Solves |C_i(pose) - B_i|^2 = l2^2 for the three legs; the assembly mode is the one nearest
-    the guess. Raises ScenarioError if Newton does not converge."""
+    the guess. Raises ScenarioError if Newton does not converge, naming the first instant (of the
+    times `t`, if given) and the leg that most likely cannot reach (`_unassembled`)."""
     joint = np.atleast_2d(np.asarray(joint, dtype=float))
     pose = np.array(np.atleast_2d(guess_pose), dtype=float)
     elbow = joint_points(robot, joint)
     l2 = robot.distal_lengths
-    for _ in range(max_iter):
-        vertex, arm = platform_vertices(robot, pose)
-        d = vertex - elbow
-        f = dot(d, d) - l2**2
-        jac = 2.0 * np.concatenate([d, dot(d, arm @ J.T)[..., None]], axis=-1)
-        step = np.linalg.solve(jac, -f[..., None])[..., 0]
-        pose += step
-        if np.max(np.abs(step)) < 10.0 * tol:
-            return pose
-    raise ScenarioError(f"forward kinematics did not converge (largest residual {np.max(np.abs(f)):.3e} m^2)")
+    with np.errstate(all="ignore"):  # an instant without a pose diverges: refused below, not warned about
+        for _ in range(max_iter):
+            vertex, arm = platform_vertices(robot, pose)
+            d = vertex - elbow
+            f = dot(d, d) - l2**2
+            jac = 2.0 * np.concatenate([d, dot(d, arm @ J.T)[..., None]], axis=-1)
+            try:
+                step = np.linalg.solve(jac, -f[..., None])[..., 0]
+            except np.linalg.LinAlgError:  # an instant's iterate met a singular Jacobian
+                break
+            pose += step
+            if np.max(np.abs(step)) < 10.0 * tol:
+                return pose
+    raise ScenarioError(_unassembled(robot, joint, guess_pose, f, t))
+
+
+def _unassembled(robot: Robot, joint: np.ndarray, guess_pose: np.ndarray, residual: np.ndarray,
+                 t: np.ndarray | None) -> str:
+    """Why forward kinematics found no pose: the first instant whose legs do not close, and there
+    the leg whose joint point B (elbow or slider) lies farthest from where the guessed (nominal)
+    pose puts it: the leg a joint motion drove out of reach."""
+    open_legs = ~(np.abs(residual) <= 1e-9 * robot.distal_lengths**2)  # non-finite included
+    k = int(np.argmax(open_legs.any(axis=1))) if open_legs.any() else 0
+    when = f"t = {float(t[k]):.6g} s" if t is not None and len(np.atleast_1d(t)) > k else f"sample {k}"
+    nominal, _ = _ik_joints(robot, platform_vertices(robot, np.atleast_2d(guess_pose)[k:k + 1])[0])
+    given = joint[k:k + 1]
+    # an angle's nominal value on the same turn as the given one
+    nominal = per_leg(robot, given + np.angle(np.exp(1j * (nominal - given))), lambda: nominal)
+    departure = np.linalg.norm(joint_points(robot, given)[0] - joint_points(robot, nominal)[0], axis=-1)
+    i = int(np.argmax(departure))
+    leg = robot.legs[i]
+    coordinate, unit_ = (f"s_{i + 1}", "m") if leg.prismatic else (f"theta_{i + 1}", "rad")
+    point = "slider" if leg.prismatic else "elbow"
+    return (f"forward kinematics found no platform pose at {when} for the joint motion: leg {i + 1} ({leg.kind}) "
+            f"at {coordinate} = {given[0, i]:.6g} {unit_} (the nominal trajectory's {nominal[0, i]:.6g} {unit_}) "
+            f"puts its {point} {departure[i]:.4f} m from where the trajectory has it: the legs do not close "
+            "(a leg driven out of reach)")
 
 
 def motion_from_joints(robot: Robot, t: np.ndarray, joint: np.ndarray, joint_d: np.ndarray,
                        joint_dd: np.ndarray, guess_pose: np.ndarray) -> RigidMotion:
     """Rigid motion of all links when the actuators follow q(t) (forward kinematics + rates)."""
-    pose = forward_kinematics(robot, joint, guess_pose)
+    pose = forward_kinematics(robot, joint, guess_pose, t=t)
     l1, l2 = robot.proximal_lengths, robot.distal_lengths
     theta = _proximal_angles(robot, joint)
     elbow = joint_points(robot, joint)
@@ -433,7 +462,7 @@ def _check_trajectory(scenario: Scenario) -> None:
         i = int(np.argmin(serial[k]))
         value, limit = compared(serial[k, i], SERIAL_TOLERANCE)
         what = (f"link of leg {i + 1} (PRR) nearly perpendicular to its rail (|cos(beta - rail angle)| = "
-                if robot.legs[i].prismatic else f"links of chain {i + 1} nearly aligned (|sin(beta - theta)| = ")
+                if robot.legs[i].prismatic else f"links of leg {i + 1} (RRR) nearly aligned (|sin(beta - theta)| = ")
         raise ScenarioError(f"trajectory too close to a serial singularity at {when}: {what}{value} < {limit})")
     value, limit = compared(inv_cond[k], PARALLEL_TOLERANCE)
     raise ScenarioError(

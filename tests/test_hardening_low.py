@@ -1,0 +1,66 @@
+"""Regression tests of issue 27's low-severity findings: messages that name the leg, the key, the
+file and the instant; inputs refused rather than guessed; no shared mutable state; no partial
+output; the exit code of a failure of the environment."""
+import copy
+import os
+import pickle
+import textwrap
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from planar_robot.errors import ScenarioError, SolverError
+from planar_robot.scenario import load_scenario, paper_case, scenario_from_dict
+from studies.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+ROBOTS = ROOT / "examples" / "robots"
+
+
+def write(path: Path, text: str) -> Path:
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+# --- messages name the leg as the README promises ("leg N (RRR)"), and the instant ----------------
+
+@pytest.mark.parametrize("robot", [None, "3rrr_paper.toml"])
+def test_an_rrr_leg_out_of_reach_is_named_as_a_leg(robot):
+    base = {} if robot is None else copy.deepcopy(load_scenario(ROBOTS / robot).values)
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({**base, "trajectory": {"start": [0.0, 0.5]}})
+    message = str(err.value)
+    assert "out of reach of leg 1 (RRR): 0." in message and "from its base point, more than its links' 0.2 + 0.2 = 0.4 m" in message
+    assert "chain" not in message and "A1" not in message and "l1 + l2" not in message
+
+
+def test_an_rrr_leg_at_a_serial_singularity_is_named_as_a_leg():
+    from tests.test_scenario import serial_singular_start
+
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict({"trajectory": {"start": serial_singular_start(), "radius": 0.0}})
+    assert "links of leg 1 (RRR) nearly aligned" in str(err.value) and "chain" not in str(err.value)
+
+
+@pytest.mark.parametrize("robot, leg", [("3prr.toml", 0), ("mixed.toml", 2), ("3rrr_paper.toml", 1)])
+def test_a_leg_driven_out_of_reach_is_named_with_the_instant(robot, leg):
+    from planar_robot.joint_motion import JointMotion, per_leg_columns
+    from planar_robot.kinematics import commanded_motion
+
+    s = load_scenario(ROBOTS / robot).with_values({"trajectory.duration": 0.5})
+    t = s.output_times()
+    joint = commanded_motion(s, t).joint.copy()
+    joint[:, leg] += 2.0 * (t / t[-1]) ** 3  # this leg's actuator driven far from the trajectory's
+    motion = JointMotion(t, joint, tuple(per_leg_columns(s.robot)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the diverging Newton iterates do not warn either
+        with pytest.raises(ScenarioError) as err:
+            commanded_motion(s, t, motion)
+    kind = s.robot.legs[leg].kind
+    coordinate = "s" if kind == "PRR" else "theta"
+    assert (f"found no platform pose at t = 0." in str(err.value)
+            and f"leg {leg + 1} ({kind}) at {coordinate}_{leg + 1} = " in str(err.value)), str(err.value)
+
+
