@@ -37,6 +37,10 @@ MEMORY_LIMIT = 4.0 * GIB  # a quarter of a small workstation's memory: several r
 MOTION_FLOATS = 64        # RigidMotion: pose, theta, beta with two rates each, elbow and vertex with rates
 OUTPUT_FLOATS = 32        # the response table and its copies (frames, resampling)
 ELASTIC_FRACTION = 0.25   # largest elastic platform-joint displacement per shorter link length
+# Largest magnitude of a length or position (m; a pose table's s, m, rad): far beyond any robot's
+# reach, turn or run, and far below the 1e154 whose square overflows in the kinematics' |C - A|^2
+# or the splines' linear algebra
+MAX_COORDINATE = 1e6
 
 
 # --- sizes -------------------------------------------------------------------------------------

@@ -22,6 +22,7 @@ import pandas as pd
 from scipy.interpolate import BSpline, make_interp_spline
 
 from planar_robot.errors import ScenarioError
+from planar_robot.limits import MAX_COORDINATE
 
 COLUMNS = ["t", "X", "Y", "phi"]
 DEGREE = 5  # quintic: C4
@@ -32,7 +33,7 @@ REST_TOLERANCE = 1e-3
 ROUND_OFF_SPEED = 1e-9  # m/s or rad/s: a table at rest implies speeds of round-off size only
 # Largest magnitude of a value (s, m, rad): far beyond any robot's reach, turn or run, and far below
 # the 1e154 whose square overflows inside the spline's linear algebra ("SVD did not converge").
-MAX_VALUE = 1e6
+MAX_VALUE = MAX_COORDINATE
 
 
 def _error(message: str) -> Exception:

@@ -27,7 +27,7 @@ from planar_robot.description import (
 )
 from planar_robot.errors import ScenarioError
 from planar_robot.kinematics import check_trajectory
-from planar_robot.limits import check_memory, validation_bytes
+from planar_robot.limits import MAX_COORDINATE, check_memory, validation_bytes
 
 
 # --- checks (each returns an error message or None) -------------------------------------------
@@ -74,6 +74,21 @@ def _positive_entries(v: list) -> str | None:
     return None if v and all(x > 0 for x in v) else "must be a list of positive numbers"
 
 
+def _magnitude(v: Any) -> float:
+    """The largest |x| of a number or a (nested) list of numbers."""
+    return max((_magnitude(x) for x in v), default=0.0) if isinstance(v, list) else abs(v)
+
+
+def _geometric(check: Callable[[Any], str | None] | None) -> Callable[[Any], str | None]:
+    """`check` and the bound of a length or position: within +-MAX_COORDINATE m (a 1e300 m link
+    would overflow the kinematics' squares long before it could mean a robot)."""
+    def both(v: Any) -> str | None:
+        if check is not None and (msg := check(v)) is not None:
+            return msg
+        return None if _magnitude(v) <= MAX_COORDINATE else f"must lie within +-{MAX_COORDINATE:g} m (far beyond any robot)"
+    return both
+
+
 TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
 
 
@@ -90,10 +105,10 @@ class Key:
 # The schema: section -> key -> Key. The defaults are the paper case (SPEC section 2).
 SCHEMA: dict[str, dict[str, Key]] = {
     "robot": {
-        "base_joints": Key("points", [[-0.3, 0.0], [0.15, 0.1], [0.2, 0.0]], _points3),
-        "active_length": Key("float", 0.2, _positive),
-        "passive_length": Key("float", 0.2, _positive),
-        "platform_side": Key("float", 0.042, _positive),
+        "base_joints": Key("points", [[-0.3, 0.0], [0.15, 0.1], [0.2, 0.0]], _geometric(_points3)),
+        "active_length": Key("float", 0.2, _geometric(_positive)),
+        "passive_length": Key("float", 0.2, _geometric(_positive)),
+        "platform_side": Key("float", 0.042, _geometric(_positive)),
         "platform_mass": Key("float", 0.1, _positive),
         "platform_inertia": Key("float", None, _positive),  # default m a^2 / 12
         "platform_vertex_angles_deg": Key("floats", [250.0, 130.0, 10.0], _three),
@@ -107,14 +122,14 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "density": Key("float", 7800.0, _positive),
         "youngs_modulus": Key("float", 2.1e11, _positive),
         "poisson_ratio": Key("float", 0.3, _poisson),
-        "width": Key("float", 0.003, _positive),
-        "height": Key("float", 0.003, _positive),
+        "width": Key("float", 0.003, _geometric(_positive)),
+        "height": Key("float", 0.003, _geometric(_positive)),
         "shear_coefficient": Key("float", None, _positive),  # default 10(1+nu)/(12+11nu)
     },
     "trajectory": {
         "kind": Key("str", "circle", _known_kind),
-        "start": Key("floats", [0.0, 0.15], _pair),
-        "radius": Key("float", 0.03, _non_negative),
+        "start": Key("floats", [0.0, 0.15], _geometric(_pair)),
+        "radius": Key("float", 0.03, _geometric(_non_negative)),
         "frequency": Key("float", 2.5, _non_negative),
         "ramp_time": Key("float", 0.5, _positive),
         "orientation_amplitude": Key("float", 0.02, None),
@@ -122,7 +137,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         # kind = "table": CSV with columns t, X, Y, phi; relative to the scenario file
         "file": Key("str", None),
         # kind = "point_to_point": rest-to-rest segments through the waypoints, a dwell after each
-        "waypoints": Key("points", None, _waypoints),
+        "waypoints": Key("points", None, _geometric(_waypoints)),
         "segment_times": Key("floats", None, _positive_entries),
         "dwell": Key("float", 0.0, _non_negative),
     },
@@ -176,16 +191,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
 # which of the kind-only keys it takes; the per-link lists have one entry per link, base to platform.
 LEG_KEYS: dict[str, Key] = {
     "kind": Key("str", None, lambda v: None if v in LEG_KINDS else f"must be one of {list(LEG_KINDS)}"),
-    "base_point": Key("floats", None, _pair),         # RRR: the motor's hinge A
-    "rail_point": Key("floats", None, _pair),         # PRR: a point of the rail, where s = 0
+    "base_point": Key("floats", None, _geometric(_pair)),         # RRR: the motor's hinge A
+    "rail_point": Key("floats", None, _geometric(_pair)),         # PRR: a point of the rail, where s = 0
     "rail_angle_deg": Key("float", None),             # PRR: the rail's direction
-    "link_lengths": Key("floats", None, _positive_entries),  # default 0.2 m each (the paper's links)
+    "link_lengths": Key("floats", None, _geometric(_positive_entries)),  # default 0.2 m each (the paper's links)
     "flexible": Key("bools", None),                   # default: every link flexible
     "branch": Key("int", 1, lambda v: None if v in (1, -1) else "must be +1 or -1"),
     "slider_mass": Key("float", 0.0, _non_negative),  # PRR: the slider's mass (kg)
     "platform_vertex_angle_deg": Key("float", None),  # the platform joint's angle from P
-    "widths": Key("floats", None, _positive_entries),   # per link; default links.width
-    "heights": Key("floats", None, _positive_entries),  # per link (in the plane); default links.height
+    "widths": Key("floats", None, _geometric(_positive_entries)),   # per link; default links.width
+    "heights": Key("floats", None, _geometric(_positive_entries)),  # per link (in the plane); default links.height
 }
 LEG_KIND_ONLY = {"base_point": "RRR", "rail_point": "PRR", "rail_angle_deg": "PRR", "slider_mass": "PRR"}
 LEG_REQUIRED = {"RRR": ("base_point", "platform_vertex_angle_deg"),

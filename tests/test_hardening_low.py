@@ -64,3 +64,29 @@ def test_a_leg_driven_out_of_reach_is_named_with_the_instant(robot, leg):
             and f"leg {leg + 1} ({kind}) at {coordinate}_{leg + 1} = " in str(err.value)), str(err.value)
 
 
+# --- a length or position far beyond any robot is refused, without a numpy warning ---------------
+
+@pytest.mark.parametrize("where, key, value", [
+    (0, "link_lengths", [1e300, 0.2]), (0, "link_lengths", [0.2, 1e200]), (1, "base_point", [1e300, 0.0]),
+    (None, "platform_side", 1e300), (None, "radius", 1e300), (None, "start", [0.0, 1e200])])
+def test_a_huge_length_is_a_clean_validation_error(where, key, value):
+    raw = copy.deepcopy(load_scenario(ROBOTS / "3rrr_paper.toml").values)
+    if where is not None:
+        raw["robot"]["legs"][where][key] = value
+    else:
+        raw.setdefault("trajectory" if key in ("radius", "start") else "robot", {})[key] = value
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow warning fails the test
+        with pytest.raises(ScenarioError, match=rf"{key}' = .*must lie within \+-1e\+06 m"):
+            scenario_from_dict(raw)
+
+
+def test_a_huge_rail_point_is_refused_naming_the_leg():
+    raw = copy.deepcopy(load_scenario(ROBOTS / "3prr.toml").values)
+    raw["robot"]["legs"][2]["rail_point"] = [0.0, -1e300]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ScenarioError, match=r"'robot.legs' leg 3 \(PRR\): 'rail_point' .*within"):
+            scenario_from_dict(raw)
+
+
