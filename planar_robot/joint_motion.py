@@ -83,8 +83,26 @@ class JointMotion:
         write_table(path, dict(zip(self.names, [self.t, *self.theta.T])))
 
 
-def read_joint_motion(path: str | Path) -> JointMotion:
-    """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it."""
+def _column_set(path: Path, header, robot) -> list[str]:
+    """The one accepted column set the header carries; refused (naming the columns) when it carries
+    none, or two (theta1 and theta_1 columns: which one drives the legs would be a guess)."""
+    found = [c for c in ACCEPTED if all(name in header for name in c)]
+    if len(found) > 1:
+        a, b = (", ".join(c[1:]) for c in found[:2])
+        raise ScenarioError(f"{path}: ambiguous columns: both {a} and {b} are given; keep one set")
+    if not found:
+        expected = leg_columns(robot) if robot is not None else COLUMNS
+        missing = [c for c in expected if c not in header]
+        raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(expected)} "
+                            + ("for this robot's legs" if robot is not None else
+                               "(or t and theta_i / s_i per leg: theta for an RRR leg, s for a PRR leg)"))
+    return found[0]
+
+
+def read_joint_motion(path: str | Path, robot=None) -> JointMotion:
+    """Read a joint-motion CSV; a missing column or file is a ScenarioError naming it. With the
+    `robot` it drives, the columns are checked against its legs' kinds (`JointMotion.check`) and a
+    missing column is named among that robot's columns."""
     import pandas as pd
 
     from planar_robot.files import read_table_bytes
@@ -93,22 +111,22 @@ def read_joint_motion(path: str | Path) -> JointMotion:
     # a regular file, its size and rows bounded, before anything is parsed
     data = read_table_bytes(path, "joint-motion file", ScenarioError)
     try:
-        table = pd.read_csv(io.BytesIO(data))
+        # as strings: an empty cell and a written "nan" stay apart in the messages
+        table = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False)
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError, OSError) as err:
         raise ScenarioError(f"joint-motion file {path}: not a readable CSV table ({err})") from None
-    columns = next((c for c in ACCEPTED if all(name in table.columns for name in c)), None)
-    if columns is None:
-        missing = [c for c in COLUMNS if c not in table.columns]
-        raise ScenarioError(f"{path}: missing column(s) {', '.join(missing)}; expected {', '.join(COLUMNS)} "
-                            "(or t and theta_i / s_i per leg: theta for an RRR leg, s for a PRR leg)")
-    values = table[columns].apply(pd.to_numeric, errors="coerce")
-    bad = values.isna() & table[columns].notna() | table[columns].isna()
-    if bad.to_numpy().any():
-        row, col = np.argwhere(bad.to_numpy())[0]
-        value = table[columns].iat[row, col]
-        shown = "an empty cell" if pd.isna(value) else repr(str(value))  # never np.float64(...)
-        raise ScenarioError(f"{path}: row {row + 1}, column {columns[col]}: {shown} is not a number")
+    columns = _column_set(path, table.columns, robot)
+    values = table[columns].apply(pd.to_numeric, errors="coerce").to_numpy(float)
+    bad = ~np.isfinite(values)
+    if bad.any():
+        row, col = np.argwhere(bad)[0]
+        value = str(table[columns].iat[row, col])
+        shown = repr(value) if value.strip() else "an empty cell"
+        raise ScenarioError(f"{path}: row {row + 1}, column {columns[col]}: {shown} is not a finite number")
     try:
-        return JointMotion(values["t"].to_numpy(float), values[columns[1:]].to_numpy(float), tuple(columns))
+        motion = JointMotion(values[:, 0], values[:, 1:], tuple(columns))
+        if robot is not None:
+            motion.check(robot)
+        return motion
     except ScenarioError as err:
         raise ScenarioError(f"{path}: {err}") from None

@@ -73,10 +73,13 @@ def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
         joint_motion: JointMotion | str | Path | None = None) -> Response:
     """Run a scenario (a `Scenario`, a mapping like a scenario file, or a TOML file's path) on the
     named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a `JointMotion` or the path
-    of a joint-motion CSV (t, theta1, theta2, theta3)."""
+    of a joint-motion CSV (t and theta_i / s_i per leg, `planar_robot.joint_motion`)."""
     scenario = _scenario(scenario)
     if isinstance(joint_motion, (str, Path)):
-        joint_motion = read_joint_motion(joint_motion)
+        joint_motion = read_joint_motion(joint_motion, scenario.robot)
+    elif joint_motion is not None and not isinstance(joint_motion, JointMotion):
+        raise TypeError(f"joint_motion: expected a JointMotion or the path of a joint-motion CSV file, "
+                        f"got {type(joint_motion).__name__}")
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     return run_model(model, scenario, joint_motion)

@@ -72,7 +72,7 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_input(args.model, scenario)
     out = out_folder(args.out) / "response.csv"
-    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
@@ -128,7 +128,7 @@ def _animate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     for model in args.model:
         check_input(model, scenario)
-    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())
     out = Path(args.out).expanduser().resolve()
@@ -159,7 +159,7 @@ def _picture(args: argparse.Namespace) -> int:
 
     scenario = load_scenario(args.scenario)
     _locked_time(scenario, args.time)
-    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
+    joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # the rails are drawn over the whole run
     out = Path(args.out).expanduser().resolve()

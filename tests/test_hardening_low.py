@@ -90,3 +90,67 @@ def test_a_huge_rail_point_is_refused_naming_the_leg():
             scenario_from_dict(raw)
 
 
+# --- joint-motion files ------------------------------------------------------------------------
+
+def motion_text(columns: list[str], rows: int = 5, cell=None) -> str:
+    lines = [",".join(columns)]
+    for k in range(rows):
+        values = [f"{0.1 * k:g}"] + ["0.5"] * (len(columns) - 1)
+        if cell is not None and k == 2:
+            values[1] = cell
+        lines.append(",".join(values))
+    return "\n".join(lines) + "\n"
+
+
+def test_a_joint_motion_with_two_column_sets_is_refused_naming_both(tmp_path):
+    from planar_robot.joint_motion import read_joint_motion
+
+    f = write(tmp_path / "both.csv", motion_text(["t", "theta1", "theta2", "theta3", "theta_1", "theta_2", "theta_3"]))
+    with pytest.raises(ScenarioError, match=r"both.csv: ambiguous columns: both theta1, theta2, theta3 and "
+                                            r"theta_1, theta_2, theta_3 are given"):
+        read_joint_motion(f)
+    g = write(tmp_path / "mixed.csv", motion_text(["t", "theta_1", "theta_2", "theta_3", "s_3"]))
+    with pytest.raises(ScenarioError, match="ambiguous columns: both theta_1, theta_2, theta_3 and theta_1, theta_2, s_3"):
+        read_joint_motion(g)
+    assert read_joint_motion(write(tmp_path / "one.csv", motion_text(["t", "theta_1", "theta_2", "theta_3"]))).theta.shape == (5, 3)
+
+
+@pytest.mark.parametrize("cell, shown", [("nan", "'nan'"), ("NaN", "'NaN'"), ("inf", "'inf'"), ("abc", "'abc'"),
+                                         ("", "an empty cell")])
+def test_a_joint_motion_cell_is_shown_as_written(tmp_path, cell, shown):
+    from planar_robot.joint_motion import read_joint_motion
+
+    f = write(tmp_path / "m.csv", motion_text(["t", "theta1", "theta2", "theta3"], cell=cell))
+    with pytest.raises(ScenarioError) as err:
+        read_joint_motion(f)
+    assert f"row 3, column theta1: {shown} is not a finite number" in str(err.value)
+
+
+def test_a_missing_joint_motion_column_is_named_among_the_robots_own_columns(tmp_path, capsys):
+    f = write(tmp_path / "m.csv", motion_text(["t", "s_1", "s_2"]))
+    scenario = ROBOTS / "3prr.toml"
+    assert main(["run", str(scenario), "--model", "rigid", "--out", str(tmp_path / "o"), "--joint-motion", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "missing column(s) s_3; expected t, s_1, s_2, s_3 for this robot's legs" in err
+    assert "theta1" not in err
+    assert not (tmp_path / "o" / "response.csv").exists()
+
+
+def test_a_joint_motion_of_another_robot_is_refused_when_read(tmp_path):
+    from planar_robot.joint_motion import read_joint_motion
+
+    f = write(tmp_path / "m.csv", motion_text(["t", "theta_1", "theta_2", "theta_3"]))
+    with pytest.raises(ScenarioError, match=r"m.csv: joint motion: columns t, theta_1, theta_2, theta_3 do not match "
+                                            r"this robot's legs; expected t, s_1, s_2, s_3"):
+        read_joint_motion(f, load_scenario(ROBOTS / "3prr.toml").robot)
+
+
+@pytest.mark.parametrize("given", [5, 0.1, ["a.csv"], np.zeros((4, 4))])
+def test_run_names_a_joint_motion_of_the_wrong_type(given):
+    import flex3rrr as fx
+
+    with pytest.raises(TypeError, match=rf"joint_motion: expected a JointMotion or the path of a joint-motion CSV "
+                                        rf"file, got {type(given).__name__}"):
+        fx.run(paper_case(), "rigid", joint_motion=given)
+
+
