@@ -8,6 +8,7 @@ which builds these objects (and which every other module of the package sits bel
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, fields
 from functools import cached_property
@@ -293,6 +294,11 @@ class Scenario:
     values: dict = field(default_factory=dict, repr=False, compare=False)
     validate: Callable[[dict], "Scenario"] = field(default=None, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        # a read-only copy: the values a scenario was built from cannot change under it (nor under
+        # with_values, which starts from them) when the given mapping or a reader's copy is changed
+        object.__setattr__(self, "values", read_only(self.values))
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every key with its value (defaults filled in, optional keys resolved): the content that
         identifies a run."""
@@ -320,6 +326,53 @@ class Scenario:
         h = self.discretization.time_step if time_step is None else time_step
         n = int(round(self.trajectory.duration / h))
         return np.arange(n + 1) * h
+
+
+_READ_ONLY = "a Scenario's values are read-only; make a changed scenario with Scenario.with_values({...})"
+
+
+def _refuse(self, *args, **kwargs):
+    raise TypeError(_READ_ONLY)
+
+
+class ReadOnlyDict(dict):
+    """A dict that refuses changes; `dict(x)`, `{**x}` and `copy.deepcopy(x)` give mutable copies."""
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse
+
+    def __reduce__(self):  # pickling (worker processes) rebuilds it without item assignment
+        return ReadOnlyDict, (dict(self),)
+
+    def __copy__(self) -> dict:
+        return dict(self)
+
+    def __deepcopy__(self, memo) -> dict:
+        return {k: copy.deepcopy(v, memo) for k, v in self.items()}
+
+
+class ReadOnlyList(list):
+    """A list that refuses changes; `list(x)`, `[*x]` and `copy.deepcopy(x)` give mutable copies."""
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = append = extend = insert = pop = remove = _refuse
+    clear = sort = reverse = _refuse
+
+    def __reduce__(self):
+        return ReadOnlyList, (list(self),)
+
+    def __copy__(self) -> list:
+        return list(self)
+
+    def __deepcopy__(self, memo) -> list:
+        return [copy.deepcopy(v, memo) for v in self]
+
+
+def read_only(value: Any) -> Any:
+    """A read-only deep copy of a raw scenario mapping (its tables and lists; scalars as they are)."""
+    if isinstance(value, dict):
+        return ReadOnlyDict({k: read_only(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return ReadOnlyList(read_only(v) for v in value)
+    return value
 
 
 def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dict[str, dict[str, Any]]:

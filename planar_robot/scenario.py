@@ -491,7 +491,7 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
             v = {k: tuple(tuple(p) if isinstance(p, list) else p for p in x) if isinstance(x, list) else x
                  for k, x in v.items()}
         typed[section] = cls(**v)
-    scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()}, validate=scenario_from_dict)
+    scenario = Scenario(**typed, values=raw, validate=scenario_from_dict)
     check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
         try:

@@ -16,6 +16,7 @@ the key, file or instant) and runs the very code the commands run.
 """
 from __future__ import annotations
 
+import copy
 import numbers
 from collections.abc import Mapping
 from pathlib import Path
@@ -125,8 +126,16 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     if on_error == "raise":
         for i, r in enumerate(results):
             if isinstance(r, Exception):
-                raise type(r)(f"scenario {i}: {r}") if isinstance(r, ScenarioError) else r
+                raise _naming_case(r, i) from r
     return results
+
+
+def _naming_case(err: Exception, i: int) -> Exception:
+    """`err` of the same type and attributes (a SolverError's time_reached), its message led by the
+    case it failed on: "scenario 3: ..."."""
+    named = copy.copy(err)
+    named.args = (f"scenario {i}: {err}",) + err.args[1:]
+    return named
 
 
 def _run_share(model: str, scenarios: list[Scenario]) -> list[Response | Exception]:

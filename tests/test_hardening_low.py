@@ -154,3 +154,52 @@ def test_run_names_a_joint_motion_of_the_wrong_type(given):
         fx.run(paper_case(), "rigid", joint_motion=given)
 
 
+# --- the Python API ----------------------------------------------------------------------------
+
+def test_simulate_many_names_the_case_of_a_model_failure(monkeypatch):
+    import flex3rrr as fx
+    import studies.api as api
+
+    real = api.run_model
+
+    def failing_on_the_second(model, scenario, *rest, **kw):
+        if scenario.links.height == 0.004:
+            raise SolverError("left the physically meaningful range at t = 0.1 s", time_reached=0.1)
+        return real(model, scenario, *rest, **kw)
+
+    monkeypatch.setattr(api, "run_model", failing_on_the_second)
+    base = paper_case().with_values({"trajectory.duration": 0.1})
+    cases = [base, base.with_values({"links.height": 0.004})]
+    with pytest.raises(SolverError) as err:
+        fx.simulate_many(cases, "rigid")
+    assert str(err.value) == "scenario 1: left the physically meaningful range at t = 0.1 s"
+    assert err.value.time_reached == 0.1
+    returned = fx.simulate_many(cases, "rigid", on_error="return")
+    assert str(returned[1]) == "left the physically meaningful range at t = 0.1 s"  # as it came, in its place
+
+
+def test_a_scenarios_values_are_read_only_and_never_shared():
+    s = load_scenario(ROBOTS / "3rrr_paper.toml")
+    for change in (lambda v: v["robot"].__setitem__("platform_mass", 1.0), lambda v: v.__setitem__("links", {}),
+                   lambda v: v["robot"]["legs"].append({}), lambda v: v["robot"]["legs"][0].update(branch=-1),
+                   lambda v: v["robot"]["legs"][0]["link_lengths"].__setitem__(0, 0.3),
+                   lambda v: v.pop("robot"), lambda v: v["robot"]["legs"].sort()):
+        with pytest.raises(TypeError, match="read-only.*with_values"):
+            change(s.values)
+    assert s.with_values({}).to_dict() == s.to_dict()
+    # the mapping a scenario was built from is the caller's: changing it changes no scenario
+    raw = {"links": {"width": 0.004}}
+    built = scenario_from_dict(raw)
+    raw["links"]["width"] = 0.01
+    assert built.links.width == 0.004 and built.with_values({}).links.width == 0.004
+    # copies are plain and mutable, and a copy is what with_values and a study take
+    legs = copy.deepcopy(s.values["robot"]["legs"])
+    legs[1]["flexible"] = [True, False]
+    assert type(legs) is list and type(legs[1]) is dict
+    assert s.with_values({"robot.legs": legs}).robot.legs[1].flexible == (True, False)
+    assert s.robot.legs[1].flexible == (True, True)
+    assert [{**leg} for leg in s.values["robot"]["legs"]][0]["kind"] == "RRR"
+    back = pickle.loads(pickle.dumps(s))  # worker processes get the scenario by pickle
+    assert back.values == s.values and back.with_values({}).to_dict() == s.to_dict()
+
+
