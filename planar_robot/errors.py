@@ -4,6 +4,9 @@
   simulation starts (`ScenarioError` and `studies.study.StudyError` are its kinds).
 - `SolverError` (exit 1): a model failed, or returned a result outside the physically meaningful
   range (`planar_robot.limits.check_response`); the message names the time reached.
+- an `OSError` (exit 1, like a model failure: the environment failed, not the input): a file could
+  not be written (a full disk, a quota, a lost mount); the message names the file
+  (`planar_robot.response.naming_file`), and nothing partial is kept.
 - `NotConverged` (exit 3): an iteration did not converge, found no feasible point, or its result
   was refuted by its check (`studies.optimize.OptimizationFailed`); what it found was written.
 """

@@ -46,6 +46,8 @@ def out_folder(path: str, option: str = "--out") -> Path:
         raise InputError(f"{option} {path}: is an existing file, not a folder")
     for parent in [out, *out.parents]:
         if parent.exists():
+            if not parent.is_dir():  # --out a_file/sub: the folder cannot be made inside a file
+                raise InputError(f"{option} {path}: {parent} is a file, not a folder")
             if not os.access(parent, os.W_OK | os.X_OK):
                 raise InputError(f"{option} {path}: {parent} is not writable")
             break
@@ -176,7 +178,8 @@ def _picture(args: argparse.Namespace) -> int:
 def _modes(args: argparse.Namespace) -> int:
     from planar_robot.response import write_table
     from studies.models import mode_shapes
-    from studies.pictures import mode_figures
+    from studies.pictures import mode_figures, remove_stale_figures
+    from studies.report import all_or_nothing
     from studies.runner import frequency_table
 
     scenario = load_scenario(args.scenario)
@@ -187,8 +190,10 @@ def _modes(args: argparse.Namespace) -> int:
     out = out_folder(args.out)
     modes = mode_shapes(args.model, scenario, args.time, args.count)
     _all_modes(args, len(modes.frequencies))  # before anything is written
-    write_table(out / "modes.csv", frequency_table(modes.frequencies))
-    figures = mode_figures({args.model: modes}, out)  # removes those of an earlier, larger --count
+    with all_or_nothing(out) as stage:  # the table and its figures, or none of them (a figure failed)
+        write_table(stage / "modes.csv", frequency_table(modes.frequencies))
+        figures = mode_figures({args.model: modes}, stage)
+    remove_stale_figures(out, len(figures))  # those of an earlier, larger --count
     print(f"natural frequencies (Hz) of {args.model}, actuators (motors, sliders) locked at the pose of t = {args.time} s:")
     for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
         print(f"{k:3d}  {f:12.4f}  {out / name}")
@@ -360,8 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Exit codes: 0 ok, 1 model failure, 2 input error, 3 non-convergence (inverse), 4 a sweep none
-    of whose cases ran, 130 interrupted."""
+    """Exit codes: 0 ok, 1 model failure or an environment failure (a full disk, memory, a missing
+    build), 2 input error, 3 non-convergence (inverse), 4 a sweep none of whose cases ran, 130
+    interrupted."""
     for stream in (sys.stdout, sys.stderr):  # a path the terminal cannot encode is escaped, not an error
         try:
             stream.reconfigure(errors="backslashreplace")
@@ -387,6 +393,7 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as err:  # the compiled KED loop not built, or built from another source: said so
         print(f"error: {err}", file=sys.stderr)
         return 1
-    except OSError as err:  # a file could not be written (disk full, permissions): named by the OS
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except OSError as err:  # the environment failed (a full disk, a quota, a lost mount): not the input
+        print(f"error: {err} (the environment failed, not the input: nothing partial was kept; "
+              "free the space or fix the folder and run again)", file=sys.stderr)
+        return 1

@@ -148,10 +148,18 @@ MODEL_IGNORES: dict[str, list[str]] = {
 }
 
 
+def _check_elastic(name: str, scenario: Scenario) -> None:
+    """Refuse (ScenarioError) modes of a robot without a flexible link: it has none to compute."""
+    if not any(any(leg.flexible) for leg in scenario.robot.legs):
+        raise ScenarioError(f"the robot has no flexible link (every leg's 'flexible' is false in robot.legs), so the "
+                            f"{name} model has no natural modes; make a link flexible (flexible = true)")
+
+
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
     check_input(name, scenario)
+    _check_elastic(name, scenario)
     if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
@@ -237,4 +245,5 @@ def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShap
     check_model(name)
     if name not in MODE_SHAPES:
         raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
+    _check_elastic(name, scenario)
     return MODE_SHAPES[name](scenario, t, count)

@@ -23,7 +23,7 @@ import numpy as np
 
 from planar_robot.description import Robot
 from planar_robot.kinematics import J, RigidMotion, commanded_motion, platform_vertices
-from planar_robot.response import usual_permissions
+from planar_robot.response import naming_file, usual_permissions
 from planar_robot.scenario import Scenario
 from planar_robot.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
 from studies.report import pyplot, save_figure
@@ -82,15 +82,16 @@ class FrameSink:
 
     def close(self) -> None:
         """Write the file (a rename of the finished temporary file)."""
-        if self.proc is not None:
-            self.proc.stdin.close()
-            if self.proc.wait() != 0:
-                raise RuntimeError(f"ffmpeg failed writing {self.path}")
-        else:
-            self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
-                                duration=round(1000.0 / self.fps), loop=0, optimize=False)
-        usual_permissions(self.tmp)
-        os.replace(self.tmp, self.path)
+        with naming_file(self.path):
+            if self.proc is not None:
+                self.proc.stdin.close()
+                if self.proc.wait() != 0:
+                    raise RuntimeError(f"ffmpeg failed writing {self.path}")
+            else:
+                self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
+                                    duration=round(1000.0 / self.fps), loop=0, optimize=False)
+            usual_permissions(self.tmp)
+            os.replace(self.tmp, self.path)
 
     def discard(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -616,11 +617,16 @@ def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float =
         name = f"{prefix}_{k + 1}.png"
         save_figure(fig, out / name)
         files.append(name)
-    for old in Path(out).glob(f"{prefix}_*.png"):  # the figures of an earlier, larger count: not of these modes
+    remove_stale_figures(out, count, prefix)
+    return files
+
+
+def remove_stale_figures(out: Path, count: int, prefix: str = "mode") -> None:
+    """Remove the `<prefix>_<k>.png` of k above `count`: an earlier, larger set's, not of these modes."""
+    for old in Path(out).glob(f"{prefix}_*.png"):
         k = old.stem.removeprefix(f"{prefix}_")
         if k.isascii() and k.isdigit() and old.name == f"{prefix}_{int(k)}.png" and int(k) > count:
             old.unlink()
-    return files
 
 
 def link_deflections(scenario: Scenario, shapes: dict[str, LinkShapes], joint_motion=None) -> dict[str, np.ndarray]:

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +21,7 @@ import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
-from planar_robot.response import ERRORS, Response, usual_permissions, write_atomic, write_table
+from planar_robot.response import ERRORS, Response, naming_file, usual_permissions, write_atomic, write_table
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
@@ -93,17 +96,39 @@ def pyplot():
 def save_figure(fig, path: Path) -> None:
     """Save a matplotlib figure atomically (temporary file, then rename)."""
     plt = pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
+    tmp = None
     try:
-        # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
-        usual_permissions(tmp)
-        os.replace(tmp, path)
+        with naming_file(path):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+            os.close(fd)
+            # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+            usual_permissions(tmp)
+            os.replace(tmp, path)
     finally:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         plt.close(fig)
+
+
+@contextmanager
+def all_or_nothing(out: Path) -> Iterator[Path]:
+    """A staging folder inside `out` for files that belong together (a table and its figures):
+    what the block writes there is moved into `out` when the block completes, and removed with
+    the folder when it raises, so `out` gets all of them or none."""
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging."))
+    try:
+        yield stage
+        for f in sorted(stage.iterdir()):
+            os.replace(f, out / f.name)
+    except OSError as err:  # named as the file it was to become, not its staged copy
+        if err.filename is None or Path(err.filename).parent != stage:
+            raise
+        raise OSError(err.errno, err.strerror, str(out / Path(err.filename).name)) from err
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:

@@ -203,3 +203,80 @@ def test_a_scenarios_values_are_read_only_and_never_shared():
     assert back.values == s.values and back.with_values({}).to_dict() == s.to_dict()
 
 
+# --- the command line: paths and the environment -----------------------------------------------
+
+def test_out_inside_a_file_is_named_as_a_file(tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("mine\n")
+    assert main(["run", str(write(tmp_path / "empty.toml", "")), "--model", "rigid", "--out", str(a_file / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert f"{a_file} is a file, not a folder" in err and "not writable" not in err
+    assert a_file.read_text() == "mine\n"
+
+
+@pytest.fixture
+def full_disk(monkeypatch):
+    """Every file written through a temporary file in `folder` lands on /dev/full (ENOSPC)."""
+    real = os.fdopen
+
+    def fdopen(fd, *args, **kwargs):
+        target = os.readlink(f"/proc/self/fd/{fd}")
+        if Path(target).name.startswith(".") and "full" in Path(target).parent.name:
+            os.close(fd)
+            return open("/dev/full", *args, **kwargs)
+        return real(fd, *args, **kwargs)
+
+    if not (os.path.exists("/dev/full") and os.path.isdir("/proc/self/fd")):
+        pytest.skip("needs /dev/full and /proc (Linux)")
+    monkeypatch.setattr(os, "fdopen", fdopen)
+
+
+def test_a_full_disk_names_the_file_and_is_an_environment_failure(tmp_path, capsys, full_disk):
+    scenario = write(tmp_path / "short.toml", "[trajectory]\nduration = 0.1\n")
+    out = tmp_path / "full"
+    assert main(["run", str(scenario), "--model", "rigid", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert f"No space left on device: '{out / 'response.csv'}'" in err and "the environment" in err
+    assert not list(out.iterdir())  # neither the file nor its temporary
+
+
+# --- modes and frequencies --------------------------------------------------------------------
+
+def all_rigid(tmp_path: Path) -> Path:
+    text = (ROBOTS / "3rrr_paper.toml").read_text()
+    assert text.count("flexible = [true, true]") == 3
+    return write(tmp_path / "rigid.toml", text.replace("flexible = [true, true]", "flexible = [false, false]"))
+
+
+@pytest.mark.parametrize("command, model", [("frequencies", "ked"), ("frequencies", "ked2"), ("modes", "ked")])
+def test_the_modes_of_an_all_rigid_robot_are_refused_naming_the_flexible_switch(tmp_path, capsys, command, model):
+    out = tmp_path / "o"
+    args = [command, str(all_rigid(tmp_path)), "--model", model] + (["--out", str(out)] if command == "modes" else [])
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "the robot has no flexible link" in err and "'flexible'" in err and "at most 0" not in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_modes_writes_its_table_and_figures_together_or_not_at_all(tmp_path, capsys, monkeypatch):
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.1\n")
+    out = tmp_path / "modes"
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "2", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"modes.csv", "mode_1.png", "mode_2.png"}
+    from matplotlib.figure import Figure
+
+    real, saved = Figure.savefig, []
+
+    def failing_second(fig, path, **kwargs):
+        if saved:
+            raise OSError(28, "No space left on device")  # the disk filled up after the first figure
+        saved.append(path)
+        real(fig, path, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", failing_second)
+    assert main(["modes", str(scenario), "--model", "ked", "--count", "3", "--out", str(out)]) == 1
+    assert f"No space left on device: '{out / 'mode_2.png'}'" in capsys.readouterr().err  # the file it could not write
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the earlier run's, untouched, nothing else
+
+
