@@ -259,7 +259,29 @@ def _variables(table: Any) -> tuple[Variable, ...]:
         if not lower < upper:
             raise DesignError(f"{where} = {bounds!r}: the lower bound must be below the upper one")
         out.append(Variable(key, lower, upper))
+    _refuse_overlaps(out)
     return tuple(out)
+
+
+def _targets(key: str) -> set[tuple]:
+    """The scenario values a variable sets: (leg index, leg key, link) per leg it selects."""
+    if not key.startswith("robot.legs."):
+        return {(key,)}
+    leg, name, link = _leg_path(key)
+    return {(i, name, link) for i in _selected(key, leg)}
+
+
+def _refuse_overlaps(variables: list[Variable]) -> None:
+    """Refuse two variables that set the same value (robot.legs.*.heights.1 and robot.legs.1.heights.1):
+    which of them the design holds would be a guess, and the optimiser would see one value twice."""
+    seen: dict[tuple, str] = {}
+    for v in variables:
+        for target in _targets(v.key):
+            if target in seen:
+                raise DesignError(f"optimize.variables: '{seen[target]}' and '{v.key}' both set the same value"
+                                  + (f" (leg {target[0] + 1}'s {target[1]})" if len(target) > 1 else "")
+                                  + "; keep one of them")
+            seen[target] = v.key
 
 
 def _constraints(table: Any) -> tuple[Constraint, ...]:

@@ -280,3 +280,21 @@ def test_modes_writes_its_table_and_figures_together_or_not_at_all(tmp_path, cap
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the earlier run's, untouched, nothing else
 
 
+# --- optimisation variables ---------------------------------------------------------------------
+
+@pytest.mark.parametrize("first, second, leg", [
+    ("robot.legs.*.heights.1", "robot.legs.1.heights.1", 1), ("robot.legs.3.heights.2", "robot.legs.*.heights.2", 3),
+    ("robot.legs.2.link_lengths.1", "robot.legs.2.link_lengths.01", 2)])
+def test_two_variables_setting_one_value_are_refused_naming_both(first, second, leg):
+    from planar_robot.scenario import read_toml
+    from studies.design import DesignError, problem_from_table
+
+    base = read_toml(ROBOTS / "3rrr_paper.toml")
+    table = {"objective": "moving_mass", "variables": {first: [0.002, 0.006], second: [0.002, 0.006]}}
+    with pytest.raises(DesignError, match=rf"'{first}' and '{second}' both set the same value \(leg {leg}'s"):
+        problem_from_table(table, base)
+    apart = {"objective": "moving_mass", "variables": {"robot.legs.*.heights.1": [0.002, 0.006],
+                                                       "robot.legs.*.heights.2": [0.002, 0.006]}}
+    assert len(problem_from_table(apart, base).variables) == 2  # two links: two values
+
+
