@@ -21,6 +21,7 @@ desired motion, links' inertia included; what it misses (damping, the link modes
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from typing import Callable
@@ -56,6 +57,16 @@ def spacing_limits(scenario: Scenario, time_step: float) -> tuple[float, float]:
     grow)."""
     first = float(natural_frequencies(scenario, t=0.0, count=1)[0])
     return 2.0 * time_step, 1.0 / (KNOT_INTERVALS_PER_PERIOD * first)
+
+
+def default_spacing(high: float) -> float:
+    """The knot spacing when none is asked for: DEFAULT_SPACING, or for a robot whose first mode is
+    too fast for it (`spacing_limits`' `high`: the 3-PRR's 58.8 Hz allows 4.25 ms) the largest
+    spacing of one significant digit within the limit (4 ms)."""
+    if DEFAULT_SPACING <= high:
+        return DEFAULT_SPACING
+    digit = 10.0 ** math.floor(math.log10(high))
+    return math.floor(high / digit * (1.0 + 1e-12)) * digit  # 4.25 ms -> 4 ms, 4 ms -> 4 ms
 
 
 @dataclass(frozen=True)

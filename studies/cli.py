@@ -328,7 +328,7 @@ def build_parser() -> argparse.ArgumentParser:
     inv.add_argument("--cutoff-ratio", type=float,
                      help="filtered: low-pass cutoff of the correction / first natural frequency, "
                           "in (0, 1) (default 0.6)")
-    inv.add_argument("--spacing", type=float, help="newton: knot spacing of the correction's splines, s (default 0.01)")
+    inv.add_argument("--spacing", type=float, help="newton: knot spacing of the correction's splines, s (default 0.01, finer for a robot whose first mode needs it)")
     inv.add_argument("--max-correction", type=float,
                      help="refuse a peak joint correction above this fraction of the rigid joint stroke (default 0.1)")
     inv.add_argument("--time-step", type=float, help="the inverse's internal KED time step, s (default 1e-3)")

@@ -84,12 +84,14 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
     return {**settings, "model": model}
 
 
-def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, Any]) -> None:
+def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, Any]) -> dict[str, Any]:
     """The checks of the options (already checked alone) that need the scenario
     (InverseOptionError): a --time-step the inverse would not use as given, a --spacing that
-    cannot represent a correction."""
+    cannot represent a correction. Returns the settings with the scenario's default spacing
+    filled in when none was asked for (`newton_krylov.default_spacing`: finer than 10 ms for a
+    robot whose first mode needs it)."""
     from ked_method.inverse import INVERSE_TIME_STEP, inverse_scenario
-    from ked_method.newton_krylov import DEFAULT_SPACING, KNOT_INTERVALS_PER_PERIOD, spacing_limits
+    from ked_method.newton_krylov import KNOT_INTERVALS_PER_PERIOD, default_spacing, spacing_limits
 
     asked = settings.get("time_step")
     step = inverse_scenario(scenario, INVERSE_TIME_STEP if asked is None else asked).discretization.time_step
@@ -100,15 +102,19 @@ def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, 
             f"= {d.time_step!r} s that divides discretization.output_step = {d.output_step!r} s (the largest such "
             f"step up to {asked!r} s is {step!r} s)")
     if method == "newton":
-        spacing = settings.get("spacing", DEFAULT_SPACING)
         low, high = spacing_limits(scenario, step)
+        asked = "spacing" in settings
+        spacing = settings["spacing"] if asked else default_spacing(high)
+        option = f"--spacing {spacing!r}" if asked else f"the default spacing {spacing!r} s"
         if spacing < low:
-            raise InverseOptionError(f"--spacing {spacing!r}: at least two of the inverse's KED steps ({low!r} s)")
+            raise InverseOptionError(f"{option}: at least two of the inverse's KED steps ({low!r} s)")
         if spacing > high:
             raise InverseOptionError(
-                f"--spacing {spacing!r}: too coarse to represent a correction; the splines carry no content at the "
+                f"{option}: too coarse to represent a correction; the splines carry no content at the "
                 f"robot's first natural frequency {1.0 / (KNOT_INTERVALS_PER_PERIOD * high):.3g} Hz, where the error "
                 f"lies: at most {high:.3g} s (1/{KNOT_INTERVALS_PER_PERIOD} of its period)")
+        settings = {**settings, "spacing": spacing}
+    return settings
 
 
 def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
@@ -165,8 +171,7 @@ def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **setting
     checked before anything runs (InverseOptionError)."""
     from planar_robot.trajectory import end_time
 
-    settings = check_inverse_options(method, settings)
-    check_scenario_options(scenario, method, settings)
+    settings = check_scenario_options(scenario, method, check_inverse_options(method, settings))
     if method != "plain":  # the extension stops where the trajectory does (a pose table's last sample)
         available = end_time(scenario.trajectory) - scenario.trajectory.duration
         step = scenario.discretization.output_step
@@ -218,7 +223,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     rows, best, timings = [], None, []
     for method, model in runs:
         settings = {key: v for key, v in options.items() if key in METHOD_SETTINGS[method] | COMMON_SETTINGS}
-        settings = check_inverse_options(method, {**settings, "model": model})
+        settings = check_scenario_options(scenario, method, check_inverse_options(method, {**settings, "model": model}))
         folder = out / f"{method}-{model}"
         result = solve_inverse(scenario, method, **settings)
         write_inverse(result, folder, wall_time=False)

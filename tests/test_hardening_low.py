@@ -298,3 +298,24 @@ def test_two_variables_setting_one_value_are_refused_naming_both(first, second, 
     assert len(problem_from_table(apart, base).variables) == 2  # two links: two values
 
 
+# --- the inverse at its default spacing on the shipped 3-PRR ----------------------------------------
+
+def test_the_default_spacing_follows_a_fast_first_mode():
+    from studies.inverse import InverseOptionError, check_scenario_options
+
+    prr = load_scenario(ROBOTS / "3prr.toml")
+    assert check_scenario_options(paper_case(), "newton", {})["spacing"] == 0.01  # 6.9 Hz: the 10 ms default
+    assert check_scenario_options(prr, "newton", {})["spacing"] == pytest.approx(0.004, rel=1e-12)  # 58.8 Hz
+    assert check_scenario_options(prr, "newton", {"spacing": 0.002})["spacing"] == 0.002  # as asked
+    with pytest.raises(InverseOptionError, match=r"--spacing 0.01: too coarse .* 58.8 Hz"):
+        check_scenario_options(prr, "newton", {"spacing": 0.01})  # asked for: refused, not replaced
+
+
+def test_the_shipped_3prr_example_runs_the_inverse_at_its_defaults(tmp_path, capsys):
+    scenario = write(tmp_path / "3prr.toml", (ROBOTS / "3prr.toml").read_text() + "\n[trajectory]\nduration = 0.6\n")
+    out = tmp_path / "inverse"
+    assert main(["inverse", str(scenario), "--out", str(out)]) == 0, capsys.readouterr().err
+    assert "newton method with ked2: converged" in capsys.readouterr().out
+    assert (out / "joint_motion.csv").exists()
+
+
