@@ -10,7 +10,11 @@ which Exudyn's default absolute tolerance (1e-10) never reaches, even at rest.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,14 +95,47 @@ def simulation_settings(scenario: Scenario, time_step: float, end_time: float, l
     return s
 
 
+@contextmanager
+def interruptible() -> Iterator[None]:
+    """Within the block, Ctrl-C ends the solve as a KeyboardInterrupt, without Exudyn's "DYNAMIC
+    SOLVER FAILED" banner: Exudyn turns the interrupt its callback raised into its own error and
+    prints the banner, so the handler notes the interrupt and silences Exudyn's console at once.
+    Only in the main thread and where SIGINT is handled (a pool worker ignores it: left alone)."""
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+        yield
+        return
+    interrupted, printing = [], exu.config.printToConsole
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        interrupted.append(True)
+        exu.config.printToConsole = False
+        previous(signum, frame)  # the caller's handler (e.g. a sweep's, noting the interrupt) first
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    except BaseException:
+        if interrupted:
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        exu.config.printToConsole = printing
+    if interrupted:  # the solve ended normally after all: the interrupt still ends the run
+        raise KeyboardInterrupt
+
+
 def solve_dynamic(model: Model, settings: Any, what: str = "time integration") -> float:
-    """Run the generalized-alpha integration; raise SolverError naming the time reached on failure.
-    Returns the wall time."""
+    """Run the generalized-alpha integration; raise SolverError naming the time reached on failure
+    (KeyboardInterrupt on Ctrl-C: `interruptible`). Returns the wall time."""
     start = time.perf_counter()
     end = settings.timeIntegration.endTime
     err: BaseException | None = None
     try:
-        ok = model.mbs.SolveDynamic(settings, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        with interruptible():
+            ok = model.mbs.SolveDynamic(settings, solverType=exu.DynamicSolverType.GeneralizedAlpha)
     except (exu.SolverError, RuntimeError) as e:  # Exudyn raises on some failures, returns False on others
         ok, err = False, e
     wall = time.perf_counter() - start

@@ -319,3 +319,35 @@ def test_the_shipped_3prr_example_runs_the_inverse_at_its_defaults(tmp_path, cap
     assert (out / "joint_motion.csv").exists()
 
 
+# --- Ctrl-C during an Exudyn run --------------------------------------------------------------------
+
+# Ctrl-C arrives at the 20th step of the reference (the run signals itself: no waiting on a clock)
+INTERRUPTED_RUN = """
+import os, signal, sys
+import reference_exudyn.drive as drive
+from studies.cli import main
+real, steps = drive.StepDrive.__call__, []
+def step(self, mbs, t):
+    steps.append(t)
+    if len(steps) == 20:
+        os.kill(os.getpid(), signal.SIGINT)
+    return real(self, mbs, t)
+drive.StepDrive.__call__ = step
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_ctrl_c_ends_an_exudyn_run_as_an_interrupt_without_exudyns_failure_banner(tmp_path):
+    import subprocess
+    import sys
+
+    scenario = write(tmp_path / "s.toml", "[trajectory]\nduration = 0.5\n")
+    out = tmp_path / "o"
+    done = subprocess.run([sys.executable, "-c", INTERRUPTED_RUN, "run", str(scenario), "--model", "exudyn-ancf",
+                           "--out", str(out)], capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert done.returncode == 130, done.stderr
+    assert "interrupted" in done.stderr
+    assert "SOLVER FAILED" not in done.stdout + done.stderr and "KeyboardInterrupt" not in done.stderr
+    assert not (out / "response.csv").exists()
+
+
