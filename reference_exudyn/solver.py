@@ -210,10 +210,9 @@ def progress_bar(total: int, desc: str) -> Any:
     """A tqdm bar on stderr, shown only on a terminal and only for a run of more than 2 s."""
     import sys
 
-    from tqdm import tqdm
+    from planar_robot.progress import progress_bar as bar_on_stderr  # warnings written above it
 
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, delay=2.0, leave=False,
-                disable=not sys.stderr.isatty())
+    return bar_on_stderr(total=total, desc=desc, unit="step", delay=2.0, leave=False, disable=not sys.stderr.isatty())
 
 
 def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, drive: str = "auto",

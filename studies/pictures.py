@@ -484,7 +484,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     of frames. Links drawn as their centre lines with the deformation magnified by `scale`, the
     nominal rigid robot in grey beneath, a trace of the platform error below. The still parts are
     drawn once and each frame redraws only the moving ones (blitting)."""
-    from tqdm import tqdm
+    from planar_robot.progress import progress_bar
 
     path = Path(path)
     if path.suffix not in animation_formats():
@@ -552,8 +552,8 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     try:
         with _TerminateAsExit():  # SIGTERM from here on: the temporary file is removed
             sink = FrameSink(path, fps, canvas.get_width_height())
-            bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
-                       disable=not (progress and sys.stderr.isatty()), leave=False)
+            bar = progress_bar(frames, desc="animate", unit="frame",
+                               disable=not (progress and sys.stderr.isatty()), leave=False)
             try:
                 for n in bar:
                     canvas.restore_region(background)

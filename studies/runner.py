@@ -43,6 +43,7 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.errors import InputError
+from planar_robot.progress import note, progress_bar, relayed_warnings
 from planar_robot.response import Response, read_response, write_atomic, write_table
 from planar_robot.scenario import Scenario, ScenarioError
 from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
@@ -195,8 +196,7 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             return Record(task.case, task.label, task.model, task.key, "failed", str(meta["reason"]),
                           float(meta["seconds"]), True, None)
     except (OSError, ValueError, KeyError, TypeError) as err:  # truncated, garbage or missing file
-        print(f"warning: damaged cache entry {entry} ({task.label}, {task.model}): {err}; recomputing it",
-              file=sys.stderr)
+        note(f"damaged cache entry {entry} ({task.label}, {task.model}): {err}; recomputing it")
         done.unlink(missing_ok=True)
         failure.unlink(missing_ok=True)
     return None
@@ -312,11 +312,14 @@ def _end_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def _pool_task(task: Task, cache: str, retry_failed: bool) -> Record:
-    """run_task in a pool worker; ended by the parent (SIGTERM -> SystemExit), it exits for good
-    once the unwinding has removed any temporary file (the pool would otherwise catch the exit)."""
+def _pool_task(task: Task, cache: str, retry_failed: bool) -> tuple[Record, list[str]]:
+    """run_task in a pool worker, with the warning lines it gave (for the parent to write above
+    its progress bar); ended by the parent (SIGTERM -> SystemExit), it exits for good once the
+    unwinding has removed any temporary file (the pool would otherwise catch the exit)."""
     try:
-        return run_task(task, cache, retry_failed)
+        with relayed_warnings() as lines:
+            record = run_task(task, cache, retry_failed)
+        return record, lines
     except SystemExit:
         os._exit(1)
 
@@ -365,8 +368,8 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
                     alone_since = None
                 elif alone_since is None:
                     alone_since = time.monotonic()
-                    print(f"warning: the Dask cluster at {scheduler} has no workers; waiting up to "
-                          f"{NO_WORKER_TIMEOUT:g} s for one", file=sys.stderr)
+                    note(f"the Dask cluster at {scheduler} has no workers; waiting up to "
+                         f"{NO_WORKER_TIMEOUT:g} s for one")
                 elif time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
                     raise ClusterError(f"the Dask cluster at {scheduler} had no workers for "
                                        f"{NO_WORKER_TIMEOUT:g} s; {len(pending)} task(s) not run")
@@ -388,12 +391,10 @@ def preload(models) -> None:
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
-    from tqdm import tqdm
-
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
-    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, unit="case")
+    bar = progress_bar(total=len(tasks), desc=desc, disable=not progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
@@ -407,7 +408,10 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
             for f in as_completed(futures):
-                records.append(f.result())
+                record, lines = f.result()
+                for line in lines:
+                    note(line)
+                records.append(record)
                 bar.update()
         except BaseException:
             _end_workers(pool)

@@ -351,3 +351,47 @@ def test_ctrl_c_ends_an_exudyn_run_as_an_interrupt_without_exudyns_failure_banne
     assert not (out / "response.csv").exists()
 
 
+# --- warnings above the progress bar, not inside its line ----------------------------------------
+
+def bar_lines(err: str, text: str) -> list[str]:
+    """What the terminal shows of each line holding `text`: the part after its last carriage return."""
+    return [line.split("\r")[-1] for line in err.split("\n") if text in line]
+
+
+def test_a_warning_while_a_bar_is_shown_is_written_above_it(capsys):
+    from planar_robot.progress import note, progress_bar
+
+    bar = progress_bar(total=3, desc="cases")
+    bar.update()
+    warnings.warn("a library's warning", RuntimeWarning)
+    note("damaged cache entry X; recomputing it")
+    bar.update()
+    bar.close()
+    err = capsys.readouterr().err
+    shown = bar_lines(err, "RuntimeWarning: a library's warning")
+    assert len(shown) == 1 and shown[0].startswith(__file__) and shown[0].endswith("RuntimeWarning: a library's warning"), err
+    assert bar_lines(err, "damaged cache entry") == ["warning: damaged cache entry X; recomputing it"], err
+    assert warnings.showwarning.__name__ != "_show"  # restored on close
+
+
+def test_a_pool_workers_warnings_reach_the_parent_above_its_bar(tmp_path, monkeypatch, capsys):
+    from planar_robot.dynamics import simulate_rigid
+    from studies.runner import run_study
+    from studies.study import study_from_dict
+    import studies.models as models
+
+    def warning_model(scenario, joint_motion):
+        warnings.warn(f"a warning at f = {scenario.trajectory.frequency:g} Hz", RuntimeWarning)
+        return simulate_rigid(scenario, joint_motion)
+
+    monkeypatch.setitem(models.MODELS, "warning", warning_model)
+    monkeypatch.setitem(models.MODEL_PACKAGES, "warning", [])
+    monkeypatch.setitem(models.MODEL_IGNORES, "warning", [])
+    study = study_from_dict({"name": "demo", "models": ["warning"], "base": {"trajectory": {"duration": 0.2}},
+                             "sweep": {"grid": {"trajectory.frequency": [0.5, 1.0]}}})
+    records = run_study(study, tmp_path / "cache", jobs=2, progress=True)
+    assert [r.status for r in records] == ["ok", "ok"]
+    err = capsys.readouterr().err
+    for f in ("0.5", "1"):
+        shown = bar_lines(err, f"a warning at f = {f} Hz")
+        assert len(shown) == 1 and "RuntimeWarning" in shown[0] and "demo:" not in shown[0], err
