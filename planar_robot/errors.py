@@ -1,7 +1,7 @@
 """The error types every package raises, and the exit code each one means on the command line.
 
 - `InputError` (exit 2): a file, key, option or value given by the user is wrong; raised before any
-  simulation starts (`ScenarioError` and `studies.study.StudyError` are its kinds).
+  simulation starts (`ScenarioError` and `studies.table_checks.StudyError` are its kinds).
 - `SolverError` (exit 1): a model failed, or returned a result outside the physically meaningful
   range (`planar_robot.limits.check_response`); the message names the time reached.
 - an `OSError` (exit 1, like a model failure: the environment failed, not the input): a file could

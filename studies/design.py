@@ -37,7 +37,8 @@ from planar_robot.description import LINKS_PER_LEG, Scenario
 from planar_robot.dynamics import moving_mass
 from planar_robot.scenario import (DEFAULT_LINK_LENGTH, LEG_KEYS, SCHEMA, ScenarioError, merge_values,
                                    scenario_from_dict)
-from studies.study import StudyError, _is_number, _table
+from studies.table_checks import StudyError
+from studies.table_checks import as_table as _table, is_number as _is_number
 
 # measure -> (unit, what it is); the response measures need a run of the model, f1 its modes
 MEASURES: dict[str, tuple[str, str]] = {

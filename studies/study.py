@@ -20,16 +20,17 @@ A study changes scenario values only; every case is validated before any simulat
 from __future__ import annotations
 
 import itertools
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from planar_robot.errors import InputError
 from planar_robot.scenario import (SCHEMA, Scenario, ScenarioError, merge_values, read_toml, resolve_files,
                                  scenario_from_dict)
+from studies.design import problem_from_table
 from studies.models import MODELS
+from studies.table_checks import StudyError  # noqa: F401 (re-exported: the error of a study file)
+from studies.table_checks import as_table as _table, is_number as _is_number
 
 STUDY_KEYS = {"name", "title", "description", "models", "reference", "x", "scenario", "base", "sweep", "kind",
               "options", "model", "verify", "optimize"}
@@ -45,10 +46,6 @@ KINDS = {
 }
 
 
-class StudyError(InputError):
-    """The study file is malformed (unknown key, wrong type, unknown model or parameter, ...)."""
-
-
 # The type of each option (by kind above): "bool", "int+" (positive integer), "float+" (positive),
 # "float0+" (non-negative), "floats" (a non-empty list of finite numbers), "strings" (a non-empty
 # list of names; the inverse study checks which, `studies.inverse`).
@@ -58,10 +55,6 @@ OPTION_TYPES = {"self_convergence": "bool", "histories": "bool", "times": "float
                 "time_step": "float+", "methods": "strings", "inverse_models": "strings", "robots": "strings"}
 RESERVED_NAMES = {"readme.md"}  # files the project writes beside the study folders (casefold: any file system)
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")  # one path component: no '/', '..' or leading '.'
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _check_option(name: str, value: Any) -> None:
@@ -87,12 +80,6 @@ def _string(raw: dict[str, Any], key: str, default: str | None) -> str | None:
     value = raw[key]
     if not isinstance(value, str):
         raise StudyError(f"'{key}' = {value!r}: expected a string")
-    return value
-
-
-def _table(value: Any, where: str) -> dict[str, Any]:
-    if not isinstance(value, dict):
-        raise StudyError(f"'{where}' = {value!r}: expected a table")
     return value
 
 
@@ -271,8 +258,6 @@ def study_from_dict(raw: dict[str, Any], default_name: str = "study", folder: st
         raise StudyError(f"base scenario: {err}") from None
     problem = None
     if kind == "optimize":
-        from studies.design import problem_from_table
-
         if "optimize" not in raw:
             raise StudyError("an optimize study needs an [optimize] table (objective, variables, constraints)")
         problem = problem_from_table(raw["optimize"], _resolved(base, folder))

@@ -395,3 +395,33 @@ def test_a_pool_workers_warnings_reach_the_parent_above_its_bar(tmp_path, monkey
     for f in ("0.5", "1"):
         shown = bar_lines(err, f"a warning at f = {f} Hz")
         assert len(shown) == 1 and "RuntimeWarning" in shown[0] and "demo:" not in shown[0], err
+
+
+# --- house: no import circle ----------------------------------------------------------------------
+
+def test_no_module_of_the_project_imports_itself_through_others():
+    """Every import of a project module, at the top or inside a function, follows one direction."""
+    import ast
+
+    packages = ("planar_robot", "ked_method", "reference_exudyn", "studies", "flex3rrr")
+    files = {(f"{p}.{f.stem}" if f.stem != "__init__" else p): f for p in packages for f in (ROOT / p).glob("*.py")}
+    graph = {m: set() for m in files}
+    for module, f in files.items():
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module:
+                name = node.module if node.level == 0 else module.rsplit(".", 1)[0] + "." + node.module
+                graph[module] |= {name} & set(files)
+            elif isinstance(node, ast.Import):
+                graph[module] |= {a.name for a in node.names} & set(files)
+
+    def reaches(start: str, target: str, seen: set) -> list[str] | None:
+        for n in sorted(graph[start] - seen):
+            if n == target:
+                return [n]
+            seen.add(n)
+            if (path := reaches(n, target, seen)) is not None:
+                return [n] + path
+        return None
+
+    circles = [[m] + path for m in sorted(graph) if (path := reaches(m, m, set())) is not None]
+    assert not circles, circles
