@@ -1,4 +1,6 @@
-"""The paper's Kineto-Elastodynamics (KED) model of the flexible 3-RRR (SPEC section 7).
+"""The paper's Kineto-Elastodynamics (KED) model (SPEC section 7) of the flexible planar parallel
+robot on any legs (SPEC section 10: RRR or PRR mixed freely, each link flexible or rigid; the
+paper's 3-RRR by default).
 
 Timoshenko elements in the frames of the links' nominal rigid motion, the kinematic and dynamic
 constraint conditions of the platform, the system equations in independent coordinates and a
@@ -7,10 +9,10 @@ fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
 Public API:
 - `simulate(scenario, joint_motion=None, terms=None, order=1) -> Response` at
   scenario.output_times() (order 2: the second-order model `ked2`, `ked_method.second_order`),
-  with the strain-gauge channels of its six links (`ked_method.gauges`);
+  with the strain-gauge channels of its flexible links (`ked_method.gauges`);
 - `simulate_motion(scenario, motion, terms=None, order=1) -> KedSolution` along a given
-  `RigidMotion` (z, z', z'' and the driving moments at the integration times);
-- `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, motors locked);
+  `RigidMotion` (z, z', z'' and the driving forces, moments or rail forces, at the integration times);
+- `natural_frequencies(scenario, t=0.0, count=10) -> np.ndarray` (Hz, actuators locked);
 - `Terms`: the switches of the coupling terms.
 """
 

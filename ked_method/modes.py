@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Natural frequencies (Hz, ascending) and modes of the robot frozen at the pose of time t,
-    motors locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
+    actuators locked (full FE model): the mode vectors in Q (columns) and the columns of z in Q."""
     terms = terms_from_section(scenario.ked) if terms is None else terms
     model = build_robot(scenario, terms, modes=None)
     motion = commanded_motion(scenario, np.array([float(t)]))
@@ -48,12 +48,12 @@ def natural_modes(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Te
         B[np.ix_(z, z)] = null_space_map(model, motion, idx, dependent).N[0][0]
         B = np.delete(B, z[dependent], axis=1)
     M, K = B.T @ M @ B, B.T @ K @ B
-    # largest 1/w^2 of (M, K): K is definite with the motors locked, M need not be
+    # largest 1/w^2 of (M, K): K is definite with the actuators locked, M need not be
     count = min(count, len(M))
     mu, X = lk.largest_modes(M, K, count)
     return 1.0 / np.sqrt(mu[::-1]) / (2 * np.pi), B @ X[:, ::-1], model.z_columns
 
 
 def natural_frequencies(scenario: Scenario, t: float = 0.0, count: int = 10, terms: Terms | None = None) -> np.ndarray:
-    """Natural frequencies (Hz) of the robot frozen at the pose of time t, motors locked (full FE)."""
+    """Natural frequencies (Hz) of the robot frozen at the pose of time t, actuators (motors, sliders) locked (full FE)."""
     return natural_modes(scenario, t, count, terms)[0]

@@ -2,8 +2,9 @@
 the whole horizon and every frequency the correction can carry.
 
 Unknown: the correction c(t) = x_cmd(t) - x_des(t) = sum_j a_j N_j(t) on quintic B-splines N_j of
-uniform knot spacing (default 10 ms: content up to ~50 Hz, far above the robot's modes at 6.9-10 Hz
-and below its link modes at 176 Hz and up). Only the splines that start at t >= 0 are kept, so c and
+uniform knot spacing (default 10 ms: content up to ~50 Hz, far above the paper robot's modes at
+6.9-10 Hz and below its link modes at 176 Hz and up; finer for a robot whose first mode needs it,
+`default_spacing`: 4 ms on the 3-PRR's 58.8 Hz). Only the splines that start at t >= 0 are kept, so c and
 its first four derivatives vanish at the start (the robot starts from rest), and x_cmd, x_cmd',
 x_cmd'' are exact derivatives of one smooth function: a command both models can follow.
 

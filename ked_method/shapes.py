@@ -12,7 +12,7 @@ Public API:
 - `deformed_shapes(scenario, joint_motion=None, points_per_link=..., order=1) -> LinkShapes` at
   the output instants (order 1: `ked`, 2: `ked2`);
 - `mode_shapes(scenario, t=0.0, count=6, points_per_link=...) -> ModeShapes`: the eigenvectors
-  of `natural_frequencies`'s eigenproblem (the full FE model, motors locked).
+  of `natural_frequencies`'s eigenproblem (the full FE model, actuators locked).
 """
 from __future__ import annotations
 

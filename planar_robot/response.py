@@ -1,8 +1,9 @@
 """The response table every model produces (SPEC sections 4 and 10) and atomic CSV writing.
 
 Columns: t, dx, dy, dphi (platform errors: actual minus nominal pose of P, m and rad) and
-tau1, tau2, tau3 (moments the motors apply to the active links, N m, counter-clockwise positive);
-then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
+tau1, tau2, tau3 (each leg's driving force: on an RRR leg the moment its motor applies to the
+active link, N m, counter-clockwise positive; on a PRR leg the force its actuator applies to the
+slider along the rail, N, positive along the rail's direction); then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
 w_<leg>_<link>, m, then every eps_<leg>_<link>). A model without flexible links has exactly the
 first seven columns.
 """

@@ -1,11 +1,11 @@
-"""The deformed shape of the robot: the centre lines of its six links and the platform pose at
+"""The deformed shape of the robot: the centre lines of its links and the platform pose at
 given instants (`LinkShapes`), and mode shapes of the locked robot (`ModeShapes`).
 
 Every model gives its shapes in this one form (global coordinates, m), so that drawings and checks
 do not depend on the model: KED from its element shape functions (`ked_method.shapes`), Exudyn
 from its nodes (`reference_exudyn.shapes`), rigid models as straight links (`rigid_shapes` here).
 
-Layout of `points`: (instant, chain i, link [active, passive], point along the link, xy). Point k
+Layout of `points`: (instant, leg i, link [active, passive], point along the link, xy). Point k
 of a link sits at the arc coordinate x_k = L k / (p - 1) of the undeformed link, from its root
 (A_i for the active link, the elbow B_i for the passive link) to its tip (B_i, C_i). A PRR leg
 has one link, in the passive (distal) slot; its active slot has length 0 and sits at the slider.
