@@ -126,16 +126,26 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     if on_error == "raise":
         for i, r in enumerate(results):
             if isinstance(r, Exception):
-                raise _naming_case(r, i) from r
+                named = _naming_case(r, i)
+                if named is r:
+                    raise r
+                raise named from r
     return results
 
 
 def _naming_case(err: Exception, i: int) -> Exception:
     """`err` of the same type and attributes (a SolverError's time_reached), its message led by the
     case it failed on: "scenario 3: ..."."""
-    named = copy.copy(err)
-    named.args = (f"scenario {i}: {err}",) + err.args[1:]
-    return named
+    lead = f"scenario {i}: "
+    try:
+        named = copy.copy(err)
+        named.args = (lead + str(err),) + err.args[1:]
+        if str(named).startswith(lead):
+            return named
+    except Exception:  # a type that cannot be copied or rebuilt from its arguments
+        pass
+    err.add_note(lead.rstrip(": ") + " failed")  # a message not made from its first argument: a note
+    return err
 
 
 def _run_share(model: str, scenarios: list[Scenario]) -> list[Response | Exception]:
