@@ -148,18 +148,22 @@ MODEL_IGNORES: dict[str, list[str]] = {
 }
 
 
-def _check_elastic(name: str, scenario: Scenario) -> None:
-    """Refuse (ScenarioError) modes of a robot without a flexible link: it has none to compute."""
+def check_flexible(scenario: Scenario, what: str) -> None:
+    """Refuse (ScenarioError) a robot without a flexible link for what needs one (`what`: natural
+    frequencies, mode shapes, an inverse); it runs in every model, as a rigid robot."""
     if not any(any(leg.flexible) for leg in scenario.robot.legs):
-        raise ScenarioError(f"the robot has no flexible link (every leg's 'flexible' is false in robot.legs), so the "
-                            f"{name} model has no natural modes; make a link flexible (flexible = true)")
+        raise ScenarioError(f"the robot has no flexible link (every leg gives flexible = false for each link): "
+                            f"{what}")
+
+
+NO_MODES = "a rigid robot has no natural frequencies or mode shapes"
 
 
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
     check_input(name, scenario)
-    _check_elastic(name, scenario)
+    check_flexible(scenario, NO_MODES)
     if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
@@ -245,5 +249,5 @@ def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShap
     check_model(name)
     if name not in MODE_SHAPES:
         raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
-    _check_elastic(name, scenario)
+    check_flexible(scenario, NO_MODES)
     return MODE_SHAPES[name](scenario, t, count)

@@ -254,7 +254,7 @@ def test_the_modes_of_an_all_rigid_robot_are_refused_naming_the_flexible_switch(
     args = [command, str(all_rigid(tmp_path)), "--model", model] + (["--out", str(out)] if command == "modes" else [])
     assert main(args) == 2
     err = capsys.readouterr().err
-    assert "the robot has no flexible link" in err and "'flexible'" in err and "at most 0" not in err
+    assert "the robot has no flexible link" in err and "flexible = false" in err and "at most 0" not in err
     assert not out.exists() or not any(out.iterdir())
 
 
