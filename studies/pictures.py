@@ -15,7 +15,6 @@ changes from run to run (matplotlib's Software key, dates).
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -552,8 +551,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     try:
         with _TerminateAsExit():  # SIGTERM from here on: the temporary file is removed
             sink = FrameSink(path, fps, canvas.get_width_height())
-            bar = progress_bar(frames, desc="animate", unit="frame",
-                               disable=not (progress and sys.stderr.isatty()), leave=False)
+            bar = progress_bar(frames, desc="animate", unit="frame", enabled=progress, leave=False)
             try:
                 for n in bar:
                     canvas.restore_region(background)

@@ -43,7 +43,7 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.errors import InputError
-from planar_robot.progress import note, progress_bar, relayed_warnings
+from planar_robot.progress import note, relayed_warnings
 from planar_robot.response import Response, read_response, write_atomic, write_table
 from planar_robot.scenario import Scenario, ScenarioError
 from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
@@ -391,10 +391,12 @@ def preload(models) -> None:
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
+    from planar_robot.progress import progress_bar
+
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
-    bar = progress_bar(total=len(tasks), desc=desc, disable=not progress, unit="case")
+    bar = progress_bar(total=len(tasks), desc=desc, enabled=progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)

@@ -361,7 +361,7 @@ def bar_lines(err: str, text: str) -> list[str]:
 def test_a_warning_while_a_bar_is_shown_is_written_above_it(capsys):
     from planar_robot.progress import note, progress_bar
 
-    bar = progress_bar(total=3, desc="cases")
+    bar = progress_bar(total=3, desc="cases", enabled=True)
     bar.update()
     warnings.warn("a library's warning", RuntimeWarning)
     note("damaged cache entry X; recomputing it")
