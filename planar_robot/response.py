@@ -1,8 +1,9 @@
 """The response table every model produces (SPEC sections 4 and 10) and atomic CSV writing.
 
 Columns: t, dx, dy, dphi (platform errors: actual minus nominal pose of P, m and rad) and
-tau1, tau2, tau3 (moments the motors apply to the active links, N m, counter-clockwise positive);
-then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
+tau1, tau2, tau3 (each leg's driving force: on an RRR leg the moment its motor applies to the
+active link, N m, counter-clockwise positive; on a PRR leg the force its actuator applies to the
+slider along the rail, N, positive along the rail's direction); then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
 w_<leg>_<link>, m, then every eps_<leg>_<link>). A model without flexible links has exactly the
 first seven columns.
 """
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -144,16 +147,30 @@ def usual_permissions(path: str | Path) -> None:
     os.chmod(path, 0o666 & ~UMASK)
 
 
+@contextmanager
+def naming_file(path: str | Path) -> Iterator[None]:
+    """Within the block, an OSError (a full disk, a quota, a lost mount) names the file being
+    written, `path`, rather than a temporary file or nothing: "[Errno 28] No space left on device:
+    'out/response.csv'"."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename == str(path):
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write text to path through a temporary file and os.replace."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        usual_permissions(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with naming_file(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            usual_permissions(tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise

@@ -17,6 +17,7 @@ the key, file or instant) and runs the very code the commands run.
 """
 from __future__ import annotations
 
+import copy
 import numbers
 from collections.abc import Mapping
 from pathlib import Path
@@ -74,12 +75,15 @@ def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
         joint_motion: JointMotion | str | Path | None = None) -> Response:
     """Run a scenario (a `Scenario`, a mapping like a scenario file, or a TOML file's path) on the
     named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a `JointMotion` or the path
-    of a joint-motion CSV (t, theta1, theta2, theta3). A KED response's `estimate` is its estimate
-    of its own discrepancy against the nonlinear reference (`planar_robot.discrepancy.Estimate`:
-    peak and l2 per channel, fractions; SPEC section 14)."""
+    of a joint-motion CSV (t and theta_i / s_i per leg, `planar_robot.joint_motion`). A KED response's
+    `estimate` is its estimate of its own discrepancy against the nonlinear reference
+    (`planar_robot.discrepancy.Estimate`: peak and l2 per channel, fractions; SPEC section 14)."""
     scenario = _scenario(scenario)
     if isinstance(joint_motion, (str, Path)):
-        joint_motion = read_joint_motion(joint_motion)
+        joint_motion = read_joint_motion(joint_motion, scenario.robot)
+    elif joint_motion is not None and not isinstance(joint_motion, JointMotion):
+        raise TypeError(f"joint_motion: expected a JointMotion or the path of a joint-motion CSV file, "
+                        f"got {type(joint_motion).__name__}")
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     return run_model(model, scenario, joint_motion)
@@ -128,8 +132,26 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     if on_error == "raise":
         for i, r in enumerate(results):
             if isinstance(r, Exception):
-                raise type(r)(f"scenario {i}: {r}") if isinstance(r, ScenarioError) else r
+                named = _naming_case(r, i)
+                if named is r:
+                    raise r
+                raise named from r
     return results
+
+
+def _naming_case(err: Exception, i: int) -> Exception:
+    """`err` of the same type and attributes (a SolverError's time_reached), its message led by the
+    case it failed on: "scenario 3: ..."."""
+    lead = f"scenario {i}: "
+    try:
+        named = copy.copy(err)
+        named.args = (lead + str(err),) + err.args[1:]
+        if str(named).startswith(lead):
+            return named
+    except Exception:  # a type that cannot be copied or rebuilt from its arguments
+        pass
+    err.add_note(lead.rstrip(": ") + " failed")  # a message not made from its first argument: a note
+    return err
 
 
 def _run_share(model: str, scenarios: list[Scenario], estimate: bool = False) -> list[Response | Exception]:

@@ -15,7 +15,6 @@ changes from run to run (matplotlib's Software key, dates).
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 
 from planar_robot.description import Robot
 from planar_robot.kinematics import J, RigidMotion, commanded_motion, platform_vertices
+from planar_robot.response import naming_file
 from planar_robot.result_files import write_picture
 from planar_robot.scenario import Scenario
 from planar_robot.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
@@ -82,14 +82,15 @@ class FrameSink:
 
     def close(self) -> None:
         """Write the file (a rename of the finished temporary file)."""
-        if self.proc is not None:
-            self.proc.stdin.close()
-            if self.proc.wait() != 0:
-                raise RuntimeError(f"ffmpeg failed writing {self.path}")
-        else:
-            self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
-                                duration=round(1000.0 / self.fps), loop=0, optimize=False)
-        write_picture(self.tmp, self.path)  # keeps a GIF there that shows the same
+        with naming_file(self.path):
+            if self.proc is not None:
+                self.proc.stdin.close()
+                if self.proc.wait() != 0:
+                    raise RuntimeError(f"ffmpeg failed writing {self.path}")
+            else:
+                self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
+                                    duration=round(1000.0 / self.fps), loop=0, optimize=False)
+            write_picture(self.tmp, self.path)  # keeps a GIF there that shows the same
 
     def discard(self) -> None:
         if self.proc is not None and self.proc.poll() is None:
@@ -482,7 +483,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     of frames. Links drawn as their centre lines with the deformation magnified by `scale`, the
     nominal rigid robot in grey beneath, a trace of the platform error below. The still parts are
     drawn once and each frame redraws only the moving ones (blitting)."""
-    from tqdm import tqdm
+    from planar_robot.progress import progress_bar
 
     path = Path(path)
     if path.suffix not in animation_formats():
@@ -550,8 +551,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     try:
         with _TerminateAsExit():  # SIGTERM from here on: the temporary file is removed
             sink = FrameSink(path, fps, canvas.get_width_height())
-            bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
-                       disable=not (progress and sys.stderr.isatty()), leave=False)
+            bar = progress_bar(frames, desc="animate", unit="frame", enabled=progress, leave=False)
             try:
                 for n in bar:
                     canvas.restore_region(background)
@@ -615,11 +615,16 @@ def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float =
         name = f"{prefix}_{k + 1}.png"
         save_figure(fig, out / name)
         files.append(name)
-    for old in Path(out).glob(f"{prefix}_*.png"):  # the figures of an earlier, larger count: not of these modes
+    remove_stale_figures(out, count, prefix)
+    return files
+
+
+def remove_stale_figures(out: Path, count: int, prefix: str = "mode") -> None:
+    """Remove the `<prefix>_<k>.png` of k above `count`: an earlier, larger set's, not of these modes."""
+    for old in Path(out).glob(f"{prefix}_*.png"):
         k = old.stem.removeprefix(f"{prefix}_")
         if k.isascii() and k.isdigit() and old.name == f"{prefix}_{int(k)}.png" and int(k) > count:
             old.unlink()
-    return files
 
 
 def link_deflections(scenario: Scenario, shapes: dict[str, LinkShapes], joint_motion=None) -> dict[str, np.ndarray]:
