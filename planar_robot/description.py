@@ -310,6 +310,40 @@ class Scenario:
         the validation that built this one: `planar_robot.scenario.scenario_from_dict`)."""
         return self.validate(merge_values(self.values, changes))
 
+    def to_toml(self) -> str:
+        """The scenario file's text: its given keys (`values`; the others are defaults), which
+        `planar_robot.scenario.load_scenario` reads back into an equal scenario. A pose table's
+        file is named by its absolute path."""
+        from planar_robot.scenario import scenario_text  # the writer belongs to the reader's module
+
+        return scenario_text(self.values)
+
+    def save(self, path) -> None:
+        """Write `to_toml()` to path (atomically: no partial file is left behind)."""
+        from planar_robot.response import write_atomic
+
+        write_atomic(path, self.to_toml())
+
+    def __repr__(self) -> str:
+        legs = self.robot.legs
+        kinds = [leg.kind for leg in legs]
+        name = f"3-{kinds[0]}" if len(set(kinds)) == 1 else "-".join(kinds)
+        rigid = sum(not f for leg in legs for f in leg.flexible)
+        ln, tr = self.links, self.trajectory
+        motion = (f"circle r = {tr.radius:g} m at {tr.frequency:g} Hz" if tr.kind == "circle" else tr.kind)
+        given = [f"{s}.{k} = {_plain(v.item() if isinstance(v, np.generic) else v)!r}"
+                 for s, c in self.values.items() for k, v in c.items() if k != "legs"]
+        legs_given = "legs" in self.values.get("robot", {})
+        given = [g if len(g) <= 60 else g[:57] + "..." for g in given]
+        shown = ", ".join(given[:6]) + (f", ... ({len(given)} keys)" if len(given) > 6 else "")
+        return (f"Scenario({name} robot" + (f" ({rigid} rigid link(s))" if rigid else "")
+                + f"; links {ln.width * 1e3:g} x {ln.height * 1e3:g} mm, E = {ln.youngs_modulus:.3g} Pa, "
+                f"rho = {ln.density:g} kg/m^3; platform {self.robot.platform_mass:g} kg; trajectory {motion}, "
+                f"{tr.duration:g} s; output step {self.discretization.output_step:g} s; "
+                + ("robot given as [[robot.legs]]; " if legs_given else "")
+                + (f"given: {shown}" if given else "every other key default" if legs_given
+                   else "every key default: the paper case") + ")")
+
     def output_times(self) -> np.ndarray:
         """Output samples t = 0, output_step, ..., duration."""
         n = int(round(self.trajectory.duration / self.discretization.output_step))

@@ -61,9 +61,64 @@ class Response:
         return np.column_stack([self.t, self.dx, self.dy, self.dphi, self.tau, *self.gauges.values()])
 
     def to_frame(self) -> "pd.DataFrame":
+        """The response as a table: one column per channel (`names`), one row per output instant."""
         import pandas as pd
 
         return pd.DataFrame(dict(zip(self.names, self.columns.T)))
+
+    def channel(self, name: str) -> np.ndarray:
+        """One channel's samples by its column name ("dx", "tau2", "w_1_2")."""
+        if name in ("dx", "dy", "dphi", "t"):
+            return getattr(self, name)
+        if name in MOMENTS:
+            return self.tau[:, MOMENTS.index(name)]
+        if name in self.gauges:
+            return self.gauges[name]
+        raise KeyError(f"no channel {name!r} in this response; it has {', '.join(self.names[1:])}")
+
+    def peaks(self) -> dict[str, float]:
+        """max |c| of every channel but t."""
+        return {name: float(np.max(np.abs(self.channel(name)))) if len(self.t) else float("nan")
+                for name in self.names[1:]}
+
+    def __repr__(self) -> str:
+        from planar_robot.units import channel_unit
+
+        n = len(self.t)
+        span = f", t = {self.t[0]:g} .. {self.t[-1]:g} s" if n else ""
+        peaks = ", ".join(f"{c} {v:.3g} {channel_unit(c)}" for c, v in self.peaks().items() if c in COLUMNS)
+        gauges = f"; {len(self.gauges)} strain-gauge channels" if self.gauges else ""
+        return f"Response({n} samples{span}; peaks |.|: {peaks}{gauges})"
+
+    def plot(self, channels: list[str] | str | None = None, scenario: Scenario | None = None,
+             label: str | None = None, fig=None):
+        """A matplotlib Figure of the chosen channels against t, one panel each (default: dx, dy,
+        dphi and the three moments), each axis labelled with the channel's name and unit
+        (`planar_robot.units`; lengths in mm). `scenario`: its robot names a PRR leg's force (N);
+        `fig`: a figure made by an earlier call, to overlay another response (`label` in the legend)."""
+        from planar_robot.units import channel_label, channel_unit, displayed
+
+        channels = [channels] if isinstance(channels, str) else list(channels or ERRORS + MOMENTS)
+        if not channels:
+            raise ValueError("channels: name at least one")
+        data = [self.channel(c) for c in channels]  # a channel it does not have: KeyError naming it
+        robot = scenario.robot if scenario is not None else None
+        if fig is None:
+            import matplotlib.pyplot as plt
+
+            fig, _ = plt.subplots(len(channels), 1, sharex=True, figsize=(7.5, 1.2 + 1.6 * len(channels)),
+                                  squeeze=False)
+        axes = fig.axes
+        if len(axes) != len(channels):
+            raise ValueError(f"fig has {len(axes)} panels, not one per channel ({len(channels)})")
+        for ax, c, y in zip(axes, channels, data):
+            ax.plot(self.t, displayed(channel_unit(c, robot))[0] * y, lw=1.1, label=label)
+            ax.set_ylabel(channel_label(c, robot), fontsize=8)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel(channel_label("t"))
+        if label is not None:
+            axes[0].legend(fontsize=8)
+        return fig
 
     def write_csv(self, path: str | Path) -> None:
         write_atomic(path, csv_text(self.names, self.columns))

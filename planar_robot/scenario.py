@@ -518,17 +518,35 @@ def paper_case() -> Scenario:
     return scenario_from_dict({})
 
 
+def _toml_string(v: str) -> str:
+    """A TOML basic string: quotes, backslashes and the control characters escaped."""
+    out = []
+    for ch in v:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 def _toml_value(v: Any) -> str:
-    """One TOML value: booleans, strings, numbers (nan, inf), lists of them."""
-    if isinstance(v, bool):
+    """One TOML value: booleans, strings, numbers (nan, inf; numpy scalars as Python's), lists of them."""
+    if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
+        return _toml_string(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return repr(v)
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        v = float(v)
+        if not math.isfinite(v):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        return repr(v)
+    raise TypeError(f"{v!r}: not a value a scenario file holds")
 
 
 def scenario_text(raw: dict[str, Any]) -> str:

@@ -170,13 +170,10 @@ class StepProgress:
 
 
 def progress_bar(total: int, desc: str) -> Any:
-    """A tqdm bar on stderr, shown only on a terminal and only for a run of more than 2 s."""
-    import sys
+    """A tqdm bar on stderr, shown only on a terminal or in a notebook and only for a run of more than 2 s."""
+    from planar_robot.progress import interactive, progress_bar
 
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, delay=2.0, leave=False,
-                disable=not sys.stderr.isatty())
+    return progress_bar(total=total, desc=desc, unit="step", delay=2.0, leave=False, enabled=interactive())
 
 
 def run(scenario: Scenario, joint_motion: Any = None, links: str = "ancf", *, drive: str = "auto",

@@ -10,6 +10,17 @@
     table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv
     best = fx.optimize("studies/definitions/18_lightest_links.toml", out="/tmp/opt")  # best.optimum.values
 
+    fx.frequencies(scenario, model="ked", count=3)             # like `flex3rrr frequencies`
+    fx.modes(scenario, "/tmp/modes"); fx.picture(scenario, "/tmp/robot.png")
+    fx.animate(scenario, ["ked", "exudyn-ancf"], "/tmp/robot.gif", size=(768, 792))
+    fx.inverse(scenario, "/tmp/inverse")                      # the corrected joint motion
+    scenario.save("/tmp/my.toml"); ked.plot(["dx", "tau1"], scenario)   # a Figure, units on the axes
+
+The one-scenario commands are `studies.commands`' functions themselves (the command line calls
+them too), with the commands' options as keywords of the same names and defaults. `scheduler=`
+(run_study, optimize, simulate_many): the address of a running Dask scheduler, as `--scheduler`.
+Progress bars (`progress=None`): shown in a notebook (tqdm's widget) or on a terminal.
+
 (`model_names`, not `models`: `studies.models` stays the model registry module.) Every function
 checks its input like the command line (a `ScenarioError` or `StudyError` names
 the key, file or instant) and runs the very code the commands run.
@@ -31,21 +42,13 @@ from planar_robot.response import Response, read_response
 from planar_robot.scenario import Scenario, ScenarioError, load_scenario, paper_case, scenario_from_dict
 from planar_robot.trajectory import nominal_pose, rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
+from studies.commands import Modes, animate, as_joint_motion, as_scenario, frequencies, inverse, modes, picture
 from studies.models import MODELS, run_model
 from studies.runner import DEFAULT_CACHE
 from studies.study import Study, StudyError, load_study, study_from_dict
 
 
-def _scenario(scenario: Scenario | Mapping | str | Path) -> Scenario:
-    """A `Scenario` from a scenario, a mapping written like a scenario file, or a TOML file's path."""
-    if isinstance(scenario, Scenario):
-        return scenario
-    if isinstance(scenario, Mapping):
-        return scenario_from_dict(dict(scenario))
-    if isinstance(scenario, (str, Path)):
-        return load_scenario(scenario)
-    raise TypeError(f"scenario: expected a Scenario, a mapping like a scenario file or the path of a TOML file, "
-                    f"got {type(scenario).__name__}")
+_scenario = as_scenario  # the commands' reading of a scenario argument
 
 
 def _same_grid(scenario: Scenario, **responses: Response) -> None:
@@ -75,15 +78,12 @@ def run(scenario: Scenario | Mapping | str | Path, model: str = "ked",
     named model (`model_names()`); like `flex3rrr run`. `joint_motion`: a `JointMotion` or the path
     of a joint-motion CSV (t, theta1, theta2, theta3)."""
     scenario = _scenario(scenario)
-    if isinstance(joint_motion, (str, Path)):
-        joint_motion = read_joint_motion(joint_motion)
-    if joint_motion is not None:
-        joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
+    joint_motion = as_joint_motion(joint_motion, scenario)  # refuses a file that does not cover the run
     return run_model(model, scenario, joint_motion)
 
 
 def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
-                  on_error: str = "raise") -> list[Response | Exception]:
+                  on_error: str = "raise", scheduler: str | None = None) -> list[Response | Exception]:
     """Run many scenarios on one model, in order; the batch form of `run` for design loops.
 
     Every scenario is checked first (a `ScenarioError` names the first bad one, before anything
@@ -91,7 +91,8 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
     for every case with the same robot, links and discretization, and the trajectory check for
     every case with the same robot geometry and trajectory. jobs > 1 runs the cases in that many
     worker processes, forked once with the model loaded, each taking a contiguous share of the
-    cases (so cases that share a robot land in one worker). A case that fails raises its error
+    cases (so cases that share a robot land in one worker); `scheduler` runs each case on that Dask
+    cluster instead (`studies.runner.dask_map`, as `--scheduler`). A case that fails raises its error
     (on_error="raise", naming the case) or takes its place in the list (on_error="return")."""
     if on_error not in ("raise", "return"):
         raise ValueError(f"on_error must be 'raise' or 'return', not {on_error!r}")
@@ -106,7 +107,11 @@ def simulate_many(scenarios: list[Scenario], model: str = "ked", jobs: int = 1,
             check_input(model, scenario)
         except ScenarioError as err:
             raise ScenarioError(f"scenario {i}: {err}") from None
-    if jobs == 1 or len(scenarios) < 2:
+    if scheduler is not None:
+        from studies.runner import dask_map
+
+        results = [r for part in dask_map(scheduler, _run_share, [(model, [s]) for s in scenarios]) for r in part]
+    elif jobs == 1 or len(scenarios) < 2:
         results = _run_share(model, scenarios)
     else:
         import multiprocessing
@@ -179,29 +184,37 @@ def nominal(scenario: Scenario, t=None) -> pd.DataFrame:
 
 
 def run_study(study: Study | Mapping | str | Path, out: str | Path = "results", jobs: int = 2,
-              cache: str | Path = DEFAULT_CACHE, progress: bool = False) -> pd.DataFrame:
+              cache: str | Path = DEFAULT_CACHE, progress: bool | None = None,
+              scheduler: str | None = None) -> pd.DataFrame:
     """Run a study (a file, a mapping as in a study file, or a `Study`) like `flex3rrr sweep`:
     writes `out/<name>/` and returns its case table (cases.csv) as a DataFrame (empty for the
-    inverse study, whose files are described in `studies.inverse`)."""
+    inverse study, whose files are described in `studies.inverse`). `scheduler`: run the cases on
+    the Dask cluster at that address (`--scheduler`); `progress` None: a bar in a notebook or on a
+    terminal."""
+    from planar_robot.progress import interactive
     from studies.sweep import sweep
 
     jobs = _positive_int("jobs", jobs)
     study = _study(study)
-    sweep(study, Path(out), jobs=jobs, cache=Path(cache), progress=progress)
+    sweep(study, Path(out), jobs=jobs, scheduler=scheduler, cache=Path(cache),
+          progress=interactive() if progress is None else progress)
     cases = Path(out) / study.name / "cases.csv"
     return pd.read_csv(cases) if cases.exists() else pd.DataFrame()
 
 
 def optimize(study: Study | Mapping | str | Path, out: str | Path, jobs: int = 2, cache: str | Path = DEFAULT_CACHE,
-             progress: bool = False):
+             progress: bool | None = None, scheduler: str | None = None):
     """Run a study of kind optimize (a file, a mapping as in a study file, or a `Study`) like
     `flex3rrr optimize`: writes `out/` and returns the outcome (`studies.optimize.Outcome`: the
     optimum's `values` and `measures`, the Pareto points, the verification table). Raises
-    `OptimizationFailed` (after writing) when it did not converge or the verification failed."""
+    `OptimizationFailed` (after writing) when it did not converge or the verification failed.
+    `scheduler`: run the designs on the Dask cluster at that address (`--scheduler`)."""
+    from planar_robot.progress import interactive
     from studies.optimize import optimize_study
 
     jobs = _positive_int("jobs", jobs)
-    return optimize_study(_study(study), Path(out), Path(cache), jobs, progress=progress)
+    return optimize_study(_study(study), Path(out), Path(cache), jobs, scheduler,
+                          progress=interactive() if progress is None else progress)
 
 
 def _study(study: Study | Mapping | str | Path) -> Study:
@@ -216,8 +229,8 @@ def _study(study: Study | Mapping | str | Path) -> Study:
 
 
 __all__ = [
-    "JointMotion", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "compare",
-    "load_scenario", "load_study", "model_names", "moving_mass", "nominal", "optimize", "paper_case", "read_joint_motion",
-    "read_response",
+    "JointMotion", "Modes", "Response", "Scenario", "ScenarioError", "Study", "StudyError", "animate", "compare",
+    "frequencies", "inverse", "load_scenario", "load_study", "model_names", "modes", "moving_mass", "nominal",
+    "optimize", "paper_case", "picture", "read_joint_motion", "read_response",
     "run", "run_study", "scenario_from_dict", "simulate_many", "study_from_dict", "summary",
 ]

@@ -16,16 +16,14 @@ writes its file).
 from __future__ import annotations
 
 import argparse
-import math
-import os
 import sys
 from pathlib import Path
-
-import numpy as np
 
 from planar_robot.errors import InputError, NotConverged
 from planar_robot.joint_motion import read_joint_motion
 from planar_robot.scenario import load_scenario
+from studies import commands
+from studies.commands import OptionError, out_folder, positive  # noqa: F401 (OptionError: the CLI's, re-exported)
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies import DEFAULT_CACHE
 
@@ -34,38 +32,11 @@ NOTHING_RAN = 4  # exit code of a sweep none of whose cases ran
 NOT_CONVERGED = 3  # exit code of an inverse or an optimisation that did not converge
 
 
-class OptionError(InputError):
-    """A command-line option with a value the command cannot use (exit code 2)."""
-
-
-def out_folder(path: str, option: str = "--out") -> Path:
-    """The output folder, resolved; refused (InputError) if it names an existing file or cannot be
-    created, before any simulation."""
-    out = Path(path).expanduser().resolve()
-    if out.exists() and not out.is_dir():
-        raise InputError(f"{option} {path}: is an existing file, not a folder")
-    for parent in [out, *out.parents]:
-        if parent.exists():
-            if not os.access(parent, os.W_OK | os.X_OK):
-                raise InputError(f"{option} {path}: {parent} is not writable")
-            break
-    return out
-
-
-def positive(option: str, value: float, allow_zero: bool = False) -> None:
-    """Refuse (InputError) a non-finite or non-positive option value, naming the option."""
-    if not math.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise InputError(f"{option} {value!r}: must be a finite {'non-negative' if allow_zero else 'positive'} number")
-
-
 def _progress() -> bool:
-    """Progress bars only on a terminal."""
-    return sys.stderr.isatty()
+    """Progress bars only where someone watches (a terminal; a notebook calling `main`)."""
+    from planar_robot.progress import interactive
 
-
-def _locked_time(scenario, t: float) -> None:
-    if not 0.0 <= t <= scenario.trajectory.duration:
-        raise InputError(f"--time {t} s lies outside the trajectory (0 .. {scenario.trajectory.duration} s)")
+    return interactive()
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -100,115 +71,49 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _frequencies(args: argparse.Namespace) -> int:
-    from studies.models import natural_frequencies
-
-    positive("--count", args.count)
-    scenario = load_scenario(args.scenario)
-    _locked_time(scenario, args.time)
-    check_input(args.model, scenario)
-    frequencies = natural_frequencies(args.model, scenario, args.time, args.count)
-    _all_modes(args, len(frequencies))
+    frequencies = commands.frequencies(args.scenario, model=args.model, time=args.time, count=args.count)
     print(f"natural frequencies (Hz) of {args.model}, actuators (motors, sliders) locked at the pose of t = {args.time} s:")
     for k, f in enumerate(frequencies, 1):
         print(f"{k:3d}  {f:12.4f}")
     return 0
 
 
-def _all_modes(args: argparse.Namespace, found: int) -> None:
-    """Refuse (OptionError) a --count above the number of modes the model has."""
-    if found < args.count:
-        raise OptionError(f"--count {args.count}: the {args.model} model has only {found} mode(s) with the motors "
-                          f"locked at t = {args.time:g} s; ask for at most {found}")
-
-
 def _animate(args: argparse.Namespace) -> int:
-    from studies.models import deformed_shapes
-    from studies.pictures import animate, animation_formats, check_animation, check_animation_options, frame_indices
+    from studies.pictures import frame_count
 
     scenario = load_scenario(args.scenario)
-    for model in args.model:
-        check_input(model, scenario)
-    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
-    if joint_motion is not None:
-        joint_motion.evaluate(scenario.output_times())
-    out = Path(args.out).expanduser().resolve()
-    if out.is_dir():
-        raise OptionError(f"--out {args.out}: is a folder; name the animation file")
-    if len(args.model) > 2:
-        raise OptionError(f"--model given {len(args.model)} times: at most two models are overlaid")
-    if len(set(args.model)) < len(args.model):
-        raise OptionError(f"--model {args.model[0]} given twice")
-    if out.suffix not in animation_formats():
-        raise OptionError(f"--out {out}: write the animation as {' or '.join(animation_formats())}"
-                          + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, which is not installed)"))
-    try:
-        check_animation_options(args.scale, args.fps)
-        frame_indices(scenario, args.frame_step)
-    except ValueError as err:
-        raise OptionError(str(err)) from None
-    check_animation(scenario, len(args.model), args.frame_step, out, args.out)  # memory, a writable --out
-    shapes = {m: deformed_shapes(m, scenario, joint_motion, progress=_progress()) for m in args.model}
-    frames = animate(scenario, shapes, out, scale=args.scale, fps=args.fps, frame_step=args.frame_step,
-                     progress=_progress(), joint_motion=joint_motion)
+    size = commands.parse_size(args.size) if args.size else None
+    out = commands.animate(scenario, args.model, args.out, scale=args.scale, fps=args.fps,
+                           frame_step=args.frame_step, joint_motion=args.joint_motion, size=size,
+                           progress=_progress())
+    frames = frame_count(scenario, args.frame_step)
     print(f"wrote {out} ({frames} frames, deformation x {args.scale:g})")
     return 0
 
 
 def _picture(args: argparse.Namespace) -> int:
-    from studies.pictures import robot_figure
-
-    scenario = load_scenario(args.scenario)
-    _locked_time(scenario, args.time)
-    joint_motion = read_joint_motion(args.joint_motion) if args.joint_motion else None
-    if joint_motion is not None:
-        joint_motion.evaluate(scenario.output_times())  # the rails are drawn over the whole run
-    out = Path(args.out).expanduser().resolve()
-    if out.is_dir():
-        raise OptionError(f"--out {args.out}: is a folder; name the picture file (.png)")
-    if out.suffix.lower() != ".png":
-        raise OptionError(f"--out {args.out}: the picture is written as .png")
-    out_folder(str(out.parent), "--out")  # a folder that exists or can be made, writable
-    robot_figure(scenario, out, args.time, joint_motion)
+    out = commands.picture(args.scenario, args.out, time=args.time, joint_motion=args.joint_motion)
     print(f"wrote {out}")
     return 0
 
 
 def _modes(args: argparse.Namespace) -> int:
-    from planar_robot.response import write_table
-    from studies.models import mode_shapes
-    from studies.pictures import mode_figures
-    from studies.runner import frequency_table
-
-    scenario = load_scenario(args.scenario)
-    _locked_time(scenario, args.time)
-    if args.count < 1:
-        raise OptionError(f"--count {args.count} must be at least 1")
-    check_input(args.model, scenario)
-    out = out_folder(args.out)
-    modes = mode_shapes(args.model, scenario, args.time, args.count)
-    _all_modes(args, len(modes.frequencies))  # before anything is written
-    write_table(out / "modes.csv", frequency_table(modes.frequencies))
-    figures = mode_figures({args.model: modes}, out)  # removes those of an earlier, larger --count
+    written = commands.modes(args.scenario, args.out, model=args.model, time=args.time, count=args.count)
     print(f"natural frequencies (Hz) of {args.model}, actuators (motors, sliders) locked at the pose of t = {args.time} s:")
-    for k, (f, name) in enumerate(zip(modes.frequencies, figures), 1):
-        print(f"{k:3d}  {f:12.4f}  {out / name}")
-    print(f"wrote {out / 'modes.csv'}")
+    for k, (f, figure) in enumerate(zip(written.frequencies, written.figures), 1):
+        print(f"{k:3d}  {f:12.4f}  {figure}")
+    print(f"wrote {written.table}")
     return 0
 
 
 def _inverse(args: argparse.Namespace) -> int:
-    from studies.inverse import check_inverse_options, run_inverse
-
     settings = {k: getattr(args, k) for k in ("model", "tolerance", "max_iterations", "cutoff_ratio", "spacing",
                                                "max_correction", "time_step")}
-    check_inverse_options(args.method, settings)  # before the scenario is even read
-    scenario = load_scenario(args.scenario)
-    check_input("ked", scenario)  # both KED orders: the same sizes
-    out = out_folder(args.out)
-    result = run_inverse(scenario, out, method=args.method, **settings)
+    result = commands.inverse(args.scenario, args.out, method=args.method, **settings)
+    out = Path(args.out).expanduser().resolve()
     first, last = result.history[0], result.history[-1]
     s = result.smoothness
-    units = ["m" if p else "rad" for p in scenario.robot.prismatic]  # theta_i (RRR) or s_i (PRR)
+    units = ["m" if p else "rad" for p in load_scenario(args.scenario).robot.prismatic]  # theta_i (RRR) or s_i (PRR)
     per_leg = lambda x, u="": ", ".join(f"{v:.3e} {unit}{u}" for v, unit in zip(x, units))  # noqa: E731
     print(f"{result.method} method with {result.model}: {result.status} after {len(result.history) - 1} step(s), "
           f"{last.model_runs} model runs, {last.wall_time:.1f} s; predicted peak errors dx {last.max_dx:.3e} m, "
@@ -294,6 +199,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="simulated time between frames, a multiple of the output step (default 0.02 s)")
     an.add_argument("--joint-motion", help="CSV with columns t and theta_i (rad) / s_i (m) per leg "
                                            "(t, theta1, theta2, theta3 for three RRR legs)")
+    an.add_argument("--size", help="WIDTHxHEIGHT of the frames in pixels (default 384x396; the drawing "
+                                   "scales with the width)")
     an.set_defaults(func=_animate)
     pic = sub.add_parser("picture", help="the rigid robot at one instant (bases or rails, links, platform, "
                                          "trajectory, dimensions) -> PNG")

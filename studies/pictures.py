@@ -15,7 +15,6 @@ changes from run to run (matplotlib's Software key, dates).
 from __future__ import annotations
 
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -31,7 +30,9 @@ from studies.report import pyplot, save_figure
 COLOURS = ["C0", "C3", "C2", "C1", "C4"]
 NOMINAL = "0.72"  # grey of the nominal (rigid) robot
 ANIMATION_DPI = 64
-ANIMATION_FIGSIZE = (6.0, 6.2)  # inches: 384 x 397 pixels at ANIMATION_DPI
+ANIMATION_FIGSIZE = (6.0, 6.2)  # inches at ANIMATION_DPI
+ANIMATION_SIZE = tuple(int(ANIMATION_DPI * x) for x in ANIMATION_FIGSIZE)  # the default frame: 384 x 396 pixels
+SIZE_RANGE = (64, 4096)  # pixels a frame's side may have
 # Memory of a GIF animation per pixel of each frame: the 8-bit palette frames are all held until the
 # file is written, and pillow copies them while it writes (measured: 2.15 bytes per pixel, 3001
 # frames of the paper robot took 1.1 GB). An MP4 streams its frames to ffmpeg and holds none.
@@ -369,8 +370,29 @@ FPS_RANGE = (0.01, 100.0)
 MAX_SCALE = 1e6
 
 
-def check_animation_options(scale: float, fps: float) -> None:
-    """Refuse (ValueError naming the option) a magnification or frame rate an animation cannot use."""
+def animation_geometry(size: tuple[int, int] | None = None) -> tuple[tuple[float, float], float]:
+    """(figure size in inches, dpi) of frames of `size` (width, height) pixels: the drawing's width
+    stays ANIMATION_FIGSIZE's, the dpi scales with the pixel width (so everything grows together)."""
+    if size is None:
+        return ANIMATION_FIGSIZE, ANIMATION_DPI
+    width, height = size
+    dpi = ANIMATION_DPI * width / ANIMATION_SIZE[0]
+    # matplotlib truncates inches x dpi to whole pixels: a hundredth of a pixel more keeps the size exact
+    return ((width + 0.01) / dpi, (height + 0.01) / dpi), dpi
+
+
+def check_animation_options(scale: float, fps: float, size: tuple[int, int] | None = None) -> None:
+    """Refuse (ValueError naming the option) a magnification, frame rate or frame size an animation
+    cannot use."""
+    if size is not None:
+        low, high = SIZE_RANGE
+        if (len(size) != 2 or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in size)
+                or not all(low <= v <= high for v in size)):
+            raise ValueError(f"--size {size!r}: width and height must be whole numbers of pixels in "
+                             f"[{low}, {high}]")
+        if not 0.25 <= size[1] / size[0] <= 4.0:
+            raise ValueError(f"--size {size[0]}x{size[1]}: height / width must lie in [0.25, 4] (the robot "
+                             "and its error trace need room in both directions)")
     if not (np.isfinite(scale) and 0 < scale <= MAX_SCALE):
         raise ValueError(f"--scale {scale!r}: the magnification must lie in (0, {MAX_SCALE:g}]")
     low, high = FPS_RANGE
@@ -404,20 +426,21 @@ def frame_count(scenario: Scenario, frame_step: float) -> int:
 
 
 def animation_bytes(scenario: Scenario, models: int, frame_step: float, suffix: str = ".gif",
-                    points_per_link: int = DEFAULT_POINTS) -> dict[str, float]:
+                    points_per_link: int = DEFAULT_POINTS, size: tuple[int, int] | None = None) -> dict[str, float]:
     """Estimated memory (bytes) of an animation, by part: `frames` (a GIF holds every frame:
     GIF_BYTES_PER_PIXEL per pixel; an MP4 none) and `shapes` (per model its centre lines and their
     magnified copy, the nominal robot and the rigid motion, at every output instant)."""
     from planar_robot.limits import MOTION_FLOATS, samples
 
-    width, height = (round(ANIMATION_DPI * x) for x in ANIMATION_FIGSIZE)
+    width, height = ANIMATION_SIZE if size is None else size
     frames = 0.0 if suffix == ".mp4" else frame_count(scenario, frame_step) * width * height * GIF_BYTES_PER_PIXEL
     n = samples(scenario.trajectory.duration, scenario.discretization.output_step)
     per_instant = 3 * 2 * points_per_link * 2  # floats of one robot's centre lines
     return {"frames": frames, "shapes": 8.0 * n * ((2 * models + 1) * per_instant + MOTION_FLOATS)}
 
 
-def check_animation(scenario: Scenario, models: int, frame_step: float, path: Path, given: str | None = None) -> None:
+def check_animation(scenario: Scenario, models: int, frame_step: float, path: Path, given: str | None = None,
+                    size: tuple[int, int] | None = None) -> None:
     """Refuse (InputError), before anything is simulated, an animation whose estimated memory
     (`animation_bytes`) exceeds `planar_robot.limits.MEMORY_LIMIT`, naming the sizes and the options
     that set them, and an output file that cannot be created: its nearest existing folder is probed
@@ -428,7 +451,7 @@ def check_animation(scenario: Scenario, models: int, frame_step: float, path: Pa
 
     path = Path(path)
     given = str(path) if given is None else given
-    need = animation_bytes(scenario, models, frame_step, path.suffix)
+    need = animation_bytes(scenario, models, frame_step, path.suffix, size=size)
     total = sum(need.values())
     if total > MEMORY_LIMIT:
         raise InputError(
@@ -437,7 +460,7 @@ def check_animation(scenario: Scenario, models: int, frame_step: float, path: Pa
             f"--frame-step {frame_step:g} s over trajectory.duration = {scenario.trajectory.duration:g} s) "
             f"and the shapes of {models} model(s) at every output instant ({need['shapes'] / GIB:.3g} GiB; "
             f"discretization.output_step = {scenario.discretization.output_step:g} s): raise --frame-step or "
-            "shorten the trajectory" + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
+            "shorten the trajectory" + (" or a smaller --size" if size is not None else "") + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
     folder = next(p for p in path.parents if p.exists())
     if not folder.is_dir():
         raise InputError(f"--out {given}: {folder} is a file, not a folder")
@@ -478,18 +501,19 @@ class _TerminateAsExit:
 
 def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale: float = 20.0,
             fps: float = 25.0, frame_step: float = 0.02, progress: bool = False,
-            joint_motion=None) -> int:
+            joint_motion=None, size: tuple[int, int] | None = None) -> int:
     """Animation of the deformed robot (one frame per instant, every frame_step); returns the number
     of frames. Links drawn as their centre lines with the deformation magnified by `scale`, the
     nominal rigid robot in grey beneath, a trace of the platform error below. The still parts are
-    drawn once and each frame redraws only the moving ones (blitting)."""
-    from tqdm import tqdm
+    drawn once and each frame redraws only the moving ones (blitting). `size`: (width, height) of
+    the frames in pixels (default ANIMATION_SIZE; `animation_geometry`)."""
+    from planar_robot.progress import progress_bar
 
     path = Path(path)
     if path.suffix not in animation_formats():
         raise ValueError(f"--out {path}: the animation is written as {' or '.join(animation_formats())} here"
                          + ("" if ".mp4" in animation_formats() else " (MP4 needs ffmpeg, not installed)"))
-    check_animation_options(scale, fps)
+    check_animation_options(scale, fps, size)
     frames = frame_indices(scenario, frame_step)
     plt = pyplot()
     first = next(iter(shapes.values()))
@@ -501,7 +525,8 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
         if len(sh.t) != len(t) or not np.allclose(sh.t, t):
             raise ValueError(f"shapes of '{name}' are not at the output instants of the others")
         drawn_points[name] = magnified(nominal, sh.points, scale)
-    fig = plt.figure(figsize=ANIMATION_FIGSIZE, dpi=ANIMATION_DPI)
+    figsize, dpi = animation_geometry(size)
+    fig = plt.figure(figsize=figsize, dpi=dpi)
     grid = fig.add_gridspec(2, 1, height_ratios=[3.2, 1.0], hspace=0.28)
     ax, trace = fig.add_subplot(grid[0]), fig.add_subplot(grid[1])
     r = scenario.robot
@@ -551,8 +576,7 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     try:
         with _TerminateAsExit():  # SIGTERM from here on: the temporary file is removed
             sink = FrameSink(path, fps, canvas.get_width_height())
-            bar = tqdm(frames, desc="animate", unit="frame", file=sys.stderr,
-                       disable=not (progress and sys.stderr.isatty()), leave=False)
+            bar = progress_bar(frames, desc="animate", unit="frame", enabled=progress, leave=False)
             try:
                 for n in bar:
                     canvas.restore_region(background)

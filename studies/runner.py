@@ -343,13 +343,19 @@ def _workers(client) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
 
-def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: bool, bar) -> list[Record]:
-    """Submit every task to the cluster; fail (ClusterError) after NO_WORKER_TIMEOUT s without a worker."""
+def dask_map(scheduler: str, function, arguments: list[tuple], bar=None) -> list:
+    """function(*a) for every a of `arguments` on the Dask cluster at `scheduler` (the address of a
+    running `dask scheduler`), the results in the order of `arguments`; `bar` (a progress bar) is
+    advanced as each finishes. An unreachable scheduler is an InputError; a cluster without workers
+    is warned about, and a ClusterError after NO_WORKER_TIMEOUT s. The mechanism of `--scheduler`,
+    shared by the sweeps, the optimisation and `simulate_many`."""
     from distributed import wait
 
-    records: list[Record] = []
+    results: dict[Any, Any] = {}
     with _dask_client(scheduler) as client:
-        pending = {client.submit(run_task, t, str(cache), retry_failed, pure=False) for t in tasks}
+        futures = [client.submit(function, *a, pure=False) for a in arguments]
+        order = {f.key: k for k, f in enumerate(futures)}
+        pending = set(futures)
         alone_since = None
         try:
             while pending:
@@ -359,8 +365,9 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
                 except TimeoutError:  # nothing finished in this interval
                     finished = set()
                 for f in finished:
-                    records.append(f.result())
-                    bar.update()
+                    results[order[f.key]] = f.result()
+                    if bar is not None:
+                        bar.update()
                 if _workers(client) > 0:
                     alone_since = None
                 elif alone_since is None:
@@ -373,7 +380,12 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
         except BaseException:
             client.cancel(list(pending))
             raise
-    return records
+    return [results[k] for k in range(len(arguments))]
+
+
+def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: bool, bar) -> list[Record]:
+    """Every task on the cluster (`dask_map`)."""
+    return dask_map(scheduler, run_task, [(t, str(cache), retry_failed) for t in tasks], bar)
 
 
 def preload(models) -> None:
@@ -388,12 +400,12 @@ def preload(models) -> None:
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
-    from tqdm import tqdm
+    from planar_robot.progress import progress_bar
 
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
-    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, unit="case")
+    bar = progress_bar(total=len(tasks), desc=desc, enabled=progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
