@@ -88,7 +88,7 @@ def channel_name(channel: str, robot: Any = None) -> str:
     """"dx" -> "platform error dx", "tau3" -> "actuator 3 moment tau3" ("force" on a PRR leg of
     `robot`), "w_1_2" -> "deflection w_1_2 (leg 1, link 2)"."""
     fixed = {"t": "time t", "dx": "platform error dx", "dy": "platform error dy",
-             "dphi": "platform orientation error dphi"}
+             "dphi": "platform error dphi"}
     if channel in fixed:
         return fixed[channel]
     if re.fullmatch(r"tau[1-3]", channel):

@@ -146,7 +146,7 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
             ax.set_yscale("log")
             ax.set_title(name, fontsize=9)
             ax.grid(True, axis="y", alpha=0.3)
-        axes[0][0].set_ylabel(f"peak discrepancy against {study.reference} [%]")
+        axes[0][0].set_ylabel(f"peak discrepancy against {study.reference} (%)")
         handles: dict = {}  # one entry per model, from whichever robot has its bars
         for ax in axes[0]:
             for h, label in zip(*ax.get_legend_handles_labels()):

@@ -185,6 +185,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     import pandas as pd
 
     from studies.models import MODELS, run_model
+    from planar_robot.units import channel_label, channel_unit, displayed
     from studies.report import TIMINGS, markdown_table, pyplot, save_figure, write_index
     from studies.runner import run_study
 
@@ -262,14 +263,15 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                  f"{np.array2string(1e3 * s.bound, precision=1)} mrad), peak angular acceleration of the correction "
                  f"{np.array2string(s.peak_correction_acceleration, precision=2)} rad/s^2.\n\n")
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
+        for ax, c in zip(axes, ERRORS):
+            scale = displayed(channel_unit(c))[0]
             ax.plot(corrected.t, scale * getattr(by_model[reference], c), label="rigid-IK command")
             ax.plot(corrected.t, scale * getattr(corrected, c), label=f"corrected command (Newton, {result.model})")
-            ax.set_ylabel(f"{c} [{unit}]")
+            ax.set_ylabel(channel_label(c))
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"Platform errors of {reference}")
-        axes[-1].set_xlabel("t [s]")
+        axes[-1].set_xlabel(channel_label("t"))
         save_figure(fig, out / "errors_corrected.png")
         md.write("![errors_corrected.png](errors_corrected.png)\n\n")
     if "ked" in by_model and reference in by_model:
@@ -288,8 +290,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         ax.plot(rigid.t, by_model[reference].tau[:, 0], "--", label=f"flexible, {reference}")
         if best is not None:
             ax.plot(best[0].t, best[0].tau[:, 0], ":", label="modified driving force (Newton), KED")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("tau1 [N m]")
+        ax.set_xlabel(channel_label("t"))
+        ax.set_ylabel(channel_label("tau1", scenario.robot))
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_title("Driving moment of chain 1 (like the paper's Fig. 9)")

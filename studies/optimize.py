@@ -471,6 +471,13 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
     return md.getvalue()
 
 
+def measure_label(measure: str) -> str:
+    """A measure's axis label with its unit (`studies.design.MEASURES`): "moving mass (kg)"."""
+    from planar_robot.units import with_unit
+
+    return with_unit(measure.replace("_", " "), MEASURES[measure][0])
+
+
 def history_plot(study: Study, evaluator: Evaluator, out: Path) -> str:
     """history.png: the objective at each design the optimiser stepped to (gradient steps left
     out), the optimum's run and each Pareto point's in their own colour."""
@@ -483,7 +490,7 @@ def history_plot(study: Study, evaluator: Evaluator, out: Path) -> str:
     for k, (run, part) in enumerate(history.groupby("run", sort=False)):
         ax.plot(part.index + 1, part[problem.objective], "o-", ms=3, color=f"C{k}", label=run)
     ax.set_xlabel(f"design evaluated in {model} (gradient steps left out)")
-    ax.set_ylabel(f"{problem.objective} [{MEASURES[problem.objective][0]}]")
+    ax.set_ylabel(measure_label(problem.objective))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     save_figure(fig, out / "history.png")
@@ -497,8 +504,8 @@ def pareto_plot(study: Study, pareto: pd.DataFrame, out: Path) -> str:
     for k, m in enumerate(study.models):
         ax.plot(pareto[f"{problem.pareto_measure}_{m}"], pareto[f"{problem.objective}_{m}"], "os"[k] + "-:"[k],
                 label=m, color=f"C{k}", ms=8 - 3 * k, mfc="none" if k else None)  # the verify model's over the model's
-    ax.set_xlabel(f"{problem.pareto_measure} [{MEASURES[problem.pareto_measure][0]}]")
-    ax.set_ylabel(f"{problem.objective} [{MEASURES[problem.objective][0]}]")
+    ax.set_xlabel(measure_label(problem.pareto_measure))
+    ax.set_ylabel(measure_label(problem.objective))
     ax.grid(True, alpha=0.3)
     ax.legend()
     save_figure(fig, out / "pareto.png")

@@ -8,7 +8,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from planar_robot.response import ERRORS, Response
-from studies.report import CHANNEL_UNITS, case_table, check_index, markdown_table, pyplot, save_figure, write_index, write_study
+from planar_robot.units import channel_label, displayed
+from studies.report import (CHANNEL_UNITS, MODEL_STYLES, case_table, check_index, hidden_under, markdown_table, pyplot,
+                            save_figure, write_index, write_study)
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import DEFINITIONS, Study, load_study
 
@@ -24,7 +26,6 @@ PAPER_FIGURES = {
     "max_tau1": "about 0.2 N m",
 }
 FLEXIBLE = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
-STYLES = {"ked": "-", "ked2": "-", "exudyn-ancf": "--", "exudyn-ge": ":", "exudyn-rigid": "-.", "rigid": "-."}
 
 
 def history_figures(study: Study, records: list[Record], out: Path) -> list[str]:
@@ -34,14 +35,14 @@ def history_figures(study: Study, records: list[Record], out: Path) -> list[str]
     files = []
     for number, channel in zip((6, 7, 8), ERRORS):
         fig, ax = plt.subplots(figsize=(7.5, 3.4))
-        for model in FLEXIBLE:
-            if model in responses:
-                r = responses[model]
-                scale = 1e3 if channel != "dphi" else 1.0
-                ax.plot(r.t, scale * getattr(r, channel), STYLES[model], label=model, lw=1.2)
-        unit = "mm" if channel != "dphi" else "rad"
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(f"{channel} [{unit}]")
+        drawn = {m: responses[m] for m in FLEXIBLE if m in responses}
+        hidden = hidden_under({m: [r.channel(channel)] for m, r in drawn.items()})
+        for model, r in drawn.items():
+            style, width = MODEL_STYLES[model]
+            ax.plot(r.t, displayed(CHANNEL_UNITS[channel])[0] * r.channel(channel), linestyle=style, lw=width,
+                    label=model + (f" (under {hidden[model]})" if model in hidden else ""))
+        ax.set_xlabel(channel_label("t"))
+        ax.set_ylabel(channel_label(channel))
         ax.grid(True, alpha=0.3)
         ax.legend()
         ax.set_title(f"Fig. {number}: {'xy'[number - 6] + ' position' if number < 8 else 'orientation'} error of P")
@@ -52,9 +53,10 @@ def history_figures(study: Study, records: list[Record], out: Path) -> list[str]
     for model in ["ked", "ked2", "exudyn-ancf", "rigid"]:
         if model in responses:
             label = model + (" (rigid robot)" if model == "rigid" else " (flexible)")
-            ax.plot(responses[model].t, responses[model].tau[:, 0], STYLES[model], label=label, lw=1.2)
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel(f"tau1 [{CHANNEL_UNITS['tau1']}]")
+            style, width = MODEL_STYLES[model]
+            ax.plot(responses[model].t, responses[model].tau[:, 0], linestyle=style, label=label, lw=width)
+    ax.set_xlabel(channel_label("t"))
+    ax.set_ylabel(channel_label("tau1"))
     ax.grid(True, alpha=0.3)
     ax.legend()
     ax.set_title("Fig. 9: driving moment of chain 1, flexible and rigid")
@@ -103,7 +105,8 @@ def robot_pictures(study: Study, out: Path, reference: str = "exudyn-ancf") -> t
     shapes = {m: deformed_shapes(m, scenario) for m in dict.fromkeys(ANIMATED + DEFLECTED)}
     animate(scenario, {m: shapes[m] for m in ANIMATED}, out / "robot.gif", frame_step=FRAME_STEP)
     deflections = link_deflections(scenario, {m: shapes[m] for m in DEFLECTED})
-    deflection_figure(shapes[DEFLECTED[0]].t, deflections, out / "deflection.png", STYLES)
+    deflection_figure(shapes[DEFLECTED[0]].t, deflections, out / "deflection.png",
+                      {m: MODEL_STYLES[m] for m in DEFLECTED})
     peaks = {m: np.max(np.abs(w), axis=0) for m, w in deflections.items()}  # (3, 2) per model
     rows = []
     for i in range(3):

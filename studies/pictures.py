@@ -245,11 +245,41 @@ def _leg_line(scenario: Scenario, i: int) -> str:
     return f"leg {i + 1} {leg.kind}: {where}, {', '.join(links)}, branch {leg.branch:+d}"
 
 
-def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=None) -> None:
-    """The robot at the pose of time t: bases (RRR legs) or rails and sliders (PRR legs), links,
-    platform, numbered joints, the trajectory of P and the dimensions of the scenario. A PRR leg's
-    rail is drawn over its slider's stroke along the run. (The paper's 3-RRR draws exactly as it
-    always has: its figure is a committed result.)"""
+def around(xy, distance: float, angles=(45, -45, 135, -135, 0, 180, 90, -90), first: dict | None = None) -> list[dict]:
+    """Candidate places (annotate keywords) for a label near the point xy: `distance` points away
+    in each direction of `angles` (deg), aligned to run away from the point; `first` before them."""
+    out = [first] if first else []
+    for a in angles:
+        c, s = np.cos(np.radians(a)), np.sin(np.radians(a))
+        out.append({"xy": xy, "xytext": (distance * c, distance * s), "textcoords": "offset points",
+                    "ha": "left" if c > 0.3 else "right" if c < -0.3 else "center",
+                    "va": "bottom" if s > 0.3 else "top" if s < -0.3 else "center"})
+    return out
+
+
+def near(xy, offset: tuple[float, float]) -> list[dict]:
+    """Candidate places for a joint's name: its usual `offset` (points), then around it, 5 and 10
+    points away."""
+    return around(xy, 5, first={"xy": xy, "xytext": offset, "textcoords": "offset points"}) + around(xy, 10)
+
+
+def along(X: np.ndarray, Y: np.ndarray, gap: float, fractions=(0.5, 0.35, 0.65, 0.22, 0.78),
+          sides=(1, -1)) -> list[dict]:
+    """Candidate places for a label written along the segment X -> Y (a link, a rail), upright,
+    `gap` (data units) off it on either side."""
+    d = (Y - X) / np.linalg.norm(Y - X)
+    d = d if d[0] > 1e-12 or (abs(d[0]) <= 1e-12 and d[1] > 0) else -d  # text reads left to right (or upwards)
+    normal = np.array([-d[1], d[0]])
+    angle = float(np.degrees(np.arctan2(d[1], d[0])))
+    return [{"xy": X + f * (Y - X) + side * gap * normal, "rotation": angle, "rotation_mode": "anchor",
+             "ha": "center", "va": "bottom" if side > 0 else "top"} for side in sides for f in fractions]
+
+
+def robot_axes(scenario: Scenario, t: float = 0.0, joint_motion=None):
+    """The figure of `robot_figure` and its labels (texts), placed so that none overlaps another,
+    a line or a shape (`studies.label_layout`)."""
+    from studies.label_layout import Shapes, obstacles, place
+
     plt = pyplot()
     r = scenario.robot
     motion = commanded_motion(scenario, np.array([float(t)]), joint_motion)
@@ -269,9 +299,14 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
     ax.plot(track[:, 0], track[:, 1], ":", color="C3", lw=1.5, label="trajectory of P")
     P = motion.pose[0, :2]
     ax.plot(*P, "+", color="k", ms=8)
-    ax.annotate("P", P, xytext=(2, -11), textcoords="offset points", fontsize=9)
+    # text, candidate places, style, and whether it must also keep off lines and shapes (a joint's
+    # name may cross the trajectory or lie on the platform when nothing else is free): placed at the end
+    labels: list[tuple[str, list[dict], dict, bool]] = []
+    joint = {"fontsize": 9}
     for i, leg in enumerate(r.legs):
         A, B, C = r.base_joints[i], motion.elbow[0, i], motion.vertex[0, i]
+        for X in ((B, C) if leg.prismatic else (A, B, C)):
+            ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
         if leg.prismatic:  # the rail, its slider B and the platform joint C
             d = r.rail_directions[i]
             ends, side = rails[i]
@@ -280,20 +315,22 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
             link = (C - B) / np.linalg.norm(C - B)
             gap = link - (1.0 if np.dot(link, d) >= 0 else -1.0) * d + toward
             gap /= np.linalg.norm(gap)
-            for X in (B, C):
-                ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
-            ax.annotate(f"slider B{i + 1}", B + 0.025 * gap, fontsize=9, va="center",
-                        ha="left" if gap[0] >= 0 else "right")  # the text runs away from B
-            ax.annotate(f"C{i + 1}", C, xytext=(5, -2), textcoords="offset points", fontsize=9)
+            labels.append((f"slider B{i + 1}", around(B, 12, first={"xy": B + 0.025 * gap, "va": "center",
+                                                                  "ha": "left" if gap[0] >= 0 else "right"}), joint, True))
+            labels.append((f"C{i + 1}", near(C, (5, -2)), joint, False))
             # the rail's label along it, beyond its hatching (the link is on the other side)
-            upright = (leg.rail_angle_deg + 90.0) % 180.0 - 90.0
-            ax.annotate(f"rail {i + 1} ({leg.rail_angle_deg:g} deg)", ends.mean(axis=0) - 0.035 * toward, fontsize=7,
-                        color="0.3", ha="center", va="center", rotation=upright, rotation_mode="anchor")
+            away = [e - 0.035 * toward for e in ends]
+            labels.append((f"rail {i + 1} ({leg.rail_angle_deg:g} deg)",
+                           along(away[0], away[1], 0.0, sides=(1,)) + along(ends[0], ends[1], 0.05, sides=(-side, side)),
+                           {"fontsize": 7, "color": "0.3"}, True))
             continue
         for X, name, off in ((A, "A", (-14, 6)), (B, "B", (5, 5)), (C, "C", (5, -2))):
-            ax.plot(*X, "o", color="k", ms=4, zorder=5, mfc="w")
-            ax.annotate(f"{name}{i + 1}", X, xytext=off, textcoords="offset points", fontsize=9)
-        ax.annotate(f"({A[0]:g}, {A[1]:g})", A, xytext=(-20, -26), textcoords="offset points", fontsize=7, color="0.3")
+            labels.append((f"{name}{i + 1}", near(X, off), joint, False))
+        below = (-90, -60, -120, -30, -150, 0, 180)
+        labels.append((f"({A[0]:g}, {A[1]:g})", around(A, 20, angles=below, first={
+            "xy": A, "xytext": (-20, -26), "textcoords": "offset points"}) + around(A, 30, angles=below),
+            {"fontsize": 7, "color": "0.3"}, True))
+    labels.append(("P", near(P, (2, -11)), joint, False))
     alike = _alike(scenario)
     if alike:  # the lengths on leg 1's links (the legend gives each leg's when they differ)
         first = r.legs[0]
@@ -303,19 +340,22 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
             spans = [((r.base_joints[0], motion.elbow[0, 0]), f"l1 = {first.link_lengths[0]:g} m"),
                      ((motion.elbow[0, 0], motion.vertex[0, 0]), f"l2 = {first.link_lengths[-1]:g} m")]
         for (X, Y), text in spans:
-            d = (Y - X) / np.linalg.norm(Y - X)
-            ax.annotate(text, 0.5 * (X + Y) + 0.012 * np.array([-d[1], d[0]]), fontsize=8, color="C0",
-                        rotation=np.degrees(np.arctan2(d[1], d[0])), rotation_mode="anchor", ha="center")
+            labels.append((text, along(X, Y, 0.008), {"fontsize": 8, "color": "C0"}, True))
     tr = scenario.trajectory
     if tr.kind == "circle":  # its radius, from the centre to the start
         centre = np.array([tr.start[0] - tr.radius, tr.start[1]])
         ax.plot(*np.column_stack([centre, tr.start]), color="C3", lw=0.8)
-        ax.annotate(f"r = {tr.radius * 1e3:g} mm", centre, xytext=(-58, -3), textcoords="offset points",
-                    fontsize=7, color="C3")
+        rim = [(centre + tr.radius * np.array([np.cos(np.radians(a)), np.sin(np.radians(a))]), a)
+               for a in (-90, 90, 180, -135, 135, -45, 45)]
+        labels.append((f"r = {tr.radius * 1e3:g} mm", [c for xy, a in rim for c in around(xy, 3, angles=(a,))],
+                       {"fontsize": 7, "color": "C3"}, True))
     C = motion.vertex[0]
-    ax.annotate(f"a = {r.platform_side * 1e3:g} mm", 0.5 * (C[1] + C[2]), xytext=(6, 8), textcoords="offset points",
-                fontsize=7, color="C1")
-    tr = scenario.trajectory
+    edge = 0.5 * (C[1] + C[2])
+    outward = edge - P
+    labels.append((f"a = {r.platform_side * 1e3:g} mm",
+                   around(edge, 6, angles=np.degrees(np.arctan2(outward[1], outward[0])) + np.array([0, 30, -30, 60, -60]),
+                          first={"xy": edge, "xytext": (6, 8), "textcoords": "offset points"})
+                   + around(P, 20) + around(P, 32), {"fontsize": 7, "color": "C1"}, True))
     lines = [f"links {scenario.links.width * 1e3:g} x {scenario.links.height * 1e3:g} mm steel-like "
              f"(E = {scenario.links.youngs_modulus:.3g} Pa, rho = {scenario.links.density:g} kg/m3)",
              f"platform: side a = {r.platform_side * 1e3:g} mm, m = {r.platform_mass:g} kg; "
@@ -336,8 +376,8 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
                      f"{tr.frequency:g} Hz, ramp {tr.ramp_time:g} s, phi amplitude {tr.orientation_amplitude:g} rad")
     else:
         lines.append(f"trajectory: {tr.kind}, {tr.duration:g} s")
-    ax.text(0.01, 0.99, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=7.5,
-            bbox=dict(facecolor="w", edgecolor="0.8", alpha=0.9))
+    legend_box = ax.text(0.01, 0.99, "\n".join(lines), transform=ax.transAxes, va="top", fontsize=7.5,
+                         bbox=dict(facecolor="w", edgecolor="0.8", alpha=0.9))
     # the rails with room for the labels beyond their hatching
     extra = np.concatenate([np.concatenate([ends, ends - 0.05 * side * (J @ r.rail_directions[i])])
                             for i, (ends, side) in rails.items()]) if rails else None
@@ -349,9 +389,9 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
     # room for the legend of dimensions: four lines in 0.06 m, more for the lines of differing legs
     ax.set_ylim(yl[0], yl[1] + 0.06 + 0.016 * max(0, len(lines) - 4))
     ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.legend(loc="lower right" if r.all_revolute else "best", fontsize=8)  # a rail may run along the bottom
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(loc="best", fontsize=8)  # where no line runs (the labels keep off it)
     if r.all_revolute:
         parts = "bases A, elbows B, platform joints C"
     elif r.prismatic.all():
@@ -360,6 +400,21 @@ def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=No
         parts = "bases A, rails, elbows and sliders B, platform joints C"
     ax.set_title(f"The planar {robot_name(r)} robot at t = {t:g} s ({parts})")
     ax.grid(True, alpha=0.25)
+    fig.canvas.draw()  # the layout (limits, aspect, legend) is final: the labels' places can be judged
+    avoid = Shapes(obstacles(ax))
+    placed = [legend_box]
+    for text, candidates, style, strict in labels:
+        place(ax, lambda o, text=text, style=style: ax.annotate(text, **{**o, **style}), candidates, placed, avoid,
+              strict)
+    return fig, placed
+
+
+def robot_figure(scenario: Scenario, path: Path, t: float = 0.0, joint_motion=None) -> None:
+    """The robot at the pose of time t: bases (RRR legs) or rails and sliders (PRR legs), links,
+    platform, numbered joints, the trajectory of P and the dimensions of the scenario, no label
+    over another or over a line (`robot_axes`). A PRR leg's rail is drawn over its slider's stroke
+    along the run."""
+    fig, _ = robot_axes(scenario, t, joint_motion)
     save_figure(fig, path)
 
 
@@ -563,8 +618,8 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     ax.text(0.98, 0.97, f"deformation x {scale:g}", transform=ax.transAxes, va="top", ha="right", fontsize=9)
     cursor = trace.axvline(0.0, color="k", lw=0.8)
     moving += [clock, cursor]
-    trace.set_xlabel("t [s]", fontsize=8)
-    trace.set_ylabel("platform error [mm]", fontsize=8)
+    trace.set_xlabel("time t (s)", fontsize=8)
+    trace.set_ylabel("platform error (mm)", fontsize=8)
     trace.tick_params(labelsize=7)
     trace.grid(True, alpha=0.3)
     trace.legend(fontsize=6, ncol=2, loc="lower left")
@@ -632,8 +687,8 @@ def mode_figures(modes: dict[str, ModeShapes], out: Path, magnification: float =
         ax.set_ylim(lo[1], hi[1])
         ax.set_aspect("equal")
         ax.grid(True, alpha=0.25)
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
         ax.legend(fontsize=7, loc="lower left")
         ax.set_title(f"Mode {k + 1}: {', '.join(parts)}\n(largest link displacement drawn "
                      f"{1e3 * magnification:g} mm)", fontsize=9)
@@ -657,20 +712,27 @@ def link_deflections(scenario: Scenario, shapes: dict[str, LinkShapes], joint_mo
 
 
 def deflection_figure(t: np.ndarray, deflections: dict[str, np.ndarray], path: Path,
-                      styles: dict[str, str] | None = None) -> None:
-    """Tip deflection of each link against time, one panel per link, the models overlaid."""
+                      styles: dict[str, tuple] | None = None) -> None:
+    """Tip deflection of each link against time, one panel per link, the models overlaid
+    (`styles`: model -> (line style, width), `studies.report.MODEL_STYLES`)."""
+    from planar_robot.units import channel_label, with_unit
+    from studies.report import hidden_under
+
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(11, 5.2), sharex=True)
+    hidden = hidden_under({m: [w[:, i, k] for k in (ACTIVE, PASSIVE) for i in range(3)] for m, w in deflections.items()})
     for k, row in zip((ACTIVE, PASSIVE), axes):
         for i, ax in enumerate(row):
             for name, w in deflections.items():
-                ax.plot(t, 1e3 * w[:, i, k], (styles or {}).get(name, "-"), lw=1.1, label=name)
+                style, width = (styles or {}).get(name, ("-", 1.1))
+                ax.plot(t, 1e3 * w[:, i, k], linestyle=style, lw=width,
+                        label=name + (f" (under {hidden[name]})" if name in hidden else ""))
             ax.set_title(f"chain {i + 1}, {'active' if k == ACTIVE else 'passive'} link", fontsize=9)
             ax.grid(True, alpha=0.3)
             if i == 0:
-                ax.set_ylabel("tip deflection [mm]")
+                ax.set_ylabel(with_unit("tip deflection", "mm"))
             if k == PASSIVE:
-                ax.set_xlabel("t [s]")
+                ax.set_xlabel(channel_label("t"))
     axes[0, 0].legend(fontsize=7)
     fig.suptitle("Tip deflection of each link relative to its nominal chord: v(L) - v(0) in the link frame")
     fig.tight_layout()

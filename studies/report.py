@@ -18,7 +18,8 @@ import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
-from planar_robot.response import ERRORS, Response, usual_permissions, write_atomic, write_table
+from planar_robot.response import ERRORS, MOMENTS, Response, usual_permissions, write_atomic, write_table
+from planar_robot.units import channel_label, channel_unit, displayed, key_label, with_unit
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
@@ -26,7 +27,12 @@ from studies.runner import Record
 from studies.study import Study
 
 TIMINGS = "timings.csv"  # per study, git-ignored
-CHANNEL_UNITS = {"dx": "m", "dy": "m", "dphi": "rad", "tau1": "N m", "tau2": "N m", "tau3": "N m"}
+CHANNEL_UNITS = {c: channel_unit(c) for c in ERRORS + MOMENTS}  # SI units of the table's channels
+# Each model's line in every plot that overlays models: a dash pattern and width of its own, the
+# first drawn widest, so that a curve lying on another still shows at its edges.
+MODEL_STYLES = {"ked": ("-", 2.2), "ked2": ("-", 1.4), "exudyn-ancf": ("--", 1.8), "exudyn-ge": (":", 1.6),
+                "exudyn-rigid": ("-.", 1.6), "rigid": ((0, (1, 3)), 1.2)}
+HIDDEN = 5e-3  # a curve within this fraction of its panel's span of an earlier one is hidden by it
 
 
 def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
@@ -118,8 +124,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
     for ax, c in zip(axes, ERRORS):
         for model, part in ok.groupby("model"):
             ax.plot(part[x], part[f"max_{c}"], "o-", label=model)
-        ax.set_xlabel(x)
-        ax.set_ylabel(f"max |{c}| [{CHANNEL_UNITS[c]}]")
+        ax.set_xlabel(key_label(x))
+        ax.set_ylabel(with_unit(f"max |{c}|", CHANNEL_UNITS[c]))
         ax.grid(True, alpha=0.3)
     axes[0].legend()
     fig.suptitle(f"{study.title}: peak platform errors")
@@ -132,8 +138,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
             for model, part in compared.groupby("model"):
                 for c, style in zip(ERRORS, ["o-", "s--", "^:"]):
                     ax.plot(part[x], 100 * part[f"{metric}_{c}"], style, label=f"{model} {c}")
-            ax.set_xlabel(x)
-            ax.set_ylabel(f"{metric} discrepancy vs {study.reference} [%]")
+            ax.set_xlabel(key_label(x))
+            ax.set_ylabel(f"{metric} discrepancy vs {study.reference} (%)")
             ax.set_yscale("log")
             ax.grid(True, alpha=0.3, which="both")
         axes[0].axhline(10, color="k", lw=0.8)
@@ -181,20 +187,41 @@ def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
             continue
         windows = rest_windows(study.scenario(case).trajectory)
         fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
-        for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
+        hidden = hidden_under({m: [r.channel(c) for c in ERRORS] for m, r in done.items()})
+        for ax, c in zip(axes, ERRORS):
             for t0, t1 in windows:
                 ax.axvspan(t0, t1, color="0.9")
-            for model, response in done.items():
-                ax.plot(response.t, scale * getattr(response, c), lw=1.1, label=model)
-            ax.set_ylabel(f"{c} [{unit}]")
+            for k, (model, response) in enumerate(done.items()):
+                style, width = MODEL_STYLES.get(model, ("-", 1.1))
+                label = model + (f" (under {hidden[model]})" if model in hidden else "")
+                ax.plot(response.t, displayed(CHANNEL_UNITS[c])[0] * response.channel(c), linestyle=style, lw=width,
+                        color=f"C{k}", label=label)
+            ax.set_ylabel(channel_label(c))
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"{case.label}: platform errors (shaded: at rest after a stop)")
-        axes[-1].set_xlabel("t [s]")
+        axes[-1].set_xlabel(channel_label("t"))
         name = names[i]
         save_figure(fig, out / name)
         files.append(name)
     return files
+
+
+def hidden_under(curves: dict[str, list[np.ndarray]]) -> dict[str, str]:
+    """The curves a plot draws over one another (per model, one array per panel, drawn in this
+    order): model -> the later-drawn model whose curve covers it in every panel (within HIDDEN of
+    the panel's span), so that its legend can say so."""
+    names = list(curves)
+    spans = [max(float(np.ptp(np.concatenate([curves[m][k] for m in names]))), 1e-300)
+             for k in range(len(curves[names[0]]))] if names else []
+    out = {}
+    for i, below in enumerate(names):
+        for above in reversed(names[i + 1:]):
+            if all(len(a) == len(b) and float(np.max(np.abs(a - b), initial=0.0)) <= HIDDEN * span
+                   for a, b, span in zip(curves[below], curves[above], spans)):
+                out[below] = above
+                break
+    return out
 
 
 CONVERGED = 1e-3  # a case is converged when every channel is within this of the finest case

@@ -60,8 +60,8 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         for (m, part), style in zip(table[table.status == "ok"].groupby("model"), ["o-", "s--", "^:"]):
             for k, c in enumerate(modes[:4]):
                 ax.plot(part["t"], part[c], style, color=f"C{k}", label=f"{m} mode {k + 1}")
-        ax.set_xlabel("t [s] (pose along the trajectory)")
-        ax.set_ylabel("natural frequency [Hz]")
+        ax.set_xlabel("time t of the pose along the trajectory (s)")
+        ax.set_ylabel("natural frequency (Hz)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
         save_figure(fig, out / "frequencies.png")

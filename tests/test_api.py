@@ -145,7 +145,7 @@ def test_every_scenario_key_has_a_unit_and_a_readable_label():
     assert key_label("robot.legs.2.link_lengths.1") == "leg 2 link 1 length (m)"
     assert key_label("robot.legs.*.heights.2") == "every leg's link 2 height (m)"
     assert key_label("ked.coriolis") == "ked coriolis"
-    assert channel_label("dphi") == "platform orientation error dphi (rad)"
+    assert channel_label("dphi") == "platform error dphi (rad)"
 
 
 # --- the commands as functions: the command's files and numbers ------------------------------------
