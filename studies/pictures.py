@@ -3,8 +3,9 @@ figures and the link-deflection plot.
 
 The legs are drawn by their kind: an RRR leg from its ground symbol at the base A, a PRR leg on
 its rail (a hatched ground line over the slider's stroke along the run) with its slider B as a
-rectangle that rides the commanded motion. The paper's 3-RRR draws exactly as before the legs
-(its figures are committed results, checked byte for byte).
+rectangle that rides the commanded motion. The robot figure's labels (joints, dimensions, rails)
+are placed where none overlaps another or a line (`studies.label_layout`). The paper's figures
+are committed results, checked byte for byte.
 
 All take the models' shapes in the shared form of `planar_robot.shapes` (centre lines in global
 coordinates), so one drawing serves every model. Deformations are magnified linearly: a point
