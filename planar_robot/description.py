@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 from functools import cached_property
-from typing import Any, Callable
+from pathlib import Path
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
@@ -310,19 +311,21 @@ class Scenario:
         the validation that built this one: `planar_robot.scenario.scenario_from_dict`)."""
         return self.validate(merge_values(self.values, changes))
 
+    # The writers of scenario files, `planar_robot.scenario.scenario_text` and the atomic write of
+    # `planar_robot.response`: set by `planar_robot.scenario`, which builds every Scenario (and
+    # sets `validate` likewise), since this module sits below both and may not import them.
+    text_of: ClassVar[Callable[[dict], str] | None] = None
+    write_text: ClassVar[Callable[[Any, str], None] | None] = None
+
     def to_toml(self) -> str:
         """The scenario file's text: its given keys (`values`; the others are defaults), which
         `planar_robot.scenario.load_scenario` reads back into an equal scenario. A pose table's
         file is named by its absolute path."""
-        from planar_robot.scenario import scenario_text  # the writer belongs to the reader's module
+        return type(self).text_of(self.values)
 
-        return scenario_text(self.values)
-
-    def save(self, path) -> None:
+    def save(self, path: str | Path) -> None:
         """Write `to_toml()` to path (atomically: no partial file is left behind)."""
-        from planar_robot.response import write_atomic
-
-        write_atomic(path, self.to_toml())
+        type(self).write_text(path, self.to_toml())
 
     def __repr__(self) -> str:
         legs = self.robot.legs

@@ -21,6 +21,7 @@ from planar_robot.gauges import valid_column_names
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 COLUMNS = ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 ERRORS = ["dx", "dy", "dphi"]
@@ -91,7 +92,7 @@ class Response:
         return f"Response({n} samples{span}; peaks |.|: {peaks}{gauges})"
 
     def plot(self, channels: list[str] | str | None = None, scenario: Scenario | None = None,
-             label: str | None = None, fig=None):
+             label: str | None = None, fig: "Figure | None" = None) -> "Figure":
         """A matplotlib Figure of the chosen channels against t, one panel each (default: dx, dy,
         dphi and the three moments), each axis labelled with the channel's name and unit
         (`planar_robot.units`; lengths in mm). `scenario`: its robot names a PRR leg's force (N);

@@ -28,6 +28,7 @@ from planar_robot.description import (
 from planar_robot.errors import ScenarioError
 from planar_robot.kinematics import check_trajectory
 from planar_robot.limits import check_memory, validation_bytes
+from planar_robot.response import write_atomic
 
 
 # --- checks (each returns an error message or None) -------------------------------------------
@@ -562,3 +563,8 @@ def scenario_text(raw: dict[str, Any]) -> str:
             lines += [f"{k} = {_toml_value(v)}" for k, v in leg.items()]
         lines.append("")
     return "\n".join(lines)
+
+
+# Scenario.to_toml and Scenario.save write with these (planar_robot.description may not import them).
+Scenario.text_of = staticmethod(scenario_text)
+Scenario.write_text = staticmethod(write_atomic)
