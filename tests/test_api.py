@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import flex3rrr as fx
 from planar_robot.errors import InputError
-from planar_robot.scenario import LEG_KEYS, SCHEMA, ScenarioError, load_scenario, scenario_from_dict
+from planar_robot.scenario import LEG_KEYS, SCHEMA, ScenarioError, load_scenario
 from planar_robot.units import KEY_UNITS, LEG_KEY_UNITS, channel_label, key_label
 from studies.cli import main
 
