@@ -594,6 +594,8 @@ def animate(scenario: Scenario, shapes: dict[str, LinkShapes], path: Path, scale
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.tick_params(labelsize=7)
+    ax.set_xlabel("x (m)", fontsize=7, labelpad=1)
+    ax.set_ylabel("y (m)", fontsize=7, labelpad=1)
     draw_bases(ax, r.base_joints if r.all_revolute else r.base_joints[~r.prismatic], 0.01)
     draw_rails(ax, rails, 0.01)
     hide = None if r.all_revolute else r  # a PRR leg's empty proximal slot (the paper's robot: as always)
