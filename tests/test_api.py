@@ -257,3 +257,26 @@ def test_progress_bars_use_the_notebook_display_in_a_notebook(monkeypatch):
     expected = notebook.tqdm if notebook.IProgress is not None else std.tqdm  # the widget needs ipywidgets
     assert progress.bar_class() is expected
     assert progress.interactive()
+
+
+@pytest.mark.parametrize("command", ["frequencies", "modes", "inverse", "picture", "animate"])
+def test_the_functions_take_the_commands_options_with_their_defaults(command):
+    """Every option of the command is a keyword of fx.<command> of the same name and default."""
+    import inspect
+
+    from studies.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices[command]
+    parameters = inspect.signature(getattr(fx, command)).parameters
+    for action in sub._actions:
+        if action.dest in ("help", "scenario"):
+            continue
+        assert action.dest in parameters, action.dest
+        default = parameters[action.dest].default
+        if action.required or action.dest == "out":
+            assert default is inspect.Parameter.empty, action.dest
+        elif action.dest == "size":
+            assert action.default is None and default is None
+        else:
+            assert default == action.default, action.dest
