@@ -316,13 +316,14 @@ def robot_axes(scenario: Scenario, t: float = 0.0, joint_motion=None):
             link = (C - B) / np.linalg.norm(C - B)
             gap = link - (1.0 if np.dot(link, d) >= 0 else -1.0) * d + toward
             gap /= np.linalg.norm(gap)
-            labels.append((f"slider B{i + 1}", around(B, 12, first={"xy": B + 0.025 * gap, "va": "center",
-                                                                  "ha": "left" if gap[0] >= 0 else "right"}), joint, True))
+            beside = {"xy": B + 0.025 * gap, "va": "center", "ha": "left" if gap[0] >= 0 else "right"}
+            labels.append((f"slider B{i + 1}", around(B, 12, first=beside), joint, True))
             labels.append((f"C{i + 1}", near(C, (5, -2)), joint, False))
             # the rail's label along it, beyond its hatching (the link is on the other side)
             away = [e - 0.035 * toward for e in ends]
             labels.append((f"rail {i + 1} ({leg.rail_angle_deg:g} deg)",
-                           along(away[0], away[1], 0.0, sides=(1,)) + along(ends[0], ends[1], 0.05, sides=(-side, side)),
+                           along(away[0], away[1], 0.0, sides=(1,))
+                           + along(ends[0], ends[1], 0.05, sides=(-side, side)),
                            {"fontsize": 7, "color": "0.3"}, True))
             continue
         for X, name, off in ((A, "A", (-14, 6)), (B, "B", (5, 5)), (C, "C", (5, -2))):
@@ -354,7 +355,7 @@ def robot_axes(scenario: Scenario, t: float = 0.0, joint_motion=None):
     edge = 0.5 * (C[1] + C[2])
     outward = edge - P
     labels.append((f"a = {r.platform_side * 1e3:g} mm",
-                   around(edge, 6, angles=np.degrees(np.arctan2(outward[1], outward[0])) + np.array([0, 30, -30, 60, -60]),
+                   around(edge, 6, angles=np.degrees(np.arctan2(*outward[::-1])) + np.array([0, 30, -30, 60, -60]),
                           first={"xy": edge, "xytext": (6, 8), "textcoords": "offset points"})
                    + around(P, 20) + around(P, 32), {"fontsize": 7, "color": "C1"}, True))
     lines = [f"links {scenario.links.width * 1e3:g} x {scenario.links.height * 1e3:g} mm steel-like "
@@ -516,7 +517,8 @@ def check_animation(scenario: Scenario, models: int, frame_step: float, path: Pa
             f"--frame-step {frame_step:g} s over trajectory.duration = {scenario.trajectory.duration:g} s) "
             f"and the shapes of {models} model(s) at every output instant ({need['shapes'] / GIB:.3g} GiB; "
             f"discretization.output_step = {scenario.discretization.output_step:g} s): raise --frame-step or "
-            "shorten the trajectory" + (" or a smaller --size" if size is not None else "") + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
+            "shorten the trajectory" + (" or a smaller --size" if size is not None else "")
+            + (", or write .mp4 (streamed, no frame held)" if ".mp4" in animation_formats() else ""))
     folder = next(p for p in path.parents if p.exists())
     if not folder.is_dir():
         raise InputError(f"--out {given}: {folder} is a file, not a folder")
@@ -723,7 +725,8 @@ def deflection_figure(t: np.ndarray, deflections: dict[str, np.ndarray], path: P
 
     plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(11, 5.2), sharex=True)
-    hidden = hidden_under({m: [w[:, i, k] for k in (ACTIVE, PASSIVE) for i in range(3)] for m, w in deflections.items()})
+    hidden = hidden_under({m: [w[:, i, k] for k in (ACTIVE, PASSIVE) for i in range(3)]
+                           for m, w in deflections.items()})
     for k, row in zip((ACTIVE, PASSIVE), axes):
         for i, ax in enumerate(row):
             for name, w in deflections.items():

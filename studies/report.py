@@ -32,7 +32,7 @@ CHANNEL_UNITS = {c: channel_unit(c) for c in ERRORS + MOMENTS}  # SI units of th
 # first drawn widest, so that a curve lying on another still shows at its edges.
 MODEL_STYLES = {"ked": ("-", 2.2), "ked2": ("-", 1.4), "exudyn-ancf": ("--", 1.8), "exudyn-ge": (":", 1.6),
                 "exudyn-rigid": ("-.", 1.6), "rigid": ((0, (1, 3)), 1.2)}
-HIDDEN = 5e-3  # a curve within this fraction of its panel's span of an earlier one is hidden by it
+HIDDEN = 5e-3  # within this fraction of its panel's span of a later curve, a curve lies under it (about a pixel)
 
 
 def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
