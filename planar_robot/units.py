@@ -18,7 +18,7 @@ KEY_UNITS: dict[str, str] = {
     "robot.platform_vertex_angles_deg": "deg", "robot.elbow_branches": "", "robot.lumped_mass": "kg",
     "robot.legs": "",
     "links.density": "kg/m^3", "links.youngs_modulus": "Pa", "links.poisson_ratio": "", "links.width": "m",
-    "links.height": "m", "links.shear_coefficient": "",
+    "links.height": "m", "links.shear_coefficient": "", "links.yield_strength": "Pa",
     "trajectory.kind": "", "trajectory.start": "m", "trajectory.radius": "m", "trajectory.frequency": "Hz",
     "trajectory.ramp_time": "s", "trajectory.orientation_amplitude": "rad", "trajectory.duration": "s",
     "trajectory.file": "", "trajectory.waypoints": "m, m, rad", "trajectory.segment_times": "s",
@@ -37,13 +37,13 @@ KEY_UNITS: dict[str, str] = {
 LEG_KEY_UNITS: dict[str, str] = {
     "kind": "", "base_point": "m", "rail_point": "m", "rail_angle_deg": "deg", "link_lengths": "m",
     "flexible": "", "branch": "", "slider_mass": "kg", "platform_vertex_angle_deg": "deg", "widths": "m",
-    "heights": "m",
+    "heights": "m", "yield_strengths": "Pa",
 }
 
 # Readable names where the key's own words do not read well ("youngs_modulus").
 _WORDS = {"youngs_modulus": "Young's modulus", "stiffness_proportional": "stiffness-proportional (beta)",
           "mass_proportional": "mass-proportional (alpha)", "link_lengths": "length", "widths": "width",
-          "heights": "height", "vector": "vector"}
+          "heights": "height", "yield_strengths": "yield strength", "vector": "vector"}
 _LEG_KEY = re.compile(r"^robot\.legs\.([1-3*])\.([a-z_]+)(?:\.([1-9][0-9]*))?$")
 
 
