@@ -16,7 +16,9 @@ Writes into the output folder: optimum.toml (the base scenario with the optimal 
 it is), history.csv (one row per evaluated design and model), verification.csv (each measure of the
 optimum and of each Pareto point in both models, with its limit), pareto.csv (the epsilon-
 constraint sweep, when asked), summary.md and its plots; and the git-ignored timings.csv (the model
-time of the evaluations, and the same number of designs at the verify model's time per design).
+time of the evaluations, and the same number of designs at the verify model's time per design). A
+folder holding a file of those names that an earlier optimisation did not write is refused before
+anything runs (`check_out`).
 """
 from __future__ import annotations
 
@@ -30,12 +32,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planar_robot.errors import NotConverged
+from planar_robot.errors import InputError, NotConverged
 from planar_robot.response import write_table
 from planar_robot.result_files import resolved_table, significant, write_result, write_result_table
 from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
 from studies.design import MEASURES, Constraint, DesignError, Problem, measures, with_design
-from studies.report import TIMINGS, markdown_table, pyplot, save_figure
+from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
 from studies.models import check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
 from studies.study import Case, Study, StudyError
@@ -44,6 +46,13 @@ FD_STEP = 1e-5          # forward-difference step in the scaled variables (a fra
 FTOL = 1e-7             # SLSQP's tolerance on the scaled objective
 FEASIBLE = 1e-6         # a scaled constraint above -FEASIBLE holds
 ACTIVE = 1e-4           # a scaled constraint below ACTIVE is active (for the KKT check)
+
+# What --out receives. A folder holding any of these is replaced only if it is an earlier
+# optimisation's: its optimum.toml (written first) starts with the header `write_outputs` writes,
+# OPTIMUM_MARK in its first line; a user's own summary.md, tables or plots are refused (`check_out`).
+OUTPUTS = ("optimum.toml", "history.csv", "verification.csv", "pareto.csv", "summary.md", "history.png",
+           "pareto.png", TIMINGS)
+OPTIMUM_MARK = ": the base scenario with the optimal design of `flex3rrr optimize`"
 
 
 class ModelFailure(RuntimeError):
@@ -354,9 +363,11 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     if study.kind != "optimize":
         raise StudyError(f"{study.name}: kind = {study.kind!r}; optimize runs a study of kind \"optimize\" "
                          "(sweep and run_study run the others)")
+    check_out(out)  # before anything runs
     start = time.perf_counter()
     outcome, evaluator = optimize(study, cache, jobs, scheduler, progress)
     wall = time.perf_counter() - start
+    check_out(out)  # again: the folder may have changed during the run
     write_outputs(study, outcome, evaluator, out)
     model, verify = study.models
     # machine-dependent: git-ignored beside the committed files (as a sweep's timings.csv)
@@ -385,11 +396,27 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     return outcome
 
 
+def check_out(out: Path) -> None:
+    """Refuse (InputError, before anything runs) an --out folder holding one of the OUTPUTS that an
+    earlier optimisation did not write: its optimum.toml is missing, or its first line is not the
+    header `write_outputs` writes. An earlier optimisation's folder is replaced."""
+    present = [f for f in OUTPUTS if (out / f).exists() or (out / f).is_symlink()]
+    if not present:
+        return
+    start = file_start(out / "optimum.toml", 1000)
+    first = start.splitlines()[0] if start else ""
+    if first.startswith("# ") and OPTIMUM_MARK in first:
+        return
+    raise InputError(f"--out {out}: it holds {', '.join(present)}, which flex3rrr optimize did not write (the folder "
+                     f"has no optimum.toml with the header optimize writes); optimize would replace them: move "
+                     "them, or choose another --out")
+
+
 def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Path) -> None:
     problem = study.problem
     model, verify = study.models
     values = {k: significant(v) for k, v in evaluator.values(outcome.optimum.x).items()}  # the committed precision
-    header = (f"# {study.name}: the base scenario with the optimal design of `flex3rrr optimize` ({problem.objective} "
+    header = (f"# {study.name}{OPTIMUM_MARK} ({problem.objective} "
               f"in {model}); it runs as it is, e.g. flex3rrr run optimum.toml --model {verify} --out DIR\n")
     write_result(out / "optimum.toml", header + scenario_text(with_design(study.base, values)))
     write_result_table(out / "history.csv", pd.DataFrame(evaluator.history))

@@ -261,3 +261,22 @@ def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_
     assert process.wait() == 130 and "a rerun resumes from the cache" in rest
     assert not out.exists()
     assert len([e for e in cache.iterdir() if (e / "meta.json").exists()]) >= 3  # the start and its gradient
+
+
+@pytest.mark.parametrize("name", ["summary.md", "history.csv", "history.png", "optimum.toml"])
+def test_optimize_never_replaces_a_users_own_files(tmp_path, capsys, name):
+    """An --out folder holding a user's file of one of the names optimize writes is refused before
+    anything runs (exit 2), the file untouched; an earlier optimisation's folder is rewritten."""
+    path, cache = _study_file(tmp_path, STOPPED_SHORT), tmp_path / "cache"
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / name).write_text("[links]\nwidth = 0.003\n")  # a user's own (a scenario of theirs, notes, ...)
+    assert main(["optimize", str(path), "--out", str(out), "--cache", str(cache), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {out}: it holds {name}, which flex3rrr optimize did not write" in err
+    assert (out / name).read_text() == "[links]\nwidth = 0.003\n" and list(out.iterdir()) == [out / name]
+    assert not cache.exists()  # nothing ran
+    (out / name).unlink()
+    for _ in range(2):  # the second run replaces the first's files: they are its own
+        assert main(["optimize", str(path), "--out", str(out), "--cache", str(cache), "--quiet"]) == 3
+    assert "did not converge" in (out / "summary.md").read_text()
