@@ -347,6 +347,9 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
 def _dask_client(scheduler: str):
     from distributed import Client
 
+    from studies.scheduler import check_scheduler
+
+    check_scheduler(scheduler, CONNECT_TIMEOUT)  # the Client's own handshake has no timeout
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as err:

@@ -1,0 +1,89 @@
+"""Whether the address given as `--scheduler` is a Dask scheduler, found out before a Dask Client
+connects to it.
+
+distributed's Client bounds the TCP connection by its timeout but not the handshake after it
+(`distributed.comm.core.connect` reads the peer's first message without one, by design): a
+service that accepts the connection and sends nothing (an HTTP server) hangs it for ever, and one
+that sends other bytes has their first eight read as a message length (a MemoryError asking for
+exbibytes). A Dask server sends its handshake as soon as a connection is accepted, so
+`check_scheduler` opens one TCP connection itself and reads that first message within the
+timeout, its length bounded by `MAX_HANDSHAKE_BYTES` before anything is allocated, and decodes it
+with distributed's own protocol. Anything else is an InputError naming the address. Addresses of
+other schemes (tls://, ws://, inproc://) are left to the Client.
+"""
+from __future__ import annotations
+
+import socket
+import struct
+import time
+
+from planar_robot.errors import InputError
+
+DEFAULT_PORT = 8786           # distributed's, when the address gives none
+MAX_HANDSHAKE_BYTES = 2**16   # a Dask handshake is about 100 bytes
+
+
+class _NotDask(Exception):
+    """What the service at the address did instead of a Dask handshake."""
+
+
+def _receive(sock: socket.socket, size: int, deadline: float) -> bytes:
+    """Exactly `size` bytes before the deadline (socket.timeout after it; _NotDask if it closes)."""
+    data = bytearray()
+    while len(data) < size:
+        sock.settimeout(max(deadline - time.monotonic(), 1e-3))
+        chunk = sock.recv(min(size - len(data), 2**16))
+        if not chunk:
+            raise _NotDask(f"it closed the connection after {len(data)} byte(s) of its first message")
+        data += chunk
+    return bytes(data)
+
+
+def _handshake(sock: socket.socket, deadline: float) -> object:
+    """The first message of the service on `sock`, read and decoded as a Dask message."""
+    from distributed.protocol import loads
+    from distributed.protocol.utils import unpack_frames
+
+    (size,) = struct.unpack("Q", _receive(sock, struct.calcsize("Q"), deadline))  # as distributed's TCP comm
+    if not 0 < size <= MAX_HANDSHAKE_BYTES:
+        raise _NotDask(f"its first bytes announce a message of {size} bytes, not a Dask handshake")
+    try:
+        frames, missing = unpack_frames(_receive(sock, size, deadline), partial=True)
+        if sum(missing) > MAX_HANDSHAKE_BYTES:
+            raise _NotDask("its first message announces more data than a Dask handshake")
+        frames += [_receive(sock, n, deadline) for n in missing]
+        return loads(frames, deserialize=False)
+    except _NotDask:
+        raise
+    except Exception as err:  # garbage: whatever the decoder makes of it
+        raise _NotDask(f"its first message does not decode as Dask's ({type(err).__name__}: {err})") from None
+
+
+def check_scheduler(address: str, timeout: float) -> None:
+    """Refuse (InputError naming the address) a --scheduler address where no Dask scheduler answers
+    within `timeout` s: nothing listening, a service that sends nothing, or one that sends
+    something else than a Dask handshake."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    try:
+        scheme, location = parse_address(address)
+        if scheme != "tcp":
+            return
+        host, port = parse_host_port(location, DEFAULT_PORT)
+    except ValueError as err:
+        raise InputError(f"--scheduler {address}: not an address of a Dask scheduler ({err})") from None
+    deadline = time.monotonic() + timeout
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            try:
+                message = _handshake(sock, deadline)
+            except socket.timeout:
+                raise _NotDask(f"it accepted the connection but sent no Dask handshake within {timeout:g} s") from None
+    except _NotDask as err:
+        raise InputError(f"--scheduler {address}: not a Dask scheduler: {err}") from None
+    except OSError as err:  # refused, unreachable, no such host, or no connection within the timeout
+        raise InputError(f"--scheduler {address}: no Dask scheduler answers there within {timeout:g} s "
+                         f"({type(err).__name__}: {err})") from None
+    if not isinstance(message, dict):
+        raise InputError(f"--scheduler {address}: not a Dask scheduler: its first message is a "
+                         f"{type(message).__name__}, not a Dask handshake")

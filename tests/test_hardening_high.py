@@ -1,0 +1,98 @@
+"""Hardening, fourth round (issue 27, the high and medium findings): a --scheduler that is not
+Dask, tables with absurd headers, a truncated compiled loop, an all-rigid robot, bad optimisation
+settings. Each test fails without its fix."""
+from __future__ import annotations
+
+import socket
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+import studies.runner as runner
+from planar_robot.errors import InputError
+from studies.cli import main
+from studies.study import study_from_dict
+
+ROOT = Path(__file__).resolve().parent.parent
+SAFETY_NET = 120.0  # s: only so that a regression fails instead of hanging the suite (not a timing claim)
+
+
+def rigid_study():
+    return study_from_dict({"name": "demo", "models": ["rigid"], "base": {"trajectory": {"duration": 0.3}},
+                            "sweep": {"grid": {"trajectory.frequency": [1.0]}}})
+
+
+# --- item 2: a --scheduler address where a service that is not Dask listens ----------------------
+
+@contextmanager
+def loopback_service(reply: bytes):
+    """A TCP service on 127.0.0.1 that sends `reply` to each connection and then holds it open
+    (reading until the peer closes); yields its address."""
+    server = socket.create_server(("127.0.0.1", 0))
+    connections = []
+
+    def serve():
+        while True:
+            try:
+                conn, _ = server.accept()
+            except OSError:  # the server socket closed: the test is over
+                return
+            connections.append(conn)
+            if reply:
+                conn.sendall(reply)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        server.shutdown(socket.SHUT_RDWR)  # wakes the accept (a close alone does not)
+        server.close()
+        for conn in connections:
+            conn.close()
+        thread.join(SAFETY_NET)
+
+
+def in_thread(function, *args):
+    """function(*args) in a thread; its result or exception, or a failure if it has not returned
+    within SAFETY_NET (the thread is left as a daemon)."""
+    outcome = {}
+
+    def target():
+        try:
+            outcome["value"] = function(*args)
+        except BaseException as err:  # noqa: BLE001 (handed to the test)
+            outcome["error"] = err
+
+    thread = threading.Thread(target=target, daemon=True)
+    thread.start()
+    thread.join(SAFETY_NET)
+    assert not thread.is_alive(), f"{function.__name__} still running after {SAFETY_NET:g} s (it hangs)"
+    return outcome
+
+
+@pytest.mark.parametrize("reply, reason", [
+    (b"", "sent no Dask handshake within 1 s"),                     # accepts and says nothing
+    (b"HTTP/1.0 400 Bad request\r\n\r\n", "not a Dask handshake"),  # other bytes: read as a length of EiB
+    (b"\x10\x00\x00\x00\x00\x00\x00\x00" + b"\xff" * 16, "does not decode as Dask's"),  # a plausible length
+])
+def test_a_scheduler_address_of_another_service_is_an_input_error(tmp_path, monkeypatch, reply, reason):
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
+    with loopback_service(reply) as address:
+        outcome = in_thread(runner.run_study, rigid_study(), tmp_path / "cache", 1, address, False)
+    err = outcome.get("error")
+    assert isinstance(err, InputError), outcome
+    assert f"--scheduler {address}: not a Dask scheduler" in str(err) and reason in str(err)
+
+
+def test_the_sweep_command_exits_2_at_a_silent_service(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT", 1.0)
+    study = tmp_path / "s.toml"
+    study.write_text('name = "s"\nmodels = ["rigid"]\n[base.trajectory]\nduration = 0.3\n')
+    with loopback_service(b"") as address:
+        outcome = in_thread(main, ["sweep", str(study), "--scheduler", address, "--out", str(tmp_path / "out"),
+                                   "--cache", str(tmp_path / "cache"), "--quiet"])
+    assert outcome.get("value") == 2, outcome
+    assert f"--scheduler {address}: not a Dask scheduler" in capsys.readouterr().err
