@@ -11,7 +11,11 @@ Limits (far above any real input, far below what would strain memory):
   rows (e.g. 250 s sampled every 1 ms). Parsing and fitting a table takes about `TABLE_ROW_BYTES`
   a row (measured: 1.7-2.2 KiB for a pose table, the pandas strings and the quintic spline), so the
   largest table accepted needs about 0.5 GiB, an eighth of `planar_robot.limits.MEMORY_LIMIT`. The
-  rows are counted on the bytes read, before any parsing.
+  rows are counted on the bytes read, before any parsing;
+- `MAX_TABLE_COLUMNS`: the fields of any line of a table, 64 (a table has t and one column per
+  coordinate: 4). pandas parses a wide line in time that grows faster than its width (measured: a
+  header of 4,000 repeated names 0.5 s, rows of 200,000 fields 99 s), so the fields are counted on
+  the bytes too, line by line, before any parsing.
 """
 from __future__ import annotations
 
@@ -23,6 +27,7 @@ MIB = 2**20
 MAX_TOML_BYTES = 1 * MIB
 MAX_TABLE_BYTES = 32 * MIB
 MAX_TABLE_ROWS = 250_000
+MAX_TABLE_COLUMNS = 64
 TABLE_ROW_BYTES = 2048
 
 
@@ -69,7 +74,8 @@ def read_input(path: str | Path, what: str, max_bytes: int, error: type[Exceptio
 
 def read_table_bytes(path: str | Path, what: str, error: type[Exception]) -> bytes:
     """The bytes of a CSV table (`read_input` with MAX_TABLE_BYTES), refused (`error`) above
-    MAX_TABLE_ROWS rows, counted before any parsing."""
+    MAX_TABLE_ROWS rows or with a line of more than MAX_TABLE_COLUMNS fields, counted before any
+    parsing."""
     data = read_input(path, what, MAX_TABLE_BYTES, error)
     breaks = max(data.count(b"\n"), data.count(b"\r"))  # lines end in LF, CRLF or CR alone
     rows = breaks + (0 if data.endswith((b"\n", b"\r")) or not data else 1) - 1  # without the header
@@ -77,4 +83,9 @@ def read_table_bytes(path: str | Path, what: str, error: type[Exception]) -> byt
         raise error(f"{what} {path}: {rows} rows, more than the {MAX_TABLE_ROWS} allowed (parsing takes "
                     f"about {TABLE_ROW_BYTES} bytes a row: {rows * TABLE_ROW_BYTES / 2**30:.2g} GiB); sample it "
                     "more coarsely")
+    for number, line in enumerate(data.splitlines(), 1):
+        # a line of more fields is longer than MAX_TABLE_COLUMNS: the count only for those
+        if len(line) > MAX_TABLE_COLUMNS and line.count(b",") >= MAX_TABLE_COLUMNS:
+            raise error(f"{what} {path}: line {number} has {line.count(b',') + 1} fields (comma-separated), more "
+                        f"than the {MAX_TABLE_COLUMNS} allowed; the table has t and one column per coordinate")
     return data

@@ -96,3 +96,41 @@ def test_the_sweep_command_exits_2_at_a_silent_service(tmp_path, monkeypatch, ca
                                    "--cache", str(tmp_path / "cache"), "--quiet"])
     assert outcome.get("value") == 2, outcome
     assert f"--scheduler {address}: not a Dask scheduler" in capsys.readouterr().err
+
+
+# --- item 3: a table with a line of very many fields -------------------------------------------
+
+def _rows(fields: int, count: int = 6) -> str:
+    return "".join(f"{0.1 * k},0,0,0" + ",0" * (fields - 4) + "\n" for k in range(count))
+
+
+@pytest.mark.parametrize("reader, header", [
+    ("joint_motion", "t,theta1,theta2,theta3"), ("pose_table", "t,X,Y,phi")])
+@pytest.mark.parametrize("fields, where, line", [
+    (65, "header", 1),        # one over the limit, in the header (extra columns are otherwise allowed)
+    (20_000, "header", 1),    # repeated names: pandas renames them in quadratic time
+    (20_000, "row", 3),       # a row much wider than the header: pandas makes it an index, slowly
+])
+def test_a_table_line_of_too_many_fields_is_refused_before_parsing(tmp_path, reader, header, fields, where, line):
+    from planar_robot.joint_motion import read_joint_motion
+    from planar_robot.pose_table import read_pose_table
+    from planar_robot.scenario import ScenarioError
+
+    path = tmp_path / "table.csv"
+    if where == "header":
+        path.write_text(header + ",x" * (fields - 4) + "\n" + _rows(fields))
+    else:
+        rows = _rows(4).splitlines(keepends=True)
+        path.write_text(header + "\n" + "".join(rows[:1]) + rows[1].rstrip("\n") + ",0" * (fields - 4) + "\n"
+                        + "".join(rows[2:]))
+    read = {"joint_motion": read_joint_motion, "pose_table": read_pose_table}[reader]
+    with pytest.raises(ScenarioError, match=f"{path}: line {line} has {fields} fields .*more than the 64 allowed"):
+        read(path)
+
+
+def test_a_joint_motion_file_of_64_columns_is_read(tmp_path):
+    from planar_robot.joint_motion import read_joint_motion
+
+    path = tmp_path / "motion.csv"
+    path.write_text("t,theta1,theta2,theta3" + "".join(f",extra{k}" for k in range(60)) + "\n" + _rows(64))
+    assert read_joint_motion(path).names == ("t", "theta1", "theta2", "theta3")
