@@ -397,7 +397,6 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         nu = ln["poisson_ratio"]
         ln["shear_coefficient"] = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
     tr = values["trajectory"]
-    duration = tr["duration"]
     if tr["kind"] == "point_to_point":
         # a segment shorter than the output step is a jump between two samples, not a motion
         short = [T for T in tr["segment_times"] if T < d["output_step"]]
@@ -405,12 +404,16 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
             raise ScenarioError(f"'trajectory.segment_times' = {tr['segment_times']!r}: each segment must last at "
                                 f"least the output step (discretization.output_step = {d['output_step']!r} s), "
                                 f"not {short[0]!r} s")
-    _multiple("discretization.output_step", d["output_step"], "discretization.time_step", d["time_step"])
-    _multiple("trajectory.duration", duration, "discretization.output_step", d["output_step"],
-              "" if tr["kind"] != "point_to_point" else " (the cycle of trajectory.segment_times and dwell)")
-    _multiple("discretization.output_step", d["output_step"], "exudyn.time_step",
-              values["exudyn"]["time_step"])
+    for multiple, step in WHOLE_MULTIPLES:
+        what = " (the cycle of trajectory.segment_times and dwell)" if (
+            multiple == "trajectory.duration" and tr["kind"] == "point_to_point") else ""
+        _multiple(multiple, _dotted(values, multiple), step, _dotted(values, step), what)
     return values
+
+
+def _dotted(values: dict[str, dict[str, Any]], key: str) -> Any:
+    section, _, name = key.partition(".")
+    return values[section][name]
 
 
 def _trajectory_kind(given: dict[str, Any], values: dict[str, Any]) -> None:
@@ -452,6 +455,11 @@ def resolve_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
     return out
 
 
+# The keys that must each be a whole multiple of another (multiple, step; `_multiple`): a step
+# is no continuous quantity (an optimisation variable, `studies.design`, may not be one of these).
+WHOLE_MULTIPLES = (("discretization.output_step", "discretization.time_step"),
+                   ("trajectory.duration", "discretization.output_step"),
+                   ("discretization.output_step", "exudyn.time_step"))
 MAX_STEPS = 1e12  # grid points of any run beyond which no run fits in memory (checked before the estimate)
 
 

@@ -6,7 +6,7 @@ runs; and the measures of one design, computed from a model's response.
     objective = "moving_mass"            # a measure to minimise (OBJECTIVES)
     margin = 0.02                        # the model's limits are tightened by this fraction (default 0.02)
     frequency_times = [0.0]              # the poses (s) whose lowest first natural frequency is f1
-    max_iterations = 40                  # SLSQP's iteration limit (default 40)
+    max_iterations = 40                  # SLSQP's iteration limit (default 40, at most 10,000)
     [optimize.variables]                 # float scenario keys with bounds [lower, upper]
     "links.width" = [0.002, 0.006]
     "robot.legs.*.heights.1" = [0.002, 0.006]   # link 1 (base side) of every leg; a leg number for one leg
@@ -35,8 +35,8 @@ import numpy as np
 
 from planar_robot.description import LINKS_PER_LEG, Scenario
 from planar_robot.dynamics import moving_mass
-from planar_robot.scenario import (DEFAULT_LINK_LENGTH, LEG_KEYS, SCHEMA, ScenarioError, merge_values,
-                                   scenario_from_dict)
+from planar_robot.scenario import (DEFAULT_LINK_LENGTH, LEG_KEYS, SCHEMA, WHOLE_MULTIPLES, ScenarioError,
+                                   merge_values, scenario_from_dict)
 from studies.study import StudyError, _is_number, _table
 
 # measure -> (unit, what it is); the response measures need a run of the model, f1 its modes
@@ -64,6 +64,7 @@ OPTIMIZE_KEYS = {"objective", "variables", "start", "constraints", "pareto", "ma
 PER_LINK_KEYS = ("link_lengths", "widths", "heights")
 DEFAULT_MARGIN = 0.02
 DEFAULT_MAX_ITERATIONS = 40
+MAX_ITERATIONS = 10_000  # far beyond any use (SLSQP takes tens), far within SLSQP's C int counter
 
 
 class DesignError(StudyError):
@@ -233,6 +234,10 @@ def _check_variable_key(key: Any) -> None:
         floats = [f"{s}.{k}" for s, keys in SCHEMA.items() for k, v in keys.items() if v.kind == "float"]
         raise DesignError(f"optimize.variables: '{key}' is not a float key (it is {SCHEMA[section][name].kind}); "
                           f"the float keys: {', '.join(floats)}, and the legs' (robot.legs.<leg>.<key>)")
+    pair = next((p for p in WHOLE_MULTIPLES if key in p), None)
+    if pair is not None:  # no continuous variable: almost every value of it is an invalid scenario
+        raise DesignError(f"optimize.variables: '{key}' cannot vary continuously: '{pair[0]}' must be a whole "
+                          f"multiple of '{pair[1]}'; sweep it in a study of kind \"response\" instead")
 
 
 # --- reading the [optimize] table -------------------------------------------------------------------
@@ -302,8 +307,8 @@ def problem_from_table(raw: Any, base: dict[str, Any]) -> Problem:
         raise DesignError(f"optimize.frequency_times = {times!r}: expected a non-empty list of instants (s)")
     times = tuple(_number(t, "optimize.frequency_times") for t in times)
     iterations = raw.get("max_iterations", DEFAULT_MAX_ITERATIONS)
-    if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 1:
-        raise DesignError(f"optimize.max_iterations = {iterations!r}: expected a positive integer")
+    if not isinstance(iterations, int) or isinstance(iterations, bool) or not 1 <= iterations <= MAX_ITERATIONS:
+        raise DesignError(f"optimize.max_iterations = {iterations!r}: expected an integer from 1 to {MAX_ITERATIONS}")
     pareto_measure, pareto_limits = None, ()
     if "pareto" in raw:
         pareto = _table(raw["pareto"], "optimize.pareto")
@@ -335,14 +340,20 @@ def problem_from_table(raw: Any, base: dict[str, Any]) -> Problem:
     return problem
 
 
-def check_designs(problem: Problem, base: dict[str, Any]) -> None:
-    """The start, and each variable at each of its bounds (the others at the start), are valid
-    scenarios whose poses of frequency_times lie on the trajectory (DesignError naming the key)."""
+def bound_designs(problem: Problem) -> list[tuple[str, dict[str, float]]]:
+    """(what, values) of the start and of each variable at each of its bounds (the others at the
+    start): the designs checked before anything runs."""
     start = dict(zip((v.key for v in problem.variables), problem.start))
     designs = [("the start", start)]
     for v in problem.variables:
         designs += [(f"'{v.key}' = {x!r} (a bound)", {**start, v.key: x}) for x in (v.lower, v.upper)]
-    for what, values in designs:
+    return designs
+
+
+def check_designs(problem: Problem, base: dict[str, Any]) -> None:
+    """The start, and each variable at each of its bounds (the others at the start), are valid
+    scenarios whose poses of frequency_times lie on the trajectory (DesignError naming the key)."""
+    for what, values in bound_designs(problem):
         try:
             scenario = scenario_from_dict(with_design(base, values))
         except ScenarioError as err:

@@ -36,7 +36,7 @@ from planar_robot.errors import InputError, NotConverged
 from planar_robot.response import write_table
 from planar_robot.result_files import resolved_table, significant, write_result, write_result_table
 from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
-from studies.design import MEASURES, Constraint, DesignError, Problem, measures, with_design
+from studies.design import MEASURES, Constraint, DesignError, Problem, bound_designs, measures, with_design
 from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
 from studies.models import check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
@@ -57,6 +57,11 @@ OPTIMUM_MARK = ": the base scenario with the optimal design of `flex3rrr optimiz
 
 class ModelFailure(RuntimeError):
     """The model failed on a design (exit code 1): the design and the reason are named."""
+
+
+class InvalidDesign(RuntimeError):
+    """A design inside the bounds that is not a valid scenario, or that the model refuses (a leg at
+    a serial singularity): it stops the optimisation, which then writes its best point (exit 3)."""
 
 
 class OptimizationFailed(NotConverged):
@@ -85,14 +90,17 @@ class Evaluator:
     def values(self, x: np.ndarray) -> dict[str, float]:
         return {v.key: float(xi) for v, xi in zip(self.problem.variables, x)}
 
-    def scenario(self, x: np.ndarray):
-        """The design's scenario; one the validation refuses inside the bounds (away from the
-        corners checked at the start) is a DesignError."""
+    def scenario(self, x: np.ndarray, model: str | None = None):
+        """The design's scenario, checked for the model that runs it; one that the validation or
+        the model refuses inside the bounds (away from the designs checked at the start) is an
+        InvalidDesign."""
         try:
-            return scenario_from_dict(with_design(self.base, self.values(x)))
+            scenario = scenario_from_dict(with_design(self.base, self.values(x)))
+            check_input(model or self.study.models[0], scenario)
+            return scenario
         except ScenarioError as err:
-            raise DesignError(f"optimize.variables: the design {self.values(x)} is not a valid scenario ({err}); "
-                              "narrow the bounds") from None
+            raise InvalidDesign(f"the design {self.values(x)} is not a valid scenario for "
+                                f"{model or self.study.models[0]} ({err}); narrow the bounds") from None
 
     def tasks(self, k: int, scenario, model: str) -> list[Task]:
         """The runner tasks of one design: its response and its frequencies at the poses asked."""
@@ -113,7 +121,7 @@ class Evaluator:
         """The measures of each design (the new ones run together; those seen before are not run again)."""
         model = model or self.study.models[0]
         new = list({tuple(x): np.asarray(x, float) for x in xs if (model, tuple(x)) not in self.done}.values())
-        scenarios = [self.scenario(x) for x in new]
+        scenarios = [self.scenario(x, model) for x in new]
         tasks = [t for k, scenario in enumerate(scenarios) for t in self.tasks(k, scenario, model)]
         records = run_tasks(tasks, self.cache, min(self.jobs, len(tasks)), self.scheduler, progress=False) if tasks else []
         action = {t.key: t.action for t in tasks}
@@ -251,11 +259,14 @@ def solve(scaled: Scaled, u0: np.ndarray, progress: bool, label: str) -> Solutio
 
     constraints = [{"type": "ineq", "fun": lambda u: scaled.at(u)[1], "jac": lambda u: scaled.gradients(u)[1]}] \
         if scaled.constraints else []
-    result = minimize(lambda u: scaled.at(u)[0], u0, jac=lambda u: scaled.gradients(u)[0], method="SLSQP",
-                      bounds=[(0.0, 1.0)] * len(u0), constraints=constraints, callback=report,
-                      options={"maxiter": problem.max_iterations, "ftol": FTOL})
-    u = np.clip(result.x, 0.0, 1.0)
-    f, g = scaled.at(u)
+    try:
+        result = minimize(lambda u: scaled.at(u)[0], u0, jac=lambda u: scaled.gradients(u)[0], method="SLSQP",
+                          bounds=[(0.0, 1.0)] * len(u0), constraints=constraints, callback=report,
+                          options={"maxiter": problem.max_iterations, "ftol": FTOL})
+        u = np.clip(result.x, 0.0, 1.0)
+        f, g = scaled.at(u)
+    except InvalidDesign as err:  # SLSQP stepped out of what the models can run: stopped there
+        return _stopped(scaled, u0, iteration["k"], f"stopped: {err}")
     feasible = bool(np.all(g >= -FEASIBLE))
     if not feasible:  # the best feasible design seen, if any
         best = _best_feasible(scaled)
@@ -265,6 +276,15 @@ def solve(scaled: Scaled, u0: np.ndarray, progress: bool, label: str) -> Solutio
     converged = bool(result.success) and feasible
     return Solution(x, scaled.evaluator.values(x), scaled.evaluator.evaluate([x], "iterate")[0], converged, feasible, int(result.nit),
                     str(result.message), kkt(scaled, u) if feasible else {})
+
+
+def _stopped(scaled: Scaled, u0: np.ndarray, iterations: int, message: str) -> Solution:
+    """The end of an optimisation stopped before it converged: the best feasible design seen, or
+    its start if none was (no KKT check: its neighbours may be designs the models cannot run)."""
+    best = _best_feasible(scaled)
+    x = scaled.x(u0 if best is None else best)
+    return Solution(x, scaled.evaluator.values(x), scaled.evaluator.evaluate([x], "iterate")[0], False,
+                    best is not None, iterations, message, {})
 
 
 def _best_feasible(scaled: Scaled) -> np.ndarray | None:
@@ -289,26 +309,30 @@ class Outcome:
     evaluations: int               # designs evaluated in the model
     model_seconds: float           # the model's run time over them (cached runs: their first run's)
     verify_seconds: float          # the verify model's mean run time per design
+    refused: dict[str, str] = field(default_factory=dict)  # point -> why the verify model cannot run it
 
     @property
     def verified(self) -> bool:
-        return bool((self.verification["holds"] != "no").all())
+        return bool((self.verification["holds"] != "no").all()) and not self.refused
 
     @property
     def ok(self) -> bool:
         return self.optimum.converged and all(s.converged for _, s in self.pareto) and self.verified
 
 
-def _check_start(scaled: Scaled, m: dict[str, float], values: dict[str, float]) -> None:
-    """Refuse (DesignError naming the constraint) a start that violates a constraint in the model."""
-    _, g = scaled.values(m)
-    for c, gi in zip(scaled.constraints, g):
-        if gi < -FEASIBLE:
-            shown = ", ".join(f"{k} = {v:g}" for k, v in values.items())
-            raise DesignError(f"optimize.constraints.{c.measure}: the start design ({shown}) violates it in "
-                              f"{scaled.evaluator.study.models[0]}: {c.measure} = {m[c.measure]:.4g} against the "
-                              f"limit {c.limit:g}, {scaled.tightened(c):.4g} with the margin "
-                              f"{scaled.problem.margin:g}; give a feasible start in [optimize.start]")
+def check_models(study: Study, evaluator: Evaluator) -> None:
+    """Refuse (DesignError naming the model and the design) a start or bound design that the model
+    in the loop or the verify model cannot take (a size, a value it does not support), before any
+    run: the verify model meets the optimum only at the end."""
+    for what, values in bound_designs(study.problem):
+        scenario = scenario_from_dict(with_design(evaluator.base, values))  # valid: `check_designs`
+        for name in study.models:
+            try:
+                check_input(name, scenario)
+            except ScenarioError as err:
+                role = "the model in the loop" if name == study.models[0] else "the verify model"
+                raise DesignError(f"optimize: {name} ({role}) cannot run the design at {what}: {err}; narrow "
+                                  "the bounds or choose another model") from None
 
 
 def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
@@ -318,11 +342,11 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     model, verify = study.models
     evaluator = Evaluator(study, problem, cache, jobs, scheduler)
     x0 = np.array(problem.start)
-    for name in study.models:  # a robot or size a model refuses: named before any run (exit 2)
-        check_input(name, evaluator.scenario(x0))
+    check_models(study, evaluator)
+    # an infeasible start is the usual case (a design is optimised because it fails its limits):
+    # SLSQP starts from it; only a start the models cannot run is refused (above, or a ModelFailure)
     m0 = evaluator.evaluate([x0], "start")[0]
     scaled = Scaled(evaluator, problem.constraints, abs(m0[problem.objective]) or 1.0)
-    _check_start(scaled, m0, evaluator.values(x0))
     optimum = solve(scaled, scaled.u(x0), progress, study.name)
     pareto = []
     u = scaled.u(optimum.x)
@@ -336,6 +360,8 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     points = [("optimum", optimum, problem.constraints)] + [
         (f"pareto {limit:g}", s, (*problem.constraints, Constraint(problem.pareto_measure, limit, False)))
         for limit, s in pareto if s.feasible]
+    refused = _refused(evaluator, [(name, s.x) for name, s, _ in points], verify)
+    points = [p for p in points if p[0] not in refused]
     found = evaluator.evaluate([s.x for _, s, _ in points], "verify", verify)
     rows = []
     for (name, solution, constraints), checked in zip(points, found):
@@ -349,10 +375,23 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
                          f"margin_{verify}_percent": np.nan if c is None else 100 * c.margin(b),
                          "holds": "" if c is None else ("yes" if c.holds(b) else "no")})
     model_runs = [h for h in evaluator.history if h["model"] == model]
-    outcome = Outcome(optimum, pareto, resolved_table(pd.DataFrame(rows)), len(model_runs),
+    columns = ["point", "measure", "unit", "limit", model, verify, "difference_percent", f"margin_{model}_percent",
+               f"margin_{verify}_percent", "holds"]  # also when the verify model refuses every point
+    outcome = Outcome(optimum, pareto, resolved_table(pd.DataFrame(rows, columns=columns)), len(model_runs),
                       float(sum(evaluator.seconds.get(model, []))),
-                      float(np.mean(evaluator.seconds.get(verify, [np.nan]))))
+                      float(np.mean(evaluator.seconds.get(verify, [np.nan]))), refused)
     return outcome, evaluator
+
+
+def _refused(evaluator: Evaluator, points: list[tuple[str, np.ndarray]], model: str) -> dict[str, str]:
+    """point -> why the verify model cannot take it (a design inside the bounds it refuses)."""
+    refused = {}
+    for name, x in points:
+        try:
+            evaluator.scenario(x, model)
+        except InvalidDesign as err:
+            refused[name] = str(err)
+    return refused
 
 
 def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
@@ -388,6 +427,7 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
                            + ("" if outcome.optimum.feasible else " (no feasible point found)"))
         reasons += [f"pareto {limit:g}: {s.message}" + ("" if s.feasible else " (no feasible point found)")
                     for limit, s in outcome.pareto if not s.converged]
+        reasons += [f"{point}: not verified: {reason}" for point, reason in outcome.refused.items()]
         if not outcome.verified:
             bad = outcome.verification[outcome.verification["holds"] == "no"]
             reasons += [f"{r['point']}: {r['measure']} = {r[verify]:.4g} in {verify} violates {r['limit']}"

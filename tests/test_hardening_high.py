@@ -134,3 +134,37 @@ def test_a_joint_motion_file_of_64_columns_is_read(tmp_path):
     path = tmp_path / "motion.csv"
     path.write_text("t,theta1,theta2,theta3" + "".join(f",extra{k}" for k in range(60)) + "\n" + _rows(64))
     assert read_joint_motion(path).names == ("t", "theta1", "theta2", "theta3")
+
+
+# --- item 5: a design inside the bounds that is no valid scenario, met mid-run --------------------
+
+CORNER = """name = "corner"
+kind = "optimize"
+model = "ked"
+verify = "ked2"
+scenario = "{robot}"
+[optimize]
+objective = "moving_mass"
+[optimize.variables]
+"robot.legs.*.link_lengths.1" = [0.15, 0.2]
+"robot.legs.*.link_lengths.2" = [0.15, 0.2]
+"""
+
+
+def test_a_design_out_of_reach_met_mid_run_stops_with_the_best_point_written(tmp_path, capsys):
+    """Each length at its lower bound (the other at 0.2 m) reaches the circle, both there do not;
+    lightening the links, SLSQP steps to that corner: exit 3, the best design seen written, the
+    reason named (it exited 2 writing nothing)."""
+    from planar_robot.scenario import load_scenario
+
+    study = tmp_path / "corner.toml"
+    study.write_text(CORNER.format(robot=ROOT / "examples" / "robots" / "3rrr_paper.toml"))
+    out = tmp_path / "out"
+    assert main(["optimize", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "the optimum: stopped: the design" in err and "is not a valid scenario for ked" in err
+    assert "out of reach of chain" in err
+    best = load_scenario(out / "optimum.toml")  # a valid design, lighter than the start
+    lengths = [leg.link_lengths for leg in best.robot.legs]
+    assert all(0.15 <= x <= 0.2 for pair in lengths for x in pair) and sum(map(sum, lengths)) < 1.2
+    assert "did not converge" in (out / "summary.md").read_text()

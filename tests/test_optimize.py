@@ -60,6 +60,21 @@ def test_the_optimum_of_a_frequency_limit_is_the_closed_form_one(tmp_path, margi
         100 * margin, rel=1e-3, abs=1e-6)
 
 
+def test_an_optimisation_from_an_infeasible_start_finds_the_closed_form_optimum(tmp_path):
+    """The usual case: the start (the lightest section) violates the frequency limit; SLSQP starts
+    there and ends at the optimum of a feasible start (min rho w h L s.t. f1 >= f_min)."""
+    h0 = 0.004
+    c = natural_frequencies("ked", scenario_from_dict({**LINK_MASS_ONLY, "links": {"height": h0}}), 0.0, 1)[0] / h0
+    raw = frequency_study(30.0)
+    raw["optimize"]["start"] = {"links.height": 0.002, "links.width": 0.003}
+    assert c * 0.002 < 30.0  # the start violates f1 >= 30
+    outcome, _ = optimize(study_from_dict(raw), cache=tmp_path, jobs=1, progress=False)
+    s = outcome.optimum
+    assert s.converged and outcome.verified
+    assert s.values["links.width"] == pytest.approx(0.002, rel=1e-9)
+    assert s.values["links.height"] == pytest.approx(30.0 / c, rel=2e-4)
+
+
 def test_a_design_sets_one_leg_or_every_leg_and_fills_the_defaults():
     raw = read_toml(PAPER_LEGS)
     one = with_design(raw, {"robot.legs.2.heights.1": 0.005})
@@ -138,7 +153,12 @@ peak_dx = 0.002
     (("peak_dx = 0.002", "peak_dz = 0.002"), "peak_dz"),
     (("peak_dx = 0.002", "peak_dx = -0.002"), "optimize.constraints.peak_dx"),
     (('"links.height" = 0.005', '"links.height" = 0.007'), "links.height"),
-    (('"links.height" = 0.005', '"links.height" = 0.003'), "optimize.constraints.peak_dx"),  # infeasible start
+    (('"links.width" = [0.002, 0.006]', '"discretization.time_step" = [1e-4, 5e-4]'),
+     "'discretization.time_step' cannot vary continuously"),  # a whole fraction of the output step
+    (('"links.width" = [0.002, 0.006]', '"links.youngs_modulus" = [2e11, 3e12]'),
+     "exudyn-ancf (the verify model) cannot run the design at 'links.youngs_modulus' = 3000000000000.0"),
+    (("[optimize]", "[optimize]\nmax_iterations = 9223372036854775808"), "optimize.max_iterations"),
+    (("[optimize]", "[optimize]\nmax_iterations = 10001"), "optimize.max_iterations"),
     (('kind = "optimize"', 'kind = "optimize"\nmodels = ["ked"]'), "'models'"),
     (('kind = "optimize"', 'kind = "optimize"\nmodel = "kedd"'), "model = 'kedd'"),
     (('kind = "optimize"', 'kind = "optimize"\n[base.discretization]\nelements_per_link = 100000'), "elements_per_link = 100000"),
@@ -151,6 +171,7 @@ def test_a_bad_optimize_study_exits_2_naming_the_key(tmp_path, capsys, change, n
     assert main(["optimize", str(path), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 2
     assert named in capsys.readouterr().err
     assert not out.exists() or not any(out.iterdir())  # nothing written
+    assert not (tmp_path / "cache").exists()  # nothing ran
 
 
 def test_optimize_keys_in_another_kind_of_study_are_refused(tmp_path, capsys):
