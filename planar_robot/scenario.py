@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -460,6 +461,17 @@ def resolve_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
 WHOLE_MULTIPLES = (("discretization.output_step", "discretization.time_step"),
                    ("trajectory.duration", "discretization.output_step"),
                    ("discretization.output_step", "exudyn.time_step"))
+def relative_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """A copy of a raw scenario mapping (its `trajectory.file` absolute, `resolve_files`) with the
+    file relative to `folder`, where the mapping is written: read from there (`load_scenario`), it
+    runs as it is, wherever the folder is moved with its files."""
+    out = {s: dict(v) if isinstance(v, dict) else v for s, v in raw.items()}
+    trajectory = out.get("trajectory")
+    if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
+        trajectory["file"] = os.path.relpath(trajectory["file"], Path(folder).resolve())
+    return out
+
+
 MAX_STEPS = 1e12  # grid points of any run beyond which no run fits in memory (checked before the estimate)
 
 

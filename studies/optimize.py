@@ -35,7 +35,8 @@ import pandas as pd
 from planar_robot.errors import InputError, NotConverged
 from planar_robot.response import write_table
 from planar_robot.result_files import resolved_table, significant, write_result, write_result_table
-from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
+from planar_robot.scenario import (ScenarioError, relative_files, resolve_files, scenario_from_dict,
+                                   scenario_text)
 from studies.design import MEASURES, Constraint, DesignError, Problem, bound_designs, measures, with_design
 from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
 from studies.models import check_input
@@ -458,7 +459,9 @@ def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Pat
     values = {k: significant(v) for k, v in evaluator.values(outcome.optimum.x).items()}  # the committed precision
     header = (f"# {study.name}{OPTIMUM_MARK} ({problem.objective} "
               f"in {model}); it runs as it is, e.g. flex3rrr run optimum.toml --model {verify} --out DIR\n")
-    write_result(out / "optimum.toml", header + scenario_text(with_design(study.base, values)))
+    # the study's relative trajectory.file is relative to the study file: made relative to out
+    optimum = relative_files(resolve_files(with_design(study.base, values), study.folder or Path.cwd()), out)
+    write_result(out / "optimum.toml", header + scenario_text(optimum))
     write_result_table(out / "history.csv", pd.DataFrame(evaluator.history))
     write_result_table(out / "verification.csv", outcome.verification)
     pareto = pareto_table(study, outcome, evaluator)

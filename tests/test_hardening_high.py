@@ -168,3 +168,49 @@ def test_a_design_out_of_reach_met_mid_run_stops_with_the_best_point_written(tmp
     lengths = [leg.link_lengths for leg in best.robot.legs]
     assert all(0.15 <= x <= 0.2 for pair in lengths for x in pair) and sum(map(sum, lengths)) < 1.2
     assert "did not converge" in (out / "summary.md").read_text()
+
+
+# --- item 6: optimum.toml runs as it is, a relative trajectory.file included ---------------------
+
+TABLE_STUDY = """name = "from_a_table"
+kind = "optimize"
+model = "ked"
+verify = "ked2"
+[base.trajectory]
+kind = "table"
+file = "poses.csv"
+[base.robot]
+lumped_mass = 0.0
+platform_mass = 1e-7
+platform_inertia = 1e-12
+[optimize]
+objective = "moving_mass"
+max_iterations = 1
+[optimize.variables]
+"links.height" = [0.002, 0.006]
+[optimize.start]
+"links.height" = 0.005
+[optimize.constraints]
+f1 = { min = 30.0 }
+"""
+
+
+def test_optimum_toml_reads_the_studys_relative_pose_table_from_its_own_folder(tmp_path, monkeypatch):
+    """The study's trajectory.file is relative to the study file; optimum.toml, elsewhere, names it
+    relative to its own folder (no absolute path of the machine in a committed file), and loads
+    from any current folder."""
+    import shutil
+
+    from planar_robot.scenario import load_scenario, read_toml
+
+    (tmp_path / "study").mkdir()
+    shutil.copy(ROOT / "studies" / "definitions" / "12_spline_path.csv", tmp_path / "study" / "poses.csv")
+    (tmp_path / "study" / "s.toml").write_text(TABLE_STUDY)
+    out = tmp_path / "results" / "out"
+    monkeypatch.chdir(tmp_path / "study")
+    assert main(["optimize", "s.toml", "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 3
+    assert read_toml(out / "optimum.toml")["trajectory"]["file"] == "../../study/poses.csv"
+    monkeypatch.chdir(tmp_path)
+    optimum = load_scenario(out / "optimum.toml")
+    assert optimum.values["trajectory"]["file"] == str((tmp_path / "study" / "poses.csv").resolve())
+    assert optimum.trajectory.duration == pytest.approx(1.6)
