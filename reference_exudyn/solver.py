@@ -239,7 +239,7 @@ def _collect(model: Model, h: float, drive: str, wall: float) -> RunResult:
                   for sensors, link_nodes in zip(chain, chain_nodes)]
                  for chain, chain_nodes in zip(model.sensors["nodes"], model.link_nodes)]
     gauge_points = gauge_curvature = None
-    if "gauges" in model.sensors:
+    if model.sensors.get("gauges"):  # none on a robot whose links are all rigid
         def data(sensor: int) -> np.ndarray:
             return mbs.GetSensorStoredData(sensor)[:, 1:]
 

@@ -91,7 +91,10 @@ def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, 
     cannot represent a correction."""
     from ked_method.inverse import INVERSE_TIME_STEP, inverse_scenario
     from ked_method.newton_krylov import DEFAULT_SPACING, KNOT_INTERVALS_PER_PERIOD, spacing_limits
+    from studies.models import check_flexible
 
+    check_flexible(scenario, "nothing deflects, so there is nothing to correct: the rigid inverse kinematics "
+                   "(flex3rrr run --model rigid) give the joint motion that follows the trajectory")
     asked = settings.get("time_step")
     step = inverse_scenario(scenario, INVERSE_TIME_STEP if asked is None else asked).discretization.time_step
     if asked is not None and abs(step - asked) > 1e-9 * asked:

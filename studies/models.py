@@ -152,10 +152,22 @@ MODEL_IGNORES: dict[str, list[str]] = {
 }
 
 
+def check_flexible(scenario: Scenario, what: str) -> None:
+    """Refuse (ScenarioError) a robot without a flexible link for what needs one (`what`: natural
+    frequencies, mode shapes, an inverse); it runs in every model, as a rigid robot."""
+    if not any(any(leg.flexible) for leg in scenario.robot.legs):
+        raise ScenarioError(f"the robot has no flexible link (every leg gives flexible = false for each link): "
+                            f"{what}")
+
+
+NO_MODES = "a rigid robot has no natural frequencies or mode shapes"
+
+
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
     check_input(name, scenario)
+    check_flexible(scenario, NO_MODES)
     if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
@@ -250,4 +262,5 @@ def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShap
     check_model(name)
     if name not in MODE_SHAPES:
         raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
+    check_flexible(scenario, NO_MODES)
     return MODE_SHAPES[name](scenario, t, count)

@@ -39,7 +39,7 @@ from planar_robot.scenario import (ScenarioError, relative_files, resolve_files,
                                    scenario_text)
 from studies.design import MEASURES, Constraint, DesignError, Problem, bound_designs, measures, with_design
 from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
-from studies.models import check_input
+from studies.models import NO_MODES, check_flexible, check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
 from studies.study import Case, Study, StudyError
 
@@ -327,6 +327,11 @@ def check_models(study: Study, evaluator: Evaluator) -> None:
     run: the verify model meets the optimum only at the end."""
     for what, values in bound_designs(study.problem):
         scenario = scenario_from_dict(with_design(evaluator.base, values))  # valid: `check_designs`
+        if study.problem.needs_frequency:
+            try:
+                check_flexible(scenario, NO_MODES)
+            except ScenarioError as err:
+                raise DesignError(f"optimize: the measure f1 at {what}: {err}") from None
         for name in study.models:
             try:
                 check_input(name, scenario)

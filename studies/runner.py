@@ -33,7 +33,7 @@ import sys
 import threading
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -357,6 +357,21 @@ def _dask_client(scheduler: str):
                          f"{CONNECT_TIMEOUT:g} s ({type(err).__name__}: {err})") from None
 
 
+@contextmanager
+def _quiet_reconnects():
+    """Without the Client's own log of its failed reconnections (a traceback on stderr) while it
+    runs a sweep: a lost scheduler is reported once, as a ClusterError."""
+    import logging
+
+    logger = logging.getLogger("distributed.client")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def _workers(client) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
@@ -366,7 +381,7 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
     from distributed import wait
 
     records: list[Record] = []
-    with _dask_client(scheduler) as client:
+    with _quiet_reconnects(), _dask_client(scheduler) as client:  # quiet until the client is closed
         pending = {client.submit(run_task, t, str(cache), retry_failed, pure=False) for t in tasks}
         alone_since = None
         try:
@@ -388,6 +403,11 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
                 elif time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
                     raise ClusterError(f"the Dask cluster at {scheduler} had no workers for "
                                        f"{NO_WORKER_TIMEOUT:g} s; {len(pending)} task(s) not run")
+        except (CancelledError, OSError) as err:  # the futures cancelled, a comm closed: the scheduler is gone
+            reason = "its tasks were cancelled" if isinstance(err, CancelledError) else f"{type(err).__name__}: {err}"
+            raise ClusterError(f"the Dask scheduler at {scheduler} was lost during the sweep ({reason}); "
+                               f"{len(tasks) - len(records)} of {len(tasks)} task(s) not received: those that "
+                               "finished are in the cache, a rerun resumes from them") from None
         except BaseException:
             client.cancel(list(pending))
             raise

@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from planar_robot.result_files import resolved_table, write_result, write_result_table
+from studies.models import NO_MODES, check_flexible
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
 from studies.study import Study, StudyError
@@ -19,6 +20,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     times = [float(t) for t in study.options.get("times", [0.0])]
     count = int(study.options.get("count", 6))
     scenario = study.scenario(study.cases[0])
+    check_flexible(scenario, f"{study.name}: {NO_MODES}")  # before any task
     if max(times) > scenario.trajectory.duration or min(times) < 0:
         raise StudyError(f"options.times must lie in [0, {scenario.trajectory.duration}] s")
     versions = {m: code_version(m) for m in study.models}

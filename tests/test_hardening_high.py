@@ -214,3 +214,146 @@ def test_optimum_toml_reads_the_studys_relative_pose_table_from_its_own_folder(t
     optimum = load_scenario(out / "optimum.toml")
     assert optimum.values["trajectory"]["file"] == str((tmp_path / "study" / "poses.csv").resolve())
     assert optimum.trajectory.duration == pytest.approx(1.6)
+
+
+# --- item 7: a robot whose links are all rigid ----------------------------------------------------
+
+ALL_RIGID = "".join(f"""
+[[robot.legs]]
+kind = "RRR"
+base_point = {base}
+link_lengths = [0.2, 0.2]
+flexible = [false, false]
+branch = {branch}
+platform_vertex_angle_deg = {angle}
+""" for base, branch, angle in (("[-0.3, 0.0]", 1, 250.0), ("[0.15, 0.1]", -1, 130.0), ("[0.2, 0.0]", 1, 10.0))
+) + "[trajectory]\nduration = 0.3\n"
+
+
+@pytest.fixture(scope="module")
+def all_rigid(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rigid") / "all_rigid.toml"
+    path.write_text(ALL_RIGID)
+    return path
+
+
+@pytest.mark.parametrize("model", ["exudyn-ancf", "exudyn-ge", "ked", "ked2"])
+def test_a_flexible_model_runs_an_all_rigid_robot_as_the_rigid_model(all_rigid, model):
+    """No link deflects: the platform errors vanish and the moments are the rigid model's of the
+    same solver (exudyn-ancf and exudyn-ge crashed: 'need at least one array to stack')."""
+    import numpy as np
+
+    from planar_robot.scenario import load_scenario
+    from studies.models import run_model
+
+    scenario = load_scenario(all_rigid)
+    response = run_model(model, scenario)
+    rigid = run_model("exudyn-rigid" if model.startswith("exudyn") else "rigid", scenario)
+    assert np.max(np.abs(response.errors)) < 1e-9
+    peak = np.max(np.abs(rigid.tau))
+    assert np.max(np.abs(response.tau - rigid.tau)) < 1e-3 * peak
+
+
+@pytest.mark.parametrize("command", [
+    ["frequencies", "--model", "exudyn-ge"], ["frequencies", "--model", "ked"],
+    ["modes", "--model", "exudyn-ancf", "--out", "{out}"], ["inverse", "--out", "{out}"]])
+def test_modes_and_the_inverse_of_an_all_rigid_robot_are_refused_by_name(all_rigid, tmp_path, capsys, command):
+    out = tmp_path / "out"
+    argv = [command[0], str(all_rigid)] + [a.format(out=out) for a in command[1:]]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "error: the robot has no flexible link" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("study", [
+    'name = "f"\nkind = "frequencies"\nmodels = ["ked"]\n',
+    'name = "o"\nkind = "optimize"\nmodel = "ked"\nverify = "exudyn-ge"\n[optimize]\nobjective = "moving_mass"\n'
+    '[optimize.variables]\n"links.width" = [0.002, 0.004]\n[optimize.constraints]\nf1 = { min = 10.0 }\n'])
+def test_studies_of_the_modes_of_an_all_rigid_robot_are_refused_before_any_run(all_rigid, tmp_path, capsys, study):
+    path = tmp_path / "study.toml"
+    path.write_text(f'scenario = "{all_rigid}"\n' + study)
+    command = "optimize" if "optimize" in study else "sweep"
+    assert main([command, str(path), "--out", str(tmp_path / "out"), "--cache", str(tmp_path / "cache"), "--quiet"]) == 2
+    assert "the robot has no flexible link" in capsys.readouterr().err
+    assert not (tmp_path / "cache").exists()
+
+
+def test_a_sweep_of_an_all_rigid_robot_runs_in_the_flexible_models(all_rigid, tmp_path):
+    study = study_from_dict({"name": "r", "scenario": str(all_rigid), "models": ["exudyn-ge", "ked"],
+                             "sweep": {"grid": {"trajectory.frequency": [1.0, 2.0]}}})
+    records = runner.run_study(study, tmp_path / "cache", jobs=1, progress=False)
+    assert [r.status for r in records] == ["ok"] * 4, [r.reason for r in records]
+
+
+# --- item 8: the Dask scheduler lost during a sweep ----------------------------------------------
+
+BLOCKER = """
+import time
+
+import studies.models as models
+from planar_robot.dynamics import simulate_rigid
+
+
+def blocked(scenario, joint_motion, progress=False):
+    # the case at 2 Hz runs until its process ends: the scheduler is lost while it runs
+    while scenario.trajectory.frequency > 1.5:
+        time.sleep(0.05)
+    return simulate_rigid(scenario, joint_motion)
+
+
+models.MODELS["blocked"] = blocked
+models.MODEL_PACKAGES["blocked"] = []
+models.MODEL_IGNORES["blocked"] = []
+"""
+
+
+def test_a_scheduler_lost_during_a_sweep_is_a_cluster_error_keeping_what_finished(tmp_path, monkeypatch):
+    """A scheduler and one worker in processes of their own; the scheduler is killed once the
+    first case is in the cache (waiting for that event), the second case still running: a
+    ClusterError naming the scheduler, not a FuturesCancelledError traceback; the first case kept."""
+    import json
+    import subprocess
+    import sys
+    import time
+
+    import studies.models as models
+    from distributed import Client
+
+    namespace: dict = {}
+    exec(BLOCKER, namespace)  # the same model in this process (the tasks' keys are made here)
+    for table, value in ((models.MODELS, namespace["blocked"]), (models.MODEL_PACKAGES, []), (models.MODEL_IGNORES, [])):
+        monkeypatch.setitem(table, "blocked", value)
+    dask = str(Path(sys.executable).parent / "dask")
+    address_file, cache = tmp_path / "scheduler.json", tmp_path / "cache"
+    processes = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                                   "--scheduler-file", str(address_file)], stderr=subprocess.DEVNULL)]
+    try:
+        deadline = time.monotonic() + SAFETY_NET
+        while not address_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        address = json.loads(address_file.read_text())["address"]
+        processes.append(subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-nanny",
+                                           "--no-dashboard"], stderr=subprocess.DEVNULL))
+        with Client(address, timeout=SAFETY_NET) as client:
+            client.wait_for_workers(1, timeout=SAFETY_NET)
+            client.run(exec, BLOCKER, {})
+
+        def kill_the_scheduler_once_a_case_is_cached():
+            while not list(cache.glob("*/meta.json")) and time.monotonic() < deadline:
+                time.sleep(0.02)
+            processes[0].kill()
+
+        threading.Thread(target=kill_the_scheduler_once_a_case_is_cached, daemon=True).start()
+        study = study_from_dict({"name": "d", "models": ["blocked"], "base": {"trajectory": {"duration": 0.3}},
+                                 "sweep": {"grid": {"trajectory.frequency": [1.0, 2.0]}}})
+        outcome = in_thread(runner.run_study, study, cache, 1, address, False)
+    finally:
+        for process in processes:
+            process.kill()
+            process.wait()
+    err = outcome.get("error")
+    assert isinstance(err, runner.ClusterError), outcome
+    assert f"the Dask scheduler at {address} was lost during the sweep" in str(err)
+    assert "a rerun resumes from them" in str(err)
+    assert len(list(cache.glob("*/meta.json"))) == 1  # the case that finished
