@@ -17,6 +17,9 @@ constant data and arrays, so the dependencies go one way, model -> kernel -> com
 from __future__ import annotations
 
 import hashlib
+import importlib.util
+import struct
+import sys
 from functools import lru_cache
 from pathlib import Path
 
@@ -28,8 +31,17 @@ LINK_KINDS = {"active": 0, "passive": 1, "pinned": 2, "active_on_rigid": 3, "rig
 SOURCE = Path(__file__).with_name("time_loop.pyx")
 
 
+REBUILD = ("rebuild it with `touch ked_method/time_loop.pyx && make .venv/.installed` (or `pip install -e .`) in "
+           "the project folder, or reinstall the package")
+
+
 def load_time_loop():
-    """The compiled loop, or an ImportError saying how to build it."""
+    """The compiled loop, or an ImportError saying how to build it (or that the built library is
+    damaged: `check_library`, before it is loaded)."""
+    if f"{__package__}.time_loop" not in sys.modules:  # checked once, before the first load
+        spec = importlib.util.find_spec(f"{__package__}.time_loop")
+        if spec is not None and spec.origin and Path(spec.origin).is_file():
+            check_library(Path(spec.origin))
     try:
         from . import time_loop
     except ImportError as exc:
@@ -181,6 +193,45 @@ def moments(model, c: dict[str, np.ndarray], s: dict[str, np.ndarray], X: np.nda
 def first_pass_moments(model, motion, X1: np.ndarray) -> np.ndarray:
     """The driving moments (n, 3) of the first pass X1 alone (the `ked` part of a two-pass run)."""
     return moments(model, link_constants(model), rigid_motion_inputs(model, motion, None), X1)
+
+
+def elf_extent(head: bytes) -> int | None:
+    """The bytes an ELF shared library must have, read from its first bytes `head`: the end of its
+    last loaded segment (PT_LOAD) and of its header tables; None for another format."""
+    if head[:4] != b"\x7fELF" or head[4] not in (1, 2) or head[5] not in (1, 2):
+        return None
+    wide, order = head[4] == 2, "<" if head[5] == 1 else ">"
+    # the ELF header after e_ident, e_type, e_machine, e_version, e_entry: e_phoff, e_shoff,
+    # e_flags, e_ehsize, e_phentsize, e_phnum, e_shentsize, e_shnum
+    header = order + ("QQIHHHHH" if wide else "IIIHHHHH")
+    at = 32 if wide else 28
+    if len(head) < at + struct.calcsize(header):
+        return at + struct.calcsize(header)
+    phoff, shoff, _, _, phentsize, phnum, shentsize, shnum = struct.unpack_from(header, head, at)
+    needed = max(phoff + phentsize * phnum, shoff + shentsize * shnum)
+    # a program header: p_type, then p_offset and p_filesz at these places
+    segment = order + ("I4xQ16xQ" if wide else "II8xI")
+    for k in range(phnum):
+        start = phoff + k * phentsize
+        if start + struct.calcsize(segment) > len(head):
+            break  # beyond what was read (a damaged header): `needed` already exceeds it or the file
+        kind, offset, filesz = struct.unpack_from(segment, head, start)
+        if kind == 1:  # PT_LOAD: mapped from the file
+            needed = max(needed, offset + filesz)
+    return needed
+
+
+def check_library(path: Path) -> None:
+    """Refuse (ImportError) a compiled loop shorter than its own ELF headers say (a truncated copy
+    or install): loading it maps pages past the end of the file, and the first access to one kills
+    the process with SIGBUS, before any message. Cheap: the headers only, no digest of the file."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(64 * 1024)  # the ELF and program headers lie at the start
+    needed = elf_extent(head)
+    if needed is not None and needed > size:
+        raise ImportError(f"the compiled KED time loop {path} is damaged: {size} bytes where its ELF headers need "
+                          f"{needed} (a truncated build or copy); {REBUILD}")
 
 
 @lru_cache(maxsize=1)

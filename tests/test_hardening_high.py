@@ -357,3 +357,48 @@ def test_a_scheduler_lost_during_a_sweep_is_a_cluster_error_keeping_what_finishe
     assert f"the Dask scheduler at {address} was lost during the sweep" in str(err)
     assert "a rerun resumes from them" in str(err)
     assert len(list(cache.glob("*/meta.json"))) == 1  # the case that finished
+
+
+# --- item 9: a truncated compiled loop --------------------------------------------------------------
+
+def _built_loop() -> Path:
+    return next((ROOT / "ked_method").glob("time_loop*.so"))
+
+
+@pytest.mark.skipif(not any((ROOT / "ked_method").glob("time_loop*.so")), reason="the loop is built elsewhere")
+@pytest.mark.parametrize("fraction", [0.00003, 0.1, 0.2, 0.999, "all but one byte"])
+def test_a_truncated_loop_library_is_refused_before_it_is_loaded(tmp_path, fraction):
+    from ked_method.kernel import check_library
+
+    data = _built_loop().read_bytes()
+    check_library(_built_loop())  # the intact build passes
+    size = len(data) - 1 if fraction == "all but one byte" else int(len(data) * fraction)
+    copy = tmp_path / _built_loop().name
+    copy.write_bytes(data[:size])
+    with pytest.raises(ImportError, match=f"the compiled KED time loop {copy} is damaged: {size} bytes where"):
+        check_library(copy)
+
+
+@pytest.mark.skipif(not any((ROOT / "ked_method").glob("time_loop*.so")), reason="the loop is built elsewhere")
+def test_a_ked_run_on_a_truncated_loop_exits_1_saying_how_to_rebuild(tmp_path):
+    """A copy of ked_method whose library lost its last 80 % (its code among it): the run named the
+    file and how to rebuild it; it was killed by SIGBUS with no message."""
+    import shutil
+    import subprocess
+    import sys
+
+    package = tmp_path / "ked_method"
+    package.mkdir()
+    for f in (ROOT / "ked_method").iterdir():
+        if f.suffix in (".py", ".pyx"):
+            shutil.copy(f, package / f.name)
+    data = _built_loop().read_bytes()
+    (package / _built_loop().name).write_bytes(data[:len(data) // 5])
+    (tmp_path / "s.toml").write_text("[trajectory]\nduration = 0.1\n")
+    check = "import ked_method, sys; assert ked_method.__file__.startswith(sys.argv[1]), ked_method.__file__"
+    subprocess.run([sys.executable, "-c", check, str(tmp_path)], cwd=tmp_path, check=True)  # the copy is the one loaded
+    run = subprocess.run([sys.executable, "-m", "studies", "run", "s.toml", "--model", "ked", "--out", "out"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=SAFETY_NET)
+    assert run.returncode == 1, (run.returncode, run.stderr[-2000:])
+    assert f"the compiled KED time loop {package / _built_loop().name} is damaged" in run.stderr
+    assert "make .venv/.installed" in run.stderr and not (tmp_path / "out").exists()
