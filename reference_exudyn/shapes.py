@@ -27,6 +27,7 @@ from planar_robot.shapes import (
     DEFAULT_POINTS, LinkShapes, ModeShapes, arc_coordinates, link_lengths, normalise_modes,
 )
 from reference_exudyn.model import build_model
+from reference_exudyn.modes import locked_eigenvalues
 from reference_exudyn.solver import resample, run
 
 
@@ -85,7 +86,7 @@ def mode_shapes(scenario: Scenario, t: float = 0.0, links: str = "ancf", count: 
     configuration = commanded_motion(scenario, np.array([float(t)]))
     model = build_model(scenario, configuration, links=links, drive=None, sensors=False)
     mbs = model.mbs
-    omega2, vectors = mbs.ComputeODE2Eigenvalues(ignoreAlgebraicEquations=False, useAbsoluteValues=True)
+    omega2, vectors = locked_eigenvalues(mbs, scenario, links, t)
     omega2, vectors = np.abs(np.asarray(omega2, float)), np.asarray(vectors, float)
     order = np.argsort(omega2)[:count]
 

@@ -402,3 +402,20 @@ def test_a_ked_run_on_a_truncated_loop_exits_1_saying_how_to_rebuild(tmp_path):
     assert run.returncode == 1, (run.returncode, run.stderr[-2000:])
     assert f"the compiled KED time loop {package / _built_loop().name} is damaged" in run.stderr
     assert "make .venv/.installed" in run.stderr and not (tmp_path / "out").exists()
+
+
+# --- item 11: exudyn-ge's modes of very thin links -----------------------------------------------
+
+@pytest.mark.parametrize("command", [["frequencies"], ["modes", "--out", "{out}"]])
+def test_modes_of_links_too_thin_for_exudyn_ge_name_the_section(tmp_path, capsys, command):
+    """At 10 x 10 micrometres LAPACK finds exudyn-ge's locked mass matrix not positive definite: a
+    model failure naming the thinnest section the user gave (it was LAPACK's LinAlgError alone)."""
+    scenario = tmp_path / "thin.toml"
+    scenario.write_text("[links]\nwidth = 1e-5\nheight = 2e-5\n")
+    out = tmp_path / "out"
+    argv = [command[0], str(scenario), "--model", "exudyn-ge"] + [a.format(out=out) for a in command[1:]]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "SolverError: exudyn-ge: no natural frequencies at the pose of t = 0 s" in err
+    assert "the thinnest flexible link is 1e-05 m wide, 2e-05 m high" in err and "LinAlgError" not in err
+    assert not out.exists()
