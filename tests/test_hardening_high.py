@@ -14,6 +14,7 @@ import studies.runner as runner
 from planar_robot.errors import InputError
 from studies.cli import main
 from studies.study import study_from_dict
+from test_optimize import STOPPED_SHORT
 
 ROOT = Path(__file__).resolve().parent.parent
 SAFETY_NET = 120.0  # s: only so that a regression fails instead of hanging the suite (not a timing claim)
@@ -172,27 +173,8 @@ def test_a_design_out_of_reach_met_mid_run_stops_with_the_best_point_written(tmp
 
 # --- item 6: optimum.toml runs as it is, a relative trajectory.file included ---------------------
 
-TABLE_STUDY = """name = "from_a_table"
-kind = "optimize"
-model = "ked"
-verify = "ked2"
-[base.trajectory]
-kind = "table"
-file = "poses.csv"
-[base.robot]
-lumped_mass = 0.0
-platform_mass = 1e-7
-platform_inertia = 1e-12
-[optimize]
-objective = "moving_mass"
-max_iterations = 1
-[optimize.variables]
-"links.height" = [0.002, 0.006]
-[optimize.start]
-"links.height" = 0.005
-[optimize.constraints]
-f1 = { min = 30.0 }
-"""
+# the frequency problem stopped after one iteration (test_optimize), its base driven by a pose table
+TABLE_STUDY = STOPPED_SHORT + '[base.trajectory]\nkind = "table"\nfile = "poses.csv"\n'
 
 
 def test_optimum_toml_reads_the_studys_relative_pose_table_from_its_own_folder(tmp_path, monkeypatch):
