@@ -275,8 +275,12 @@ def solve(scaled: Scaled, u0: np.ndarray, progress: bool, label: str) -> Solutio
             u, feasible = best, True
     x = scaled.x(u)
     converged = bool(result.success) and feasible
+    try:
+        checks = kkt(scaled, u) if feasible else {}
+    except InvalidDesign:  # a neighbour of the gradient is a design the models cannot run: no KKT check
+        checks = {}
     return Solution(x, scaled.evaluator.values(x), scaled.evaluator.evaluate([x], "iterate")[0], converged, feasible, int(result.nit),
-                    str(result.message), kkt(scaled, u) if feasible else {})
+                    str(result.message), checks)
 
 
 def _stopped(scaled: Scaled, u0: np.ndarray, iterations: int, message: str) -> Solution:
