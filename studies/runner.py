@@ -33,7 +33,7 @@ import sys
 import threading
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -350,11 +350,29 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
 def _dask_client(scheduler: str):
     from distributed import Client
 
+    from studies.scheduler import check_scheduler
+
+    check_scheduler(scheduler, CONNECT_TIMEOUT)  # the Client's own handshake has no timeout
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as err:
         raise InputError(f"--scheduler {scheduler}: no Dask scheduler answers there within "
                          f"{CONNECT_TIMEOUT:g} s ({type(err).__name__}: {err})") from None
+
+
+@contextmanager
+def _quiet_reconnects():
+    """Without the Client's own log of its failed reconnections (a traceback on stderr) while it
+    runs a sweep: a lost scheduler is reported once, as a ClusterError."""
+    import logging
+
+    logger = logging.getLogger("distributed.client")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 def _workers(client) -> int:
@@ -370,7 +388,7 @@ def dask_map(scheduler: str, function, arguments: list[tuple], bar=None) -> list
     from distributed import wait
 
     results: dict[Any, Any] = {}
-    with _dask_client(scheduler) as client:
+    with _quiet_reconnects(), _dask_client(scheduler) as client:  # quiet until the client is closed
         futures = [client.submit(function, *a, pure=False) for a in arguments]
         order = {f.key: k for k, f in enumerate(futures)}
         pending = set(futures)
@@ -395,6 +413,11 @@ def dask_map(scheduler: str, function, arguments: list[tuple], bar=None) -> list
                 elif time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
                     raise ClusterError(f"the Dask cluster at {scheduler} had no workers for "
                                        f"{NO_WORKER_TIMEOUT:g} s; {len(pending)} task(s) not run")
+        except (CancelledError, OSError) as err:  # the futures cancelled, a comm closed: the scheduler is gone
+            reason = "its tasks were cancelled" if isinstance(err, CancelledError) else f"{type(err).__name__}: {err}"
+            raise ClusterError(f"the Dask scheduler at {scheduler} was lost during the run ({reason}); "
+                               f"{len(arguments) - len(results)} of {len(arguments)} task(s) not received: those "
+                               "that finished are kept (a sweep's in its cache: a rerun resumes from them)") from None
         except BaseException:
             client.cancel(list(pending))
             raise
