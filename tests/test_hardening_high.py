@@ -164,7 +164,7 @@ def test_a_design_out_of_reach_met_mid_run_stops_with_the_best_point_written(tmp
     assert main(["optimize", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "the optimum: stopped: the design" in err and "is not a valid scenario for ked" in err
-    assert "out of reach of chain" in err
+    assert "out of reach of leg" in err
     best = load_scenario(out / "optimum.toml")  # a valid design, lighter than the start
     lengths = [leg.link_lengths for leg in best.robot.legs]
     assert all(0.15 <= x <= 0.2 for pair in lengths for x in pair) and sum(map(sum, lengths)) < 1.2
