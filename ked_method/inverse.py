@@ -45,6 +45,7 @@ from .terms import Terms
 MODEL_ORDERS = {"ked": 1, "ked2": 2}
 METHODS = ("newton", "filtered", "plain")
 INVERSE_TIME_STEP = 1e-3  # the inverse's internal KED step: KED is converged to ~0.1 % L2 there
+INVERSE_INTEGRATOR = "newmark"  # with that step: the inverse's own setting (`ked.integrator` does not change it)
 MAX_CORRECTION_RATIO = 0.1  # default bound: peak joint correction / rigid joint stroke
 
 
@@ -146,13 +147,14 @@ class InverseResult:
 
 
 def inverse_scenario(scenario: Scenario, time_step: float = INVERSE_TIME_STEP) -> Scenario:
-    """The scenario at the inverse's internal KED step: the largest multiple of the scenario's own
-    step that is at most `time_step` and divides the output step."""
+    """The scenario at the inverse's internal KED step and integrator (`INVERSE_INTEGRATOR`): the
+    largest multiple of the scenario's own step that is at most `time_step` and divides the output
+    step."""
     h, out = scenario.discretization.time_step, scenario.discretization.output_step
     k = max(1, min(int(np.floor(time_step / h * (1 + 1e-9))), int(round(out / h))))  # k h divides out: k h <= out
     while k > 1 and abs(out / (k * h) - round(out / (k * h))) > 1e-9 * out / h:
         k -= 1
-    return scenario.with_values({"discretization.time_step": k * h})
+    return scenario.with_values({"discretization.time_step": k * h, "ked.integrator": INVERSE_INTEGRATOR})
 
 
 def driving_force_method(scenario: Scenario, terms: Terms | None = None) -> tuple[RigidMotion, KedSolution]:

@@ -17,6 +17,7 @@ import numpy as np
 
 from planar_robot.errors import SolverError
 from planar_robot.limits import elastic_range
+from planar_robot.shapes import sample_motion
 
 from . import kernel
 from . import newmark
@@ -24,6 +25,7 @@ from .assembly import arrow_inverse, system_equations
 from .axial_force import rigid_joint_forces
 from .constraints import dependent_columns, expand, null_space_map, reduce_system
 from .driving import driving_moments, pinned_drives
+from .extrapolation import coarse_indices, extrapolate
 from .layout import RobotModel, build_robot, modes_of
 from .quadratic import quadratic_constants
 from .second_order import constraint_terms, forcing_history
@@ -77,7 +79,8 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     if not np.allclose(np.diff(t), h, rtol=1e-9, atol=1e-12):
         raise ValueError("simulate_motion needs uniform time steps")
     second = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS]) if order == 2 else None
-    X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second)
+    X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second,
+                           integrator=scenario.ked.integrator)
     z = model.z_columns
     eps1 = X1[0][:, z[2]].copy() if order == 2 else None
     if order == 2 and with_first:  # the first pass's moments besides (its own, as `ked` gives them)
@@ -112,13 +115,34 @@ def time_loop(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
 
 
 def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarray,
-              second_order: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass)."""
+              second_order: np.ndarray | None = None, integrator: str = "newmark"
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass), by the
+    integrator (`ked.integrator`): "newmark" at h, or "richardson", the runs at h and 2 h
+    extrapolated (`ked_method.extrapolation`)."""
     # the kernel takes arrays: the rigid joint forces (for N0) and the second pass's constants
     forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
     dependent = dependent_columns(model, motion)  # the constraints' components of z (rigid_pinned links)
-    X, tau, good, X1 = kernel.run(model, motion, h, initial_state(model, motion, dependent), bound, forces,
-                                  quadratic_constants(model), second_order, dependent)
+    x0 = initial_state(model, motion, dependent)
+    fine = newmark_run(model, motion, h, x0, bound, forces, second_order, dependent)
+    if integrator == "newmark":
+        return fine
+    if integrator != "richardson":
+        raise ValueError(f"unknown KED integrator {integrator!r}: 'newmark' or 'richardson'")
+    idx = coarse_indices(len(motion.t))
+    coarse = newmark_run(model, sample_motion(motion, idx), 2.0 * h, x0, bound,
+                         None if forces is None else tuple(f[idx] for f in forces), second_order, dependent)
+    X = extrapolate(fine[0], coarse[0], axis=1)
+    X1 = X if fine[2] is fine[0] else extrapolate(fine[2], coarse[2], axis=1)
+    return X, extrapolate(fine[1], coarse[1]), X1
+
+
+def newmark_run(model: RobotModel, motion: RigidMotion, h: float, x0: np.ndarray, bound: np.ndarray,
+                forces: tuple[np.ndarray, np.ndarray] | None, second_order: np.ndarray | None,
+                dependent: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One Newmark run of the compiled loop along the motion from x0: X, the moments, X1 (`integrate`)."""
+    X, tau, good, X1 = kernel.run(model, motion, h, x0, bound, forces, quadratic_constants(model), second_order,
+                                  dependent)
     tau = drives(model, motion, X, tau, None if second_order is None else X1)
     if good < len(motion.t) - 1:
         bad = min(good + kernel.CHECK_EVERY, len(motion.t) - 1)

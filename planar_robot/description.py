@@ -264,6 +264,7 @@ class KedTerms:
     platform_kinematics: bool
     constraint_curvature: bool
     modes_per_link: int
+    integrator: str
 
 
 @dataclass(frozen=True)

@@ -92,6 +92,10 @@ def _geometric(check: Callable[[Any], str | None] | None) -> Callable[[Any], str
 
 
 TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
+# KED's time integrators (`ked.integrator`) and the default `discretization.time_step` of each: the
+# largest step of the halving sequence of the committed step study (results/ked_step/) whose every
+# channel is within 0.1 % of the converged result, for ked and ked2, paper case and 4 Hz
+KED_TIME_STEPS = {"richardson": 1e-3, "newmark": 2.5e-4}
 
 
 @dataclass(frozen=True)
@@ -154,9 +158,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "discretization": {
         "elements_per_link": Key("int", 4, _positive),
-        # the KED step: the largest of a halving sequence within 0.1 % of the converged result in every
-        # channel, paper case and 4 Hz (results/ked_step/, tests/test_ked_robot.py)
-        "time_step": Key("float", 2.5e-4, _positive),
+        # the KED step; default: its integrator's (KED_TIME_STEPS), the largest of a halving sequence
+        # within 0.1 % of the converged result in every channel, paper case and 4 Hz (results/ked_step/,
+        # tests/test_ked_robot.py)
+        "time_step": Key("float", None, _positive),
         "output_step": Key("float", 1e-3, _positive),
     },
     # Coupling terms of the KED model (switched off one at a time by the ablation study).
@@ -175,6 +180,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "constraint_curvature": Key("bool", True),
         # fixed-interface (Craig-Bampton) modes kept per link; -1: the full FE model
         "modes_per_link": Key("int", 2, lambda v: None if v >= -1 else "must be -1 (full model) or a number of modes"),
+        # the time integrator, a numerical choice (SPEC section 7, `ked_method.extrapolation`): "newmark"
+        # (average acceleration, second order) or "richardson" (Newmark at h and 2 h extrapolated: fourth order)
+        "integrator": Key("str", "richardson", lambda v: None if v in KED_TIME_STEPS else
+                          f"must be one of {', '.join(repr(k) for k in KED_TIME_STEPS)}"),
     },
     # Solver settings of the Exudyn reference.
     "exudyn": {
@@ -408,6 +417,8 @@ def _section_values(raw: dict[str, Any]) -> dict[str, dict[str, Any]]:
 def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
     """Fill the optional keys whose default depends on others, and check relations between keys."""
     r, ln, d = values["robot"], values["links"], values["discretization"]
+    if d["time_step"] is None:
+        d["time_step"] = KED_TIME_STEPS[values["ked"]["integrator"]]
     if r["platform_inertia"] is None:
         r["platform_inertia"] = r["platform_mass"] * r["platform_side"] ** 2 / 12.0
     if ln["shear_coefficient"] is None:

@@ -86,8 +86,9 @@ def test_power_balance_with_the_rigid_motion_on():
     # the rigid-body loads do (test_ked_terms checks every term one by one). Geometric stiffness
     # off: it is a potential of its own, consistent with either sign (checked in test_ked_terms).
     # Measured on 1 s of the paper case: 1.66e-6 J at h = 1e-3, 4.16e-7 J at 5e-4, max |h| 0.043 J.
+    # Newmark's own run: the rates are rebuilt from Q by its update (`ked_field.newmark_rates`)
     terms = Terms(geometric_stiffness=False)
-    sc = paper_case().with_values({"trajectory.duration": 1.0})
+    sc = paper_case().with_values({"trajectory.duration": 1.0, "ked.integrator": "newmark"})
     coarse, scale = power_balance_residual(sc.with_values({"discretization.time_step": 1e-3}), terms)
     fine, _ = power_balance_residual(sc.with_values({"discretization.time_step": 5e-4}), terms)
     assert coarse < 1e-4 * scale
@@ -170,21 +171,23 @@ def test_first_natural_frequencies_agree_with_exudyn(reference):
 
 @pytest.mark.parametrize("frequency", [2.5, 4.0])   # the paper case and the fastest of the speed study
 @pytest.mark.parametrize("order", [1, 2])
-def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result(frequency, order):
-    """The default KED step (the largest of a halving sequence that passes, results/ked_step/)
-    against a step four times finer (Newmark converges as h^2: that finer run is 16 times closer to
-    the converged result), every channel, peak and relative L2, moments by their oscillating part."""
+@pytest.mark.parametrize("integrator", ["richardson", "newmark"])
+def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result(frequency, order, integrator):
+    """Each integrator's default KED step (the largest of a halving sequence that passes,
+    results/ked_step/) against a step four times finer (Newmark converges as h^2, its extrapolation
+    as h^4: that finer run is 16 or 256 times closer to the converged result), every channel, peak
+    and relative L2, moments by their oscillating part."""
     from planar_robot.dynamics import simulate_rigid
     from studies.metrics import discrepancies
 
-    scenario = paper_case().with_values({"trajectory.frequency": frequency})
+    scenario = paper_case().with_values({"trajectory.frequency": frequency, "ked.integrator": integrator})
     h = scenario.discretization.time_step
     fine = scenario.with_values({"discretization.time_step": h / 4})
     d = discrepancies(ked_method.simulate(scenario, order=order), ked_method.simulate(fine, order=order),
                       simulate_rigid(scenario))
     channels = {k: v for k, v in d.items() if k.startswith(("peak_", "l2_"))}
     assert len(channels) == 12 and max(channels.values()) < 1e-3, channels
-    assert max(channels.values()) > 1e-7   # the finer step is a different run (h^2 error visible)
+    assert max(channels.values()) > 1e-7   # the finer step is a different run (its error visible)
 
 
 def _legs(**change):

@@ -1,0 +1,122 @@
+"""KED's time integrators (`ked.integrator`): Newmark and its Richardson extrapolation
+(`ked_method.extrapolation`). The extrapolation's algebra on a history with a known error
+expansion; on the paper case, the order of each integrator (self-convergence), the two agreeing at
+fine steps, an odd number of steps; the scenario key and its default steps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import ked_method
+from ked_method.extrapolation import coarse_indices, extrapolate
+from planar_robot import paper_case
+from planar_robot.errors import ScenarioError
+from planar_robot.scenario import KED_TIME_STEPS
+
+SHORT = {"trajectory.duration": 0.4}  # the start and a turn of the paper case: both integrators' errors visible
+
+
+def expansion(t: np.ndarray, h: float) -> np.ndarray:
+    """A history with a second-order method's error expansion X + e2 h^2 + e4 h^4 (two columns)."""
+    exact = np.column_stack([np.sin(3 * t), np.cos(2 * t)])
+    e2 = np.column_stack([np.cos(5 * t), t ** 2])
+    e4 = np.column_stack([np.sin(t), np.ones_like(t)])
+    return exact + e2 * h ** 2 + e4 * h ** 4
+
+
+@pytest.mark.parametrize("n_steps", [8, 9])   # the last instant on the coarse run, or after it
+def test_extrapolation_removes_the_second_order_error(n_steps):
+    """At the coarse instants the h^2 term cancels exactly (what remains is -4 e4 h^4); at the
+    others the interpolated correction leaves O(h^4); the result is fourth order."""
+    def error(h):
+        t = np.arange(n_steps + 1) * h
+        fine, coarse = expansion(t, h), expansion(t[coarse_indices(len(t))], 2 * h)
+        exact = expansion(t, 0.0)
+        out = extrapolate(fine, coarse)
+        even = coarse_indices(len(t))
+        e4 = np.column_stack([np.sin(t), np.ones_like(t)])[even]
+        assert out[even] - exact[even] == pytest.approx(-4 * e4 * h ** 4, abs=1e-15)
+        return np.abs(out - exact).max(), np.abs(fine - exact).max()
+
+    (e1, n1), (e2, n2) = error(0.02), error(0.01)
+    assert n1 / n2 == pytest.approx(4.0, rel=0.05)     # the fine history alone: second order
+    assert 12.0 < e1 / e2 < 20.0                         # extrapolated: fourth order
+    assert e2 < 0.01 * n2                                 # and far below it at h = 0.01
+
+
+def test_extrapolation_along_an_axis_and_shape_check():
+    t = np.arange(11) * 0.01
+    fine, coarse = expansion(t, 0.01), expansion(t[::2], 0.02)
+    X = extrapolate(np.stack([fine, 2 * fine]), np.stack([coarse, 2 * coarse]), axis=1)
+    assert np.allclose(X[1], 2 * extrapolate(fine, coarse), rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="every other instant"):
+        extrapolate(fine, coarse[:-1])
+
+
+def _worst(model, reference, rigid) -> float:
+    from studies.metrics import discrepancies
+
+    d = discrepancies(model, reference, rigid)
+    return max(v for k, v in d.items() if k.startswith(("peak_", "l2_")))
+
+
+STEPS = (1e-3, 5e-4, 2.5e-4)
+FINEST = 6.25e-5
+
+
+@pytest.fixture(scope="module")
+def short_runs():
+    """ked on the short paper case, both integrators, h = 1e-3 s halved twice and at 6.25e-5 s
+    (each integrator's own converged answer there: its error 16 (Newmark) or 256 times below the
+    coarsest's)."""
+    from planar_robot.dynamics import simulate_rigid
+
+    sc = paper_case().with_values(SHORT)
+    runs = {(name, h): ked_method.simulate(sc.with_values({"ked.integrator": name, "discretization.time_step": h}))
+            for name in ("newmark", "richardson") for h in (*STEPS, FINEST)}
+    return runs, simulate_rigid(sc)
+
+
+@pytest.mark.parametrize("name, order", [("newmark", 2), ("richardson", 4)])
+def test_each_integrator_converges_at_its_order(short_runs, name, order):
+    runs, rigid = short_runs
+    errors = [_worst(runs[name, h], runs[name, FINEST], rigid) for h in STEPS]
+    print(name, errors)
+    for coarse, fine in zip(errors, errors[1:]):
+        assert 2 ** order * 0.7 < coarse / fine < 2 ** order * 1.3
+
+
+def test_the_integrators_agree_at_fine_steps(short_runs):
+    """At 6.25e-5 s Newmark and the extrapolation differ by Newmark's own error there (its error at
+    1e-3 s / 256), and the extrapolation at 1e-3 s is closer to either than Newmark at 2.5e-4 s:
+    the default is the more accurate at a third of the steps."""
+    runs, rigid = short_runs
+    gap = _worst(runs["newmark", FINEST], runs["richardson", FINEST], rigid)
+    newmark_error = _worst(runs["newmark", 1e-3], runs["richardson", FINEST], rigid)
+    assert newmark_error / 400 < gap < newmark_error / 150
+    default = _worst(runs["richardson", 1e-3], runs["richardson", FINEST], rigid)
+    old_default = _worst(runs["newmark", 2.5e-4], runs["richardson", FINEST], rigid)
+    assert default < 0.5 * old_default and default < 1e-4
+
+
+def test_an_odd_number_of_steps():
+    """0.401 s at 1e-3 s: 401 steps, the last instant after the coarse run's last; it stays as
+    close to the converged answer as the instants before it."""
+    sc = paper_case().with_values({"trajectory.duration": 0.401})
+    run = ked_method.simulate(sc)
+    converged = ked_method.simulate(sc.with_values({"discretization.time_step": 1.25e-4}))
+    scale = np.abs(converged.errors).max(axis=0)
+    gap = np.abs(run.errors - converged.errors) / scale
+    assert gap[-1].max() < 1e-4 and gap.max() < 1e-4
+
+
+def test_the_integrator_key_and_its_default_steps():
+    assert paper_case().ked.integrator == "richardson"
+    assert paper_case().discretization.time_step == KED_TIME_STEPS["richardson"] == 1e-3
+    newmark = paper_case().with_values({"ked.integrator": "newmark"})
+    assert newmark.discretization.time_step == KED_TIME_STEPS["newmark"] == 2.5e-4
+    given = paper_case().with_values({"ked.integrator": "newmark", "discretization.time_step": 5e-4})
+    assert given.discretization.time_step == 5e-4
+    with pytest.raises(ScenarioError, match=r"'ked.integrator' = 'rk4': must be one of 'richardson', 'newmark'"):
+        paper_case().with_values({"ked.integrator": "rk4"})
