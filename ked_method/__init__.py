@@ -4,7 +4,8 @@ paper's 3-RRR by default).
 
 Timoshenko elements in the frames of the links' nominal rigid motion, the kinematic and dynamic
 constraint conditions of the platform, the system equations in independent coordinates and a
-fixed-step Newmark integrator from rest. Does not import `reference_exudyn`.
+fixed-step Newmark integrator from rest, by default Richardson-extrapolated (`ked.integrator`,
+`ked_method.extrapolation`). Does not import `reference_exudyn`.
 
 Public API:
 - `simulate(scenario, joint_motion=None, terms=None, order=1) -> Response` at

@@ -151,7 +151,8 @@ def inverse_scenario(scenario: Scenario, time_step: float = INVERSE_TIME_STEP) -
     largest multiple of the scenario's own step that is at most `time_step` and divides the output
     step."""
     h, out = scenario.discretization.time_step, scenario.discretization.output_step
-    k = max(1, min(int(np.floor(time_step / h * (1 + 1e-9))), int(round(out / h))))  # k h divides out: k h <= out
+    # k h divides out: k h <= out (a huge time_step clamped first: its ratio to h would overflow)
+    k = max(1, min(int(np.floor(min(time_step, out) / h * (1 + 1e-9))), int(round(out / h))))
     while k > 1 and abs(out / (k * h) - round(out / (k * h))) > 1e-9 * out / h:
         k -= 1
     return scenario.with_values({"discretization.time_step": k * h, "ked.integrator": INVERSE_INTEGRATOR})

@@ -3,7 +3,8 @@
 Owns `simulate_motion` (build the robot, run the compiled loop, the solution `KedSolution`), the
 physically meaningful range the loop checks (`elastic_bounds`), the consistent initial state
 (`initial_state`), the call of the compiled kernel with what it needs from the model
-(`integrate`, `time_loop`: the rigid joint forces, the second pass's constant arrays), and the
+(`integrate`, `newmark_run`, `time_loop`: the rigid joint forces, the second pass's constant
+arrays; with `ked.integrator = "richardson"` a second run at 2 h, `ked_method.extrapolation`), and the
 same time loop in plain numpy, the kernel's check (`reference_time_loop`: `assembly` and
 `newmark`, the second pass forced by `second_order`).
 """
@@ -67,7 +68,8 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
     order: 1 is the paper's linear KED (`ked`); 2 adds the second pass of `ked2` (the quadratic
     terms of `ked_method.quadratic` that the scenario's `[ked]` switches keep); the solution is
-    then Q1 + Q2. Raises SolverError naming the time at which the solution left the physically
+    then Q1 + Q2. The scenario's `ked.integrator` integrates (`integrate`). Raises SolverError
+    naming the time at which the solution left the physically
     meaningful range (`elastic_bounds`) or stopped being finite."""
     if order not in (1, 2):
         raise ValueError(f"KED order must be 1 (ked) or 2 (ked2), not {order!r}")

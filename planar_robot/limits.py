@@ -9,7 +9,8 @@ with the sizes (8-byte floats):
 - validation (every model): the rigid motion on the integration grid, `MOTION_FLOATS` per instant;
 - outputs: `OUTPUT_FLOATS` per output instant;
 - KED: the rigid motion and the Newmark state (3 N per step, N independent coordinates) on the
-  integration grid, and per link the dense per-element geometric-stiffness pieces
+  integration grid, four times over with the Richardson extrapolation (the run at 2 h, the
+  correction and the combined history beside the run at h: `KED_STATE_COPIES`), and per link the dense per-element geometric-stiffness pieces
   (n_e + 2 matrices of (4 (n_e + 1))^2);
 - Exudyn: the drive table and the sensor records on its own grid (`exudyn.time_step`).
 
@@ -34,6 +35,7 @@ from planar_robot.errors import ScenarioError
 
 GIB = 2.0**30
 MEMORY_LIMIT = 4.0 * GIB  # a quarter of a small workstation's memory: several runs fit side by side
+KED_STATE_COPIES = {"newmark": 1.0, "richardson": 4.0}  # histories of the state per integrator (peak)
 MOTION_FLOATS = 64        # RigidMotion: pose, theta, beta with two rates each, elbow and vertex with rates
 OUTPUT_FLOATS = 32        # the response table and its copies (frames, resampling)
 ELASTIC_FRACTION = 0.25   # largest elastic platform-joint displacement per shorter link length
@@ -77,7 +79,8 @@ def ked_bytes(scenario: Scenario) -> float:
     n_e = scenario.discretization.elements_per_link
     steps = samples(scenario.trajectory.duration, scenario.discretization.time_step)
     link = (n_e + 2) * (4.0 * (n_e + 1)) ** 2
-    return 8.0 * (steps * (MOTION_FLOATS + 3 * ked_coordinates(scenario)) + 2 * link) + validation_bytes(scenario)
+    state = 3 * ked_coordinates(scenario) * KED_STATE_COPIES[scenario.ked.integrator]
+    return 8.0 * (steps * (MOTION_FLOATS + state) + 2 * link) + validation_bytes(scenario)
 
 
 def exudyn_bytes(scenario: Scenario) -> float:

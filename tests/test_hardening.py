@@ -260,7 +260,7 @@ def test_a_folder_as_scenario_and_a_file_as_out_are_input_errors(tmp_path, capsy
 @pytest.mark.parametrize("text, model", [
     ("[discretization]\nelements_per_link = 1000\n", "ked"),
     ("[trajectory]\nduration = 1e6\n", "rigid"),
-    ("[trajectory]\nduration = 1e3\n", "ked"),
+    ("[trajectory]\nduration = 4e3\n", "ked"),   # 4e6 steps at the default 1e-3 s (as 1e3 s at 2.5e-4 s before)
     ("[exudyn]\ntime_step = 1e-6\n[trajectory]\nduration = 100.0\n", "exudyn-ancf"),
 ])
 def test_sizes_beyond_the_memory_limit_are_refused_up_front(tmp_path, capsys, text, model):

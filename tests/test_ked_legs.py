@@ -53,7 +53,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_prr_legs(name, order):
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, order=order)
     model = build_robot(s, terms_from_section(s.ked), modes_of(s))
-    Q, tau = numpy_path(model, motion, order)
+    Q, tau = numpy_path(model, motion, order, s.ked.integrator)
     z = Q[:, model.z_columns]
     assert np.abs(sol.z - z).max() <= 1e-10 * np.abs(z).max()
     assert np.abs(sol.tau - tau).max() <= 1e-10 * np.abs(tau).max()

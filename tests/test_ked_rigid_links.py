@@ -190,7 +190,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_passive_links(values,
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    Q, tau = numpy_path(model, motion, order)
+    Q, tau = numpy_path(model, motion, order, s.ked.integrator)
     z = Q[:, model.z_columns]
     # to round-off, as `test_ked_kernel` (the full FE model's stiff axial coordinates: 2e-10 measured)
     assert np.abs(sol.z - z).max() <= 1e-9 * np.abs(z).max()

@@ -81,7 +81,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_links_to_the_platform
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    Q, tau = numpy_path(model, motion, order)
+    Q, tau = numpy_path(model, motion, order, s.ked.integrator)
     z = Q[:, model.z_columns]
     # to round-off (measured 3e-12 on Q; the forces, from the residual of stiff links, 3e-10, and
     # 1.1e-8 with the full FE model, whose axial stiffness amplifies Q's round-off there)

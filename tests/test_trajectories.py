@@ -64,7 +64,7 @@ def test_point_to_point_is_rest_to_rest_through_the_waypoints_with_exact_derivat
     s = scenario_from_dict({"trajectory": PICK})
     tr = s.trajectory
     assert tr.duration == pytest.approx(0.3 + 0.4 + 2 * 0.1)
-    t = s.integration_times()
+    t = s.integration_times(2.5e-4)   # fine enough for the finite differences' h^2 error
     pose, vel, acc = nominal_pose(tr, t)
     h = t[1] - t[0]
     assert np.max(np.abs(np.gradient(pose, h, axis=0) - vel)[1:-1]) < 1e-5 * np.max(np.abs(vel))
@@ -198,9 +198,10 @@ KIND_KEYS = [
     ({**PICK, "segment_times": [0.3]}, "'trajectory.segment_times' has 1 entries; 3 waypoints need 2"),
     ({**PICK, "waypoints": [[0.0, 0.15]]}, "'trajectory.waypoints'"),
     ({**PICK, "segment_times": [0.3, 0.0]}, "'trajectory.segment_times'"),
-    # a continuous path out of the workspace crosses its boundary, where a chain's links align:
-    # on the integration grid the serial singularity is met first
-    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "serial singularity at t = "),
+    # a continuous path out of the workspace crosses its boundary, where a chain's links align: on
+    # the default integration grid (1e-3 s) the first instant beyond it is out of reach (on a 2.5e-4
+    # s grid an instant in the narrow band of the serial singularity is met first)
+    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "trajectory unreachable at t = "),
 ]
 
 
