@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import ked_method
-from ked_method.extrapolation import coarse_indices, extrapolate
+from ked_method.extrapolation import RICHARDSON_FACTOR, coarse_indices, extrapolate, smooth
 from planar_robot import paper_case
 from planar_robot.errors import ScenarioError
 from planar_robot.scenario import KED_TIME_STEPS
@@ -25,24 +25,46 @@ def expansion(t: np.ndarray, h: float) -> np.ndarray:
     return exact + e2 * h ** 2 + e4 * h ** 4
 
 
-@pytest.mark.parametrize("n_steps", [8, 9])   # the last instant on the coarse run, or after it
+@pytest.mark.parametrize("n_steps", [40, 41])   # the last instant on the coarse run, or after it
 def test_extrapolation_removes_the_second_order_error(n_steps):
-    """At the coarse instants the h^2 term cancels exactly (what remains is -4 e4 h^4); at the
-    others the interpolated correction leaves O(h^4); the result is fourth order."""
+    """A history with an h^2 + h^4 error expansion: the fine history alone is second order, the
+    extrapolated one fourth order and far closer, at every instant (the odd ones and the last
+    included)."""
     def error(h):
         t = np.arange(n_steps + 1) * h
         fine, coarse = expansion(t, h), expansion(t[coarse_indices(len(t))], 2 * h)
         exact = expansion(t, 0.0)
-        out = extrapolate(fine, coarse)
-        even = coarse_indices(len(t))
-        e4 = np.column_stack([np.sin(t), np.ones_like(t)])[even]
-        assert out[even] - exact[even] == pytest.approx(-4 * e4 * h ** 4, abs=1e-15)
-        return np.abs(out - exact).max(), np.abs(fine - exact).max()
+        gap = np.abs(extrapolate(fine, coarse) - exact)
+        return gap.max(), gap[:-3].max(), np.abs(fine - exact).max()   # the last three: extrapolated ends
 
-    (e1, n1), (e2, n2) = error(0.02), error(0.01)
+    (e1, _, n1), (e2, inside, n2) = error(0.02), error(0.01)
     assert n1 / n2 == pytest.approx(4.0, rel=0.05)     # the fine history alone: second order
-    assert 12.0 < e1 / e2 < 20.0                         # extrapolated: fourth order
-    assert e2 < 0.01 * n2                                 # and far below it at h = 0.01
+    assert 12.0 < e1 / e2 < 30.0                         # extrapolated: fourth order, the last instants too
+    assert inside < 0.01 * n2 and e2 < 0.1 * n2         # and far below it at h = 0.01
+
+
+def test_smoothing_removes_the_alternating_part_of_unresolved_stiff_modes():
+    """The trapezoidal rule's amplification of a stiff mode it does not resolve tends to -1: its
+    transient alternates from step to step, differently in the runs at h and 2 h, and has no h^2
+    expansion. Lindberg's smoothing removes (-1)^i exactly inside (and keeps a quadratic's
+    second-order term h^2 x'' / 4); with it the extrapolation stays as close as without the
+    transient, without it the transient's size is left."""
+    h, n = 0.01, 41
+    t = np.arange(n) * h
+    sign = (-1.0) ** np.arange(n)
+    assert np.abs(smooth(sign)[1:-1]).max() == 0.0
+    assert smooth(t ** 2)[1:-1] == pytest.approx(t[1:-1] ** 2 + h ** 2 / 2, abs=1e-15)
+    idx = coarse_indices(n)
+    smooth_fine, smooth_coarse = expansion(t, h), expansion(t[idx], 2 * h)
+    stiff = 1e-3 * (t * np.exp(-t))[:, None]   # from the exact initial state: an alternating transient,
+    coarse_sign = (-1.0) ** np.arange(len(idx))   # on each run's own grid, different in the two runs
+    fine, coarse = smooth_fine + stiff * sign[:, None], smooth_coarse - 0.5 * stiff[idx] * coarse_sign[:, None]
+    exact = expansion(t, 0.0)
+    clean = np.abs(extrapolate(smooth_fine, smooth_coarse) - exact).max()
+    with_transient = np.abs(extrapolate(fine, coarse) - exact)
+    assert with_transient[:-1].max() < 2 * clean + 1e-12    # inside: the transient is gone
+    unsmoothed = fine + RICHARDSON_FACTOR * np.repeat(fine[::2] - coarse, 2, axis=0)[:n]
+    assert np.abs(unsmoothed - exact).max() > 100 * clean   # what it would leave otherwise
 
 
 def test_extrapolation_along_an_axis_and_shape_check():
