@@ -36,37 +36,51 @@ def coarse_indices(n_instants: int) -> np.ndarray:
     return np.arange(0, n_instants, 2)
 
 
-def smooth(history: np.ndarray) -> np.ndarray:
-    """Lindberg's smoothing of a trapezoidal-rule history (instants along axis 0):
+def smooth(history: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Lindberg's smoothing of a trapezoidal-rule history (instants along `axis`):
     (x_{i-1} + 2 x_i + x_{i+1}) / 4 inside, which removes a (-1)^i component exactly and adds
     h^2 x'' / 4 + O(h^4) to a smooth one (an even expansion still); the first instant (the given
-    initial state) as it is, the last extrapolated from the three smoothed before it."""
-    out = np.array(history, float)
-    if len(out) < 3:
+    initial state) as it is, the last extrapolated (cubic) from the smoothed ones before it."""
+    x = np.asarray(history, float)
+    at = instants(x.ndim, axis)
+    n = x.shape[axis]
+    out = x.copy()
+    if n < 3:
         return out
-    out[1:-1] = 0.25 * (history[:-2] + 2.0 * history[1:-1] + history[2:])
-    out[-1] = (4.0 * out[-2] - 6.0 * out[-3] + 4.0 * out[-4] - out[-5] if len(out) > 4 else
-               3.0 * out[-2] - 3.0 * out[-3] + out[-4] if len(out) > 3 else 2.0 * out[-2] - out[-3])
+    inner = out[at(slice(1, -1))]
+    np.multiply(x[at(slice(1, -1))], 2.0, out=inner)
+    inner += x[at(slice(None, -2))]
+    inner += x[at(slice(2, None))]
+    inner *= 0.25
+    weights = {5: (4.0, -6.0, 4.0, -1.0), 4: (3.0, -3.0, 1.0), 3: (2.0, -1.0)}[min(n, 5)]
+    out[at(-1)] = sum(w * out[at(-2 - j)] for j, w in enumerate(weights))
     return out
+
+
+def instants(ndim: int, axis: int):
+    """Index along `axis` of an array of `ndim` dimensions: at(i) = (:, ..., i, ...)."""
+    return lambda index: (slice(None),) * axis + (index,) + (slice(None),) * (ndim - axis - 1)
 
 
 def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
     """The Richardson-extrapolated history from the run at h (`fine`, its instants along `axis`)
     and the run at 2 h (`coarse`, at `coarse_indices` of the fine instants), both smoothed."""
-    if axis:
-        return np.moveaxis(extrapolate(np.moveaxis(fine, axis, 0), np.moveaxis(coarse, axis, 0)), 0, axis)
-    n = np.shape(fine)[0]
-    if np.shape(coarse)[0] != len(coarse_indices(n)) or np.shape(coarse)[1:] != np.shape(fine)[1:]:
+    n = np.shape(fine)[axis]
+    expected = list(np.shape(fine))
+    expected[axis] = len(coarse_indices(n))
+    if list(np.shape(coarse)) != expected:
         raise ValueError(f"a coarse history of shape {np.shape(coarse)} does not match the fine one "
-                         f"{np.shape(fine)} (every other instant)")
-    fine, coarse = smooth(fine), smooth(coarse)
-    even = RICHARDSON_FACTOR * (fine[::2] - coarse)   # e2 h^2 + O(h^4) at the even instants
-    correction = np.empty_like(fine)
-    correction[::2] = even
-    inner = len(even) - 1                              # odd instants between two even ones
-    correction[1:2 * inner:2] = 0.5 * (even[:-1] + even[1:])
-    if len(even) > 2:   # beside the unsmoothed initial instant: from the two even instants after it
-        correction[1] = 1.5 * even[1] - 0.5 * even[2]
-    if n % 2 == 0 and n > 1:  # the last instant is odd: beyond the last coarse one
-        correction[-1] = 1.5 * even[-1] - 0.5 * even[-2] if len(even) > 1 else even[-1]
-    return fine + correction
+                         f"{np.shape(fine)} (every other instant along axis {axis})")
+    at = instants(np.ndim(fine), axis)
+    out = smooth(fine, axis)
+    even = out[at(slice(None, None, 2))] - smooth(coarse, axis)
+    even *= RICHARDSON_FACTOR                          # e2 h^2 + O(h^4) at the even instants
+    m = even.shape[axis]
+    if n % 2 == 0 and n > 1:  # the last instant is odd: beyond the last coarse one (linear)
+        out[at(-1)] += 1.5 * even[at(-1)] - 0.5 * even[at(-2)] if m > 1 else even[at(-1)]
+    if m > 1:                 # the odd instants between two even ones: the mean of theirs
+        out[at(slice(1, 2 * m - 1, 2))] += 0.5 * (even[at(slice(None, -1))] + even[at(slice(1, None))])
+    if m > 2:   # beside the unsmoothed initial instant: from the two even instants after it instead
+        out[at(1)] += (1.5 * even[at(1)] - 0.5 * even[at(2)]) - 0.5 * (even[at(0)] + even[at(1)])
+    out[at(slice(None, None, 2))] += even
+    return out
