@@ -61,12 +61,14 @@ if TYPE_CHECKING:
 RATIO_SAMPLES = 60   # instants at which the forcings of rho are compared (rho within 2 % of 1000 instants', 1-4 Hz)
 MASS_SAMPLES = 3     # instants whose mass matrix diagonal weighs the forcing's coordinates
 COARSE_STEPS = 4     # ked's estimate: its two passes on a step up to this many times the run's
+ESTIMATE_INTEGRATOR = "newmark"  # ... integrated by Newmark alone, whatever the run's `ked.integrator`
 
 
 def coarse_factor(scenario: Scenario) -> int:
     """The largest k <= COARSE_STEPS whose k time steps divide the output step: ked's estimate runs
-    both passes on k h (within 0.5 % of the converged response at 4 h = 1 ms in every channel, paper
-    case and 4 Hz: results/ked_step), its output instants still instants of that run."""
+    both passes on k h by Newmark (within 0.5 % of the converged response at 1 ms in every channel,
+    paper case and 4 Hz: results/ked_step; k = 4 at Newmark's default 2.5e-4 s, 1 at the extrapolated
+    default 1e-3 s), its output instants still instants of that run."""
     d = scenario.discretization
     per_output = int(round(d.output_step / d.time_step))
     return max(k for k in range(1, COARSE_STEPS + 1) if per_output % k == 0)
@@ -84,7 +86,8 @@ def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, o
     terms = terms_from_section(scenario.ked) if terms is None else terms
     if solution is None:
         motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))
-        solution = simulate_motion(scenario, motion, terms, order=2, with_first=True)
+        # by Newmark on its own: 0.5 % is all the estimate needs there (results/ked_step), at the cost of one run
+        solution = simulate_motion(scenario, motion, terms, order=2, with_first=True, integrator=ESTIMATE_INTEGRATOR)
     model = build_robot(scenario, terms, modes_of(scenario))
     both = solution_response(scenario, motion, solution.z, solution.tau, solution.Q, solution.eps1, solution.Q1,
                              terms)

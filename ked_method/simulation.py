@@ -62,13 +62,14 @@ class KedSolution:
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
-                    modes: int | None = None, order: int = 1, with_first: bool = False) -> KedSolution:
+                    modes: int | None = None, order: int = 1, with_first: bool = False,
+                    integrator: str | None = None) -> KedSolution:
     """Run KED along a given rigid motion (uniform times motion.t, from rest).
 
     modes: fixed-interface modes per link (negative: full FE model; None: the scenario's).
     order: 1 is the paper's linear KED (`ked`); 2 adds the second pass of `ked2` (the quadratic
     terms of `ked_method.quadratic` that the scenario's `[ked]` switches keep); the solution is
-    then Q1 + Q2. The scenario's `ked.integrator` integrates (`integrate`). Raises SolverError
+    then Q1 + Q2. integrator: `ked.integrator`'s choice (None: the scenario's; `integrate`). Raises SolverError
     naming the time at which the solution left the physically
     meaningful range (`elastic_bounds`) or stopped being finite."""
     if order not in (1, 2):
@@ -82,7 +83,7 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
         raise ValueError("simulate_motion needs uniform time steps")
     second = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS]) if order == 2 else None
     X, tau, X1 = integrate(model, motion, h, elastic_bounds(scenario, model), second,
-                           integrator=scenario.ked.integrator)
+                           integrator=scenario.ked.integrator if integrator is None else integrator)
     z = model.z_columns
     eps1 = X1[0][:, z[2]].copy() if order == 2 else None
     if order == 2 and with_first:  # the first pass's moments besides (its own, as `ked` gives them)
