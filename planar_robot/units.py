@@ -28,7 +28,8 @@ KEY_UNITS: dict[str, str] = {
     "discretization.elements_per_link": "", "discretization.time_step": "s", "discretization.output_step": "s",
     **{f"ked.{name}": "" for name in (
         "coriolis", "centripetal", "tangential", "rotary_inertia", "shear", "lumped_mass", "geometric_stiffness",
-        "foreshortening", "axial_force_on_slope", "platform_kinematics", "constraint_curvature", "modes_per_link")},
+        "foreshortening", "axial_force_on_slope", "platform_kinematics", "constraint_curvature", "modes_per_link",
+        "integrator")},
     "exudyn.time_step": "s", "exudyn.ge_element_factor": "", "exudyn.newton_absolute_tolerance": "",
     "exudyn.newton_relative_tolerance": "", "exudyn.spectral_radius": "",
 }
