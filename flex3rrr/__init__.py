@@ -8,6 +8,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+__version__ = "0.1.0"  # the package's version (pyproject.toml reads it from here)
+
 
 def __getattr__(name: str) -> Any:
     api = importlib.import_module("studies.api")

@@ -9,7 +9,7 @@ Writes `table.csv` and `README.md` to the output folder (nothing machine-depende
 go to `timings.csv`, git-ignored):
 
     python -m reference_exudyn convergence --out results/exudyn_convergence
-    python -m reference_exudyn convergence --scenario examples/robots/3prr.toml --out results/exudyn_convergence_3prr
+    python -m reference_exudyn convergence --scenario studies/robots/3prr.toml --out results/exudyn_convergence_3prr
 """
 from __future__ import annotations
 

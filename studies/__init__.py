@@ -5,5 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_CACHE = ROOT / "cache"  # the sweeps' case cache
+# The sweeps' case cache: cache/ in the working directory, beside the default results/ folder
+# (resolved when a sweep starts), never inside the installed package.
+DEFAULT_CACHE = Path("cache")

@@ -28,6 +28,7 @@ from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies import DEFAULT_CACHE
 
 
+CACHE_HELP = "case cache folder (default: cache, in the working directory)"
 NOTHING_RAN = 4  # exit code of a sweep none of whose cases ran
 NOT_CONVERGED = 3  # exit code of an inverse or an optimisation that did not converge
 
@@ -260,14 +261,14 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
     sw.add_argument("--scheduler", help="address of an existing Dask scheduler to run the cases on")
     sw.add_argument("--out", default="results", help="results folder (default: results)")
-    sw.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    sw.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     sw.add_argument("--retry-failed", action="store_true", help="run again the cases that failed before")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
     rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
     rep.add_argument("--out", default="results", help="results folder (default: results)")
     rep.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    rep.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    rep.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     rep.set_defaults(func=_reproduce)
     op = sub.add_parser("optimize", help="design optimisation (a study of kind optimize): the optimum, its "
                                          "verification, the Pareto front -> DIR/")
@@ -275,13 +276,13 @@ def build_parser() -> argparse.ArgumentParser:
     op.add_argument("--out", required=True, help="output folder")
     op.add_argument("--jobs", type=int, default=2, help="local worker processes for the gradients (default 2)")
     op.add_argument("--scheduler", help="address of an existing Dask scheduler to run the designs on")
-    op.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    op.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     op.add_argument("--quiet", action="store_true", help="no progress lines")
     op.set_defaults(func=_optimize)
     every = sub.add_parser("sweep-all", help="the paper reproduction and every standard study")
     every.add_argument("--out", default="results", help="results folder (default: results)")
     every.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    every.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    every.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     every.set_defaults(func=_sweep_all)
     return parser
 

@@ -157,7 +157,7 @@ def _legs(raw: dict[str, Any], key: str) -> list[dict[str, Any]]:
     legs = raw.get("robot", {}).get("legs")
     if not isinstance(legs, list) or len(legs) != 3:
         raise DesignError(f"optimize.variables: '{key}': the base gives no [[robot.legs]]; give the robot as legs "
-                          "(e.g. scenario = \"examples/robots/3rrr_paper.toml\")")
+                          "(e.g. scenario = the file of studies/robots/3rrr_paper.toml, the paper case as legs)")
     return legs
 
 

@@ -48,10 +48,11 @@ from planar_robot.errors import InputError
 from planar_robot.progress import note, relayed_warnings
 from planar_robot.response import Response, read_response, write_atomic, write_table
 from planar_robot.scenario import Scenario, ScenarioError
-from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
+from studies import DEFAULT_CACHE  # noqa: F401 (re-exported: where the cache lives)
 from studies.models import MODEL_IGNORES, MODEL_PACKAGES, check_input, natural_frequencies, run_model
 from studies.study import Study
 
+SOURCES = Path(__file__).resolve().parent.parent  # where the project's packages are (a checkout or site-packages)
 CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
 NO_WORKER_TIMEOUT = 60.0  # s a Dask sweep waits with no worker before it fails
 PARENT_POLL = 0.5         # s between a pool worker's checks that its parent is alive
@@ -113,8 +114,8 @@ def code_version(model: str) -> str:
     """Hash of the source of the shared package and of the model's package."""
     h = hashlib.sha256()
     for package in ["planar_robot", *MODEL_PACKAGES[model]]:
-        for f in sorted(p for p in (ROOT / package).rglob("*") if p.suffix in (".py", ".pyx")):
-            h.update(f.relative_to(ROOT).as_posix().encode())
+        for f in sorted(p for p in (SOURCES / package).rglob("*") if p.suffix in (".py", ".pyx")):
+            h.update(f.relative_to(SOURCES).as_posix().encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
 

@@ -317,6 +317,7 @@ def load_study(path: str | Path) -> Study:
 
 
 DEFINITIONS = Path(__file__).parent / "definitions"
+ROBOTS = Path(__file__).parent / "robots"  # the example robots (scenario files), which studies 14-17 and 19 run
 
 
 def standard_studies() -> list[Path]:

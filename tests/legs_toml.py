@@ -1,4 +1,4 @@
-"""Test helper: the example robots (examples/robots/*.toml) as mappings to change, and a mapping
+"""Test helper: the example robots (studies/robots/*.toml) as mappings to change, and a mapping
 written back as TOML text (`planar_robot.scenario.scenario_text`), so
 that a test can give the command line a description that differs from an example in one key."""
 from __future__ import annotations
@@ -9,12 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from planar_robot.scenario import scenario_text
-
-ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
+from studies.study import ROBOTS  # noqa: F401 (the example robots: package data of studies)
 
 
 def example(name: str) -> dict[str, Any]:
-    """The mapping of examples/robots/<name>.toml (a fresh copy each call)."""
+    """The mapping of studies/robots/<name>.toml (a fresh copy each call)."""
     return copy.deepcopy(tomllib.loads((ROBOTS / f"{name}.toml").read_text()))
 
 

@@ -51,10 +51,10 @@ def test_the_moving_mass_is_the_links_the_moving_lumped_masses_the_sliders_and_t
     end but those on a motor's axis, each slider, the platform (the objective of a design study)."""
     from planar_robot.dynamics import moving_mass
     from planar_robot.scenario import load_scenario, paper_case
-    from studies import ROOT
+    from studies.study import ROBOTS
 
-    for s in (paper_case(), load_scenario(ROOT / "examples" / "robots" / "3prr.toml"),
-              load_scenario(ROOT / "examples" / "robots" / "mixed.toml")):
+    for s in (paper_case(), load_scenario(ROBOTS / "3prr.toml"),
+              load_scenario(ROBOTS / "mixed.toml")):
         expected = s.robot.platform_mass
         for leg in s.robot.legs:
             expected += sum(ln.density * ln.width * ln.height * l for ln, l in zip(leg.links, leg.link_lengths))

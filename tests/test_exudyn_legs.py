@@ -1,5 +1,5 @@
 """The Exudyn reference on robots of any leg mix (SPEC section 10): the 3-PRR, the mixed robot (two RRR
-legs and a PRR leg) and the 3-RRR with rigid passive links of examples/robots.
+legs and a PRR leg) and the 3-RRR with rigid passive links of studies/robots.
 
 The 3-PRR's links are a 1 mm steel strip pinned at both ends, so its platform errors are a tenth of a
 micrometre (axial strain and the chord shortening of the bent links) while the links bend by about
@@ -13,8 +13,6 @@ pinned-pinned link's deflection under distributed load (2.5 % at the default 8 e
 therefore run at h = 2.5e-4 s with 32 GE elements per link (`PRR_CONVERGED`)."""
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -26,8 +24,7 @@ from planar_robot.scenario import load_scenario
 import reference_exudyn as rx
 from reference_exudyn.checks import simply_supported_deflection
 from reference_exudyn.shapes import deformed_shapes, mode_shapes
-
-ROBOTS = Path(__file__).resolve().parent.parent / "examples" / "robots"
+from studies.study import ROBOTS
 # the 3-PRR at its converged step and a GE mesh fine enough for 0.2 % (see the module docstring)
 PRR_CONVERGED = {"exudyn.time_step": 2.5e-4, "exudyn.ge_element_factor": 8}
 

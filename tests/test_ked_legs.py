@@ -15,9 +15,8 @@ import pytest
 from planar_robot.kinematics import commanded_motion
 from planar_robot.dynamics import driving_moments as rigid_driving
 from planar_robot.scenario import load_scenario
-from studies import ROOT
+from studies.study import ROBOTS
 
-ROBOTS = ROOT / "examples" / "robots"
 
 
 def example(name: str, **values):

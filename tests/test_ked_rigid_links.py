@@ -19,11 +19,11 @@ import pytest
 from planar_robot.dynamics import driving_moments as rigid_driving
 from planar_robot.kinematics import commanded_motion, inverse_kinematics
 from planar_robot.scenario import load_scenario
-from studies import ROOT
+from studies.study import ROBOTS
 
 from cubic_energy import first_order_state, forcing_and_cubic_gradient, potential  # tests/ helper
 
-ROBOT = ROOT / "examples" / "robots" / "3rrr_rigid_passive.toml"
+ROBOT = ROBOTS / "3rrr_rigid_passive.toml"
 
 
 def peak_and_l2(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -42,7 +42,7 @@ def model_of(scenario, terms=None, modes=None):
 def one_rigid_leg(**values):
     """The paper's robot with leg 2's passive link rigid (legs 1 and 3 as in the paper): every
     kind of RRR leg in one robot."""
-    legs = load_scenario(ROOT / "examples" / "robots" / "3rrr_paper.toml").values["robot"]["legs"]
+    legs = load_scenario(ROBOTS / "3rrr_paper.toml").values["robot"]["legs"]
     legs = [dict(leg) for leg in legs]
     legs[1]["flexible"] = [True, False]
     return load_scenario(ROBOT).with_values({"robot.legs": legs, **values})

@@ -16,19 +16,21 @@ with leg 1 all rigid); the Newton inverse (ked2) played in the reference. On a t
 rigid links to the platform beside an active link on a rigid link (tests/robots/two_rigid_links):
 the compiled loop against the numpy path, and the driving forces against the rigid inverse
 dynamics as the links are stiffened (the multipliers of two constraints)."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from planar_robot.dynamics import driving_moments as rigid_driving
 from planar_robot.kinematics import commanded_motion
 from planar_robot.scenario import load_scenario
-from studies import ROOT
 
-ROBOTS = {"mixed_rigid_prr": ROOT / "tests" / "robots" / "mixed_rigid_prr.toml",
-          "3rrr_rigid_leg": ROOT / "tests" / "robots" / "3rrr_rigid_leg.toml"}
+TESTS = Path(__file__).resolve().parent
+ROBOTS = {"mixed_rigid_prr": TESTS / "robots" / "mixed_rigid_prr.toml",
+          "3rrr_rigid_leg": TESTS / "robots" / "3rrr_rigid_leg.toml"}
 # two constraints on z (leg 1 all rigid, leg 3's PRR link rigid) and leg 2's active link on a rigid
 # link: checked against the numpy path and the rigid dynamics only (no reference gates)
-TWO_RIGID = ROOT / "tests" / "robots" / "two_rigid_links.toml"
+TWO_RIGID = TESTS / "robots" / "two_rigid_links.toml"
 
 
 def peak_and_l2(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:

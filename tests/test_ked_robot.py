@@ -204,9 +204,9 @@ def _legs(**change):
 def _mixed_with_a_rigid_prr_link():
     """The mixed robot (legs 1, 2 RRR, leg 3 PRR) with its PRR leg's link rigid."""
     from planar_robot.scenario import load_scenario
-    from studies import ROOT
+    from studies.study import ROBOTS
 
-    s = load_scenario(ROOT / "examples" / "robots" / "mixed.toml")
+    s = load_scenario(ROBOTS / "mixed.toml")
     legs = [dict(leg) for leg in s.values["robot"]["legs"]]
     legs[2]["flexible"] = [False]
     return s.with_values({"robot.legs": legs})

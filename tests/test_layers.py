@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from studies import ROOT
+from studies.runner import SOURCES as ROOT  # the packages' folder (a checkout or site-packages)
 
 PACKAGES = ("planar_robot", "ked_method", "reference_exudyn", "studies", "flex3rrr")
 

@@ -14,10 +14,10 @@ from studies.cli import main
 from studies.design import value_of, with_design
 from studies.models import natural_frequencies
 from studies.optimize import optimize
-from studies.study import DEFINITIONS, load_study, study_from_dict
+from studies.study import DEFINITIONS, ROBOTS, load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_LEGS = ROOT / "examples" / "robots" / "3rrr_paper.toml"
+PAPER_LEGS = ROBOTS / "3rrr_paper.toml"
 
 # Every mass of the robot in its links (no lumped masses, a platform of negligible mass): the
 # locked robot's modes scale with the section as a beam's, f1 = c h (Euler-Bernoulli; Timoshenko's

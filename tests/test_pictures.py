@@ -1,6 +1,8 @@
 """Pictures of the robot: the deformed shapes of the models agree with the platform errors they
 report and with each other, the mode shapes of KED and Exudyn agree, the animation has one frame
 per requested instant, and bad options are refused before anything is written."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from PIL import Image
@@ -116,7 +118,7 @@ def test_modes_writes_the_table_and_a_figure_per_mode(tmp_path):
 
 # --- robots as legs: rails and sliders ---------------------------------------------------------
 
-ROBOTS = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples" / "robots"
+from studies.study import ROBOTS  # noqa: E402
 
 
 def drawn_figure(monkeypatch, scenario, **kw):
@@ -134,14 +136,14 @@ def test_the_paper_robot_draws_exactly_as_committed(tmp_path):
     pixels within the picture tolerance of planar_robot.result_files (a line moved by a pixel fails),
     not by bytes: the drawn kinematics carry the CPU's last bits."""
     from planar_robot.result_files import pictures_agree
-    from studies import ROOT
     from studies.paper import DEFINITIONS
     from studies.pictures import robot_figure
     from studies.study import load_study
 
     study = load_study(DEFINITIONS / "01_paper.toml")
     robot_figure(study.scenario(study.cases[0]), tmp_path / "robot.png")
-    assert pictures_agree(ROOT / "results" / "paper" / "robot.png", tmp_path / "robot.png")
+    committed = Path(__file__).resolve().parent.parent / "results" / "paper" / "robot.png"
+    assert pictures_agree(committed, tmp_path / "robot.png")
 
 
 @pytest.mark.parametrize("name", ["3prr", "mixed"])

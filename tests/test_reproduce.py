@@ -3,13 +3,16 @@ figures beside ours, the paper's criterion holds in that table, it agrees with t
 results within the results' tolerance (so a fresh clone's `make reproduce` on any CPU leaves
 `git status` clean: the writers keep a file that agrees), and a rerun from scratch on the same
 machine rewrites the same bytes."""
+from pathlib import Path
+
 import pandas as pd
 from PIL import Image
 
 from planar_robot.result_files import files_agree
-from studies import ROOT
 from studies.cli import main
 from studies.report import TIMINGS
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def files(root):

@@ -24,7 +24,7 @@ from planar_robot import paper_case
 from planar_robot.gauges import column_names, gauge_links
 from planar_robot.response import COLUMNS, Response, read_response
 from planar_robot.scenario import load_scenario
-from studies import ROOT
+from studies.study import ROBOTS
 
 LINKS = [(i, k) for i in (1, 2, 3) for k in (1, 2)]
 NAMES = column_names(LINKS)
@@ -99,7 +99,7 @@ def test_ked_deflections_are_those_of_its_deformed_shapes(robot, order, elements
     from ked_method.shapes import deformed_shapes
     from planar_robot.shapes import ACTIVE, PASSIVE
 
-    base = paper_case() if robot == "paper" else load_scenario(ROOT / "examples" / "robots" / f"{robot}.toml")
+    base = paper_case() if robot == "paper" else load_scenario(ROBOTS / f"{robot}.toml")
     sc = base.with_values({"trajectory.duration": 0.6, "discretization.elements_per_link": elements,
                            "ked.platform_kinematics": False})
     response = ked_method.simulate(sc, order=order)
@@ -248,7 +248,7 @@ def test_the_strain_of_a_strip_is_read_at_its_height_in_the_plane_of_motion():
     taken from the width would be 10 times that."""
     import ked_method
 
-    sc = load_scenario(ROOT / "examples" / "robots" / "3prr.toml").with_values({"trajectory.duration": 0.6})
+    sc = load_scenario(ROBOTS / "3prr.toml").with_values({"trajectory.duration": 0.6})
     response = ked_method.simulate(sc)
     for i, leg in enumerate(sc.robot.legs, 1):
         (L,), (section,) = leg.link_lengths, leg.links

@@ -130,10 +130,8 @@ def test_a_malformed_study_is_refused(raw, message):
 
 def test_a_study_may_take_its_base_from_a_scenario_file(tmp_path):
     """`scenario = FILE` (relative to the study file) is the base; [base] values are set over it."""
-    from studies import ROOT
-    from studies.study import StudyError, study_from_dict
+    from studies.study import ROBOTS as robots, StudyError, study_from_dict
 
-    robots = ROOT / "examples" / "robots"
     study = study_from_dict({"scenario": "3prr.toml", "models": ["rigid"], "base": {"links": {"width": 0.012}}},
                             folder=robots)
     scenario = study.scenario(study.cases[0])
