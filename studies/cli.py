@@ -7,7 +7,9 @@
     flex3rrr optimize STUDY.toml --out DIR [--jobs N] [--scheduler ADDR]  -> a design optimum, verified
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
-non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
+non-zero and writes no file. Beside its results a command writes what made them (scenario.toml,
+the resolved scenario, and provenance.toml: `studies.provenance`); `flex3rrr --version` prints the
+versions that go there. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
 error (naming the file, key, option or instant), 3 non-convergence of `inverse` or `optimize` (or an
 optimum the verification refutes; the best point is written), 4 a `sweep` none of
 whose cases ran (every one failed or was invalid), 130 interrupted (143 for SIGTERM while `animate`
@@ -26,6 +28,7 @@ from studies import commands
 from studies.commands import OptionError, out_folder, positive  # noqa: F401 (OptionError: the CLI's, re-exported)
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies import DEFAULT_CACHE
+from studies.provenance import PROVENANCE_FILE, SCENARIO_FILE, check_targets, version_line, write_run_provenance
 
 
 CACHE_HELP = "case cache folder (default: cache, in the working directory)"
@@ -43,14 +46,16 @@ def _progress() -> bool:
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_input(args.model, scenario)
-    out = out_folder(args.out) / "response.csv"
+    folder = out_folder(args.out)
+    check_targets(folder, args.scenario, args.joint_motion)
     joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
-    response.write_csv(out)
-    print(f"wrote {out}")
-    write_estimate(response, out.parent, args.model)
+    response.write_csv(folder / "response.csv")
+    write_run_provenance(folder, "run", scenario, {"model": args.model}, args.joint_motion)
+    print(f"wrote {folder / 'response.csv'} (what made it: {folder / SCENARIO_FILE}, {folder / PROVENANCE_FILE})")
+    write_estimate(response, folder, args.model)
     return 0
 
 
@@ -195,8 +200,11 @@ def _sweep_all(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flex3rrr", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=version_line(),
+                        help="the versions of flex3rrr, exudyn and numpy")
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scenario on one model and write DIR/response.csv")
+    run = sub.add_parser("run", help="run a scenario on one model and write DIR/response.csv (and what made it: "
+                                     "DIR/scenario.toml, DIR/provenance.toml)")
     run.add_argument("scenario", help="scenario TOML file (an empty file is the paper case)")
     run.add_argument("--model", required=True, choices=list(MODELS))
     run.add_argument("--out", required=True, help="output folder")

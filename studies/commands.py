@@ -22,6 +22,7 @@ import numpy as np
 from planar_robot.errors import InputError
 from planar_robot.joint_motion import JointMotion, read_joint_motion
 from planar_robot.scenario import Scenario, load_scenario, scenario_from_dict
+from studies.provenance import check_targets, write_run_provenance
 
 
 class OptionError(InputError):
@@ -51,6 +52,11 @@ def as_joint_motion(joint_motion: JointMotion | str | Path | None, scenario: Sce
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())
     return joint_motion
+
+
+def scenario_file(scenario: Any) -> Path | None:
+    """The scenario's file, when it was given as one (the file an output folder may not replace)."""
+    return Path(scenario) if isinstance(scenario, (str, Path)) else None
 
 
 def out_folder(path: str | Path, option: str = "--out") -> Path:
@@ -129,17 +135,19 @@ def modes(scenario: Scenario | Mapping | str | Path, out: str | Path, model: str
     from studies.report import all_or_nothing
     from studies.runner import frequency_table
 
-    scenario = as_scenario(scenario)
+    scenario_given, scenario = scenario, as_scenario(scenario)
     locked_time(scenario, time)
     count = _count(count)
     check_input(model, scenario)
-    out = out_folder(out)
+    given, out = scenario_file(scenario_given), out_folder(out)
+    check_targets(out, given)
     shapes = mode_shapes(model, scenario, time, count)
     _all_modes(model, count, time, len(shapes.frequencies))  # before anything is written
     with all_or_nothing(out) as stage:  # the table and its figures, or none of them (a figure failed)
         write_table(stage / "modes.csv", frequency_table(shapes.frequencies))
         figures = mode_figures({model: shapes}, stage)
     remove_stale_figures(out, len(figures))  # those of an earlier, larger count
+    write_run_provenance(out, "modes", scenario, {"model": model, "time": time, "count": count})
     return Modes(np.asarray(shapes.frequencies), out / "modes.csv", [out / name for name in figures])
 
 
@@ -159,9 +167,14 @@ def inverse(scenario: Scenario | Mapping | str | Path, out: str | Path, method: 
                 "cutoff_ratio": cutoff_ratio, "spacing": spacing, "max_correction": max_correction,
                 "time_step": time_step}
     check_inverse_options(method, settings)  # before the scenario is even read
-    scenario = as_scenario(scenario)
+    given, scenario = scenario_file(scenario), as_scenario(scenario)
     check_input("ked", scenario)  # both KED orders: the same sizes
-    return run_inverse(scenario, out_folder(out), method=method, **settings)
+    out = out_folder(out)
+    check_targets(out, given)
+    result = run_inverse(scenario, out, method=method, **settings)
+    # the options as given (inverse.json has every setting the method used)
+    write_run_provenance(out, "inverse", scenario, {"method": method, **settings, "model": result.model})
+    return result
 
 
 def picture(scenario: Scenario | Mapping | str | Path, out: str | Path, time: float = 0.0,

@@ -15,10 +15,11 @@ constraints and bounds by non-negative least squares, and the stationarity resid
 Writes into the output folder: optimum.toml (the base scenario with the optimal values: it runs as
 it is), history.csv (one row per evaluated design and model), verification.csv (each measure of the
 optimum and of each Pareto point in both models, with its limit), pareto.csv (the epsilon-
-constraint sweep, when asked), summary.md and its plots; and the git-ignored timings.csv (the model
-time of the evaluations, and the same number of designs at the verify model's time per design). A
-folder holding a file of those names that an earlier optimisation did not write is refused before
-anything runs (`check_out`).
+constraint sweep, when asked), summary.md and its plots, what made them (scenario.toml, the study's
+resolved base scenario, and provenance.toml: `studies.provenance`); and the git-ignored timings.csv
+(the model time of the evaluations, and the same number of designs at the verify model's time per
+design). A folder holding a file of those names that an earlier optimisation did not write is
+refused before anything runs (`check_out`).
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ from planar_robot.scenario import (ScenarioError, relative_files, resolve_files,
 from studies.design import MEASURES, Constraint, DesignError, Problem, bound_designs, measures, with_design
 from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
 from studies.models import NO_MODES, check_flexible, check_input
+from studies.provenance import PROVENANCE_FILE, SCENARIO_FILE, write_study_provenance
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
 from studies.study import Case, Study, StudyError
 
@@ -52,7 +54,7 @@ ACTIVE = 1e-4           # a scaled constraint below ACTIVE is active (for the KK
 # optimisation's: its optimum.toml (written first) starts with the header `write_outputs` writes,
 # OPTIMUM_MARK in its first line; a user's own summary.md, tables or plots are refused (`check_out`).
 OUTPUTS = ("optimum.toml", "history.csv", "verification.csv", "pareto.csv", "summary.md", "history.png",
-           "pareto.png", TIMINGS)
+           "pareto.png", TIMINGS, SCENARIO_FILE, PROVENANCE_FILE)
 OPTIMUM_MARK = ": the base scenario with the optimal design of `flex3rrr optimize`"
 
 
@@ -418,6 +420,7 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     wall = time.perf_counter() - start
     check_out(out)  # again: the folder may have changed during the run
     write_outputs(study, outcome, evaluator, out)
+    write_study_provenance(study, out)
     model, verify = study.models
     # machine-dependent: git-ignored beside the committed files (as a sweep's timings.csv)
     write_table(out / TIMINGS, pd.DataFrame([

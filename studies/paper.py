@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from planar_robot.response import ERRORS, Response
+from studies.provenance import write_study_provenance
 from planar_robot.units import channel_label, displayed
 from studies.report import (CHANNEL_UNITS, MODEL_STYLES, case_table, check_index, hidden_under, markdown_table, pyplot,
                             save_figure, write_index, write_study)
@@ -138,6 +139,7 @@ def reproduce(results: Path, jobs: int = 2, cache: Path = DEFAULT_CACHE, progres
             figures = pictures + figures
             extra += deflection_md
         write_study(study, records, out, extra_md=extra, figures=figures, table=table)
+        write_study_provenance(study, out)
         failed = [f"{r.model}: {r.reason}" for r in records if r.status != "ok"]
         print(f"wrote {out}/summary.md" + (f"; did not run: {failed}" if failed else ""))
     write_index(results)

@@ -472,7 +472,8 @@ def test_modes_removes_the_figures_of_an_earlier_larger_count_and_refuses_too_ma
     assert main(["modes", str(scenario), "--model", "ked", "--count", "3", "--out", str(out)]) == 0
     (out / "mode_notes.png").write_text("mine")  # not a mode figure: kept
     assert main(["modes", str(scenario), "--model", "ked", "--count", "1", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_notes.png", "modes.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_notes.png", "modes.csv", "provenance.toml",
+                                                     "scenario.toml"]
     capsys.readouterr()
     before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
     assert main(["modes", str(scenario), "--model", "ked", "--count", "100000", "--out", str(out)]) == 2

@@ -87,7 +87,8 @@ def files_in(folder: Path) -> set[str]:
 @pytest.mark.slow
 def test_a_wheel_built_from_the_sdist_runs_a_study_outside_the_checkout(tmp_path):
     """`python -m build --sdist`, then `pip wheel` of that sdist (what `pip install flex3rrr-*.tar.gz`
-    does); the wheel unpacked as pip installs it, run from a folder outside the checkout: a run of an example robot and a sweep (whose results index reads every standard study), with the
+    does); the wheel unpacked as pip installs it, run from a folder outside the checkout: --version,
+    a run of an example robot and a sweep (whose results index reads every standard study), with the
     cache in the working directory and nothing written into the package. About 50 s here, most of
     it the build's compilation of the KED loop."""
     dist, site, elsewhere = tmp_path / "dist", tmp_path / "site", tmp_path / "elsewhere"
@@ -111,10 +112,12 @@ def test_a_wheel_built_from_the_sdist_runs_a_study_outside_the_checkout(tmp_path
 
     where = run(["-c", "import studies, flex3rrr; print(studies.__file__); print(flex3rrr.__version__)"], elsewhere, site)
     assert where.stdout.splitlines() == [str(site / "studies" / "__init__.py"), fx.__version__]
+    version = run(["-m", "studies", "--version"], elsewhere, site)
+    assert version.returncode == 0 and version.stdout.startswith(f"flex3rrr {fx.__version__} (exudyn ")
     robot = site / "studies" / "robots" / "3prr.toml"
     ran = run(["-m", "studies", "run", str(robot), "--model", "rigid", "--out", "o"], elsewhere, site)
     assert ran.returncode == 0, ran.stderr
-    assert (elsewhere / "o" / "response.csv").exists()
+    assert {"response.csv", "scenario.toml", "provenance.toml"} <= {p.name for p in (elsewhere / "o").iterdir()}
     (elsewhere / "s.toml").write_text(f'name = "s"\nmodels = ["rigid"]\nscenario = "{site / "studies" / "robots" / "mixed.toml"}"\n'
                                       '[base.trajectory]\nduration = 0.3\n')
     swept = run(["-m", "studies", "sweep", "s.toml", "--out", "r", "--quiet"], elsewhere, site)

@@ -2,11 +2,13 @@
 corrected joint motion validated by driving the Exudyn reference with it; option checks; the
 non-converging and the refused cases are reported as such."""
 import json
+import tomllib
 
 import numpy as np
 import pytest
 
 from planar_robot import paper_case
+from planar_robot.scenario import load_scenario
 from studies.cli import main
 
 
@@ -138,6 +140,11 @@ def test_the_plain_iteration_diverges_on_the_paper_case(tmp_path):
                  "--max-iterations", "4"]) == 3
     assert json.loads((out / "inverse.json").read_text())["status"] == "diverged"
     assert not (out / "joint_motion.csv").exists()
+    # what made the history is written beside it, as after a converged run
+    run = tomllib.loads((out / "provenance.toml").read_text())["run"]
+    assert run == {"command": "inverse", "method": "plain", "model": "ked", "max_iterations": 4,
+                   "scenario": "scenario.toml"}
+    assert load_scenario(out / "scenario.toml") == paper_case()
 
 
 def test_a_correction_beyond_the_bound_is_refused_with_the_reason(tmp_path, capsys):

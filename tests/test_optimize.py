@@ -2,6 +2,7 @@
 the committed studies, and bad study files refused by name before anything runs."""
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -225,6 +226,12 @@ def test_an_optimisation_stopped_short_exits_3_with_its_best_point_written(tmp_p
     assert "did not converge" in (out / "summary.md").read_text()
     best = load_scenario(out / "optimum.toml")
     assert natural_frequencies("ked", best, 0.0, 1)[0] >= 30.0 * (1 - 1e-6)  # a feasible point
+    # what made it: the study's resolved base scenario and the models (studies.provenance)
+    study = load_study(path)
+    assert tomllib.loads((out / "provenance.toml").read_text())["study"] == {
+        "name": study.name, "kind": "optimize", "models": ["ked", "ked2"], "model": "ked", "verify": "ked2",
+        "scenario": "scenario.toml"}
+    assert load_scenario(out / "scenario.toml") == study.scenario(study.cases[0])
 
 
 def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path):

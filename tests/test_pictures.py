@@ -111,7 +111,8 @@ def test_modes_writes_the_table_and_a_figure_per_mode(tmp_path):
     scenario.write_text("")
     out = tmp_path / "modes"
     assert main(["modes", str(scenario), "--model", "ked", "--count", "2", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv", "provenance.toml",
+                                                     "scenario.toml"]
     assert main(["modes", str(scenario), "--model", "ked", "--time", "7", "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()
 
