@@ -1,10 +1,11 @@
-# The two commands of the README: `make reproduce` (the paper reproduction) and `make test`.
-# Both create the virtual environment .venv from the pinned requirements.lock first.
+# The two commands of the README: `make reproduce` (the paper reproduction) and `make test` (every
+# test: what CI runs); `make test-quick` leaves out the tests marked slow (pyproject.toml), a first
+# check. All create the virtual environment .venv from the pinned requirements.lock first.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: reproduce test studies bench
+.PHONY: reproduce test test-quick studies bench
 
 # setup.py builds the compiled KED time loop (ked_method/time_loop.pyx): an edit to it reinstalls
 $(VENV)/.installed: pyproject.toml requirements.lock setup.py ked_method/time_loop.pyx
@@ -20,6 +21,9 @@ reproduce: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest -q
+
+test-quick: $(VENV)/.installed
+	$(PY) -m pytest -q -m "not slow"
 
 studies: $(VENV)/.installed
 	$(PY) -m studies sweep-all

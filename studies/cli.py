@@ -265,7 +265,8 @@ def build_parser() -> argparse.ArgumentParser:
     inv.add_argument("--time-step", type=float, help="the inverse's internal KED time step, s (default 1e-3)")
     inv.set_defaults(func=_inverse)
     sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
-    sw.add_argument("study", help="study TOML file (see studies/definitions/)")
+    sw.add_argument("study", help="study TOML file, or the file name of a standard study (e.g. 01_paper.toml: "
+                                  "studies/definitions/ in the package)")
     sw.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
     sw.add_argument("--scheduler", help="address of an existing Dask scheduler to run the cases on")
     sw.add_argument("--out", default="results", help="results folder (default: results)")
@@ -280,7 +281,8 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=_reproduce)
     op = sub.add_parser("optimize", help="design optimisation (a study of kind optimize): the optimum, its "
                                          "verification, the Pareto front -> DIR/")
-    op.add_argument("study", help="study TOML file of kind \"optimize\" (see studies/definitions/)")
+    op.add_argument("study", help="study TOML file of kind \"optimize\", or the file name of a standard one "
+                                  "(e.g. 18_lightest_links.toml: studies/definitions/ in the package)")
     op.add_argument("--out", required=True, help="output folder")
     op.add_argument("--jobs", type=int, default=2, help="local worker processes for the gradients (default 2)")
     op.add_argument("--scheduler", help="address of an existing Dask scheduler to run the designs on")

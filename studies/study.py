@@ -311,13 +311,26 @@ def _resolved(raw: dict[str, Any], folder: str | Path | None) -> dict[str, Any]:
 
 def load_study(path: str | Path) -> Study:
     """Read a study file; a relative `trajectory.file` in it is relative to the study file (and
-    stays as written in the study's cases and tables)."""
+    stays as written in the study's cases and tables). A bare file name that is no file here but a
+    standard study's (`01_paper.toml`, or `01_paper`) is that study (`study_file`)."""
+    path = study_file(path)
     raw = read_toml(path, "study", StudyError)
     return study_from_dict(raw, default_name=Path(path).stem, folder=Path(path).parent)
 
 
 DEFINITIONS = Path(__file__).parent / "definitions"
 ROBOTS = Path(__file__).parent / "robots"  # the example robots (scenario files), which studies 14-17 and 19 run
+
+
+def study_file(name: str | Path) -> Path:
+    """The study file `name`; a bare name that is no file in the working directory but the file
+    name of a standard study, with or without `.toml`, is that study's file in the package (so that
+    `flex3rrr sweep 01_paper.toml` runs from any folder, also installed)."""
+    path = Path(name)
+    if path.exists() or path.parent != Path(".") or not path.name:
+        return path
+    standard = DEFINITIONS / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+    return standard if standard.is_file() else path
 
 
 def standard_studies() -> list[Path]:

@@ -56,6 +56,7 @@ models.MODEL_IGNORES["wrapping"] = []
 """
 
 
+@pytest.mark.slow
 def test_ending_the_workers_of_an_interrupted_sweep_caches_nothing_whatever_the_exit_becomes(tmp_path):
     cache, release = tmp_path / "cache", tmp_path / "release"
     script = WRAPPING + textwrap.dedent(f"""
@@ -175,6 +176,7 @@ def test_cases_of_two_studies_with_the_same_values_share_an_entry(tmp_path, caps
     assert again[0].cached and "damaged" not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_deleting_the_cache_mid_sweep_records_the_lost_case_and_the_sweep_goes_on(tmp_path, monkeypatch):
     from studies.report import write_study
 

@@ -17,6 +17,7 @@ def test_every_example_is_checked():
     assert {p.name for p in EXAMPLES.glob("*.py")} == set(PROMISES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(PROMISES))
 def test_example_runs(tmp_path, name):
     done = subprocess.run([sys.executable, str(EXAMPLES / name)], cwd=tmp_path, capture_output=True,

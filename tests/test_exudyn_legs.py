@@ -69,6 +69,7 @@ def prr_shapes(prr):
 
 # --- the 3-PRR: ANCF against GE -------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_3prr_ancf_and_geometrically_exact_platform_errors_agree(prr_shapes):
     _, shapes = prr_shapes
     ancf, ge = shapes["ancf"].errors, shapes["ge"].errors
@@ -77,6 +78,7 @@ def test_3prr_ancf_and_geometrically_exact_platform_errors_agree(prr_shapes):
     assert np.max(np.abs(ancf[:, :2])) > 5e-8
 
 
+@pytest.mark.slow
 def test_3prr_ancf_and_geometrically_exact_midspan_deflections_agree(prr_shapes):
     _, shapes = prr_shapes
     ancf, ge = (midspan_deflection(shapes[k].points) for k in ("ancf", "ge"))
@@ -84,6 +86,7 @@ def test_3prr_ancf_and_geometrically_exact_midspan_deflections_agree(prr_shapes)
     assert np.all(rel_peak(ge, ancf) < 0.01) and np.all(rel_l2(ge, ancf) < 0.01)
 
 
+@pytest.mark.slow
 def test_3prr_shapes_put_the_slider_in_the_proximal_slot(prr_shapes):
     scenario, shapes = prr_shapes
     s = shapes["ancf"]
@@ -116,6 +119,7 @@ def test_geometrically_exact_link_deflection_falls_like_one_over_n_squared(prr):
 
 # --- natural frequencies with the sliders locked ----------------------------------------------------
 
+@pytest.mark.slow
 def test_3prr_natural_frequencies_of_ancf_and_geometrically_exact_links_agree(prr):
     ancf = rx.natural_frequencies(prr, links="ancf", count=6)
     ge = rx.natural_frequencies(prr, links="ge", count=6, elements_per_link=4 * PRR_CONVERGED["exudyn.ge_element_factor"])
@@ -149,6 +153,7 @@ def test_3prr_first_modes_are_the_links_pinned_pinned_bending(prr):
 
 # --- rigid links against the analytic rigid-body dynamics ----------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["3prr", "mixed"])
 def test_rigid_links_give_the_analytic_driving_forces_and_moments(name):
     """exudyn-rigid's driving forces (PRR, N along the rail) and moments (RRR) equal the rigid inverse
@@ -242,6 +247,7 @@ def test_shapes_of_a_flexible_model_draw_its_rigid_links_straight():
     assert np.max(np.abs(midspan_deflection(active_only))) > 1e-5                # the flexible ones bend
 
 
+@pytest.mark.slow
 def test_3prr_strain_gauges_are_its_three_links_and_ancf_and_geometrically_exact_agree(prr):
     """The response carries one gauge per flexible link (a PRR leg: its link 1); the mid-span
     deflections of the two element formulations agree within 1 % (peak and L2) at the example's

@@ -9,6 +9,7 @@ import os
 import tomllib
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -73,6 +74,7 @@ def cheap_checks(raw):
     return scenario
 
 
+@pytest.mark.slow
 @FAST
 @given(scenario_maps)
 def test_a_generated_scenario_is_refused_cleanly_or_runs(raw):
@@ -162,6 +164,7 @@ _PAPER = None
 option_values = st.one_of(extreme_floats, st.integers(-10**6, 10**6), st.none(), st.booleans(), st.text(max_size=4))
 
 
+@pytest.mark.slow
 @FAST
 @given(st.sampled_from(["newton", "filtered", "plain"]),
        st.fixed_dictionaries({}, optional={name: option_values for name in (

@@ -186,6 +186,7 @@ def sweep_script(cache: Path, jobs: int) -> str:
     """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_ctrl_c_stops_a_sweep_at_once_and_a_rerun_resumes(tmp_path, jobs, monkeypatch):
     cache, release = tmp_path / "cache", tmp_path / "release"
@@ -353,6 +354,7 @@ def test_a_bad_joint_motion_file_is_named(tmp_path, capsys, content, named):
 
 # --- 9: workers die with their parent; Dask without workers fails -------------------------------
 
+@pytest.mark.slow
 def test_pool_workers_end_when_the_sweep_is_killed(tmp_path):
     cache = tmp_path / "cache"
     proc = subprocess.Popen([sys.executable, "-c", sweep_script(cache, 2)], cwd=ROOT)
@@ -367,6 +369,7 @@ def test_pool_workers_end_when_the_sweep_is_killed(tmp_path):
     assert not alive
 
 
+@pytest.mark.slow
 def test_a_dask_cluster_without_workers_warns_and_fails(tmp_path, monkeypatch, capsys):
     from distributed import LocalCluster
 

@@ -25,6 +25,7 @@ def write(path: Path, text: str) -> Path:
 THIN = "[links]\nwidth = 0.1\nheight = 0.0003\n"  # the reference leaves the range at t = 0.48 s
 
 
+@pytest.mark.slow
 def test_animate_refuses_what_run_refuses_on_the_reference(tmp_path, capsys):
     scenario = write(tmp_path / "thin.toml", THIN)
     assert main(["run", str(scenario), "--model", "exudyn-ancf", "--out", str(tmp_path / "run")]) == 1
@@ -117,6 +118,7 @@ RIGID_STUDY = """\
     """
 
 
+@pytest.mark.slow
 def test_sweep_refuses_to_replace_a_users_readme_before_running(tmp_path, capsys, monkeypatch):
     import studies.runner as runner
 
@@ -361,6 +363,7 @@ def test_animate_refuses_a_read_only_out_before_simulating(tmp_path, capsys, mon
         assert f"--out {folder / 'robot.gif'}: cannot write in {folder}" in err
 
 
+@pytest.mark.slow
 def test_sigterm_while_the_animation_is_written_leaves_no_temporary_file(tmp_path):
     """The child blocks after its first frame (a file tells the test so): the signal then always
     arrives while the temporary file exists, whatever the machine's speed."""
@@ -466,6 +469,7 @@ def test_the_interrupt_message_mentions_a_cache_only_for_commands_with_one(tmp_p
 
 # --- 13: modes -------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_modes_removes_the_figures_of_an_earlier_larger_count_and_refuses_too_many(tmp_path, capsys):
     scenario = write(tmp_path / "empty.toml", "")
     out = tmp_path / "modes"
@@ -486,6 +490,7 @@ def test_modes_removes_the_figures_of_an_earlier_larger_count_and_refuses_too_ma
 
 # --- 13: history figure names ----------------------------------------------------------------
 
+@pytest.mark.slow
 def test_history_figures_of_labels_that_sanitise_alike_do_not_collide(tmp_path):
     from studies.report import history_names
     from studies.study import load_study

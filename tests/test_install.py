@@ -18,7 +18,7 @@ from planar_robot.scenario import scenario_from_dict
 from studies.architectures import robots_of
 from studies.cli import build_parser, out_folder
 from studies.runner import SOURCES
-from studies.study import ROBOTS, load_study, standard_studies
+from studies.study import ROBOTS, StudyError, load_study, standard_studies
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("planar_robot", "ked_method", "reference_exudyn", "studies", "flex3rrr")
@@ -74,6 +74,17 @@ def test_the_default_cache_is_in_the_working_directory(tmp_path, monkeypatch):
         assert out_folder(build_parser().parse_args(command).cache) == tmp_path / "cache", command
 
 
+def test_a_standard_study_is_found_by_its_file_name_from_any_folder(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert load_study("01_paper.toml").name == load_study("01_paper").name == "paper"
+    (tmp_path / "01_paper.toml").write_text('name = "mine"\nmodels = ["rigid"]\n')
+    assert load_study("01_paper.toml").name == "mine"  # a file of that name here is the one meant
+    with pytest.raises(StudyError, match="nothere.toml"):
+        load_study("nothere.toml")
+    with pytest.raises(StudyError, match="sub/01_paper.toml"):
+        load_study("sub/01_paper.toml")  # a path names a file, never a standard study
+
+
 def run(args: list[str], cwd: Path, site: Path) -> subprocess.CompletedProcess:
     """The command line of the package unpacked in `site` (not the checkout's), run in `cwd`."""
     env = {**os.environ, "PYTHONPATH": str(site)}
@@ -89,8 +100,9 @@ def test_a_wheel_built_from_the_sdist_runs_a_study_outside_the_checkout(tmp_path
     """`python -m build --sdist`, then `pip wheel` of that sdist (what `pip install flex3rrr-*.tar.gz`
     does); the wheel unpacked as pip installs it, run from a folder outside the checkout: --version,
     a run of an example robot and a sweep (whose results index reads every standard study), with the
-    cache in the working directory and nothing written into the package. About 50 s here, most of
-    it the build's compilation of the KED loop."""
+    cache in the working directory and nothing written into the package. Most of its time is the
+    two builds (18 s and 31 s measured on this loaded machine: pip's isolated build environments and
+    the compilation of the KED loop)."""
     dist, site, elsewhere = tmp_path / "dist", tmp_path / "site", tmp_path / "elsewhere"
     built = subprocess.run([sys.executable, "-m", "build", "--sdist", "--outdir", str(dist), str(ROOT)],
                            capture_output=True, text=True, timeout=600)
@@ -110,7 +122,8 @@ def test_a_wheel_built_from_the_sdist_runs_a_study_outside_the_checkout(tmp_path
     before = files_in(site)
     elsewhere.mkdir()
 
-    where = run(["-c", "import studies, flex3rrr; print(studies.__file__); print(flex3rrr.__version__)"], elsewhere, site)
+    where = run(["-c", "import studies, flex3rrr; print(studies.__file__); print(flex3rrr.__version__)"],
+                elsewhere, site)
     assert where.stdout.splitlines() == [str(site / "studies" / "__init__.py"), fx.__version__]
     version = run(["-m", "studies", "--version"], elsewhere, site)
     assert version.returncode == 0 and version.stdout.startswith(f"flex3rrr {fx.__version__} (exudyn ")
@@ -118,7 +131,8 @@ def test_a_wheel_built_from_the_sdist_runs_a_study_outside_the_checkout(tmp_path
     ran = run(["-m", "studies", "run", str(robot), "--model", "rigid", "--out", "o"], elsewhere, site)
     assert ran.returncode == 0, ran.stderr
     assert {"response.csv", "scenario.toml", "provenance.toml"} <= {p.name for p in (elsewhere / "o").iterdir()}
-    (elsewhere / "s.toml").write_text(f'name = "s"\nmodels = ["rigid"]\nscenario = "{site / "studies" / "robots" / "mixed.toml"}"\n'
+    mixed = site / "studies" / "robots" / "mixed.toml"
+    (elsewhere / "s.toml").write_text(f'name = "s"\nmodels = ["rigid"]\nscenario = "{mixed}"\n'
                                       '[base.trajectory]\nduration = 0.3\n')
     swept = run(["-m", "studies", "sweep", "s.toml", "--out", "r", "--quiet"], elsewhere, site)
     assert swept.returncode == 0, swept.stderr

@@ -45,6 +45,7 @@ def reference_reduction(out, before):
     return before / np.max(np.abs(after), axis=0)
 
 
+@pytest.mark.slow
 def test_newton_converges_on_the_paper_case(newton_ked):
     """The KED-predicted peak errors drop at least 500x in every channel (measured: 1400x, 1200x,
     660x after two Newton steps), with the history written."""
@@ -60,6 +61,7 @@ def test_newton_converges_on_the_paper_case(newton_ked):
     assert summary["status"] == "converged" and summary["model_runs"] == last.model_runs
 
 
+@pytest.mark.slow
 def test_the_newton_correction_starts_from_rest_and_is_smooth(newton_ked):
     """The correction is zero with its rates at t = 0 (the robot starts undeformed at rest), peaks
     like the filtered method's (about 18 mrad), within the bound of 10 % of the joint stroke."""
@@ -75,6 +77,7 @@ def test_the_newton_correction_starts_from_rest_and_is_smooth(newton_ked):
     assert np.all(s.peak_correction_acceleration < 100.0)  # rad/s^2: measured 8-20
 
 
+@pytest.mark.slow
 def test_newton_ked_command_cuts_the_reference_error(newton_ked, rigid_ik_errors):
     """exudyn-ancf driven by the Newton + ked command: at least 50x, 50x, 10x smaller peak errors
     than under the rigid-IK command (measured 94x, 80x, 12x: the floor is the reference-minus-KED
@@ -84,11 +87,13 @@ def test_newton_ked_command_cuts_the_reference_error(newton_ked, rigid_ik_errors
     assert np.all(reduction >= np.array([50.0, 50.0, 10.0])), reduction
 
 
+@pytest.mark.slow
 def test_newton_ked2_converges_on_the_paper_case(newton_ked2):
     result, _ = newton_ked2
     assert result.converged and result.model == "ked2"
 
 
+@pytest.mark.slow
 def test_newton_ked2_command_cuts_the_reference_error(newton_ked2, rigid_ik_errors):
     _, out = newton_ked2
     reduction = reference_reduction(out, rigid_ik_errors)
@@ -103,6 +108,7 @@ def filtered_inverse(tmp_path_factory):
     return run_inverse(paper_case(), out, method="filtered", model="ked"), out
 
 
+@pytest.mark.slow
 def test_the_filtered_iteration_converges_on_the_paper_case(filtered_inverse):
     result, out = filtered_inverse
     assert result.converged
@@ -111,6 +117,7 @@ def test_the_filtered_iteration_converges_on_the_paper_case(filtered_inverse):
     assert (out / "joint_motion.csv").exists() and (out / "moments.csv").exists()
 
 
+@pytest.mark.slow
 def test_the_filtered_command_shrinks_the_reference_error(filtered_inverse, rigid_ik_errors):
     """At least 5x in x and y (measured: 14x, 9x; what stays is above the correction's cutoff)."""
     _, out = filtered_inverse
@@ -147,6 +154,7 @@ def test_the_plain_iteration_diverges_on_the_paper_case(tmp_path):
     assert load_scenario(out / "scenario.toml") == paper_case()
 
 
+@pytest.mark.slow
 def test_a_correction_beyond_the_bound_is_refused_with_the_reason(tmp_path, capsys):
     out = tmp_path / "out"
     (tmp_path / "paper.toml").write_text("")
@@ -258,6 +266,7 @@ def test_newton_is_converged_only_when_the_models_actual_error_is(tmp_path):
         newton_krylov_method(paper_case(), spacing=2.0, model="ked")
 
 
+@pytest.mark.slow
 def test_newton_reports_its_actual_error_ratio(newton_ked):
     result, _ = newton_ked
     assert result.settings["error_ratio"] <= result.settings["tolerance"]

@@ -73,6 +73,7 @@ def test_axial_force_on_the_slope_of_a_beam_column():
     assert tip_row(rl, "v") @ y2 == pytest.approx(-0.4 * P * L**2 / EI * w0, rel=0.01)
 
 
+@pytest.mark.slow
 def test_spinning_up_beam_shortens_like_an_inextensible_one():
     # a stiff-in-axial unit beam spun up (Kane et al.): the second-order axial tip displacement is
     # the foreshortening -int v1'^2 / 2 of the first-order shape, up to the (tiny) axial strain
@@ -161,6 +162,7 @@ def test_platform_offset_rates_are_its_time_derivatives():
 
 # --- the robot: the second-order forcing from the potential energy ---------------------------------
 
+@pytest.mark.slow
 def test_static_forcing_is_minus_the_gradient_of_the_cubic_energy():
     sc = paper_case()
     model = build_robot(sc, Terms())
@@ -236,6 +238,7 @@ def test_the_second_passes_axial_force_is_in_equilibrium_and_continuous_across_e
         assert np.abs(slope - link.mass_per_length * (ax - w**2 * 0.5 * Le)).max() < 1e-6 * scale / Le
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("values", [{}, {"gravity.vector": [0.3, -9.81]}, {"ked.lumped_mass": False},
                                     {"ked.rotary_inertia": False}])
 def test_axial_force_equals_the_full_fe_quasi_static_one(values):

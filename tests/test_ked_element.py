@@ -122,6 +122,7 @@ def fe_bending_frequencies(s: mx.Section, support: str, n: int, count: int = 3) 
     return np.sqrt(w2[:count])
 
 
+@pytest.mark.slow
 def test_simply_supported_frequency_equation_matches_closed_form():
     # the transfer-matrix reference against the closed-form simply supported Timoshenko beam
     s = steel_section(5.0)
@@ -133,6 +134,7 @@ def test_simply_supported_frequency_equation_matches_closed_form():
     assert analytic_frequencies(s, "simply_supported") == pytest.approx(closed, rel=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("slenderness", [67.0, 5.0])
 @pytest.mark.parametrize("support", ["cantilever", "simply_supported"])
 def test_first_three_frequencies_at_default_mesh(slenderness, support):
@@ -149,6 +151,7 @@ def test_first_three_frequencies_at_default_mesh(slenderness, support):
         assert np.all(error < 5e-3), error
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("slenderness", [67.0, 5.0])
 def test_mesh_convergence(slenderness):
     s = steel_section(slenderness)
@@ -218,6 +221,7 @@ def spin_up(terms: Terms, rate: float = 6.0, ramp: float = 15.0, end: float = 30
     return t, (Q @ Phi.T)[:, lk.dof(DEFAULT_ELEMENTS, "v")]
 
 
+@pytest.mark.slow
 def test_spin_up_above_first_frequency():
     w0 = 1.875104**2  # first bending frequency of the unit beam, rad/s; the final rate is 6
     t, with_kg = spin_up(Terms(geometric_stiffness=True))

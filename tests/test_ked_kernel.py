@@ -97,6 +97,7 @@ def test_a_solution_leaving_the_meaningful_range_raises_naming_the_time():
         ked_method.simulate(scenario)
 
 
+@pytest.mark.slow
 def test_two_fresh_processes_give_the_same_bits(tmp_path):
     """Committed results must not depend on the process that computed them (a just-in-time kernel
     with fast-math once differed at 1e-12 between the process that compiled it and one that loaded

@@ -104,6 +104,7 @@ def test_3prr_frequencies_are_the_links_pinned_pinned_bending_and_the_reference(
     assert np.all(np.abs(ked / ref - 1.0) < 0.005), (ked, ref)
 
 
+@pytest.mark.slow
 def test_3prr_gates_midspan_deflections_in_ked_and_platform_errors_in_ked2(runs):
     """The 3-PRR example against exudyn-ancf: ked's mid-span deflections within 2 % peak and 3 %
     L2; ked2's platform errors within 5 % peak (its errors are 0.1 um: axial strain and chord
@@ -118,6 +119,7 @@ def test_3prr_gates_midspan_deflections_in_ked_and_platform_errors_in_ked2(runs)
         assert peak < 0.05, (k, peak)
 
 
+@pytest.mark.slow
 def test_mixed_robot_gates_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs):
     s, r = runs["mixed"]
     ref = r["exudyn-ancf"]
@@ -130,6 +132,7 @@ def test_mixed_robot_gates_ked_within_ten_per_cent_and_ked2_within_two_in_every_
         assert max(peak_and_l2(r["ked2"].tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
 
 
+@pytest.mark.slow
 def test_the_slider_force_is_the_rigid_one_plus_a_small_elastic_part(runs):
     """On the 3-PRR the links are axially stiff: the KED force along each rail is the rigid
     inverse dynamics' to 1e-3 of its peak (the reaction of the link's root pin with the right sign
@@ -160,6 +163,7 @@ def test_the_slider_force_under_gravity_along_the_rails_is_the_rigid_one(order):
     assert np.abs(tau[late] - rigid[late]).max() < 1e-3 * np.abs(rigid).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, spacing, factors", [("mixed", None, (100, 100, 30)), ("3prr", 0.004, (10, 10, 10))])
 def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(name, spacing, factors, tmp_path):
     """The joint motion of the Newton inverse (ked2), played in exudyn-ancf, against the rigid
@@ -180,6 +184,7 @@ def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(name, spacing, f
         assert np.abs(before.errors[:, k]).max() > factor * np.abs(after.errors[:, k]).max(), k
 
 
+@pytest.mark.slow
 def test_the_architectures_study_tabulates_every_robot_and_model(tmp_path):
     """Every robot in every model: measures, discrepancies against the reference (a PRR leg's
     rigid link included), the plot written."""

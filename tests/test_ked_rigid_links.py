@@ -259,6 +259,7 @@ def test_a_rigid_link_has_no_gauge_and_the_active_links_agree_with_the_reference
         assert max(peak_and_l2(r["ked"].gauges[name], ref.gauges[name])) < 0.03, name
 
 
+@pytest.mark.slow
 def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(runs):
     """The joint motion of the Newton inverse (ked2), played in exudyn-ancf: peak errors cut 300x
     in dx and dy, 100x in dphi against the rigid inverse kinematics' command (measured: 1139x,

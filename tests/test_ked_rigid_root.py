@@ -198,6 +198,7 @@ def runs():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs, name):
     """The gates: ked's peak dx, dy within 10 % of exudyn-ancf; ked2's dx, dy, dphi and the
@@ -215,6 +216,7 @@ def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs, name
         assert max(peak_and_l2(r["ked2"].tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_no_gauge_on_a_rigid_link_and_the_flexible_links_agree_with_the_reference(runs, name):
     """The gauges of the flexible links only; the active links' mid-span deflections in ked2 within
@@ -234,6 +236,7 @@ def test_no_gauge_on_a_rigid_link_and_the_flexible_links_agree_with_the_referenc
         assert max(peak_and_l2(r["ked2-full"].gauges[w], ref.gauges[w])) < 0.02, w
 
 
+@pytest.mark.slow
 def test_the_newton_inverse_with_ked2_cuts_the_reference_errors():
     """The joint motion of the Newton inverse (ked2) on the mixed robot with its rigid PRR link,
     played in exudyn-ancf: its peak errors cut 300x in dx, dy and 100x in dphi against the rigid

@@ -78,6 +78,7 @@ def power_balance_residual(sc, terms: Terms) -> tuple[float, float]:
     return float(np.abs(h - h[0] - fed).max()), float(np.abs(h).max())
 
 
+@pytest.mark.slow
 def test_power_balance_with_the_rigid_motion_on():
     # The KED equations are Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with damping, T the
     # exact kinetic energy of the links' material points, so the Jacobi energy closes against the

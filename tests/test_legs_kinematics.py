@@ -391,6 +391,7 @@ def leg_mixes(draw):
 FUZZ = settings(max_examples=int(os.environ.get("FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 
+@pytest.mark.slow
 @FUZZ
 @given(leg_mixes())
 def test_random_leg_mixes_close_their_loops_and_balance_power(case):

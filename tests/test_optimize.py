@@ -35,6 +35,7 @@ def frequency_study(f_min: float, margin: float = 0.0) -> dict:
                          "constraints": {"f1": {"min": f_min}}}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("margin", [0.0, 0.05])
 def test_the_optimum_of_a_frequency_limit_is_the_closed_form_one(tmp_path, margin):
     """min rho w h L s.t. f1 >= f_min: w at its lower bound, h = f_min / c (c from one model run
@@ -88,6 +89,7 @@ def test_a_design_sets_one_leg_or_every_leg_and_fills_the_defaults():
     assert [leg.links[1].width for leg in scenario.robot.legs] == [0.0025] * 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["18_lightest_links.toml"])
 def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path, name):
     """The committed study rerun from an empty cache writes files that agree with the committed ones
@@ -203,6 +205,7 @@ f1 = { min = 30.0 }
 """
 
 
+@pytest.mark.slow
 def test_an_optimum_the_verification_refutes_exits_3_naming_the_limit(tmp_path, capsys):
     """No margin: the optimum sits on the limit in the model in the loop (here the Exudyn reference),
     and the verify model (ked, whose f1 is 0.02 % lower here) puts it just outside."""
@@ -270,6 +273,7 @@ def test_the_measures_of_a_design_are_those_of_its_run(tmp_path):
                                                          if k.startswith("w_")), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_the_cache(tmp_path):
     """Ctrl-C after the first iteration (waiting for its progress line, not for a time): exit 130,
     no output folder; the designs run before it are cached, so a rerun starts from them."""

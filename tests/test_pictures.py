@@ -18,6 +18,7 @@ def shapes(paper):
     return {m: deformed_shapes(m, paper) for m in ("ked", "exudyn-ancf")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf"])
 def test_platform_joints_sit_at_the_passive_link_tips(paper, shapes, model):
     """The tips of the deformed passive links are the platform joints of the pose the model reports."""
@@ -41,6 +42,7 @@ def test_platform_joints_sit_at_the_passive_link_tips(paper, shapes, model):
     assert np.abs(sh.points - rigid).max() > 3e-3
 
 
+@pytest.mark.slow
 def test_ked_centre_lines_follow_the_reference(paper, shapes):
     """KED's deformed links lie on the reference's to a few per cent of the deflection (a wrong
     sign or scale of the shape functions would put them millimetres apart)."""
@@ -53,6 +55,7 @@ def test_ked_centre_lines_follow_the_reference(paper, shapes):
     assert gap < 0.05 * scale
 
 
+@pytest.mark.slow
 def test_mode_shapes_of_ked_and_exudyn_agree(paper):
     from studies.models import natural_frequencies
 
@@ -68,6 +71,7 @@ def test_mode_shapes_of_ked_and_exudyn_agree(paper):
     assert np.allclose(ked.nominal[:, PASSIVE, -1], platform_vertices(paper.robot, ked.pose[None])[0][0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frame_step, frames", [(0.02, 11), (0.05, 5)])
 def test_the_animation_has_one_frame_per_requested_instant(tmp_path, frame_step, frames):
     scenario = tmp_path / "short.toml"
@@ -210,6 +214,7 @@ def test_picture_draws_the_3prr_example(tmp_path, capsys):
     assert not (tmp_path / "robot.jpg").exists() and not (tmp_path / "r.png").exists()
 
 
+@pytest.mark.slow
 def test_the_3prr_example_animates_on_the_rigid_model(tmp_path):
     out = tmp_path / "robot.gif"
     assert main(["animate", str(ROBOTS / "3prr.toml"), "--model", "rigid", "--out", str(out),

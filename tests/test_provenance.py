@@ -126,7 +126,8 @@ def test_a_run_on_a_joint_motion_names_the_file_and_its_digest(tmp_path):
     JointMotion(t, commanded_motion(s, t).theta).write_csv(motion)
     (tmp_path / "s.toml").write_text("[trajectory]\nduration = 0.3\n")
     out = tmp_path / "out"
-    assert main(["run", str(tmp_path / "s.toml"), "--model", "rigid", "--out", str(out), "--joint-motion", str(motion)]) == 0
+    assert main(["run", str(tmp_path / "s.toml"), "--model", "rigid", "--out", str(out),
+                 "--joint-motion", str(motion)]) == 0
     run, inputs = provenance(out)["run"], provenance(out)["inputs"]
     assert run["joint_motion"] == "../motion/theta.csv"
     assert inputs["joint_motion_sha256"] == hashlib.sha256(motion.read_bytes()).hexdigest()

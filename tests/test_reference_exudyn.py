@@ -36,12 +36,14 @@ def test_symbolic_drive_expression_is_the_rigid_inverse_kinematics(paper):
     assert np.max(np.abs(circle_drive_angles(paper, t) - (theta - theta[0]))) < 1e-12
 
 
+@pytest.mark.slow
 def test_active_links_follow_the_commanded_angles(paper, ancf_run):
     theta = commanded_motion(paper, ancf_run.t).theta
     assert ancf_run.drive == "step"
     assert np.max(np.abs(ancf_run.root_angle - theta)) < 1e-8
 
 
+@pytest.mark.slow
 def test_all_drives_give_the_same_response(paper):
     short = paper.with_values({"trajectory.duration": 0.6})
     ref = rx.simulate(short, links="ancf", drive="symbolic")
@@ -52,6 +54,7 @@ def test_all_drives_give_the_same_response(paper):
         assert np.max(np.abs(other.tau - ref.tau)) < 1e-6 * np.max(np.abs(ref.tau)), drive
 
 
+@pytest.mark.slow
 def test_joint_reaction_equals_the_root_bending_moment(ancf_run):
     # two independent measures of the driving moment: the motor joint's reaction and the bending
     # moment of the first ANCF element at the base (differ by the element's curvature interpolation)
@@ -61,6 +64,7 @@ def test_joint_reaction_equals_the_root_bending_moment(ancf_run):
 
 # --- rigid links against the analytic rigid-body dynamics ----------------------------------------
 
+@pytest.mark.slow
 def test_rigid_links_give_the_analytic_driving_moments(paper):
     response = rx.simulate(paper, links="rigid")
     motion = commanded_motion(paper, response.t)
@@ -72,6 +76,7 @@ def test_rigid_links_give_the_analytic_driving_moments(paper):
     assert np.max(np.abs(response.errors[:, 2])) < 1e-8
 
 
+@pytest.mark.slow
 def test_joint_motion_of_the_rigid_ik_reproduces_the_default_run(paper):
     t = paper.output_times()
     jm = JointMotion(t, commanded_motion(paper, t).theta)
@@ -82,6 +87,7 @@ def test_joint_motion_of_the_rigid_ik_reproduces_the_default_run(paper):
     assert np.max(np.abs(driven.tau - default.tau)) < 1e-6 * np.max(np.abs(default.tau))
 
 
+@pytest.mark.slow
 def test_joint_motion_file_drives_the_motors(paper):
     # a joint motion that is not the rigid IK of the trajectory: a small extra swing of motor 1
     t = paper.output_times()  # sampled like the files the inverse-dynamics iteration writes
@@ -162,6 +168,7 @@ def test_clamped_link_frequencies_match_euler_bernoulli(paper):
 
 # --- the two flexible link models agree ---------------------------------------------------------
 
+@pytest.mark.slow
 def test_ancf_and_geometrically_exact_models_agree_on_the_paper_case(paper, ancf_run):
     t = paper.output_times()
     ancf = rx.simulate(paper, links="ancf")
@@ -219,6 +226,7 @@ def test_solver_failure_during_the_motion_names_the_time_reached(paper, monkeypa
 
 # --- natural frequencies ---------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_natural_frequencies_with_motors_locked(paper):
     f_ancf = rx.natural_frequencies(paper, t=0.5, links="ancf", count=6)
     f_ge = rx.natural_frequencies(paper, t=0.5, links="ge", count=6)
@@ -247,6 +255,7 @@ def test_mass_proportional_damping_is_refused(paper):
         rx.simulate(paper.with_values({"damping.mass_proportional": 1.0}), links="ancf")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("drive", ["step", "symbolic"])
 def test_repeated_runs_in_one_process_do_not_grow_its_memory(paper, drive):
     """Issue 20, item 9: every Exudyn run driven by a symbolic user function stayed in memory (a

@@ -6,6 +6,7 @@ machine rewrites the same bytes."""
 from pathlib import Path
 
 import pandas as pd
+import pytest
 from PIL import Image
 
 from planar_robot.result_files import files_agree
@@ -21,6 +22,7 @@ def files(root):
             if p.is_file() and p.name != TIMINGS}
 
 
+@pytest.mark.slow
 def test_reproduce_writes_the_paper_validation_and_reruns_identically(tmp_path):
     out = tmp_path / "results"
     assert main(["reproduce", "--out", str(out), "--cache", str(tmp_path / "cache")]) == 0

@@ -161,6 +161,7 @@ def test_inputs_beyond_where_the_exudyn_links_are_valid_exit_2_naming_key_and_va
     assert main(["run", str(f), "--model", "exudyn-rigid", "--out", str(out)]) == 0
 
 
+@pytest.mark.slow
 def test_at_the_exudyn_bounds_the_flexible_models_still_agree():
     """At the largest E and beta the Exudyn models accept, chain 1's oscillating moment tau - tau_rigid
     of exudyn-ancf and exudyn-ge agrees with KED's within 3 % (measured 0.8 %, 0.8 %; just beyond,

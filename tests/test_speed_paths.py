@@ -34,6 +34,7 @@ def test_a_run_process_loads_none_of_the_heavy_packages(tmp_path, model):
     assert (tmp_path / "response.csv").exists()
 
 
+@pytest.mark.slow
 def test_the_inverse_command_loads_none_of_the_heavy_packages(tmp_path):
     """The Newton inverse with ked2 (B-splines, Cholesky, GMRES in numpy; the frequencies of its
     spacing check too) loads neither scipy nor pandas."""

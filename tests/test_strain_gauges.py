@@ -118,6 +118,7 @@ def test_ked_deflections_are_those_of_its_deformed_shapes(robot, order, elements
 
 # --- the models against each other ---------------------------------------------------------------
 
+@pytest.mark.slow
 def test_ked_agrees_with_exudyn_ancf_on_the_paper_case(paper_runs):
     """Mid-span deflection and strain of all six links, peak and relative L2 (measured: w at most
     1.2 % / 1.6 %, eps 1.9 % / 2.0 %, largest on the passive links)."""
@@ -128,6 +129,7 @@ def test_ked_agrees_with_exudyn_ancf_on_the_paper_case(paper_runs):
         assert peak < 0.03 and l2 < 0.03, (name, peak, l2)
 
 
+@pytest.mark.slow
 def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_active_links(paper_runs):
     """The active links at the default meshes (4 cubic ANCF, 8 linear GE elements): measured at most
     0.17 % peak, 0.34 % L2."""
@@ -151,6 +153,7 @@ def refined_runs():
             "scenario": sc}
 
 
+@pytest.mark.slow
 def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_passive_links_when_refined(refined_runs):
     """The passive links' mid-span deflection is about 5 um (their moment is the small inertia load
     of a link pinned at both ends); at the default meshes GE (8 linear elements) gives it 2.5 % low
@@ -164,6 +167,7 @@ def test_exudyn_ancf_agrees_with_exudyn_ge_on_the_passive_links_when_refined(ref
             assert peak < 0.01 and l2 < 0.01, (kind, i, peak, l2)
 
 
+@pytest.mark.slow
 def test_ked2_with_the_full_fe_model_agrees_with_refined_exudyn_ancf(refined_runs):
     """ked2 with the full FE model (`modes_per_link = -1`) against the converged reference, all 12
     gauges: measured at most 0.17 % peak / 0.18 % L2 in w, 0.25 % / 0.28 % in eps (full paper
@@ -216,6 +220,7 @@ def test_exudyn_gauge_sensors_read_the_element_interpolation(links, elements):
 
 # --- the sign ------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "exudyn-ge"])
 def test_strain_and_deflection_have_the_sign_and_ratio_of_beam_theory(paper_runs, model):
     """eps / w at mid-span, where |w| exceeds a fifth of its peak, against beam theory. A link bent

@@ -76,6 +76,7 @@ models.MODEL_IGNORES["slow"] = []
 """
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
     cache = tmp_path / "cache"
     script = SLOW_SWEEP + textwrap.dedent(f"""
@@ -102,6 +103,7 @@ def comparable(table):
     return table.reset_index(drop=True)
 
 
+@pytest.mark.slow
 def test_dask_gives_the_same_table_as_local_processes(tmp_path):
     from distributed import LocalCluster
 

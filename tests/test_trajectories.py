@@ -45,6 +45,7 @@ def test_table_interpolant_has_the_circles_derivatives(circle_table):
         assert np.max(np.abs(spline - exact)) < scale * np.max(np.abs(exact))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "rigid"])
 def test_table_sampled_from_the_circle_reproduces_the_circle_run(circle_table, model):
     circle = paper_case()
@@ -115,6 +116,7 @@ def test_the_standard_study_finds_its_table_from_any_folder(tmp_path, monkeypatc
     assert all(rest_windows(s.trajectory) for s in scenarios)
 
 
+@pytest.mark.slow
 def test_inverse_works_with_a_table_trajectory(tmp_path, circle_table):
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'[trajectory]\nkind = "table"\nfile = "{circle_table}"\nduration = 1.0\n'
