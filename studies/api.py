@@ -8,8 +8,8 @@
     frame = ked.to_frame()                                     # pandas: t, dx, dy, dphi, tau1..3, gauges
     ref = fx.run(scenario, "exudyn-ancf")
     fx.compare(ked, ref, scenario)                             # the project's discrepancy metrics
-    table = fx.run_study("studies/definitions/03_speed.toml", out="/tmp/results")   # cases.csv
-    best = fx.optimize("studies/definitions/18_lightest_links.toml", out="/tmp/opt")  # best.optimum.values
+    table = fx.run_study("03_speed.toml", out="/tmp/results")   # a standard study by its file name: cases.csv
+    best = fx.optimize("18_lightest_links.toml", out="/tmp/opt")  # best.optimum.values
 
     fx.frequencies(scenario, model="ked", count=3)             # like `flex3rrr frequencies`
     fx.modes(scenario, "/tmp/modes"); fx.picture(scenario, "/tmp/robot.png")
@@ -214,10 +214,11 @@ def run_study(study: Study | Mapping | str | Path, out: str | Path = "results", 
               cache: str | Path = DEFAULT_CACHE, progress: bool | None = None,
               scheduler: str | None = None) -> pd.DataFrame:
     """Run a study (a file, a mapping as in a study file, or a `Study`) like `flex3rrr sweep`:
-    writes `out/<name>/` and returns its case table (cases.csv) as a DataFrame (empty for the
-    inverse study, whose files are described in `studies.inverse`). `scheduler`: run the cases on
-    the Dask cluster at that address (`--scheduler`); `progress` None: a bar in a notebook or on a
-    terminal."""
+    writes `out/<name>/` (with what made it: scenario.toml, provenance.toml, `studies.provenance`;
+    the case cache in `cache`, by default cache/ in the working directory) and returns its case
+    table (cases.csv) as a DataFrame (empty for the inverse study, whose files are described in
+    `studies.inverse`). `scheduler`: run the cases on the Dask cluster at that address
+    (`--scheduler`); `progress` None: a bar in a notebook or on a terminal."""
     from planar_robot.progress import interactive
     from studies.sweep import sweep
 
