@@ -28,6 +28,7 @@ def frequency_slope(h0: float = 0.004) -> float:
     return natural_frequencies("ked", scenario_from_dict({**LINK_MASS_ONLY, "links": {"height": h0}}), 0.0, 1)[0] / h0
 
 
+@pytest.mark.slow
 def test_started_at_the_upper_bounds_the_optimiser_reaches_the_closed_form_optimum(tmp_path):
     """min rho w h L s.t. f1 >= f_min from w, h at their upper bounds (the heaviest design): the
     gradient there needs steps back into the box (a step forward is clipped to the bound and sees
@@ -71,6 +72,7 @@ def test_the_kkt_check_at_an_optimum_on_an_upper_bound(tmp_path):
     assert s.kkt["residual"] < 1e-6
 
 
+@pytest.mark.slow
 def test_a_pareto_point_holds_its_measure_below_the_limit(tmp_path):
     """min moving mass over the links' height, with the platform's peak position error held below
     each limit (the epsilon-constraint sweep): the lightest links (h on its lower bound) have the
