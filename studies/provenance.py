@@ -13,7 +13,11 @@ folder of its results:
 
 Neither holds a date, a host name or an absolute path (a pose table is named relative to the
 folder), so a rerun with the same versions, pinned by requirements.lock, writes the same bytes
-on any machine: the committed results/ stay stable.
+on any machine: the committed results/ stay stable. They are written exactly, not through the
+tolerant writer of `planar_robot.result_files`: their numbers are inputs, given or computed from
+them by plain IEEE arithmetic (the inertia m a^2 / 12, the shear coefficient; no library
+function), the same on every CPU, and a scenario file kept because it agrees to 6 digits would no
+longer be the run's.
 """
 from __future__ import annotations
 

@@ -14,9 +14,9 @@ import pytest
 from planar_robot.errors import ScenarioError, SolverError
 from planar_robot.scenario import load_scenario, paper_case, scenario_from_dict
 from studies.cli import main
+from studies.study import ROBOTS
 
 ROOT = Path(__file__).resolve().parent.parent
-ROBOTS = ROOT / "examples" / "robots"
 
 
 def write(path: Path, text: str) -> Path:
@@ -263,7 +263,7 @@ def test_modes_writes_its_table_and_figures_together_or_not_at_all(tmp_path, cap
     out = tmp_path / "modes"
     assert main(["modes", str(scenario), "--model", "ked", "--count", "2", "--out", str(out)]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    assert set(before) == {"modes.csv", "mode_1.png", "mode_2.png"}
+    assert set(before) == {"modes.csv", "mode_1.png", "mode_2.png", "scenario.toml", "provenance.toml"}
     from matplotlib.figure import Figure
 
     real, saved = Figure.savefig, []

@@ -17,6 +17,7 @@ import planar_robot.files
 from planar_robot.scenario import scenario_from_dict
 from studies.architectures import robots_of
 from studies.cli import build_parser, out_folder
+from studies.estimate_study import study_cases
 from studies.runner import SOURCES
 from studies.study import ROBOTS, StudyError, load_study, standard_studies
 
@@ -57,6 +58,8 @@ def test_every_file_the_standard_studies_read_is_package_data(monkeypatch):
             scenario_from_dict(study.raw(case), check_motion=False)
         if study.kind == "architectures":
             robots_of(study)
+        if study.kind == "estimate":  # the cases of other studies and the robots
+            study_cases(study)
     assert {p.name for p in read} >= {"01_paper.toml", "3prr.toml", "mixed.toml", "12_spline_path.csv"}
     assert [p for p in read if not is_package_data(p)] == []
     assert {p.stem for p in ROBOTS.glob("*.toml")} == {"3prr", "3rrr_paper", "3rrr_rigid_passive", "mixed"}
