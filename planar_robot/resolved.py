@@ -32,7 +32,8 @@ def resolved_values(scenario: Scenario, folder: str | Path | None = None) -> dic
     out: dict[str, dict[str, Any]] = {"robot": _robot(scenario)}
     for section in PLAIN_SECTIONS:
         obj = getattr(scenario, section)
-        out[section] = {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
+        # an optional key without a value (links.yield_strength) is absent: that is its resolved state
+        out[section] = {f.name: _plain(getattr(obj, f.name)) for f in fields(obj) if getattr(obj, f.name) is not None}
     out["trajectory"] = _trajectory(scenario, folder)
     order = ("robot", "links", "trajectory", "damping", "gravity", "discretization", "ked", "exudyn")
     return {section: out[section] for section in order}
@@ -53,8 +54,8 @@ def _robot(scenario: Scenario) -> dict[str, Any]:
 
 
 def _leg(leg: Leg) -> dict[str, Any]:
-    """Every key of one [[robot.legs]] table (the per-link sections as widths and heights: the
-    other properties of a leg's links are the [links] section's)."""
+    """Every key of one [[robot.legs]] table (the per-link sections as widths, heights and yield
+    strengths: the other properties of a leg's links are the [links] section's)."""
     out: dict[str, Any] = {"kind": leg.kind}
     if leg.prismatic:
         out.update(rail_point=list(leg.base), rail_angle_deg=leg.rail_angle_deg, slider_mass=leg.slider_mass)
@@ -63,6 +64,9 @@ def _leg(leg: Leg) -> dict[str, Any]:
     out.update(link_lengths=list(leg.link_lengths), flexible=list(leg.flexible), branch=leg.branch,
                platform_vertex_angle_deg=leg.platform_vertex_angle_deg,
                widths=[links.width for links in leg.links], heights=[links.height for links in leg.links])
+    strengths = [links.yield_strength for links in leg.links]
+    if any(y is not None for y in strengths):  # given for every link or for none (its default: links')
+        out["yield_strengths"] = strengths
     return out
 
 

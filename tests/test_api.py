@@ -12,9 +12,10 @@ from planar_robot.errors import InputError
 from planar_robot.scenario import LEG_KEYS, SCHEMA, ScenarioError, load_scenario
 from planar_robot.units import KEY_UNITS, LEG_KEY_UNITS, channel_label, key_label
 from studies.cli import main
+from studies.study import ROBOTS as EXAMPLE_ROBOTS  # the example robots (package data)
 
 ROOT = Path(__file__).resolve().parent.parent
-ROBOTS = sorted((ROOT / "examples" / "robots").glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
+ROBOTS = sorted(EXAMPLE_ROBOTS.glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
 
 
 def short(scenario=None, duration: float = 0.2):
@@ -122,7 +123,7 @@ def test_to_frame_holds_every_channel():
 
 
 def test_plot_draws_the_chosen_channels_with_their_units(tmp_path):
-    mixed = short(load_scenario(ROOT / "examples/robots/mixed.toml"))
+    mixed = short(load_scenario(EXAMPLE_ROBOTS / "mixed.toml"))
     response = fx.run(mixed, "rigid")
     fig = response.plot(["dx", "tau1", "tau3"], mixed, label="rigid")
     axes = fig.axes

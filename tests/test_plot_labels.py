@@ -12,9 +12,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from planar_robot.scenario import load_scenario, paper_case  # noqa: E402
 from studies.label_layout import collisions, convex_overlap, obstacles, text_outline  # noqa: E402
+from studies.study import ROBOTS as EXAMPLE_ROBOTS  # noqa: E402 (the example robots: package data)
 
 ROOT = Path(__file__).resolve().parent.parent
-ROBOTS = sorted((ROOT / "examples" / "robots").glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
+ROBOTS = sorted(EXAMPLE_ROBOTS.glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
 
 
 def test_the_overlap_test_tells_crossing_boxes_from_apart_ones():

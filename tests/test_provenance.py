@@ -22,7 +22,8 @@ from studies.cli import main
 from studies.study import DEFINITIONS, ROBOTS
 
 TESTS = Path(__file__).resolve().parent
-CIRCLE_CHANGED = {"links.width": 0.0035, "robot.platform_inertia": 2e-5, "gravity.vector": [0.0, -9.81],
+CIRCLE_CHANGED = {"links.width": 0.0035, "links.yield_strength": 2.5e8, "robot.platform_inertia": 2e-5,
+                  "gravity.vector": [0.0, -9.81],
                   "damping.mass_proportional": 0.5, "ked.coriolis": False, "ked.modes_per_link": -1,
                   "trajectory.duration": 1.0, "exudyn.spectral_radius": 0.8}
 POINT_TO_POINT = {"trajectory.kind": "point_to_point", "trajectory.waypoints": [[0.0, 0.15, 0.0], [0.03, 0.13, 0.01]],
@@ -38,6 +39,7 @@ def scenarios() -> dict:
     for path in sorted(ROBOTS.glob("*.toml")) + sorted((TESTS / "robots").glob("*.toml")):
         out[path.stem] = load_scenario(path)
     out["mixed, table"] = out["mixed"].with_values(TABLE)
+    out["mixed, yield strength"] = out["mixed"].with_values({"links.yield_strength": 3e8})
     return out
 
 
@@ -60,14 +62,15 @@ def test_the_resolved_scenario_loads_back_equal_with_every_key_given(tmp_path, n
     doc = tomllib.loads(path.read_text())
     kind = scenario.trajectory.kind
     assert set(doc["trajectory"]) == {"kind", "duration", *TRAJECTORY_KINDS[kind]}
+    unset = set() if scenario.links.yield_strength is not None else {"yield_strength"}  # optional, no value
     for section in set(SCHEMA) - {"robot", "trajectory"}:
-        assert set(doc[section]) == set(SCHEMA[section]), section  # no default left implicit
+        assert set(doc[section]) == set(SCHEMA[section]) - unset, section  # no default left implicit
     robot = doc["robot"]
     if "legs" in scenario.values.get("robot", {}):
         assert set(robot) == {"platform_side", "platform_mass", "platform_inertia", "lumped_mass", "legs"}
         for leg in robot["legs"]:
             others = {key for key, owner in LEG_KIND_ONLY.items() if owner != leg["kind"]}
-            assert set(leg) == set(LEG_KEYS) - others
+            assert set(leg) == set(LEG_KEYS) - others - ({"yield_strengths"} if unset else set())
     else:
         assert set(robot) == set(SCHEMA["robot"]) - {"legs"}
     if kind == "table":  # named relative to the file's folder: the pair runs wherever it lies together
