@@ -169,6 +169,7 @@ def test_frequencies_are_the_commands(scenario_file, capsys):
         fx.frequencies(scenario_file, model="ked", time=5.0)
 
 
+@pytest.mark.slow
 def test_modes_write_the_commands_files(scenario_file, tmp_path):
     written = fx.modes(scenario_file, tmp_path / "api", model="ked", count=2)
     assert main(["modes", str(scenario_file), "--model", "ked", "--count", "2", "--out", str(tmp_path / "cli")]) == 0
@@ -177,6 +178,7 @@ def test_modes_write_the_commands_files(scenario_file, tmp_path):
         assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_picture_writes_the_commands_file(scenario_file, tmp_path):
     assert fx.picture(scenario_file, tmp_path / "api.png", time=0.1) == tmp_path / "api.png"
     assert main(["picture", str(scenario_file), "--out", str(tmp_path / "cli.png"), "--time", "0.1"]) == 0
@@ -185,6 +187,7 @@ def test_picture_writes_the_commands_file(scenario_file, tmp_path):
         fx.picture(scenario_file, tmp_path / "robot.jpg")
 
 
+@pytest.mark.slow
 def test_inverse_writes_the_commands_files(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("[trajectory]\nduration = 0.5\n")
@@ -204,6 +207,7 @@ def gif_size(path: Path) -> tuple[int, int]:
         return image.size
 
 
+@pytest.mark.slow
 def test_animate_writes_the_commands_file_at_the_size_asked(scenario_file, tmp_path):
     common = ["--frame-step", "0.1", "--fps", "10"]
     fx.animate(scenario_file, "rigid", tmp_path / "api.gif", frame_step=0.1, fps=10.0)
@@ -225,6 +229,7 @@ def test_animate_writes_the_commands_file_at_the_size_asked(scenario_file, tmp_p
 
 # --- scheduler= on the batch functions -------------------------------------------------------------
 
+@pytest.mark.slow
 def test_the_batch_functions_run_on_a_dask_scheduler(tmp_path):
     from distributed import LocalCluster
 

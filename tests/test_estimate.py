@@ -68,6 +68,7 @@ def test_series_ratio_is_the_polarised_bilinear_forcing():
     assert series_ratio(model, motion, X1, X1) == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frequency", [2.5, 3.0])
 def test_estimate_lies_within_the_criterion_of_the_measured_discrepancy(frequency):
     """The criterion of issue 29 on a cheap subset of the speed study: wherever ked's or ked2's
@@ -177,6 +178,7 @@ def test_flexible_models_warn_beyond_the_yield_strength(capsys):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_a_sweep_carries_the_estimates_in_cases_csv(tmp_path):
     """cases.csv: est_peak_<c>, est_l2_<c> (fractions) of the KED rows, the run's own estimate; the
     summary shows them beside the measured discrepancy."""

@@ -13,7 +13,7 @@ import pytest
 import studies.runner as runner
 from planar_robot.errors import InputError
 from studies.cli import main
-from studies.study import study_from_dict
+from studies.study import ROBOTS, study_from_dict
 from test_optimize import STOPPED_SHORT
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -159,7 +159,7 @@ def test_a_design_out_of_reach_met_mid_run_stops_with_the_best_point_written(tmp
     from planar_robot.scenario import load_scenario
 
     study = tmp_path / "corner.toml"
-    study.write_text(CORNER.format(robot=ROOT / "examples" / "robots" / "3rrr_paper.toml"))
+    study.write_text(CORNER.format(robot=ROBOTS / "3rrr_paper.toml"))
     out = tmp_path / "out"
     assert main(["optimize", str(study), "--out", str(out), "--cache", str(tmp_path / "cache"), "--quiet"]) == 3
     err = capsys.readouterr().err
@@ -290,6 +290,7 @@ models.MODEL_IGNORES["blocked"] = []
 """
 
 
+@pytest.mark.slow
 def test_a_scheduler_lost_during_a_sweep_is_a_cluster_error_keeping_what_finished(tmp_path, monkeypatch):
     """A scheduler and one worker in processes of their own; the scheduler is killed once the
     first case is in the cache (waiting for that event), the second case still running: a

@@ -311,6 +311,7 @@ def test_the_default_spacing_follows_a_fast_first_mode():
         check_scenario_options(prr, "newton", {"spacing": 0.01})  # asked for: refused, not replaced
 
 
+@pytest.mark.slow
 def test_the_shipped_3prr_example_runs_the_inverse_at_its_defaults(tmp_path, capsys):
     scenario = write(tmp_path / "3prr.toml", (ROBOTS / "3prr.toml").read_text() + "\n[trajectory]\nduration = 0.6\n")
     out = tmp_path / "inverse"

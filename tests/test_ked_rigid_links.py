@@ -166,6 +166,7 @@ def test_the_axial_constraint_force_is_the_rigid_motions_plus_a_first_order_part
     assert max(gaps[:3]) < 3e-3 and 8 < min(g / h for g, h in zip(gaps[:3], gaps[3:]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("values, terms, modes", [
     ({}, None, None),
     ({"gravity.vector": [0.0, -9.81], "damping.mass_proportional": 2.0}, ("coriolis", "shear"), 1),
@@ -233,6 +234,7 @@ def runs():
     return s, {m: run_model(m, s) for m in ("ked", "ked2", "exudyn-ancf")}
 
 
+@pytest.mark.slow
 def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs):
     """The gates: ked's peak dx, dy within 10 % of exudyn-ancf; ked2's dx, dy, dphi and the
     oscillating part of the moments, peak and relative L2, within 2 % (measured: at most 0.6 %)."""
@@ -247,6 +249,7 @@ def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs):
         assert max(peak_and_l2(r["ked2"].tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
 
 
+@pytest.mark.slow
 def test_a_rigid_link_has_no_gauge_and_the_active_links_agree_with_the_reference(runs):
     """The gauges of the active links only (a rigid link has none); ked2's within 1 % of
     exudyn-ancf's, peak and L2 (measured: at most 0.1 %), ked's within 3 %."""

@@ -58,6 +58,7 @@ def test_the_rigid_link_is_a_constraint_row_and_no_coordinate():
         assert model.root_curvature[chain] is None and model.bending_stiffness[chain] == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [*ROBOTS, "two_rigid_links"])
 @pytest.mark.parametrize("values, terms, modes", [
     ({}, None, None),

@@ -170,6 +170,7 @@ def test_first_natural_frequencies_agree_with_exudyn(reference):
     assert ked == pytest.approx(ref, rel=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frequency", [2.5, 4.0])   # the paper case and the fastest of the speed study
 @pytest.mark.parametrize("order", [1, 2])
 @pytest.mark.parametrize("integrator", ["richardson", "newmark"])

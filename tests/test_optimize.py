@@ -295,6 +295,7 @@ def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_
     assert len([e for e in cache.iterdir() if (e / "meta.json").exists()]) >= 3  # the start and its gradient
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["summary.md", "history.csv", "history.png", "optimum.toml"])
 def test_optimize_never_replaces_a_users_own_files(tmp_path, capsys, name):
     """An --out folder holding a user's file of one of the names optimize writes is refused before

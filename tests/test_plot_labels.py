@@ -41,6 +41,7 @@ def test_a_rotated_labels_outline_is_its_rotated_box_not_its_extent():
     plt.close(fig)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("t", [0.0, 0.8])
 @pytest.mark.parametrize("path", [None, *ROBOTS], ids=lambda p: "paper" if p is None else p.stem)
 def test_no_label_of_a_robot_picture_overlaps_another_or_a_line(path, t):

@@ -109,6 +109,7 @@ def test_a_picture_is_kept_when_it_shows_the_same_and_replaced_when_a_line_moves
     assert committed.read_bytes() != before and not moved.exists()
 
 
+@pytest.mark.slow
 def test_a_whole_study_keeps_its_files_under_round_off_and_rewrites_them_on_a_real_change(tmp_path, monkeypatch):
     """The models' responses moved by 1e-11 (what another CPU's kernels do) or by 5e-8 (rounding
     flips in the last digit) leave every file of a study's folder as it was; moved by 1e-3 (a
