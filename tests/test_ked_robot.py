@@ -78,6 +78,7 @@ def power_balance_residual(sc, terms: Terms) -> tuple[float, float]:
     return float(np.abs(h - h[0] - fed).max()), float(np.abs(h).max())
 
 
+@pytest.mark.slow
 def test_power_balance_with_the_rigid_motion_on():
     # The KED equations are Lagrange's equations of L = T(Q, Q', t) - U(Q, t) with damping, T the
     # exact kinetic energy of the links' material points, so the Jacobi energy closes against the
@@ -169,6 +170,7 @@ def test_first_natural_frequencies_agree_with_exudyn(reference):
     assert ked == pytest.approx(ref, rel=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frequency", [2.5, 4.0])   # the paper case and the fastest of the speed study
 @pytest.mark.parametrize("order", [1, 2])
 @pytest.mark.parametrize("integrator", ["richardson", "newmark"])
@@ -204,9 +206,9 @@ def _legs(**change):
 def _mixed_with_a_rigid_prr_link():
     """The mixed robot (legs 1, 2 RRR, leg 3 PRR) with its PRR leg's link rigid."""
     from planar_robot.scenario import load_scenario
-    from studies import ROOT
+    from studies.study import ROBOTS
 
-    s = load_scenario(ROOT / "examples" / "robots" / "mixed.toml")
+    s = load_scenario(ROBOTS / "mixed.toml")
     legs = [dict(leg) for leg in s.values["robot"]["legs"]]
     legs[2]["flexible"] = [False]
     return s.with_values({"robot.legs": legs})

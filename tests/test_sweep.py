@@ -76,6 +76,7 @@ models.MODEL_IGNORES["slow"] = []
 """
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_with_only_the_missing_cases(tmp_path):
     cache = tmp_path / "cache"
     script = SLOW_SWEEP + textwrap.dedent(f"""
@@ -102,6 +103,7 @@ def comparable(table):
     return table.reset_index(drop=True)
 
 
+@pytest.mark.slow
 def test_dask_gives_the_same_table_as_local_processes(tmp_path):
     from distributed import LocalCluster
 
@@ -130,10 +132,8 @@ def test_a_malformed_study_is_refused(raw, message):
 
 def test_a_study_may_take_its_base_from_a_scenario_file(tmp_path):
     """`scenario = FILE` (relative to the study file) is the base; [base] values are set over it."""
-    from studies import ROOT
-    from studies.study import StudyError, study_from_dict
+    from studies.study import ROBOTS as robots, StudyError, study_from_dict
 
-    robots = ROOT / "examples" / "robots"
     study = study_from_dict({"scenario": "3prr.toml", "models": ["rigid"], "base": {"links": {"width": 0.012}}},
                             folder=robots)
     scenario = study.scenario(study.cases[0])
