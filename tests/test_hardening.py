@@ -192,12 +192,20 @@ def test_ctrl_c_stops_a_sweep_at_once_and_a_rerun_resumes(tmp_path, jobs, monkey
     cache, release = tmp_path / "cache", tmp_path / "release"
     monkeypatch.setenv("SLOW_RELEASE", str(release))
     proc = subprocess.Popen([sys.executable, "-c", sweep_script(cache, jobs)], cwd=ROOT)
-    deadline = time.time() + 60
-    while not list(cache.glob("*/meta.json")) and time.time() < deadline:
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGINT)
-    start = time.time()
-    assert proc.wait(timeout=20) == 130 and time.time() - start < 5  # stops promptly
+    try:
+        deadline = time.time() + 300  # a safety net against a hang, not a measure of speed
+        while not list(cache.glob("*/meta.json")) and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.02)
+        assert list(cache.glob("*/meta.json")), "the first case never finished"
+        proc.send_signal(signal.SIGINT)
+        # the other cases block until `release` exists, which is made only after this wait: an exit
+        # here is a sweep that stopped at once, without waiting for its running cases
+        assert proc.wait(timeout=300) == 130
+    finally:
+        if proc.poll() is None:  # never leave the sweep and its workers behind
+            release.touch()
+            proc.kill()
+            proc.wait()
     assert not list(cache.glob("*/failure.json")) and not list(cache.glob("*/.*.tmp"))
     done = len(list(cache.glob("*/meta.json")))
     assert done < 8
@@ -264,11 +272,16 @@ def test_a_folder_as_scenario_and_a_file_as_out_are_input_errors(tmp_path, capsy
     ("[trajectory]\nduration = 4e3\n", "ked"),   # 4e6 steps at the default 1e-3 s (as 1e3 s at 2.5e-4 s before)
     ("[exudyn]\ntime_step = 1e-6\n[trajectory]\nduration = 100.0\n", "exudyn-ancf"),
 ])
-def test_sizes_beyond_the_memory_limit_are_refused_up_front(tmp_path, capsys, text, model):
+def test_sizes_beyond_the_memory_limit_are_refused_up_front(tmp_path, capsys, monkeypatch, text, model):
+    import studies.models as models
+
+    def never(*args, **kwargs):  # up front: before the model is even called
+        raise AssertionError(f"{model} was run")
+
     f = scenario_file(tmp_path, text)
-    start = time.perf_counter()
+    monkeypatch.setitem(models.MODELS, model, never)
     assert main(["run", str(f), "--model", model, "--out", str(tmp_path / "o")]) == 2
-    assert "GiB" in capsys.readouterr().err and time.perf_counter() - start < 5
+    assert "GiB" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
