@@ -29,7 +29,10 @@ geometric series), the next term is Q3 ~ rho Q2, channel by channel. The estimat
 
     c_ref ~ c1 + (1 + rho) c2,
 
-and a run's estimate is its discrepancy against it in the studies' two measures
+plus what the modes a run leaves out would add (`ked_method.truncation`: the discarded
+fixed-interface modes' quasi-static response to the first pass's residual on the full FE links,
+c_ref ~ c1 + (1 + rho) c2 + d; zero with the full FE model), and a run's estimate is its
+discrepancy against it in the studies' two measures
 (`planar_robot.discrepancy`): `ked` c1, `ked2` c1 + c2. A `ked` run therefore runs the second pass
 too, on a coarser step (`coarse_factor`: its own output is the first pass's on its own step,
 unchanged); the forcing is evaluated at about `RATIO_SAMPLES` instants of the history only.
@@ -49,6 +52,7 @@ from .assembly import system_equations
 from .axial_force import motion_at
 from .second_order import second_order_forcing
 from .terms import terms_from_section
+from .truncation import truncation_channels
 
 if TYPE_CHECKING:
     from planar_robot.description import Scenario
@@ -94,7 +98,9 @@ def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, o
     idx = np.rint(both.t / (motion.t[1] - motion.t[0])).astype(int)
     rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
     c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
-    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X))
+    truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx)
+    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X),
+                    truncation)
 
 
 def sample_instants(n: int, count: int) -> np.ndarray:
@@ -132,14 +138,16 @@ def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.n
     return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0
 
 
-def estimate(order: int, first: dict[str, np.ndarray], second: dict[str, np.ndarray], ratio: float) -> Estimate:
+def estimate(order: int, first: dict[str, np.ndarray], second: dict[str, np.ndarray], ratio: float,
+             truncation: dict[str, np.ndarray] | None = None) -> Estimate:
     """The estimate of a run of `order` (1: ked, 2: ked2) from each channel's first-order signal
-    c1 (`first`) and second-order part c2 (`second`), in the same channel order, and the series'
-    ratio rho: its peak and L2 discrepancy against c1 + (1 + rho) c2."""
+    c1 (`first`) and second-order part c2 (`second`), in the same channel order, the series'
+    ratio rho and the discarded modes' part d (`truncation`, `ked_method.truncation`; None: none):
+    its peak and L2 discrepancy against c1 + (1 + rho) c2 + d."""
     peaks, l2s = {}, {}
     for c, c1 in first.items():
         c2 = second[c]
-        reference = c1 + (1.0 + ratio) * c2
+        reference = c1 + (1.0 + ratio) * c2 + (0.0 if truncation is None else truncation[c])
         run = c1 if order == 1 else c1 + c2
         peaks[c], l2s[c] = peak(run, reference), relative_l2(run, reference)
     return Estimate(peaks, l2s, ratio)

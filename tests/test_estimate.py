@@ -100,9 +100,11 @@ def test_run_writes_estimate_csv_and_warns_above_two_percent(tmp_path, capsys):
     header = (out / "response.csv").read_text().splitlines()[0].split(",")
     assert found.channels == header[1:]   # every channel of the response: platform, moments, gauges
     assert max(found.l2.values()) > 0.02
-    # a slow run of ked2 is well within 2 %: no warning; a rigid run leaves no other run's estimate behind
+    # a slow run of ked2 on the full FE model is well within 2 %: no warning (with 2 modes per link
+    # its passive links' mid-span strain is 3.5 % off the full model's, which its estimate sees:
+    # tests/test_truncation.py); a rigid run leaves no other run's estimate behind
     slow = tmp_path / "slow.toml"
-    slow.write_text("[trajectory]\nfrequency = 1.0\n")
+    slow.write_text("[trajectory]\nfrequency = 1.0\n[ked]\nmodes_per_link = -1\n")
     assert main(["run", str(slow), "--model", "ked2", "--out", str(out)]) == 0
     assert "estimates" not in capsys.readouterr().err
     assert main(["run", str(slow), "--model", "rigid", "--out", str(out)]) == 0
