@@ -9,33 +9,35 @@ M y'' + C y' + K y = f (`moving_frame.link_equations`, the full FE matrices alon
 motion: centrifugal, tangential and geometric stiffness included), evaluated on the run's
 first-pass states R y_r leave an interior residual
 
-    r_p = [f - M R y_r'' - C R y_r' - K R y_r]_p,
+    r_p = [f - M R y_r'' - C R y_r' - K R y_r]_p
 
-(evaluated as the full link's operators on the reduced basis's columns, L_f R: (r_f, r_r) matrices,
-`moving_frame.link_equations` on them), which the kept modes' rows cancel (R_p^T r_p = 0: the run
-solved those rows) and which drives the
-discarded modes. Only the first pass's: with ked2 the second pass's residual [-g(Q1) - L R y2_r]_p
-(g its quadratic terms, `second_order.link_forcing` on the full link) carries the passive links'
-tip offset c(Q1) as a kink load on the full link (its tip alone) but as the static constraint mode
-on the reduced one, so it cannot be taken on the full model as it stands (measured, paper case:
-the passive links' mid-span w corrected by 20 % of w against a measured 1.7 % difference from the
-full model); the second pass's truncation is left out (it is of second order in the amplitude). Those lie far above the motion's and the kept modes' frequencies, so they respond
-quasi-statically, with the boundary held (fixed-interface modes):
+(the full link's operators on the reduced basis's columns, L_f R: (r_f, r_r) matrices,
+`operators_on_basis`), which the kept modes' rows cancel (R_p^T r_p = 0: the run solved those
+rows) and which drives the discarded modes. Those lie far above the motion's and the kept modes'
+frequencies, so they respond quasi-statically, with the boundary held (fixed-interface modes):
 
     delta_p = K_pp^-1 r_p,
 
-K_pp the links' elastic stiffness (constant: the rigid motion's centrifugal, tangential and
-geometric parts are of order w^2 / omega^2 against it for the discarded modes), the residual flexibility (K_pp^-1 - sum_kept phi phi^T / omega^2) applied to the load, since
-Phi^T r_p = 0 for the kept modes phi; delta_p is K-orthogonal to them. It moves the interior only:
-b, hence the platform errors and the reaction rows that give a pinned leg's effort (the
-Craig-Bampton boundary rows are statically exact: K_b,eta = 0), get nothing from it. It moves
-what the interior displacement field gives: an RRR leg's driving moment, minus EI times the
-active link's root curvature, and every gauge (mid-span deflection w and surface strain).
+K_pp the link's elastic stiffness (constant: the rigid motion's centrifugal, tangential and
+geometric parts are of order w^2 / omega^2 against it for the discarded modes): the residual
+flexibility (K_pp^-1 - sum_kept phi phi^T / omega^2) applied to the load, since phi^T r_p = 0 for
+the kept modes phi. It moves the interior only: b, hence the platform errors and the reaction rows
+that give a pinned leg's effort (the Craig-Bampton boundary rows are statically exact:
+K_b,eta = 0), get nothing from it. It moves what the interior displacement field gives: an RRR
+leg's driving moment, minus EI times the active link's root curvature, and every gauge (mid-span
+deflection w and surface strain).
+
+Only the first pass's residual is taken. With ked2 the second pass's, [-g(Q1) - L R y2_r]_p (g its
+quadratic terms, `second_order.link_forcing` on the full link), carries the passive links' tip
+offset c(Q1) as a kink load on the full link (its tip alone) but as the static constraint mode on
+the reduced one, so it cannot be taken on the full model as it stands (measured, paper case: it
+moved the passive links' mid-span w by 20 % of w, against a measured 1.7 % difference from the
+full model); the second pass's truncation is left out.
 
 `truncation_channels` evaluates delta at about `SAMPLES` output instants (the correction follows
-the quasi-static load: smooth on that scale) and returns each channel's change there, interpolated; `ked_method.estimate` adds it to the
-estimated reference. With the full FE model (`modes_per_link = -1`) there is nothing left out
-and every change is zero.
+the quasi-static load: smooth on that scale) and returns each channel's change, interpolated
+between them; `ked_method.estimate` adds it to the estimated reference. With the full FE model
+(`modes_per_link = -1`) nothing is left out and every change is zero.
 """
 
 from __future__ import annotations
@@ -73,6 +75,12 @@ def full_coordinates(reduced: np.ndarray, full: np.ndarray) -> np.ndarray:
     if np.abs(full @ R - reduced).max() > 1e-8 * max(1.0, np.abs(reduced).max()):
         raise ValueError("the reduced link basis is not in the span of the full FE model's")
     return R
+
+
+def full_link(model: RobotModel, full: RobotModel, lm: LinkModel) -> LinkModel:
+    """The full FE model's link in lm's place (both list their links in the same order; by
+    identity: links compare their arrays by value)."""
+    return full.links[next(i for i, other in enumerate(model.links) if other is lm)]
 
 
 def operators_on_basis(full: ReducedLink, R: np.ndarray) -> ReducedLink:
@@ -121,10 +129,10 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
     w_change, eps_change = np.zeros((n, len(links))), np.zeros((n, len(links)))
     heights = np.array([height for *_, height in links])
     groups = [g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS
-              and g[0].reduced.size < full.links[model.links.index(g[0])].reduced.size]   # else nothing discarded
+              and g[0].reduced.size < full_link(model, full, g[0]).reduced.size]   # else nothing discarded
     parts = []
     for group in groups:
-        rl, lf = group[0].reduced, full.links[model.links.index(group[0])]
+        rl, lf = group[0].reduced, full_link(model, full, group[0])
         R = full_coordinates(rl.Phi, lf.reduced.Phi)
         nb = lf.n_boundary
         # delta in the link's DOFs from the interior residual: Phi_p K_pp^-1
@@ -135,7 +143,8 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
         at = idx[start:start + CHUNK]
         m = len(at)
         frames = [frame_motion(g, motion, at, model.gravity) for g in groups]
-        N0 = axial_forces(model, motion, at, frames, groups=groups) if model.terms.geometric_stiffness else [None] * len(groups)
+        N0 = (axial_forces(model, motion, at, frames, groups=groups) if model.terms.geometric_stiffness
+              else [None] * len(groups))
         for group, (on_basis, nb, flexibility, rows), frame, n0 in zip(groups, parts, frames, N0):
             rl = group[0].reduced
             residual, y = link_residual(model, group, on_basis, motion, at, frame, n0, X1, X)

@@ -11,7 +11,7 @@ from ked_method.constraints import frame_motion
 from ked_method.layout import build_robot, link_groups
 from ked_method.simulation import elastic_bounds, integrate
 from ked_method.terms import SECOND_ORDER_TERMS, terms_from_section
-from ked_method.truncation import (FLEXIBLE_KINDS, full_coordinates, link_residual, operators_on_basis,
+from ked_method.truncation import (FLEXIBLE_KINDS, full_coordinates, full_link, link_residual, operators_on_basis,
                                    truncation_channels)
 from planar_robot.discrepancy import estimated_channels, relative_l2
 from planar_robot.dynamics import simulate_rigid
@@ -71,13 +71,14 @@ def test_the_residual_drives_only_the_discarded_modes(paper):
     s, model, motion, X1, X, idx, _ = paper
     full = build_robot(s, model.terms, -1)
     for group in (g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS):
-        lf = full.links[model.links.index(group[0])]
+        lf = full_link(model, full, group[0])
         nb = lf.n_boundary
         R = full_coordinates(group[0].reduced.Phi, lf.reduced.Phi)
         at = idx[::25]
         frame = frame_motion(group, motion, at, model.gravity)
         n0 = axial_forces(model, motion, at, [frame], groups=[group])[0]
-        residual = link_residual(model, group, operators_on_basis(lf.reduced, R), motion, at, frame, n0, X1, X)[0][:, nb:]
+        on_basis = operators_on_basis(lf.reduced, R)
+        residual = link_residual(model, group, on_basis, motion, at, frame, n0, X1, X)[0][:, nb:]
         assert np.abs(residual).max() > 0
         assert np.abs(residual @ R[nb:, nb:]).max() < 1e-9 * np.abs(residual).max()
 
