@@ -1,8 +1,9 @@
 """The response table every model produces (SPEC sections 4 and 10) and atomic CSV writing.
 
 Columns: t, dx, dy, dphi (platform errors: actual minus nominal pose of P, m and rad) and
-tau1, tau2, tau3 (moments the motors apply to the active links, N m, counter-clockwise positive);
-then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
+tau1, tau2, tau3 (each leg's driving force: on an RRR leg the moment its motor applies to the
+active link, N m, counter-clockwise positive; on a PRR leg the force its actuator applies to the
+slider along the rail, N, positive along the rail's direction); then, for a model with flexible links, its strain-gauge channels (`planar_robot.gauges`: every
 w_<leg>_<link>, m, then every eps_<leg>_<link>). A model without flexible links has exactly the
 first seven columns.
 """
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -21,6 +24,7 @@ from planar_robot.gauges import valid_column_names
 
 if TYPE_CHECKING:
     import pandas as pd
+    from matplotlib.figure import Figure
 
 COLUMNS = ["t", "dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 ERRORS = ["dx", "dy", "dphi"]
@@ -64,9 +68,64 @@ class Response:
         return np.column_stack([self.t, self.dx, self.dy, self.dphi, self.tau, *self.gauges.values()])
 
     def to_frame(self) -> "pd.DataFrame":
+        """The response as a table: one column per channel (`names`), one row per output instant."""
         import pandas as pd
 
         return pd.DataFrame(dict(zip(self.names, self.columns.T)))
+
+    def channel(self, name: str) -> np.ndarray:
+        """One channel's samples by its column name ("dx", "tau2", "w_1_2")."""
+        if name in ("dx", "dy", "dphi", "t"):
+            return getattr(self, name)
+        if name in MOMENTS:
+            return self.tau[:, MOMENTS.index(name)]
+        if name in self.gauges:
+            return self.gauges[name]
+        raise KeyError(f"no channel {name!r} in this response; it has {', '.join(self.names[1:])}")
+
+    def peaks(self) -> dict[str, float]:
+        """max |c| of every channel but t."""
+        return {name: float(np.max(np.abs(self.channel(name)))) if len(self.t) else float("nan")
+                for name in self.names[1:]}
+
+    def __repr__(self) -> str:
+        from planar_robot.units import channel_unit
+
+        n = len(self.t)
+        span = f", t = {self.t[0]:g} .. {self.t[-1]:g} s" if n else ""
+        peaks = ", ".join(f"{c} {v:.3g} {channel_unit(c)}" for c, v in self.peaks().items() if c in COLUMNS)
+        gauges = f"; {len(self.gauges)} strain-gauge channels" if self.gauges else ""
+        return f"Response({n} samples{span}; peaks |.|: {peaks}{gauges})"
+
+    def plot(self, channels: list[str] | str | None = None, scenario: Scenario | None = None,
+             label: str | None = None, fig: "Figure | None" = None) -> "Figure":
+        """A matplotlib Figure of the chosen channels against t, one panel each (default: dx, dy,
+        dphi and the three moments), each axis labelled with the channel's name and unit
+        (`planar_robot.units`; lengths in mm). `scenario`: its robot names a PRR leg's force (N);
+        `fig`: a figure made by an earlier call, to overlay another response (`label` in the legend)."""
+        from planar_robot.units import channel_label, channel_unit, displayed
+
+        channels = [channels] if isinstance(channels, str) else list(channels or ERRORS + MOMENTS)
+        if not channels:
+            raise ValueError("channels: name at least one")
+        data = [self.channel(c) for c in channels]  # a channel it does not have: KeyError naming it
+        robot = scenario.robot if scenario is not None else None
+        if fig is None:
+            import matplotlib.pyplot as plt
+
+            fig, _ = plt.subplots(len(channels), 1, sharex=True, figsize=(7.5, 1.2 + 1.6 * len(channels)),
+                                  squeeze=False)
+        axes = fig.axes
+        if len(axes) != len(channels):
+            raise ValueError(f"fig has {len(axes)} panels, not one per channel ({len(channels)})")
+        for ax, c, y in zip(axes, channels, data):
+            ax.plot(self.t, displayed(channel_unit(c, robot))[0] * y, lw=1.1, label=label)
+            ax.set_ylabel(channel_label(c, robot), fontsize=8)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel(channel_label("t"))
+        if label is not None:
+            axes[0].legend(fontsize=8)
+        return fig
 
     def write_csv(self, path: str | Path) -> None:
         write_atomic(path, csv_text(self.names, self.columns))
@@ -144,16 +203,30 @@ def usual_permissions(path: str | Path) -> None:
     os.chmod(path, 0o666 & ~UMASK)
 
 
+@contextmanager
+def naming_file(path: str | Path) -> Iterator[None]:
+    """Within the block, an OSError (a full disk, a quota, a lost mount) names the file being
+    written, `path`, rather than a temporary file or nothing: "[Errno 28] No space left on device:
+    'out/response.csv'"."""
+    try:
+        yield
+    except OSError as err:
+        if err.filename == str(path):
+            raise
+        raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+
+
 def write_atomic(path: str | Path, text: str) -> None:
     """Write text to path through a temporary file and os.replace."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        usual_permissions(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with naming_file(path):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(text)
+            usual_permissions(tmp)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise

@@ -85,13 +85,18 @@ def check_inverse_options(method: str, settings: dict[str, Any]) -> dict[str, An
     return {**settings, "model": model}
 
 
-def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, Any]) -> None:
+def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, Any]) -> dict[str, Any]:
     """The checks of the options (already checked alone) that need the scenario
     (InverseOptionError): a --time-step the inverse would not use as given, a --spacing that
-    cannot represent a correction."""
+    cannot represent a correction. Returns the settings with the scenario's default spacing
+    filled in when none was asked for (`newton_krylov.default_spacing`: finer than 10 ms for a
+    robot whose first mode needs it)."""
     from ked_method.inverse import INVERSE_TIME_STEP, inverse_scenario
-    from ked_method.newton_krylov import DEFAULT_SPACING, KNOT_INTERVALS_PER_PERIOD, spacing_limits
+    from ked_method.newton_krylov import KNOT_INTERVALS_PER_PERIOD, default_spacing, spacing_limits
+    from studies.models import check_flexible
 
+    check_flexible(scenario, "nothing deflects, so there is nothing to correct: the rigid inverse kinematics "
+                   "(flex3rrr run --model rigid) give the joint motion that follows the trajectory")
     asked = settings.get("time_step")
     step = inverse_scenario(scenario, INVERSE_TIME_STEP if asked is None else asked).discretization.time_step
     if asked is not None and abs(step - asked) > 1e-9 * asked:
@@ -101,15 +106,19 @@ def check_scenario_options(scenario: Scenario, method: str, settings: dict[str, 
             f"= {d.time_step!r} s that divides discretization.output_step = {d.output_step!r} s (the largest such "
             f"step up to {asked!r} s is {step!r} s)")
     if method == "newton":
-        spacing = settings.get("spacing", DEFAULT_SPACING)
         low, high = spacing_limits(scenario, step)
+        asked = "spacing" in settings
+        spacing = settings["spacing"] if asked else default_spacing(high)
+        option = f"--spacing {spacing!r}" if asked else f"the default spacing {spacing!r} s"
         if spacing < low:
-            raise InverseOptionError(f"--spacing {spacing!r}: at least two of the inverse's KED steps ({low!r} s)")
+            raise InverseOptionError(f"{option}: at least two of the inverse's KED steps ({low!r} s)")
         if spacing > high:
             raise InverseOptionError(
-                f"--spacing {spacing!r}: too coarse to represent a correction; the splines carry no content at the "
+                f"{option}: too coarse to represent a correction; the splines carry no content at the "
                 f"robot's first natural frequency {1.0 / (KNOT_INTERVALS_PER_PERIOD * high):.3g} Hz, where the error "
                 f"lies: at most {high:.3g} s (1/{KNOT_INTERVALS_PER_PERIOD} of its period)")
+        settings = {**settings, "spacing": spacing}
+    return settings
 
 
 def solve_inverse(scenario: Scenario, method: str = "newton", **settings):
@@ -178,8 +187,7 @@ def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **setting
     checked before anything runs (InverseOptionError)."""
     from planar_robot.trajectory import end_time
 
-    settings = check_inverse_options(method, settings)
-    check_scenario_options(scenario, method, settings)
+    settings = check_scenario_options(scenario, method, check_inverse_options(method, settings))
     if method != "plain":  # the extension stops where the trajectory does (a pose table's last sample)
         available = end_time(scenario.trajectory) - scenario.trajectory.duration
         step = scenario.discretization.output_step
@@ -198,6 +206,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     import pandas as pd
 
     from studies.models import MODELS, run_model
+    from planar_robot.units import channel_label, channel_unit, displayed
     from studies.report import TIMINGS, markdown_table, pyplot, save_figure, write_index
     from studies.runner import run_study
 
@@ -231,7 +240,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
     rows, best, timings = [], None, []
     for method, model in runs:
         settings = {key: v for key, v in options.items() if key in METHOD_SETTINGS[method] | COMMON_SETTINGS}
-        settings = check_inverse_options(method, {**settings, "model": model})
+        settings = check_scenario_options(scenario, method, check_inverse_options(method, {**settings, "model": model}))
         folder = out / f"{method}-{model}"
         result = solve_inverse(scenario, method, **settings)
         write_inverse(result, folder, wall_time=False)
@@ -276,14 +285,15 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                  f"{listed(1e3 * s.bound, '.1f')} mrad), peak angular acceleration of the correction "
                  f"{listed(s.peak_correction_acceleration, '.2f')} rad/s^2.\n\n")
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
-        for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
+        for ax, c in zip(axes, ERRORS):
+            scale = displayed(channel_unit(c))[0]
             ax.plot(corrected.t, scale * getattr(by_model[reference], c), label="rigid-IK command")
             ax.plot(corrected.t, scale * getattr(corrected, c), label=f"corrected command (Newton, {result.model})")
-            ax.set_ylabel(f"{c} [{unit}]")
+            ax.set_ylabel(channel_label(c))
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"Platform errors of {reference}")
-        axes[-1].set_xlabel("t [s]")
+        axes[-1].set_xlabel(channel_label("t"))
         save_figure(fig, out / "errors_corrected.png")
         md.write("![errors_corrected.png](errors_corrected.png)\n\n")
     if "ked" in by_model and reference in by_model:
@@ -302,8 +312,8 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         ax.plot(rigid.t, by_model[reference].tau[:, 0], "--", label=f"flexible, {reference}")
         if best is not None:
             ax.plot(best[0].t, best[0].tau[:, 0], ":", label="modified driving force (Newton), KED")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel("tau1 [N m]")
+        ax.set_xlabel(channel_label("t"))
+        ax.set_ylabel(channel_label("tau1", scenario.robot))
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
         ax.set_title("Driving moment of chain 1 (like the paper's Fig. 9)")

@@ -16,7 +16,9 @@ Writes into the output folder: optimum.toml (the base scenario with the optimal 
 it is), history.csv (one row per evaluated design and model), verification.csv (each measure of the
 optimum and of each Pareto point in both models, with its limit), pareto.csv (the epsilon-
 constraint sweep, when asked), summary.md and its plots; and the git-ignored timings.csv (the model
-time of the evaluations, and the same number of designs at the verify model's time per design).
+time of the evaluations, and the same number of designs at the verify model's time per design). A
+folder holding a file of those names that an earlier optimisation did not write is refused before
+anything runs (`check_out`).
 """
 from __future__ import annotations
 
@@ -30,13 +32,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from planar_robot.errors import NotConverged
+from planar_robot.errors import InputError, NotConverged
 from planar_robot.response import write_table
 from planar_robot.result_files import resolved_table, significant, write_result, write_result_table
-from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
-from studies.design import MEASURES, Constraint, DesignError, Problem, measures, with_design
-from studies.report import TIMINGS, markdown_table, pyplot, save_figure
-from studies.models import check_input
+from planar_robot.scenario import (ScenarioError, relative_files, resolve_files, scenario_from_dict,
+                                   scenario_text)
+from studies.design import MEASURES, Constraint, DesignError, Problem, bound_designs, measures, with_design
+from studies.report import TIMINGS, file_start, markdown_table, pyplot, save_figure
+from studies.models import NO_MODES, check_flexible, check_input
 from studies.runner import DEFAULT_CACHE, Task, case_content, code_version, run_tasks
 from studies.study import Case, Study, StudyError
 
@@ -45,9 +48,21 @@ FTOL = 1e-7             # SLSQP's tolerance on the scaled objective
 FEASIBLE = 1e-6         # a scaled constraint above -FEASIBLE holds
 ACTIVE = 1e-4           # a scaled constraint below ACTIVE is active (for the KKT check)
 
+# What --out receives. A folder holding any of these is replaced only if it is an earlier
+# optimisation's: its optimum.toml (written first) starts with the header `write_outputs` writes,
+# OPTIMUM_MARK in its first line; a user's own summary.md, tables or plots are refused (`check_out`).
+OUTPUTS = ("optimum.toml", "history.csv", "verification.csv", "pareto.csv", "summary.md", "history.png",
+           "pareto.png", TIMINGS)
+OPTIMUM_MARK = ": the base scenario with the optimal design of `flex3rrr optimize`"
+
 
 class ModelFailure(RuntimeError):
     """The model failed on a design (exit code 1): the design and the reason are named."""
+
+
+class InvalidDesign(RuntimeError):
+    """A design inside the bounds that is not a valid scenario, or that the model refuses (a leg at
+    a serial singularity): it stops the optimisation, which then writes its best point (exit 3)."""
 
 
 class OptimizationFailed(NotConverged):
@@ -76,14 +91,17 @@ class Evaluator:
     def values(self, x: np.ndarray) -> dict[str, float]:
         return {v.key: float(xi) for v, xi in zip(self.problem.variables, x)}
 
-    def scenario(self, x: np.ndarray):
-        """The design's scenario; one the validation refuses inside the bounds (away from the
-        corners checked at the start) is a DesignError."""
+    def scenario(self, x: np.ndarray, model: str | None = None):
+        """The design's scenario, checked for the model that runs it; one that the validation or
+        the model refuses inside the bounds (away from the designs checked at the start) is an
+        InvalidDesign."""
         try:
-            return scenario_from_dict(with_design(self.base, self.values(x)))
+            scenario = scenario_from_dict(with_design(self.base, self.values(x)))
+            check_input(model or self.study.models[0], scenario)
+            return scenario
         except ScenarioError as err:
-            raise DesignError(f"optimize.variables: the design {self.values(x)} is not a valid scenario ({err}); "
-                              "narrow the bounds") from None
+            raise InvalidDesign(f"the design {self.values(x)} is not a valid scenario for "
+                                f"{model or self.study.models[0]} ({err}); narrow the bounds") from None
 
     def tasks(self, k: int, scenario, model: str) -> list[Task]:
         """The runner tasks of one design: its response and its frequencies at the poses asked."""
@@ -104,7 +122,7 @@ class Evaluator:
         """The measures of each design (the new ones run together; those seen before are not run again)."""
         model = model or self.study.models[0]
         new = list({tuple(x): np.asarray(x, float) for x in xs if (model, tuple(x)) not in self.done}.values())
-        scenarios = [self.scenario(x) for x in new]
+        scenarios = [self.scenario(x, model) for x in new]
         tasks = [t for k, scenario in enumerate(scenarios) for t in self.tasks(k, scenario, model)]
         records = run_tasks(tasks, self.cache, min(self.jobs, len(tasks)), self.scheduler, progress=False) if tasks else []
         action = {t.key: t.action for t in tasks}
@@ -242,11 +260,14 @@ def solve(scaled: Scaled, u0: np.ndarray, progress: bool, label: str) -> Solutio
 
     constraints = [{"type": "ineq", "fun": lambda u: scaled.at(u)[1], "jac": lambda u: scaled.gradients(u)[1]}] \
         if scaled.constraints else []
-    result = minimize(lambda u: scaled.at(u)[0], u0, jac=lambda u: scaled.gradients(u)[0], method="SLSQP",
-                      bounds=[(0.0, 1.0)] * len(u0), constraints=constraints, callback=report,
-                      options={"maxiter": problem.max_iterations, "ftol": FTOL})
-    u = np.clip(result.x, 0.0, 1.0)
-    f, g = scaled.at(u)
+    try:
+        result = minimize(lambda u: scaled.at(u)[0], u0, jac=lambda u: scaled.gradients(u)[0], method="SLSQP",
+                          bounds=[(0.0, 1.0)] * len(u0), constraints=constraints, callback=report,
+                          options={"maxiter": problem.max_iterations, "ftol": FTOL})
+        u = np.clip(result.x, 0.0, 1.0)
+        f, g = scaled.at(u)
+    except InvalidDesign as err:  # SLSQP stepped out of what the models can run: stopped there
+        return _stopped(scaled, u0, iteration["k"], f"stopped: {err}")
     feasible = bool(np.all(g >= -FEASIBLE))
     if not feasible:  # the best feasible design seen, if any
         best = _best_feasible(scaled)
@@ -254,8 +275,21 @@ def solve(scaled: Scaled, u0: np.ndarray, progress: bool, label: str) -> Solutio
             u, feasible = best, True
     x = scaled.x(u)
     converged = bool(result.success) and feasible
+    try:
+        checks = kkt(scaled, u) if feasible else {}
+    except InvalidDesign:  # a neighbour of the gradient is a design the models cannot run: no KKT check
+        checks = {}
     return Solution(x, scaled.evaluator.values(x), scaled.evaluator.evaluate([x], "iterate")[0], converged, feasible, int(result.nit),
-                    str(result.message), kkt(scaled, u) if feasible else {})
+                    str(result.message), checks)
+
+
+def _stopped(scaled: Scaled, u0: np.ndarray, iterations: int, message: str) -> Solution:
+    """The end of an optimisation stopped before it converged: the best feasible design seen, or
+    its start if none was (no KKT check: its neighbours may be designs the models cannot run)."""
+    best = _best_feasible(scaled)
+    x = scaled.x(u0 if best is None else best)
+    return Solution(x, scaled.evaluator.values(x), scaled.evaluator.evaluate([x], "iterate")[0], False,
+                    best is not None, iterations, message, {})
 
 
 def _best_feasible(scaled: Scaled) -> np.ndarray | None:
@@ -280,26 +314,35 @@ class Outcome:
     evaluations: int               # designs evaluated in the model
     model_seconds: float           # the model's run time over them (cached runs: their first run's)
     verify_seconds: float          # the verify model's mean run time per design
+    refused: dict[str, str] = field(default_factory=dict)  # point -> why the verify model cannot run it
 
     @property
     def verified(self) -> bool:
-        return bool((self.verification["holds"] != "no").all())
+        return bool((self.verification["holds"] != "no").all()) and not self.refused
 
     @property
     def ok(self) -> bool:
         return self.optimum.converged and all(s.converged for _, s in self.pareto) and self.verified
 
 
-def _check_start(scaled: Scaled, m: dict[str, float], values: dict[str, float]) -> None:
-    """Refuse (DesignError naming the constraint) a start that violates a constraint in the model."""
-    _, g = scaled.values(m)
-    for c, gi in zip(scaled.constraints, g):
-        if gi < -FEASIBLE:
-            shown = ", ".join(f"{k} = {v:g}" for k, v in values.items())
-            raise DesignError(f"optimize.constraints.{c.measure}: the start design ({shown}) violates it in "
-                              f"{scaled.evaluator.study.models[0]}: {c.measure} = {m[c.measure]:.4g} against the "
-                              f"limit {c.limit:g}, {scaled.tightened(c):.4g} with the margin "
-                              f"{scaled.problem.margin:g}; give a feasible start in [optimize.start]")
+def check_models(study: Study, evaluator: Evaluator) -> None:
+    """Refuse (DesignError naming the model and the design) a start or bound design that the model
+    in the loop or the verify model cannot take (a size, a value it does not support), before any
+    run: the verify model meets the optimum only at the end."""
+    for what, values in bound_designs(study.problem):
+        scenario = scenario_from_dict(with_design(evaluator.base, values))  # valid: `check_designs`
+        if study.problem.needs_frequency:
+            try:
+                check_flexible(scenario, NO_MODES)
+            except ScenarioError as err:
+                raise DesignError(f"optimize: the measure f1 at {what}: {err}") from None
+        for name in study.models:
+            try:
+                check_input(name, scenario)
+            except ScenarioError as err:
+                role = "the model in the loop" if name == study.models[0] else "the verify model"
+                raise DesignError(f"optimize: {name} ({role}) cannot run the design at {what}: {err}; narrow "
+                                  "the bounds or choose another model") from None
 
 
 def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
@@ -309,11 +352,11 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     model, verify = study.models
     evaluator = Evaluator(study, problem, cache, jobs, scheduler)
     x0 = np.array(problem.start)
-    for name in study.models:  # a robot or size a model refuses: named before any run (exit 2)
-        check_input(name, evaluator.scenario(x0))
+    check_models(study, evaluator)
+    # an infeasible start is the usual case (a design is optimised because it fails its limits):
+    # SLSQP starts from it; only a start the models cannot run is refused (above, or a ModelFailure)
     m0 = evaluator.evaluate([x0], "start")[0]
     scaled = Scaled(evaluator, problem.constraints, abs(m0[problem.objective]) or 1.0)
-    _check_start(scaled, m0, evaluator.values(x0))
     optimum = solve(scaled, scaled.u(x0), progress, study.name)
     pareto = []
     u = scaled.u(optimum.x)
@@ -327,6 +370,8 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     points = [("optimum", optimum, problem.constraints)] + [
         (f"pareto {limit:g}", s, (*problem.constraints, Constraint(problem.pareto_measure, limit, False)))
         for limit, s in pareto if s.feasible]
+    refused = _refused(evaluator, [(name, s.x) for name, s, _ in points], verify)
+    points = [p for p in points if p[0] not in refused]
     found = evaluator.evaluate([s.x for _, s, _ in points], "verify", verify)
     rows = []
     for (name, solution, constraints), checked in zip(points, found):
@@ -340,10 +385,23 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
                          f"margin_{verify}_percent": np.nan if c is None else 100 * c.margin(b),
                          "holds": "" if c is None else ("yes" if c.holds(b) else "no")})
     model_runs = [h for h in evaluator.history if h["model"] == model]
-    outcome = Outcome(optimum, pareto, resolved_table(pd.DataFrame(rows)), len(model_runs),
+    columns = ["point", "measure", "unit", "limit", model, verify, "difference_percent", f"margin_{model}_percent",
+               f"margin_{verify}_percent", "holds"]  # also when the verify model refuses every point
+    outcome = Outcome(optimum, pareto, resolved_table(pd.DataFrame(rows, columns=columns)), len(model_runs),
                       float(sum(evaluator.seconds.get(model, []))),
-                      float(np.mean(evaluator.seconds.get(verify, [np.nan]))))
+                      float(np.mean(evaluator.seconds.get(verify, [np.nan]))), refused)
     return outcome, evaluator
+
+
+def _refused(evaluator: Evaluator, points: list[tuple[str, np.ndarray]], model: str) -> dict[str, str]:
+    """point -> why the verify model cannot take it (a design inside the bounds it refuses)."""
+    refused = {}
+    for name, x in points:
+        try:
+            evaluator.scenario(x, model)
+        except InvalidDesign as err:
+            refused[name] = str(err)
+    return refused
 
 
 def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
@@ -354,9 +412,11 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     if study.kind != "optimize":
         raise StudyError(f"{study.name}: kind = {study.kind!r}; optimize runs a study of kind \"optimize\" "
                          "(sweep and run_study run the others)")
+    check_out(out)  # before anything runs
     start = time.perf_counter()
     outcome, evaluator = optimize(study, cache, jobs, scheduler, progress)
     wall = time.perf_counter() - start
+    check_out(out)  # again: the folder may have changed during the run
     write_outputs(study, outcome, evaluator, out)
     model, verify = study.models
     # machine-dependent: git-ignored beside the committed files (as a sweep's timings.csv)
@@ -377,6 +437,7 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
                            + ("" if outcome.optimum.feasible else " (no feasible point found)"))
         reasons += [f"pareto {limit:g}: {s.message}" + ("" if s.feasible else " (no feasible point found)")
                     for limit, s in outcome.pareto if not s.converged]
+        reasons += [f"{point}: not verified: {reason}" for point, reason in outcome.refused.items()]
         if not outcome.verified:
             bad = outcome.verification[outcome.verification["holds"] == "no"]
             reasons += [f"{r['point']}: {r['measure']} = {r[verify]:.4g} in {verify} violates {r['limit']}"
@@ -385,13 +446,31 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     return outcome
 
 
+def check_out(out: Path) -> None:
+    """Refuse (InputError, before anything runs) an --out folder holding one of the OUTPUTS that an
+    earlier optimisation did not write: its optimum.toml is missing, or its first line is not the
+    header `write_outputs` writes. An earlier optimisation's folder is replaced."""
+    present = [f for f in OUTPUTS if (out / f).exists() or (out / f).is_symlink()]
+    if not present:
+        return
+    start = file_start(out / "optimum.toml", 1000)
+    first = start.splitlines()[0] if start else ""
+    if first.startswith("# ") and OPTIMUM_MARK in first:
+        return
+    raise InputError(f"--out {out}: it holds {', '.join(present)}, which flex3rrr optimize did not write (the folder "
+                     f"has no optimum.toml with the header optimize writes); optimize would replace them: move "
+                     "them, or choose another --out")
+
+
 def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Path) -> None:
     problem = study.problem
     model, verify = study.models
     values = {k: significant(v) for k, v in evaluator.values(outcome.optimum.x).items()}  # the committed precision
-    header = (f"# {study.name}: the base scenario with the optimal design of `flex3rrr optimize` ({problem.objective} "
+    header = (f"# {study.name}{OPTIMUM_MARK} ({problem.objective} "
               f"in {model}); it runs as it is, e.g. flex3rrr run optimum.toml --model {verify} --out DIR\n")
-    write_result(out / "optimum.toml", header + scenario_text(with_design(study.base, values)))
+    # the study's relative trajectory.file is relative to the study file: made relative to out
+    optimum = relative_files(resolve_files(with_design(study.base, values), study.folder or Path.cwd()), out)
+    write_result(out / "optimum.toml", header + scenario_text(optimum))
     write_result_table(out / "history.csv", pd.DataFrame(evaluator.history))
     write_result_table(out / "verification.csv", outcome.verification)
     pareto = pareto_table(study, outcome, evaluator)
@@ -474,6 +553,13 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
     return md.getvalue()
 
 
+def measure_label(measure: str) -> str:
+    """A measure's axis label with its unit (`studies.design.MEASURES`): "moving mass (kg)"."""
+    from planar_robot.units import with_unit
+
+    return with_unit(measure.replace("_", " "), MEASURES[measure][0])
+
+
 def history_plot(study: Study, evaluator: Evaluator, out: Path) -> str:
     """history.png: the objective at each design the optimiser stepped to (gradient steps left
     out), the optimum's run and each Pareto point's in their own colour."""
@@ -486,7 +572,7 @@ def history_plot(study: Study, evaluator: Evaluator, out: Path) -> str:
     for k, (run, part) in enumerate(history.groupby("run", sort=False)):
         ax.plot(part.index + 1, part[problem.objective], "o-", ms=3, color=f"C{k}", label=run)
     ax.set_xlabel(f"design evaluated in {model} (gradient steps left out)")
-    ax.set_ylabel(f"{problem.objective} [{MEASURES[problem.objective][0]}]")
+    ax.set_ylabel(measure_label(problem.objective))
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     save_figure(fig, out / "history.png")
@@ -500,8 +586,8 @@ def pareto_plot(study: Study, pareto: pd.DataFrame, out: Path) -> str:
     for k, m in enumerate(study.models):
         ax.plot(pareto[f"{problem.pareto_measure}_{m}"], pareto[f"{problem.objective}_{m}"], "os"[k] + "-:"[k],
                 label=m, color=f"C{k}", ms=8 - 3 * k, mfc="none" if k else None)  # the verify model's over the model's
-    ax.set_xlabel(f"{problem.pareto_measure} [{MEASURES[problem.pareto_measure][0]}]")
-    ax.set_ylabel(f"{problem.objective} [{MEASURES[problem.objective][0]}]")
+    ax.set_xlabel(measure_label(problem.pareto_measure))
+    ax.set_ylabel(measure_label(problem.objective))
     ax.grid(True, alpha=0.3)
     ax.legend()
     save_figure(fig, out / "pareto.png")
