@@ -12,9 +12,10 @@ from planar_robot.errors import InputError
 from planar_robot.scenario import LEG_KEYS, SCHEMA, ScenarioError, load_scenario
 from planar_robot.units import KEY_UNITS, LEG_KEY_UNITS, channel_label, key_label
 from studies.cli import main
+from studies.study import ROBOTS as EXAMPLE_ROBOTS  # the example robots (package data)
 
 ROOT = Path(__file__).resolve().parent.parent
-ROBOTS = sorted((ROOT / "examples" / "robots").glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
+ROBOTS = sorted(EXAMPLE_ROBOTS.glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
 
 
 def short(scenario=None, duration: float = 0.2):
@@ -122,7 +123,7 @@ def test_to_frame_holds_every_channel():
 
 
 def test_plot_draws_the_chosen_channels_with_their_units(tmp_path):
-    mixed = short(load_scenario(ROOT / "examples/robots/mixed.toml"))
+    mixed = short(load_scenario(EXAMPLE_ROBOTS / "mixed.toml"))
     response = fx.run(mixed, "rigid")
     fig = response.plot(["dx", "tau1", "tau3"], mixed, label="rigid")
     axes = fig.axes
@@ -168,6 +169,7 @@ def test_frequencies_are_the_commands(scenario_file, capsys):
         fx.frequencies(scenario_file, model="ked", time=5.0)
 
 
+@pytest.mark.slow
 def test_modes_write_the_commands_files(scenario_file, tmp_path):
     written = fx.modes(scenario_file, tmp_path / "api", model="ked", count=2)
     assert main(["modes", str(scenario_file), "--model", "ked", "--count", "2", "--out", str(tmp_path / "cli")]) == 0
@@ -176,6 +178,7 @@ def test_modes_write_the_commands_files(scenario_file, tmp_path):
         assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
 
 
+@pytest.mark.slow
 def test_picture_writes_the_commands_file(scenario_file, tmp_path):
     assert fx.picture(scenario_file, tmp_path / "api.png", time=0.1) == tmp_path / "api.png"
     assert main(["picture", str(scenario_file), "--out", str(tmp_path / "cli.png"), "--time", "0.1"]) == 0
@@ -184,6 +187,7 @@ def test_picture_writes_the_commands_file(scenario_file, tmp_path):
         fx.picture(scenario_file, tmp_path / "robot.jpg")
 
 
+@pytest.mark.slow
 def test_inverse_writes_the_commands_files(tmp_path):
     path = tmp_path / "s.toml"
     path.write_text("[trajectory]\nduration = 0.5\n")
@@ -203,6 +207,7 @@ def gif_size(path: Path) -> tuple[int, int]:
         return image.size
 
 
+@pytest.mark.slow
 def test_animate_writes_the_commands_file_at_the_size_asked(scenario_file, tmp_path):
     common = ["--frame-step", "0.1", "--fps", "10"]
     fx.animate(scenario_file, "rigid", tmp_path / "api.gif", frame_step=0.1, fps=10.0)
@@ -224,6 +229,7 @@ def test_animate_writes_the_commands_file_at_the_size_asked(scenario_file, tmp_p
 
 # --- scheduler= on the batch functions -------------------------------------------------------------
 
+@pytest.mark.slow
 def test_the_batch_functions_run_on_a_dask_scheduler(tmp_path):
     from distributed import LocalCluster
 

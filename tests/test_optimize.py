@@ -2,6 +2,7 @@
 the committed studies, and bad study files refused by name before anything runs."""
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -14,10 +15,10 @@ from studies.cli import main
 from studies.design import value_of, with_design
 from studies.models import natural_frequencies
 from studies.optimize import optimize
-from studies.study import DEFINITIONS, load_study, study_from_dict
+from studies.study import DEFINITIONS, ROBOTS, load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
-PAPER_LEGS = ROOT / "examples" / "robots" / "3rrr_paper.toml"
+PAPER_LEGS = ROBOTS / "3rrr_paper.toml"
 
 # Every mass of the robot in its links (no lumped masses, a platform of negligible mass): the
 # locked robot's modes scale with the section as a beam's, f1 = c h (Euler-Bernoulli; Timoshenko's
@@ -34,6 +35,7 @@ def frequency_study(f_min: float, margin: float = 0.0) -> dict:
                          "constraints": {"f1": {"min": f_min}}}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("margin", [0.0, 0.05])
 def test_the_optimum_of_a_frequency_limit_is_the_closed_form_one(tmp_path, margin):
     """min rho w h L s.t. f1 >= f_min: w at its lower bound, h = f_min / c (c from one model run
@@ -87,6 +89,7 @@ def test_a_design_sets_one_leg_or_every_leg_and_fills_the_defaults():
     assert [leg.links[1].width for leg in scenario.robot.legs] == [0.0025] * 3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["18_lightest_links.toml"])
 def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path, name):
     """The committed study rerun from an empty cache writes files that agree with the committed ones
@@ -202,6 +205,7 @@ f1 = { min = 30.0 }
 """
 
 
+@pytest.mark.slow
 def test_an_optimum_the_verification_refutes_exits_3_naming_the_limit(tmp_path, capsys):
     """No margin: the optimum sits on the limit in the model in the loop (here the Exudyn reference),
     and the verify model (ked, whose f1 is 0.02 % lower here) puts it just outside."""
@@ -225,6 +229,12 @@ def test_an_optimisation_stopped_short_exits_3_with_its_best_point_written(tmp_p
     assert "did not converge" in (out / "summary.md").read_text()
     best = load_scenario(out / "optimum.toml")
     assert natural_frequencies("ked", best, 0.0, 1)[0] >= 30.0 * (1 - 1e-6)  # a feasible point
+    # what made it: the study's resolved base scenario and the models (studies.provenance)
+    study = load_study(path)
+    assert tomllib.loads((out / "provenance.toml").read_text())["study"] == {
+        "name": study.name, "kind": "optimize", "models": ["ked", "ked2"], "model": "ked", "verify": "ked2",
+        "scenario": "scenario.toml"}
+    assert load_scenario(out / "scenario.toml") == study.scenario(study.cases[0])
 
 
 def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path):
@@ -263,6 +273,7 @@ def test_the_measures_of_a_design_are_those_of_its_run(tmp_path):
                                                          if k.startswith("w_")), rel=1e-9)
 
 
+@pytest.mark.slow
 def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_the_cache(tmp_path):
     """Ctrl-C after the first iteration (waiting for its progress line, not for a time): exit 130,
     no output folder; the designs run before it are cached, so a rerun starts from them."""
@@ -284,6 +295,7 @@ def test_an_interrupted_optimisation_exits_130_writing_nothing_and_resumes_from_
     assert len([e for e in cache.iterdir() if (e / "meta.json").exists()]) >= 3  # the start and its gradient
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["summary.md", "history.csv", "history.png", "optimum.toml"])
 def test_optimize_never_replaces_a_users_own_files(tmp_path, capsys, name):
     """An --out folder holding a user's file of one of the names optimize writes is refused before

@@ -12,9 +12,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from planar_robot.scenario import load_scenario, paper_case  # noqa: E402
 from studies.label_layout import collisions, convex_overlap, obstacles, text_outline  # noqa: E402
+from studies.study import ROBOTS as EXAMPLE_ROBOTS  # noqa: E402 (the example robots: package data)
 
 ROOT = Path(__file__).resolve().parent.parent
-ROBOTS = sorted((ROOT / "examples" / "robots").glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
+ROBOTS = sorted(EXAMPLE_ROBOTS.glob("*.toml")) + sorted((ROOT / "tests" / "robots").glob("*.toml"))
 
 
 def test_the_overlap_test_tells_crossing_boxes_from_apart_ones():
@@ -40,6 +41,7 @@ def test_a_rotated_labels_outline_is_its_rotated_box_not_its_extent():
     plt.close(fig)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("t", [0.0, 0.8])
 @pytest.mark.parametrize("path", [None, *ROBOTS], ids=lambda p: "paper" if p is None else p.stem)
 def test_no_label_of_a_robot_picture_overlaps_another_or_a_line(path, t):

@@ -45,6 +45,7 @@ def test_table_interpolant_has_the_circles_derivatives(circle_table):
         assert np.max(np.abs(spline - exact)) < scale * np.max(np.abs(exact))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf", "rigid"])
 def test_table_sampled_from_the_circle_reproduces_the_circle_run(circle_table, model):
     circle = paper_case()
@@ -64,7 +65,7 @@ def test_point_to_point_is_rest_to_rest_through_the_waypoints_with_exact_derivat
     s = scenario_from_dict({"trajectory": PICK})
     tr = s.trajectory
     assert tr.duration == pytest.approx(0.3 + 0.4 + 2 * 0.1)
-    t = s.integration_times()
+    t = s.integration_times(2.5e-4)   # fine enough for the finite differences' h^2 error
     pose, vel, acc = nominal_pose(tr, t)
     h = t[1] - t[0]
     assert np.max(np.abs(np.gradient(pose, h, axis=0) - vel)[1:-1]) < 1e-5 * np.max(np.abs(vel))
@@ -115,6 +116,7 @@ def test_the_standard_study_finds_its_table_from_any_folder(tmp_path, monkeypatc
     assert all(rest_windows(s.trajectory) for s in scenarios)
 
 
+@pytest.mark.slow
 def test_inverse_works_with_a_table_trajectory(tmp_path, circle_table):
     scenario = tmp_path / "s.toml"
     scenario.write_text(f'[trajectory]\nkind = "table"\nfile = "{circle_table}"\nduration = 1.0\n'
@@ -198,9 +200,10 @@ KIND_KEYS = [
     ({**PICK, "segment_times": [0.3]}, "'trajectory.segment_times' has 1 entries; 3 waypoints need 2"),
     ({**PICK, "waypoints": [[0.0, 0.15]]}, "'trajectory.waypoints'"),
     ({**PICK, "segment_times": [0.3, 0.0]}, "'trajectory.segment_times'"),
-    # a continuous path out of the workspace crosses its boundary, where a chain's links align:
-    # on the integration grid the serial singularity is met first
-    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "serial singularity at t = "),
+    # a continuous path out of the workspace crosses its boundary, where a chain's links align: on
+    # the default integration grid (1e-3 s) the first instant beyond it is out of reach (on a 2.5e-4
+    # s grid an instant in the narrow band of the serial singularity is met first)
+    ({**PICK, "waypoints": [[0.0, 0.15, 0.0], [0.0, 0.5, 0.0], [0.0, 0.15, 0.0]]}, "trajectory unreachable at t = "),
 ]
 
 

@@ -1,0 +1,86 @@
+"""Richardson extrapolation of KED's Newmark integration (`ked.integrator = "richardson"`).
+
+Average-acceleration Newmark is the trapezoidal rule on (Q, Q'), a symmetric one-step method: at a
+fixed instant its global error has an expansion in even powers of the step,
+    X_h(t) = X(t) + e2(t) h^2 + O(h^4),
+with e2 smooth wherever the solution is. Two runs of the same loop, at h and at 2 h, then give the
+fourth-order
+    X(t) = X_h(t) + (X_h(t) - X_2h(t)) / 3 + O(h^4)
+at the coarse run's instants (the even ones); at the odd instants the correction, e2 h^2 + O(h^4),
+is interpolated linearly from its neighbours' (an O(h^4) error again).
+
+A stiff mode the step does not resolve (the links' axial modes under a load applied at t = 0, e.g.
+gravity on undeformed links) has no such expansion: the rule's amplification tends to -1 there,
+so its transient alternates from step to step, differently in the two runs, and the combination
+would keep it for long after Newmark alone has damped it. Both histories are therefore smoothed
+first (Lindberg's smoothing of the trapezoidal rule, `smooth`), which removes the alternating part
+and keeps an even expansion. The first instant (the given initial state) is not smoothed, so the
+correction at the first odd instant is extrapolated from the two even instants after it, as at the
+last instant of an odd number of steps.
+
+Every output of a run is combined the same way (the states, the driving moments, ked2's first
+pass), so everything read from them stays consistent. On the paper case the extrapolated run at
+h = 1e-3 s is within 0.004 % of the converged answer in every channel (Newmark alone at 1e-3 s:
+0.23 %, and 0.014 % at 2.5e-4 s): results/ked_step/, tests/test_ked_integrator.py.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+RICHARDSON_FACTOR = 1.0 / 3.0  # (2^p - 1)^-1 for the order p = 2 of Newmark and steps h, 2 h
+
+
+def coarse_indices(n_instants: int) -> np.ndarray:
+    """The fine run's instants (0, h, ..., (n - 1) h) that the coarse run at 2 h visits: the even ones."""
+    return np.arange(0, n_instants, 2)
+
+
+def smooth(history: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Lindberg's smoothing of a trapezoidal-rule history (instants along `axis`):
+    (x_{i-1} + 2 x_i + x_{i+1}) / 4 inside, which removes a (-1)^i component exactly and adds
+    h^2 x'' / 4 + O(h^4) to a smooth one (an even expansion still); the first instant (the given
+    initial state) as it is, the last extrapolated (cubic) from the smoothed ones before it."""
+    x = np.asarray(history, float)
+    at = instants(x.ndim, axis)
+    n = x.shape[axis]
+    out = x.copy()
+    if n < 3:
+        return out
+    inner = out[at(slice(1, -1))]
+    np.multiply(x[at(slice(1, -1))], 2.0, out=inner)
+    inner += x[at(slice(None, -2))]
+    inner += x[at(slice(2, None))]
+    inner *= 0.25
+    weights = {5: (4.0, -6.0, 4.0, -1.0), 4: (3.0, -3.0, 1.0), 3: (2.0, -1.0)}[min(n, 5)]
+    out[at(-1)] = sum(w * out[at(-2 - j)] for j, w in enumerate(weights))
+    return out
+
+
+def instants(ndim: int, axis: int):
+    """Index along `axis` of an array of `ndim` dimensions: at(i) = (:, ..., i, ...)."""
+    return lambda index: (slice(None),) * axis + (index,) + (slice(None),) * (ndim - axis - 1)
+
+
+def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
+    """The Richardson-extrapolated history from the run at h (`fine`, its instants along `axis`)
+    and the run at 2 h (`coarse`, at `coarse_indices` of the fine instants), both smoothed."""
+    n = np.shape(fine)[axis]
+    expected = list(np.shape(fine))
+    expected[axis] = len(coarse_indices(n))
+    if list(np.shape(coarse)) != expected:
+        raise ValueError(f"a coarse history of shape {np.shape(coarse)} does not match the fine one "
+                         f"{np.shape(fine)} (every other instant along axis {axis})")
+    at = instants(np.ndim(fine), axis)
+    out = smooth(fine, axis)
+    even = out[at(slice(None, None, 2))] - smooth(coarse, axis)
+    even *= RICHARDSON_FACTOR                          # e2 h^2 + O(h^4) at the even instants
+    m = even.shape[axis]
+    if n % 2 == 0 and n > 1:  # the last instant is odd: beyond the last coarse one (linear)
+        out[at(-1)] += 1.5 * even[at(-1)] - 0.5 * even[at(-2)] if m > 1 else even[at(-1)]
+    if m > 1:                 # the odd instants between two even ones: the mean of theirs
+        out[at(slice(1, 2 * m - 1, 2))] += 0.5 * (even[at(slice(None, -1))] + even[at(slice(1, None))])
+    if m > 2:   # beside the unsmoothed initial instant: from the two even instants after it instead
+        out[at(1)] += (1.5 * even[at(1)] - 0.5 * even[at(2)]) - 0.5 * (even[at(0)] + even[at(1)])
+    out[at(slice(None, None, 2))] += even
+    return out
