@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from planar_robot.response import write_atomic, write_table
+from planar_robot.response import write_table
+from planar_robot.result_files import resolved_table, write_result, write_result_table
 from planar_robot.scenario import Scenario, load_scenario, paper_case
 from reference_exudyn.solver import simulate
 
@@ -184,6 +185,7 @@ def main(out: Path = Path("results/exudyn_convergence"), scenario_file: Path | N
     scenario = paper_case() if scenario_file is None else load_scenario(scenario_file)
     levels = LEVELS if scenario_file is None else scenario_levels(scenario)
     table = study(scenario, levels)
+    table = resolved_table(table.drop(columns=["wall_time_s"])).assign(wall_time_s=table["wall_time_s"])
     ex, n = scenario.exudyn, scenario.discretization.elements_per_link
     title = "paper case" if scenario_file is None else Path(scenario_file).as_posix()
     command = "python -m reference_exudyn convergence" + (
@@ -192,8 +194,8 @@ def main(out: Path = Path("results/exudyn_convergence"), scenario_file: Path | N
             f"(`[discretization] elements_per_link`, `[exudyn] time_step`).\n\n"
             + (CHOICE if scenario_file is None else verdict(table)) + "\n" + newton_check(scenario))
     write_table(out / "timings.csv", table[["chain", "elements_per_link", "time_step", "wall_time_s"]])
-    write_table(out / "table.csv", table.drop(columns=["wall_time_s"]))
-    write_atomic(out / "README.md", text)
+    write_result_table(out / "table.csv", table.drop(columns=["wall_time_s"]))
+    write_result(out / "README.md", text)
     print(text)
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from planar_robot.response import write_atomic, write_table
+from planar_robot.result_files import resolved_table, write_result, write_result_table
 from planar_robot.scenario import ScenarioError, scenario_from_dict
 from studies.metrics import peak, relative_l2
 from studies.models import FLEXIBLE_MODELS, check_input
@@ -88,6 +88,9 @@ def discrepancy_of(response, reference, rigid_tau: np.ndarray, f1: float | None,
 
 COLUMNS = ["robot", "model", "status", "max_dx", "max_dy", "max_dphi", "max_w", "f1", "peak_dx", "l2_dx", "peak_dy",
            "l2_dy", "peak_dphi", "l2_dphi", "peak_tau", "l2_tau", "peak_w", "l2_w", "f1_diff", "reason"]
+# f1_diff: the relative difference (per cent) of two frequencies, each resolved to its 6 significant
+# digits (Exudyn's eigenvalues move by 2e-7 of themselves between OpenBLAS kernels: f1_diff by 2e-5 %)
+RESOLUTIONS = {"f1_diff": 1e-4}
 
 
 def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
@@ -119,9 +122,9 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
                 row.update(discrepancy_of(response, reference.response(), rigid_tau, frequencies.get((i, m)),
                                           frequencies.get((i, study.reference))))
             rows.append(row)
-    table = pd.DataFrame(rows).reindex(columns=COLUMNS)
+    table = resolved_table(pd.DataFrame(rows).reindex(columns=COLUMNS))
     out = results / study.name
-    write_table(out / "cases.csv", table)
+    write_result_table(out / "cases.csv", table, resolutions=RESOLUTIONS)
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(f"Discrepancies against `{study.reference}` in per cent (peak: | max|c| - max|c_ref| | / max|c_ref|; "
@@ -155,6 +158,6 @@ def architectures_study(study: Study, results: Path, jobs: int = 2, scheduler: s
         save_figure(fig, out / "discrepancies.png")
         md.write("![discrepancies.png](discrepancies.png)\n\n")
     md.write("Full table: [cases.csv](cases.csv).\n")
-    write_atomic(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue(), resolutions=RESOLUTIONS)
     write_index(results)
     return records

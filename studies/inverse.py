@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from planar_robot.response import ERRORS, write_atomic, write_table
+from planar_robot.response import ERRORS, csv_text, write_table
+from planar_robot.result_files import significant_all, write_result, write_result_table
 from planar_robot.errors import InputError
 from planar_robot.scenario import Scenario
 from studies import DEFAULT_CACHE
@@ -144,20 +145,32 @@ def summary_of(result, wall_time: bool = True) -> dict[str, Any]:
         "correction_bound": s.bound.tolist(), "settings": result.settings}
 
 
+# The significant digits the inverse's outputs carry: Newton-Krylov stops at a residual of 1e-3 of
+# the first (GMRES at 1e-2), and its results move by up to 3e-5 of themselves between OpenBLAS
+# kernels (the predicted peak errors, the peak correction, the reference's error reduction).
+INVERSE_DIGITS = 4
+
+
 def write_inverse(result, out: Path, wall_time: bool = True) -> None:
     """Write the history and status always; the joint motion and moments only when converged
-    (`wall_time` false: no run times, as in the committed study results)."""
-    write_table(out / "history.csv", history_table(result, wall_time))
-    write_atomic(out / "inverse.json", json.dumps(summary_of(result, wall_time), indent=1, default=float))
+    (`wall_time` false: no run times, as in the committed study results). At the precision of the
+    committed results (`planar_robot.result_files`) with INVERSE_DIGITS, but for the joint motion: a
+    command that drives the next run, it keeps the 11 digits of a response (and its bytes when it
+    agrees at the usual 6)."""
+    d = INVERSE_DIGITS
+    write_result_table(out / "history.csv", history_table(result, wall_time), d)
+    write_result(out / "inverse.json", json.dumps(significant_all(summary_of(result, wall_time), d), indent=1,
+                                                  default=float), d)
     if not result.converged:
         for name in ("joint_motion.csv", "moments.csv"):
             (out / name).unlink(missing_ok=True)  # never leave a stale result beside a failed one
         return
-    result.joint_motion().write_csv(out / "joint_motion.csv")
+    motion = result.joint_motion()
+    write_result(out / "joint_motion.csv", csv_text(motion.names, np.column_stack([motion.t, motion.theta])))
     columns = {"t": result.t}
     for label, tau in (("tau", result.tau), ("tau_flexible", result.tau_flexible), ("tau_rigid", result.tau_rigid)):
         columns.update({f"{label}{i + 1}": tau[:, i] for i in range(3)})
-    write_table(out / "moments.csv", columns)
+    write_result_table(out / "moments.csv", columns, d)
 
 
 def run_inverse(scenario: Scenario, out: Path, method: str = "newton", **settings):
@@ -243,7 +256,7 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                 best = (result, folder, corrected)
         rows.append(row)
     table = pd.DataFrame(rows)
-    write_table(out / "methods.csv", table)
+    write_result_table(out / "methods.csv", table, INVERSE_DIGITS)
     write_table(out / TIMINGS, pd.DataFrame(timings))  # run times: machine-dependent, git-ignored
     md.write("## The methods side by side\n\nKED dx, dy, dphi: the residual the model predicts after the "
              "method (m, rad); reduction: the reference's peak error under the rigid-IK command over its peak "
@@ -258,9 +271,10 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
                  f"{len(result.history) - 1} Newton step(s); history (KED-predicted peak errors over the run, "
                  "band_*: within the correction basis):\n\n" + markdown_table(history, list(history.columns)) + "\n\n")
         s = result.smoothness
-        md.write(f"Peak joint correction {np.array2string(1e3 * s.peak_correction, precision=2)} mrad (bound "
-                 f"{np.array2string(1e3 * s.bound, precision=1)} mrad), peak angular acceleration of the correction "
-                 f"{np.array2string(s.peak_correction_acceleration, precision=2)} rad/s^2.\n\n")
+        listed = lambda v, f: ", ".join(f"{x:{f}}" for x in v)  # noqa: E731  (no padding that moves with the numbers)
+        md.write(f"Peak joint correction {listed(1e3 * s.peak_correction, '.2f')} mrad (bound "
+                 f"{listed(1e3 * s.bound, '.1f')} mrad), peak angular acceleration of the correction "
+                 f"{listed(s.peak_correction_acceleration, '.2f')} rad/s^2.\n\n")
         fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True)
         for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
             ax.plot(corrected.t, scale * getattr(by_model[reference], c), label="rigid-IK command")
@@ -297,6 +311,6 @@ def inverse_study(study: Study, results: Path, jobs: int = 2, scheduler: str | N
         md.write("![fig9_tau1.png](fig9_tau1.png)\n\n")
     md.write("Files: [methods.csv](methods.csv), [joint_motion.csv](joint_motion.csv), [moments.csv](moments.csv), "
              "[history.csv](history.csv), [inverse.json](inverse.json).\n")
-    write_atomic(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue(), INVERSE_DIGITS)
     write_index(results)
     return records

@@ -31,7 +31,8 @@ import numpy as np
 import pandas as pd
 
 from planar_robot.errors import NotConverged
-from planar_robot.response import write_atomic, write_table
+from planar_robot.response import write_table
+from planar_robot.result_files import resolved_table, significant, write_result, write_result_table
 from planar_robot.scenario import ScenarioError, scenario_from_dict, scenario_text
 from studies.design import MEASURES, Constraint, DesignError, Problem, measures, with_design
 from studies.report import TIMINGS, markdown_table, pyplot, save_figure
@@ -339,7 +340,7 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
                          f"margin_{verify}_percent": np.nan if c is None else 100 * c.margin(b),
                          "holds": "" if c is None else ("yes" if c.holds(b) else "no")})
     model_runs = [h for h in evaluator.history if h["model"] == model]
-    outcome = Outcome(optimum, pareto, pd.DataFrame(rows), len(model_runs),
+    outcome = Outcome(optimum, pareto, resolved_table(pd.DataFrame(rows)), len(model_runs),
                       float(sum(evaluator.seconds.get(model, []))),
                       float(np.mean(evaluator.seconds.get(verify, [np.nan]))))
     return outcome, evaluator
@@ -360,7 +361,8 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     model, verify = study.models
     # machine-dependent: git-ignored beside the committed files (as a sweep's timings.csv)
     write_table(out / TIMINGS, pd.DataFrame([
-        {"model": model, "designs": outcome.evaluations, "model_seconds": outcome.model_seconds,
+        {"model": model, "iterations": outcome.optimum.iterations, "designs": outcome.evaluations,
+         "model_seconds": outcome.model_seconds,
          "seconds_per_design": outcome.model_seconds / outcome.evaluations, "wall_seconds": wall},
         {"model": verify, "designs": outcome.evaluations, "model_seconds": outcome.evaluations * outcome.verify_seconds,
          "seconds_per_design": outcome.verify_seconds, "wall_seconds": np.nan}]))
@@ -386,17 +388,16 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
 def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Path) -> None:
     problem = study.problem
     model, verify = study.models
-    values = evaluator.values(outcome.optimum.x)
+    values = {k: significant(v) for k, v in evaluator.values(outcome.optimum.x).items()}  # the committed precision
     header = (f"# {study.name}: the base scenario with the optimal design of `flex3rrr optimize` ({problem.objective} "
               f"in {model}); it runs as it is, e.g. flex3rrr run optimum.toml --model {verify} --out DIR\n")
-    write_atomic(out / "optimum.toml", header + scenario_text(with_design(study.base, values)))
-    history = pd.DataFrame(evaluator.history)
-    write_table(out / "history.csv", history)
-    write_table(out / "verification.csv", outcome.verification)
+    write_result(out / "optimum.toml", header + scenario_text(with_design(study.base, values)))
+    write_result_table(out / "history.csv", pd.DataFrame(evaluator.history))
+    write_result_table(out / "verification.csv", outcome.verification)
     pareto = pareto_table(study, outcome, evaluator)
     if pareto is not None:
-        write_table(out / "pareto.csv", pareto)
-    write_atomic(out / "summary.md", page(study, outcome, evaluator, pareto, out))
+        write_result_table(out / "pareto.csv", pareto)
+    write_result(out / "summary.md", page(study, outcome, evaluator, pareto, out))
 
 
 def pareto_table(study: Study, outcome: Outcome, evaluator: Evaluator) -> pd.DataFrame | None:
@@ -414,7 +415,7 @@ def pareto_table(study: Study, outcome: Outcome, evaluator: Evaluator) -> pd.Dat
             row[f"{measure}_{model}"] = s.measures[measure]
             row[f"{measure}_{verify}"] = verified.get((name, measure), np.nan)
         rows.append(row)
-    return pd.DataFrame(rows)
+    return resolved_table(pd.DataFrame(rows))
 
 
 def _design_table(study: Study, outcome: Outcome, evaluator: Evaluator) -> pd.DataFrame:
@@ -439,10 +440,12 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
              "variables scaled by their bounds, forward-difference gradients run in parallel on the study runner "
              "(`studies.optimize`).\n\n")
     status = "converged" if s.converged else ("did not converge" if s.feasible else "found no feasible point")
-    md.write(f"**{status}** after {s.iterations} iterations ({s.message}); {outcome.evaluations} designs evaluated in "
-             f"`{model}`: their run time, and what the same number of designs takes in `{verify}` (the time per design "
-             f"of its verification runs), are in the git-ignored `{TIMINGS}` beside this page (machine-dependent; "
-             f"the command prints them too). Verified in `{verify}`: "
+    md.write(f"**{status}** ({s.message}). The optimiser's path, every design evaluated in `{model}` "
+             f"(`history.csv`, `history.png`), its number of iterations and designs, their run time and what the same "
+             f"number of designs takes in `{verify}` (the time per design of its verification runs) are beside this "
+             f"page, git-ignored in the committed results: machine-dependent (the run times; and the path, since the "
+             f"forward-difference gradients carry the CPU's last bits into SLSQP's steps), in `{TIMINGS}` and printed "
+             f"by the command. Verified in `{verify}`: "
              f"{'every constraint holds' if outcome.verified else 'a constraint is violated (below)'}.\n\n")
     md.write(markdown_table(_design_table(study, outcome, evaluator), ["variable", "lower", "upper", "start", "optimum"])
              + "\n\n")
@@ -460,7 +463,7 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
             md.write(f" Relaxing `{name}` changes the optimal {problem.objective} by {d:.4g} {unit} per "
                      f"{MEASURES[measure][0]} of its limit.")
         md.write("\n\n")
-    md.write(history_plot(study, evaluator, out))
+    history_plot(study, evaluator, out)  # beside the page, not on it: the path is machine-dependent
     if pareto is not None:
         md.write(f"Pareto front: `{problem.objective}` minimised again with `{problem.pareto_measure}` held below each "
                  f"limit (an epsilon-constraint sweep, each point from the last), both models:\n\n")

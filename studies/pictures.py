@@ -4,7 +4,7 @@ figures and the link-deflection plot.
 The legs are drawn by their kind: an RRR leg from its ground symbol at the base A, a PRR leg on
 its rail (a hatched ground line over the slider's stroke along the run) with its slider B as a
 rectangle that rides the commanded motion. The paper's 3-RRR draws exactly as before the legs
-(its figures are committed results, checked byte for byte).
+(its figures are committed results, checked by their pixels: `planar_robot.result_files`).
 
 All take the models' shapes in the shared form of `planar_robot.shapes` (centre lines in global
 coordinates), so one drawing serves every model. Deformations are magnified linearly: a point
@@ -23,7 +23,7 @@ import numpy as np
 
 from planar_robot.description import Robot
 from planar_robot.kinematics import J, RigidMotion, commanded_motion, platform_vertices
-from planar_robot.response import usual_permissions
+from planar_robot.result_files import write_picture
 from planar_robot.scenario import Scenario
 from planar_robot.shapes import ACTIVE, DEFAULT_POINTS, PASSIVE, LinkShapes, ModeShapes, straight_links, tip_deflection
 from studies.report import pyplot, save_figure
@@ -89,8 +89,7 @@ class FrameSink:
         else:
             self.frames[0].save(self.tmp, format="GIF", save_all=True, append_images=self.frames[1:],
                                 duration=round(1000.0 / self.fps), loop=0, optimize=False)
-        usual_permissions(self.tmp)
-        os.replace(self.tmp, self.path)
+        write_picture(self.tmp, self.path)  # keeps a GIF there that shows the same
 
     def discard(self) -> None:
         if self.proc is not None and self.proc.poll() is None:

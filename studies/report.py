@@ -2,8 +2,9 @@
 
 Per study, in results/<study>/: `cases.csv` (one row per case and model: swept values, status and
 reason, peak errors, discrepancies against the reference), `summary.md` (the discrepancy table),
-and PNG plots: nothing that depends on the machine or the run, so a rerun rewrites the same bytes.
-The run times go to `timings.csv` beside them (git-ignored). Every file is written atomically.
+and PNG plots: nothing that depends on the run, at the precision of the committed results, and a
+rerun that agrees with a file keeps its bytes (`planar_robot.result_files`). The run times go to
+`timings.csv` beside them (git-ignored). Every file is written atomically.
 """
 from __future__ import annotations
 
@@ -18,7 +19,8 @@ import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
-from planar_robot.response import ERRORS, Response, usual_permissions, write_atomic, write_table
+from planar_robot.response import ERRORS, Response, write_table
+from planar_robot.result_files import resolved_table, write_picture, write_result, write_result_table
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
@@ -30,7 +32,8 @@ CHANNEL_UNITS = {"dx": "m", "dy": "m", "dphi": "rad", "tau1": "N m", "tau2": "N 
 
 
 def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
-    """One row per (case, model) with the metrics; discrepancies against `study.reference`."""
+    """One row per (case, model) with the metrics, at the precision of the committed results
+    (`planar_robot.result_files`); discrepancies against `study.reference`."""
     responses: dict[tuple[int, str], Response] = {
         (r.case, r.model): r.response() for r in records if r.status == "ok"}
     rows = []
@@ -52,7 +55,7 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
         rows.append(row)
-    return pd.DataFrame(rows)
+    return resolved_table(pd.DataFrame(rows))
 
 
 def _fmt(v: Any) -> str:
@@ -91,7 +94,8 @@ def pyplot():
 
 
 def save_figure(fig, path: Path) -> None:
-    """Save a matplotlib figure atomically (temporary file, then rename)."""
+    """Save a matplotlib figure atomically (temporary file, then rename), keeping the picture
+    there if it shows the same (`write_picture`)."""
     plt = pyplot()
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
@@ -99,8 +103,7 @@ def save_figure(fig, path: Path) -> None:
     try:
         # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
         fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
-        usual_permissions(tmp)
-        os.replace(tmp, path)
+        write_picture(tmp, path)
     finally:
         Path(tmp).unlink(missing_ok=True)
         plt.close(fig)
@@ -250,7 +253,7 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     table = case_table(study, records) if table is None else table
     if study.options.get("self_convergence"):
         extra_md = self_convergence(study, records) + extra_md
-    write_table(out / "cases.csv", table)
+    write_result_table(out / "cases.csv", table)
     write_timings(records, out)
     figures = list(figures or []) + sweep_plots(study, table, out)
     if study.options.get("histories"):
@@ -270,7 +273,7 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     for f in figures:
         md.write(f"![{f}]({f})\n\n")
     md.write("Full table: [cases.csv](cases.csv).\n")
-    write_atomic(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue())
     return table
 
 
@@ -360,4 +363,4 @@ def write_index(results: Path) -> None:
         if extra.is_dir() and extra.name not in standard and page is not None:
             title = next((line for line in page.read_text().splitlines() if line != INDEX_MARKER), "").lstrip("# ")
             md.write(f"| {title} | [{extra.name}/{page.name}]({extra.name}/{page.name}) | | |\n")
-    write_atomic(results / "README.md", md.getvalue())
+    write_result(results / "README.md", md.getvalue())

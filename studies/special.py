@@ -7,10 +7,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from planar_robot.response import write_atomic, write_table
+from planar_robot.result_files import resolved_table, write_result, write_result_table
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
 from studies.study import Study, StudyError
+
+
+# The relative differences of the frequencies (per cent) on the page: each frequency is resolved to
+# its 6 significant digits (Exudyn's eigenvalues move by 2e-7 of themselves between OpenBLAS kernels).
+DIFFERENCE_RESOLUTION = 1e-4
 
 
 def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
@@ -35,15 +40,16 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         if r.status == "ok":
             row.update({f"f{k + 1}": f for k, f in enumerate(r.table()["frequency_hz"])})
         rows.append(row)
-    table = pd.DataFrame(rows)
+    raw = pd.DataFrame(rows)
+    table = resolved_table(raw)
     out = results / study.name
-    write_table(out / "cases.csv", table)
+    write_result_table(out / "cases.csv", table)
     modes = [c for c in table.columns if c.startswith("f") and c[1:].isdigit()]
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\nFrequencies in Hz, the first {count} modes.\n\n")
     md.write(markdown_table(table, ["t", "model", "status", *modes, "reason"]) + "\n\n")
     if study.reference and len(study.models) > 1 and not table.empty:
-        ok = table[table.status == "ok"].set_index(["t", "model"])
+        ok = raw[raw.status == "ok"].set_index(["t", "model"])  # the differences from the unrounded frequencies
         diff = []
         for t in times:
             for m in study.models:
@@ -68,7 +74,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         md.write("![frequencies.png](frequencies.png)\n\n")
     md.write(mode_shape_section(study, scenario, times[0], count, out))
     md.write("Full table: [cases.csv](cases.csv).\n")
-    write_atomic(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue(), resolutions={c: DIFFERENCE_RESOLUTION for c in modes})
     write_index(results)
     return records
 

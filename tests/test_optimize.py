@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from planar_robot.result_files import files_agree
 from planar_robot.scenario import load_scenario, read_toml, scenario_from_dict
 from studies.cli import main
 from studies.design import value_of, with_design
@@ -73,14 +74,18 @@ def test_a_design_sets_one_leg_or_every_leg_and_fills_the_defaults():
 
 @pytest.mark.parametrize("name", ["18_lightest_links.toml"])
 def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path, name):
-    """The committed study rerun from an empty cache writes the committed files byte for byte; its
-    optimum and every Pareto point satisfy each constraint in exudyn-ancf."""
+    """The committed study rerun from an empty cache writes files that agree with the committed ones
+    (within the results' tolerance, planar_robot.result_files: the optimiser's path moves with the
+    CPU's last bits, the files' numbers by at most one unit); its optimum and every Pareto point
+    satisfy each constraint in exudyn-ancf."""
     study = load_study(DEFINITIONS / name)
     assert main(["optimize", str(DEFINITIONS / name), "--out", str(tmp_path / "out"), "--cache",
                  str(tmp_path / "cache"), "--quiet"]) == 0
     committed = ROOT / "results" / study.name
-    for f in ("optimum.toml", "history.csv", "verification.csv", "pareto.csv", "summary.md"):
-        assert (tmp_path / "out" / f).read_bytes() == (committed / f).read_bytes(), f
+    # not history.csv: the optimiser's path is machine-dependent and not committed (.gitignore)
+    assert (tmp_path / "out" / "history.csv").exists()
+    for f in ("optimum.toml", "verification.csv", "pareto.csv", "summary.md"):
+        assert files_agree(committed / f, tmp_path / "out" / f), f
     checked = pd.read_csv(committed / "verification.csv", keep_default_na=False)
     limits = checked[checked.limit != ""]
     assert len(limits) >= 3 and (limits.holds == "yes").all()
@@ -88,7 +93,7 @@ def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path
     assert (pareto.status == "converged").all()
     assert np.all(np.diff(pareto["moving_mass_ked2"]) > 0)  # a tighter error limit costs mass
     optimum = load_scenario(committed / "optimum.toml")  # runs as it is: the base with the optimum
-    assert optimum.links.width == pytest.approx(pareto.loc[0, "links.width"], rel=1e-9)
+    assert optimum.links.width == pytest.approx(pareto.loc[0, "links.width"], rel=1e-5)  # both at 6 digits
 
 
 def test_the_apart_study_frees_active_and_passive_links_separately():

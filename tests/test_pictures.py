@@ -130,7 +130,10 @@ def drawn_figure(monkeypatch, scenario, **kw):
 
 
 def test_the_paper_robot_draws_exactly_as_committed(tmp_path):
-    """The paper's figure is a committed result: the legs' drawing may not move a pixel of it."""
+    """The paper's figure is a committed result: the legs' drawing may not move it. Compared by its
+    pixels within the picture tolerance of planar_robot.result_files (a line moved by a pixel fails),
+    not by bytes: the drawn kinematics carry the CPU's last bits."""
+    from planar_robot.result_files import pictures_agree
     from studies import ROOT
     from studies.paper import DEFINITIONS
     from studies.pictures import robot_figure
@@ -138,7 +141,7 @@ def test_the_paper_robot_draws_exactly_as_committed(tmp_path):
 
     study = load_study(DEFINITIONS / "01_paper.toml")
     robot_figure(study.scenario(study.cases[0]), tmp_path / "robot.png")
-    assert (tmp_path / "robot.png").read_bytes() == (ROOT / "results" / "paper" / "robot.png").read_bytes()
+    assert pictures_agree(ROOT / "results" / "paper" / "robot.png", tmp_path / "robot.png")
 
 
 @pytest.mark.parametrize("name", ["3prr", "mixed"])

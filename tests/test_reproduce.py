@@ -1,9 +1,12 @@
 """The README's main job: the paper reproduction writes its figures and the table with the paper's
-figures beside ours, the paper's criterion holds in that table, and a rerun from scratch rewrites
-the same bytes (so a fresh clone's `make reproduce` leaves `git status` clean)."""
+figures beside ours, the paper's criterion holds in that table, it agrees with the committed
+results within the results' tolerance (so a fresh clone's `make reproduce` on any CPU leaves
+`git status` clean: the writers keep a file that agrees), and a rerun from scratch on the same
+machine rewrites the same bytes."""
 import pandas as pd
 from PIL import Image
 
+from planar_robot.result_files import files_agree
 from studies import ROOT
 from studies.cli import main
 from studies.report import TIMINGS
@@ -38,12 +41,15 @@ def test_reproduce_writes_the_paper_validation_and_reruns_identically(tmp_path):
     assert (paper / "robot.gif").stat().st_size < 2e6
     with Image.open(paper / "robot.png") as png:
         assert "Software" not in png.info
-    # the committed results are what the code computes today: a refactor may not move them
+    # the committed results are what the code computes today: a refactor may not move them. Compared
+    # within the tolerance of planar_robot.result_files (one resolution of each number's column,
+    # pictures by their pixels), not by bytes: another CPU's OpenBLAS kernels move the last bits
     for study in ("paper", "small_amplitude"):
         written, committed = files(out / study), files(ROOT / "results" / study)
         assert sorted(written) == sorted(committed), study
-        assert [name for name in written if written[name] != committed[name]] == [], study
-    # a second run from an empty cache writes the same bytes
+        assert [name for name in written if not files_agree(ROOT / "results" / study / name, out / study / name)] == [], study
+    # a second run from an empty cache writes the same bytes: the same machine and inputs, so
+    # nothing in a run (dates, order, randomness) may change a byte
     again = tmp_path / "again"
     assert main(["reproduce", "--out", str(again), "--cache", str(tmp_path / "cache2")]) == 0
     first, second = files(out), files(again)
