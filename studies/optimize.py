@@ -385,6 +385,12 @@ def optimize_study(study: Study, out: Path, cache: Path = DEFAULT_CACHE, jobs: i
     return outcome
 
 
+# The significant digits of the KKT multipliers and sensitivities on the page (and the page's
+# tolerance): they come from forward-difference gradients (a step FD_STEP of the scaled variable),
+# and moved in their 4th digit between OpenBLAS kernels (-5.803 and -5.802 kg per m).
+KKT_DIGITS = 3
+
+
 def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Path) -> None:
     problem = study.problem
     model, verify = study.models
@@ -397,7 +403,7 @@ def write_outputs(study: Study, outcome: Outcome, evaluator: Evaluator, out: Pat
     pareto = pareto_table(study, outcome, evaluator)
     if pareto is not None:
         write_result_table(out / "pareto.csv", pareto)
-    write_result(out / "summary.md", page(study, outcome, evaluator, pareto, out))
+    write_result(out / "summary.md", page(study, outcome, evaluator, pareto, out), KKT_DIGITS)
 
 
 def pareto_table(study: Study, outcome: Outcome, evaluator: Evaluator) -> pd.DataFrame | None:
@@ -455,12 +461,12 @@ def page(study: Study, outcome: Outcome, evaluator: Evaluator, pareto: pd.DataFr
     md.write(markdown_table(table, list(table.columns)) + "\n\n")
     if s.kkt:
         md.write(f"KKT conditions at the optimum: active {', '.join(s.kkt['active']) or 'nothing'}; multipliers "
-                 f"{', '.join(f'{m:.4g}' for m in s.kkt['multipliers']) or '-'} (scaled problem, all non-negative); "
+                 f"{', '.join(f'{m:.{KKT_DIGITS}g}' for m in s.kkt['multipliers']) or '-'} (scaled problem, all non-negative); "
                  f"stationarity residual {s.kkt['residual']:.2e} of |grad f|.")
         unit = MEASURES[problem.objective][0]
         for name, d in s.kkt["sensitivities"].items():
             measure = name.split()[0]
-            md.write(f" Relaxing `{name}` changes the optimal {problem.objective} by {d:.4g} {unit} per "
+            md.write(f" Relaxing `{name}` changes the optimal {problem.objective} by {d:.{KKT_DIGITS}g} {unit} per "
                      f"{MEASURES[measure][0]} of its limit.")
         md.write("\n\n")
     history_plot(study, evaluator, out)  # beside the page, not on it: the path is machine-dependent

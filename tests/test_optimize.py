@@ -8,12 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planar_robot.result_files import files_agree
+from planar_robot.result_files import DIGITS, files_agree
 from planar_robot.scenario import load_scenario, read_toml, scenario_from_dict
 from studies.cli import main
 from studies.design import value_of, with_design
 from studies.models import natural_frequencies
-from studies.optimize import optimize
+from studies.optimize import KKT_DIGITS, optimize
 from studies.study import DEFINITIONS, load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -85,7 +85,7 @@ def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path
     # not history.csv: the optimiser's path is machine-dependent and not committed (.gitignore)
     assert (tmp_path / "out" / "history.csv").exists()
     for f in ("optimum.toml", "verification.csv", "pareto.csv", "summary.md"):
-        assert files_agree(committed / f, tmp_path / "out" / f), f
+        assert files_agree(committed / f, tmp_path / "out" / f, KKT_DIGITS if f == "summary.md" else DIGITS), f
     checked = pd.read_csv(committed / "verification.csv", keep_default_na=False)
     limits = checked[checked.limit != ""]
     assert len(limits) >= 3 and (limits.holds == "yes").all()
