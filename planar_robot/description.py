@@ -8,10 +8,12 @@ which builds these objects (and which every other module of the package sits bel
 """
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field, fields
 from functools import cached_property
-from typing import Any, Callable
+from pathlib import Path
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
@@ -41,6 +43,7 @@ class Links:
     width: float
     height: float
     shear_coefficient: float
+    yield_strength: float | None = None  # Pa; optional: flexible models warn above it (planar_robot.stress)
 
     @property
     def area(self) -> float:
@@ -293,6 +296,11 @@ class Scenario:
     values: dict = field(default_factory=dict, repr=False, compare=False)
     validate: Callable[[dict], "Scenario"] = field(default=None, repr=False, compare=False)
 
+    def __post_init__(self) -> None:
+        # a read-only copy: the values a scenario was built from cannot change under it (nor under
+        # with_values, which starts from them) when the given mapping or a reader's copy is changed
+        object.__setattr__(self, "values", read_only(self.values))
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every key with its value (defaults filled in, optional keys resolved): the content that
         identifies a run."""
@@ -310,6 +318,42 @@ class Scenario:
         the validation that built this one: `planar_robot.scenario.scenario_from_dict`)."""
         return self.validate(merge_values(self.values, changes))
 
+    # The writers of scenario files, `planar_robot.scenario.scenario_text` and the atomic write of
+    # `planar_robot.response`: set by `planar_robot.scenario`, which builds every Scenario (and
+    # sets `validate` likewise), since this module sits below both and may not import them.
+    text_of: ClassVar[Callable[[dict], str] | None] = None
+    write_text: ClassVar[Callable[[Any, str], None] | None] = None
+
+    def to_toml(self) -> str:
+        """The scenario file's text: its given keys (`values`; the others are defaults), which
+        `planar_robot.scenario.load_scenario` reads back into an equal scenario. A pose table's
+        file is named by its absolute path."""
+        return type(self).text_of(self.values)
+
+    def save(self, path: str | Path) -> None:
+        """Write `to_toml()` to path (atomically: no partial file is left behind)."""
+        type(self).write_text(path, self.to_toml())
+
+    def __repr__(self) -> str:
+        legs = self.robot.legs
+        kinds = [leg.kind for leg in legs]
+        name = f"3-{kinds[0]}" if len(set(kinds)) == 1 else "-".join(kinds)
+        rigid = sum(not f for leg in legs for f in leg.flexible)
+        ln, tr = self.links, self.trajectory
+        motion = (f"circle r = {tr.radius:g} m at {tr.frequency:g} Hz" if tr.kind == "circle" else tr.kind)
+        given = [f"{s}.{k} = {_plain(v.item() if isinstance(v, np.generic) else v)!r}"
+                 for s, c in self.values.items() for k, v in c.items() if k != "legs"]
+        legs_given = "legs" in self.values.get("robot", {})
+        given = [g if len(g) <= 60 else g[:57] + "..." for g in given]
+        shown = ", ".join(given[:6]) + (f", ... ({len(given)} keys)" if len(given) > 6 else "")
+        return (f"Scenario({name} robot" + (f" ({rigid} rigid link(s))" if rigid else "")
+                + f"; links {ln.width * 1e3:g} x {ln.height * 1e3:g} mm, E = {ln.youngs_modulus:.3g} Pa, "
+                f"rho = {ln.density:g} kg/m^3; platform {self.robot.platform_mass:g} kg; trajectory {motion}, "
+                f"{tr.duration:g} s; output step {self.discretization.output_step:g} s; "
+                + ("robot given as [[robot.legs]]; " if legs_given else "")
+                + (f"given: {shown}" if given else "every other key default" if legs_given
+                   else "every key default: the paper case") + ")")
+
     def output_times(self) -> np.ndarray:
         """Output samples t = 0, output_step, ..., duration."""
         n = int(round(self.trajectory.duration / self.discretization.output_step))
@@ -320,6 +364,53 @@ class Scenario:
         h = self.discretization.time_step if time_step is None else time_step
         n = int(round(self.trajectory.duration / h))
         return np.arange(n + 1) * h
+
+
+_READ_ONLY = "a Scenario's values are read-only; make a changed scenario with Scenario.with_values({...})"
+
+
+def _refuse(self, *args, **kwargs):
+    raise TypeError(_READ_ONLY)
+
+
+class ReadOnlyDict(dict):
+    """A dict that refuses changes; `dict(x)`, `{**x}` and `copy.deepcopy(x)` give mutable copies."""
+
+    __setitem__ = __delitem__ = __ior__ = clear = pop = popitem = setdefault = update = _refuse
+
+    def __reduce__(self):  # pickling (worker processes) rebuilds it without item assignment
+        return ReadOnlyDict, (dict(self),)
+
+    def __copy__(self) -> dict:
+        return dict(self)
+
+    def __deepcopy__(self, memo) -> dict:
+        return {k: copy.deepcopy(v, memo) for k, v in self.items()}
+
+
+class ReadOnlyList(list):
+    """A list that refuses changes; `list(x)`, `[*x]` and `copy.deepcopy(x)` give mutable copies."""
+
+    __setitem__ = __delitem__ = __iadd__ = __imul__ = append = extend = insert = pop = remove = _refuse
+    clear = sort = reverse = _refuse
+
+    def __reduce__(self):
+        return ReadOnlyList, (list(self),)
+
+    def __copy__(self) -> list:
+        return list(self)
+
+    def __deepcopy__(self, memo) -> list:
+        return [copy.deepcopy(v, memo) for v in self]
+
+
+def read_only(value: Any) -> Any:
+    """A read-only deep copy of a raw scenario mapping (its tables and lists; scalars as they are)."""
+    if isinstance(value, dict):
+        return ReadOnlyDict({k: read_only(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return ReadOnlyList(read_only(v) for v in value)
+    return value
 
 
 def merge_values(raw: dict[str, dict[str, Any]], changes: dict[str, Any]) -> dict[str, dict[str, Any]]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import numbers
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,8 @@ from planar_robot.description import (
 )
 from planar_robot.errors import ScenarioError
 from planar_robot.kinematics import check_trajectory
-from planar_robot.limits import check_memory, validation_bytes
+from planar_robot.limits import MAX_COORDINATE, check_memory, validation_bytes
+from planar_robot.response import write_atomic
 
 
 # --- checks (each returns an error message or None) -------------------------------------------
@@ -74,6 +76,21 @@ def _positive_entries(v: list) -> str | None:
     return None if v and all(x > 0 for x in v) else "must be a list of positive numbers"
 
 
+def _magnitude(v: Any) -> float:
+    """The largest |x| of a number or a (nested) list of numbers."""
+    return max((_magnitude(x) for x in v), default=0.0) if isinstance(v, list) else abs(v)
+
+
+def _geometric(check: Callable[[Any], str | None] | None) -> Callable[[Any], str | None]:
+    """`check` and the bound of a length or position: within +-MAX_COORDINATE m (a 1e300 m link
+    would overflow the kinematics' squares long before it could mean a robot)."""
+    def both(v: Any) -> str | None:
+        if check is not None and (msg := check(v)) is not None:
+            return msg
+        return None if _magnitude(v) <= MAX_COORDINATE else f"must lie within +-{MAX_COORDINATE:g} m (far beyond any robot)"
+    return both
+
+
 TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
 
 
@@ -90,10 +107,10 @@ class Key:
 # The schema: section -> key -> Key. The defaults are the paper case (SPEC section 2).
 SCHEMA: dict[str, dict[str, Key]] = {
     "robot": {
-        "base_joints": Key("points", [[-0.3, 0.0], [0.15, 0.1], [0.2, 0.0]], _points3),
-        "active_length": Key("float", 0.2, _positive),
-        "passive_length": Key("float", 0.2, _positive),
-        "platform_side": Key("float", 0.042, _positive),
+        "base_joints": Key("points", [[-0.3, 0.0], [0.15, 0.1], [0.2, 0.0]], _geometric(_points3)),
+        "active_length": Key("float", 0.2, _geometric(_positive)),
+        "passive_length": Key("float", 0.2, _geometric(_positive)),
+        "platform_side": Key("float", 0.042, _geometric(_positive)),
         "platform_mass": Key("float", 0.1, _positive),
         "platform_inertia": Key("float", None, _positive),  # default m a^2 / 12
         "platform_vertex_angles_deg": Key("floats", [250.0, 130.0, 10.0], _three),
@@ -107,14 +124,16 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "density": Key("float", 7800.0, _positive),
         "youngs_modulus": Key("float", 2.1e11, _positive),
         "poisson_ratio": Key("float", 0.3, _poisson),
-        "width": Key("float", 0.003, _positive),
-        "height": Key("float", 0.003, _positive),
+        "width": Key("float", 0.003, _geometric(_positive)),
+        "height": Key("float", 0.003, _geometric(_positive)),
         "shear_coefficient": Key("float", None, _positive),  # default 10(1+nu)/(12+11nu)
+        # optional (Pa): every flexible model warns when a link's peak surface stress exceeds it
+        "yield_strength": Key("float", None, _positive),
     },
     "trajectory": {
         "kind": Key("str", "circle", _known_kind),
-        "start": Key("floats", [0.0, 0.15], _pair),
-        "radius": Key("float", 0.03, _non_negative),
+        "start": Key("floats", [0.0, 0.15], _geometric(_pair)),
+        "radius": Key("float", 0.03, _geometric(_non_negative)),
         "frequency": Key("float", 2.5, _non_negative),
         "ramp_time": Key("float", 0.5, _positive),
         "orientation_amplitude": Key("float", 0.02, None),
@@ -122,7 +141,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         # kind = "table": CSV with columns t, X, Y, phi; relative to the scenario file
         "file": Key("str", None),
         # kind = "point_to_point": rest-to-rest segments through the waypoints, a dwell after each
-        "waypoints": Key("points", None, _waypoints),
+        "waypoints": Key("points", None, _geometric(_waypoints)),
         "segment_times": Key("floats", None, _positive_entries),
         "dwell": Key("float", 0.0, _non_negative),
     },
@@ -176,16 +195,17 @@ SCHEMA: dict[str, dict[str, Key]] = {
 # which of the kind-only keys it takes; the per-link lists have one entry per link, base to platform.
 LEG_KEYS: dict[str, Key] = {
     "kind": Key("str", None, lambda v: None if v in LEG_KINDS else f"must be one of {list(LEG_KINDS)}"),
-    "base_point": Key("floats", None, _pair),         # RRR: the motor's hinge A
-    "rail_point": Key("floats", None, _pair),         # PRR: a point of the rail, where s = 0
+    "base_point": Key("floats", None, _geometric(_pair)),         # RRR: the motor's hinge A
+    "rail_point": Key("floats", None, _geometric(_pair)),         # PRR: a point of the rail, where s = 0
     "rail_angle_deg": Key("float", None),             # PRR: the rail's direction
-    "link_lengths": Key("floats", None, _positive_entries),  # default 0.2 m each (the paper's links)
+    "link_lengths": Key("floats", None, _geometric(_positive_entries)),  # default 0.2 m each (the paper's links)
     "flexible": Key("bools", None),                   # default: every link flexible
     "branch": Key("int", 1, lambda v: None if v in (1, -1) else "must be +1 or -1"),
     "slider_mass": Key("float", 0.0, _non_negative),  # PRR: the slider's mass (kg)
     "platform_vertex_angle_deg": Key("float", None),  # the platform joint's angle from P
-    "widths": Key("floats", None, _positive_entries),   # per link; default links.width
-    "heights": Key("floats", None, _positive_entries),  # per link (in the plane); default links.height
+    "widths": Key("floats", None, _geometric(_positive_entries)),   # per link; default links.width
+    "heights": Key("floats", None, _geometric(_positive_entries)),  # per link (in the plane); default links.height
+    "yield_strengths": Key("floats", None, _positive_entries),  # per link (Pa); default links.yield_strength
 }
 LEG_KIND_ONLY = {"base_point": "RRR", "rail_point": "PRR", "rail_angle_deg": "PRR", "slider_mass": "PRR"}
 LEG_REQUIRED = {"RRR": ("base_point", "platform_vertex_angle_deg"),
@@ -251,12 +271,15 @@ def _leg(k: int, given: Any, links: dict[str, Any]) -> Leg:
     flexible = v["flexible"] if v["flexible"] is not None else [True] * n
     widths = v["widths"] or [links["width"]] * n
     heights = v["heights"] or [links["height"]] * n
-    for name, entries in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights)):
+    strengths = v["yield_strengths"] or [links["yield_strength"]] * n
+    for name, entries in (("link_lengths", lengths), ("flexible", flexible), ("widths", widths), ("heights", heights),
+                          ("yield_strengths", strengths)):
         if len(entries) != n:  # a default has the right length: only a given list can be wrong
             what = "[active, passive]" if kind == "RRR" else "[link]"
             raise ScenarioError(f"{where}: '{name}' = {_shown(given[name])}: must have {n} entr{'ies' if n > 1 else 'y'}, "
                                 f"one per link of {_article(kind)} {kind} leg {what}")
-    sections = tuple(Links(**{**links, "width": w, "height": h}) for w, h in zip(widths, heights))
+    sections = tuple(Links(**{**links, "width": w, "height": h, "yield_strength": y})
+                     for w, h, y in zip(widths, heights, strengths))
     base = v["base_point"] if kind == "RRR" else v["rail_point"]
     return Leg(kind=kind, base=tuple(base), link_lengths=tuple(lengths), flexible=tuple(flexible),
                branch=v["branch"], platform_vertex_angle_deg=v["platform_vertex_angle_deg"], links=sections,
@@ -391,7 +414,6 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         nu = ln["poisson_ratio"]
         ln["shear_coefficient"] = 10.0 * (1.0 + nu) / (12.0 + 11.0 * nu)
     tr = values["trajectory"]
-    duration = tr["duration"]
     if tr["kind"] == "point_to_point":
         # a segment shorter than the output step is a jump between two samples, not a motion
         short = [T for T in tr["segment_times"] if T < d["output_step"]]
@@ -399,12 +421,16 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
             raise ScenarioError(f"'trajectory.segment_times' = {tr['segment_times']!r}: each segment must last at "
                                 f"least the output step (discretization.output_step = {d['output_step']!r} s), "
                                 f"not {short[0]!r} s")
-    _multiple("discretization.output_step", d["output_step"], "discretization.time_step", d["time_step"])
-    _multiple("trajectory.duration", duration, "discretization.output_step", d["output_step"],
-              "" if tr["kind"] != "point_to_point" else " (the cycle of trajectory.segment_times and dwell)")
-    _multiple("discretization.output_step", d["output_step"], "exudyn.time_step",
-              values["exudyn"]["time_step"])
+    for multiple, step in WHOLE_MULTIPLES:
+        what = " (the cycle of trajectory.segment_times and dwell)" if (
+            multiple == "trajectory.duration" and tr["kind"] == "point_to_point") else ""
+        _multiple(multiple, _dotted(values, multiple), step, _dotted(values, step), what)
     return values
+
+
+def _dotted(values: dict[str, dict[str, Any]], key: str) -> Any:
+    section, _, name = key.partition(".")
+    return values[section][name]
 
 
 def _trajectory_kind(given: dict[str, Any], values: dict[str, Any]) -> None:
@@ -446,6 +472,22 @@ def resolve_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
     return out
 
 
+# The keys that must each be a whole multiple of another (multiple, step; `_multiple`): a step
+# is no continuous quantity (an optimisation variable, `studies.design`, may not be one of these).
+WHOLE_MULTIPLES = (("discretization.output_step", "discretization.time_step"),
+                   ("trajectory.duration", "discretization.output_step"),
+                   ("discretization.output_step", "exudyn.time_step"))
+def relative_files(raw: dict[str, Any], folder: str | Path) -> dict[str, Any]:
+    """A copy of a raw scenario mapping (its `trajectory.file` absolute, `resolve_files`) with the
+    file relative to `folder`, where the mapping is written: read from there (`load_scenario`), it
+    runs as it is, wherever the folder is moved with its files."""
+    out = {s: dict(v) if isinstance(v, dict) else v for s, v in raw.items()}
+    trajectory = out.get("trajectory")
+    if isinstance(trajectory, dict) and isinstance(trajectory.get("file"), str):
+        trajectory["file"] = os.path.relpath(trajectory["file"], Path(folder).resolve())
+    return out
+
+
 MAX_STEPS = 1e12  # grid points of any run beyond which no run fits in memory (checked before the estimate)
 
 
@@ -476,7 +518,7 @@ def scenario_from_dict(raw: dict[str, Any], check_motion: bool = True) -> Scenar
             v = {k: tuple(tuple(p) if isinstance(p, list) else p for p in x) if isinstance(x, list) else x
                  for k, x in v.items()}
         typed[section] = cls(**v)
-    scenario = Scenario(**typed, values={s: dict(c) for s, c in raw.items()}, validate=scenario_from_dict)
+    scenario = Scenario(**typed, values=raw, validate=scenario_from_dict)
     check_memory(scenario, validation_bytes(scenario), "checking this scenario")
     if check_motion:
         try:
@@ -518,17 +560,35 @@ def paper_case() -> Scenario:
     return scenario_from_dict({})
 
 
+def _toml_string(v: str) -> str:
+    """A TOML basic string: quotes, backslashes and the control characters escaped."""
+    out = []
+    for ch in v:
+        if ch in '"\\':
+            out.append("\\" + ch)
+        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+            out.append(f"\\u{ord(ch):04x}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
 def _toml_value(v: Any) -> str:
-    """One TOML value: booleans, strings, numbers (nan, inf), lists of them."""
-    if isinstance(v, bool):
+    """One TOML value: booleans, strings, numbers (nan, inf; numpy scalars as Python's), lists of them."""
+    if isinstance(v, (bool, np.bool_)):
         return "true" if v else "false"
     if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
+        return _toml_string(v)
+    if isinstance(v, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
-    return repr(v)
+    if isinstance(v, numbers.Integral):
+        return str(int(v))
+    if isinstance(v, numbers.Real):
+        v = float(v)
+        if not math.isfinite(v):
+            return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+        return repr(v)
+    raise TypeError(f"{v!r}: not a value a scenario file holds")
 
 
 def scenario_text(raw: dict[str, Any]) -> str:
@@ -544,3 +604,8 @@ def scenario_text(raw: dict[str, Any]) -> str:
             lines += [f"{k} = {_toml_value(v)}" for k, v in leg.items()]
         lines.append("")
     return "\n".join(lines)
+
+
+# Scenario.to_toml and Scenario.save write with these (planar_robot.description may not import them).
+Scenario.text_of = staticmethod(scenario_text)
+Scenario.write_text = staticmethod(write_atomic)

@@ -6,7 +6,7 @@ runs; and the measures of one design, computed from a model's response.
     objective = "moving_mass"            # a measure to minimise (OBJECTIVES)
     margin = 0.02                        # the model's limits are tightened by this fraction (default 0.02)
     frequency_times = [0.0]              # the poses (s) whose lowest first natural frequency is f1
-    max_iterations = 40                  # SLSQP's iteration limit (default 40)
+    max_iterations = 40                  # SLSQP's iteration limit (default 40, at most 10,000)
     [optimize.variables]                 # float scenario keys with bounds [lower, upper]
     "links.width" = [0.002, 0.006]
     "robot.legs.*.heights.1" = [0.002, 0.006]   # link 1 (base side) of every leg; a leg number for one leg
@@ -35,9 +35,10 @@ import numpy as np
 
 from planar_robot.description import LINKS_PER_LEG, Scenario
 from planar_robot.dynamics import moving_mass
-from planar_robot.scenario import (DEFAULT_LINK_LENGTH, LEG_KEYS, SCHEMA, ScenarioError, merge_values,
-                                   scenario_from_dict)
-from studies.study import StudyError, _is_number, _table
+from planar_robot.scenario import (DEFAULT_LINK_LENGTH, LEG_KEYS, SCHEMA, WHOLE_MULTIPLES, ScenarioError,
+                                   merge_values, scenario_from_dict)
+from studies.table_checks import StudyError
+from studies.table_checks import as_table as _table, is_number as _is_number
 
 # measure -> (unit, what it is); the response measures need a run of the model, f1 its modes
 MEASURES: dict[str, tuple[str, str]] = {
@@ -50,16 +51,21 @@ MEASURES: dict[str, tuple[str, str]] = {
     "peak_tau": ("N m or N", "max |tau_i| over the legs and the run (moments of RRR legs, forces of PRR legs)"),
     "peak_deflection": ("m", "max |w| over the flexible links' mid-span deflections (the strain gauges) and the run"),
     "peak_strain": ("1", "max |eps| over the flexible links' mid-span surface strains (the strain gauges) and the run"),
+    "peak_stress": ("Pa", "max surface stress over the flexible links and the run: E |eps| at mid-span, and at an "
+                          "RRR leg's active link's root |tau| h / (2 I) (planar_robot.stress)"),
     "f1": ("Hz", "the lowest first natural frequency, actuators locked, over the poses of frequency_times"),
 }
 OBJECTIVES = [m for m in MEASURES if m != "f1"]
 GAUGE_MEASURES = {"peak_deflection": "w_", "peak_strain": "eps_"}  # measure -> its gauges' prefix
-RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau", *GAUGE_MEASURES}
+STRESS_MEASURE = "peak_stress"  # reads the strain gauges too
+RESPONSE_MEASURES = {"peak_dx", "peak_dy", "peak_dphi", "peak_position", "rms_position", "peak_tau", *GAUGE_MEASURES,
+                     STRESS_MEASURE}
 OPTIMIZE_KEYS = {"objective", "variables", "start", "constraints", "pareto", "margin", "frequency_times",
                  "max_iterations"}
 PER_LINK_KEYS = ("link_lengths", "widths", "heights")
 DEFAULT_MARGIN = 0.02
 DEFAULT_MAX_ITERATIONS = 40
+MAX_ITERATIONS = 10_000  # far beyond any use (SLSQP takes tens), far within SLSQP's C int counter
 
 
 class DesignError(StudyError):
@@ -117,7 +123,7 @@ class Problem:
 
     @property
     def needs_gauges(self) -> bool:
-        return any(m in GAUGE_MEASURES for m in self.measures)
+        return any(m in GAUGE_MEASURES or m == STRESS_MEASURE for m in self.measures)
 
     @property
     def needs_frequency(self) -> bool:
@@ -229,6 +235,10 @@ def _check_variable_key(key: Any) -> None:
         floats = [f"{s}.{k}" for s, keys in SCHEMA.items() for k, v in keys.items() if v.kind == "float"]
         raise DesignError(f"optimize.variables: '{key}' is not a float key (it is {SCHEMA[section][name].kind}); "
                           f"the float keys: {', '.join(floats)}, and the legs' (robot.legs.<leg>.<key>)")
+    pair = next((p for p in WHOLE_MULTIPLES if key in p), None)
+    if pair is not None:  # no continuous variable: almost every value of it is an invalid scenario
+        raise DesignError(f"optimize.variables: '{key}' cannot vary continuously: '{pair[0]}' must be a whole "
+                          f"multiple of '{pair[1]}'; sweep it in a study of kind \"response\" instead")
 
 
 # --- reading the [optimize] table -------------------------------------------------------------------
@@ -259,7 +269,29 @@ def _variables(table: Any) -> tuple[Variable, ...]:
         if not lower < upper:
             raise DesignError(f"{where} = {bounds!r}: the lower bound must be below the upper one")
         out.append(Variable(key, lower, upper))
+    _refuse_overlaps(out)
     return tuple(out)
+
+
+def _targets(key: str) -> set[tuple]:
+    """The scenario values a variable sets: (leg index, leg key, link) per leg it selects."""
+    if not key.startswith("robot.legs."):
+        return {(key,)}
+    leg, name, link = _leg_path(key)
+    return {(i, name, link) for i in _selected(key, leg)}
+
+
+def _refuse_overlaps(variables: list[Variable]) -> None:
+    """Refuse two variables that set the same value (robot.legs.*.heights.1 and robot.legs.1.heights.1):
+    which of them the design holds would be a guess, and the optimiser would see one value twice."""
+    seen: dict[tuple, str] = {}
+    for v in variables:
+        for target in _targets(v.key):
+            if target in seen:
+                raise DesignError(f"optimize.variables: '{seen[target]}' and '{v.key}' both set the same value"
+                                  + (f" (leg {target[0] + 1}'s {target[1]})" if len(target) > 1 else "")
+                                  + "; keep one of them")
+            seen[target] = v.key
 
 
 def _constraints(table: Any) -> tuple[Constraint, ...]:
@@ -298,8 +330,8 @@ def problem_from_table(raw: Any, base: dict[str, Any]) -> Problem:
         raise DesignError(f"optimize.frequency_times = {times!r}: expected a non-empty list of instants (s)")
     times = tuple(_number(t, "optimize.frequency_times") for t in times)
     iterations = raw.get("max_iterations", DEFAULT_MAX_ITERATIONS)
-    if not isinstance(iterations, int) or isinstance(iterations, bool) or iterations < 1:
-        raise DesignError(f"optimize.max_iterations = {iterations!r}: expected a positive integer")
+    if not isinstance(iterations, int) or isinstance(iterations, bool) or not 1 <= iterations <= MAX_ITERATIONS:
+        raise DesignError(f"optimize.max_iterations = {iterations!r}: expected an integer from 1 to {MAX_ITERATIONS}")
     pareto_measure, pareto_limits = None, ()
     if "pareto" in raw:
         pareto = _table(raw["pareto"], "optimize.pareto")
@@ -331,14 +363,20 @@ def problem_from_table(raw: Any, base: dict[str, Any]) -> Problem:
     return problem
 
 
-def check_designs(problem: Problem, base: dict[str, Any]) -> None:
-    """The start, and each variable at each of its bounds (the others at the start), are valid
-    scenarios whose poses of frequency_times lie on the trajectory (DesignError naming the key)."""
+def bound_designs(problem: Problem) -> list[tuple[str, dict[str, float]]]:
+    """(what, values) of the start and of each variable at each of its bounds (the others at the
+    start): the designs checked before anything runs."""
     start = dict(zip((v.key for v in problem.variables), problem.start))
     designs = [("the start", start)]
     for v in problem.variables:
         designs += [(f"'{v.key}' = {x!r} (a bound)", {**start, v.key: x}) for x in (v.lower, v.upper)]
-    for what, values in designs:
+    return designs
+
+
+def check_designs(problem: Problem, base: dict[str, Any]) -> None:
+    """The start, and each variable at each of its bounds (the others at the start), are valid
+    scenarios whose poses of frequency_times lie on the trajectory (DesignError naming the key)."""
+    for what, values in bound_designs(problem):
         try:
             scenario = scenario_from_dict(with_design(base, values))
         except ScenarioError as err:
@@ -361,6 +399,13 @@ def measures(problem: Problem, scenario: Scenario, response=None, frequencies: l
             out[name] = moving_mass(scenario)
         elif name == "f1":
             out[name] = float(min(frequencies))
+        elif name == STRESS_MEASURE:
+            from planar_robot.stress import peak_stress
+
+            out[name] = peak_stress(scenario, response)
+            if not np.isfinite(out[name]):
+                raise DesignError(f"optimize: '{name}' reads the strain gauges of the flexible links, and this robot "
+                                  "(or model) has none")
         elif name in GAUGE_MEASURES:
             gauges = [np.max(np.abs(v)) for k, v in response.gauges.items() if k.startswith(GAUGE_MEASURES[name])]
             if not gauges:

@@ -31,11 +31,13 @@ def _rigid(scenario: Scenario, joint_motion: JointMotion | None, progress: bool 
 
 
 def _ked(order: int) -> Callable[..., Response]:
-    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False) -> Response:
-        # no progress bar: a KED run takes well under the few seconds that would call for one
+    def simulate(scenario: Scenario, joint_motion: JointMotion | None, progress: bool = False,
+                 estimate: bool = True) -> Response:
+        # no progress bar: a KED run takes well under the few seconds that would call for one;
+        # a run carries its estimate of its own discrepancy (`ked_method.estimate`) unless told not to
         import ked_method
 
-        return ked_method.simulate(scenario, joint_motion, order=order)
+        return ked_method.simulate(scenario, joint_motion, order=order, estimate=estimate)
 
     return simulate
 
@@ -120,6 +122,8 @@ MODE_SHAPES: dict[str, Callable[[Scenario, float, int], ModeShapes]] = {
     "exudyn-ge": _exudyn_modes("ge"),
 }
 
+KED_MODELS = ("ked", "ked2")  # the models whose runs estimate their own discrepancy (SPEC section 14)
+
 # Models with elastic links: the ones compared with the reference (rigid models have no errors).
 FLEXIBLE_MODELS = ["ked", "ked2", "exudyn-ancf", "exudyn-ge"]
 
@@ -148,10 +152,22 @@ MODEL_IGNORES: dict[str, list[str]] = {
 }
 
 
+def check_flexible(scenario: Scenario, what: str) -> None:
+    """Refuse (ScenarioError) a robot without a flexible link for what needs one (`what`: natural
+    frequencies, mode shapes, an inverse); it runs in every model, as a rigid robot."""
+    if not any(any(leg.flexible) for leg in scenario.robot.legs):
+        raise ScenarioError(f"the robot has no flexible link (every leg gives flexible = false for each link): "
+                            f"{what}")
+
+
+NO_MODES = "a rigid robot has no natural frequencies or mode shapes"
+
+
 def natural_frequencies(name: str, scenario: Scenario, t: float, count: int):
     """The first `count` natural frequencies (Hz) of the robot with the motors locked at the pose of
     time t, from the named model."""
     check_input(name, scenario)
+    check_flexible(scenario, NO_MODES)
     if name in ("ked", "ked2"):  # the second-order terms do not change the linear modes
         import ked_method
 
@@ -211,13 +227,22 @@ def check_input(name: str, scenario: Scenario) -> None:
 
 
 def run_model(name: str, scenario: Scenario, joint_motion: JointMotion | None = None,
-              progress: bool = False) -> Response:
+              progress: bool = False, estimate: bool = True) -> Response:
     """Run one scenario on the named model (progress: a progress bar on a terminal, if it has one);
-    a response outside the physically meaningful range raises SolverError naming the first instant."""
+    a response outside the physically meaningful range raises SolverError naming the first instant.
+    A KED model's response carries its estimate of its own discrepancy (`Response.estimate`) unless
+    `estimate` is false (a design loop that never reads it: ked's run then costs 1/1.7 of it)."""
     check_input(name, scenario)
-    # progress only when asked: a model function may take just (scenario, joint_motion)
-    response = MODELS[name](scenario, joint_motion, **({"progress": True} if progress else {}))
+    # progress and estimate only when they apply: a model function may take just (scenario, joint_motion)
+    options = {"progress": True} if progress else {}
+    if name in KED_MODELS and not estimate:
+        options["estimate"] = False
+    response = MODELS[name](scenario, joint_motion, **options)
     limits.check_response(scenario, response, name)
+    if name in FLEXIBLE_MODELS:  # a link stressed beyond links.yield_strength: said on stderr
+        from planar_robot.stress import warn_yield
+
+        warn_yield(scenario, response, name)
     return response
 
 
@@ -237,4 +262,5 @@ def mode_shapes(name: str, scenario: Scenario, t: float, count: int) -> ModeShap
     check_model(name)
     if name not in MODE_SHAPES:
         raise ValueError(f"model '{name}' has no mode shapes (its links are rigid)")
+    check_flexible(scenario, NO_MODES)
     return MODE_SHAPES[name](scenario, t, count)

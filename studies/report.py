@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import io
 import os
+import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +22,9 @@ import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
-from planar_robot.response import ERRORS, Response, write_table
+from planar_robot.response import ERRORS, MOMENTS, Response, naming_file, write_table
 from planar_robot.result_files import resolved_table, write_picture, write_result, write_result_table
+from planar_robot.units import channel_label, channel_unit, displayed, key_label, with_unit
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration
 from studies.models import FLEXIBLE_MODELS
@@ -28,7 +32,12 @@ from studies.runner import Record
 from studies.study import Study
 
 TIMINGS = "timings.csv"  # per study, git-ignored
-CHANNEL_UNITS = {"dx": "m", "dy": "m", "dphi": "rad", "tau1": "N m", "tau2": "N m", "tau3": "N m"}
+CHANNEL_UNITS = {c: channel_unit(c) for c in ERRORS + MOMENTS}  # SI units of the table's channels
+# Each model's line in every plot that overlays models: a dash pattern and width of its own, the
+# first drawn widest, so that a curve lying on another still shows at its edges.
+MODEL_STYLES = {"ked": ("-", 2.2), "ked2": ("-", 1.4), "exudyn-ancf": ("--", 1.8), "exudyn-ge": (":", 1.6),
+                "exudyn-rigid": ("-.", 1.6), "rigid": ((0, (1, 3)), 1.2)}
+HIDDEN = 5e-3  # within this fraction of its panel's span of a later curve, a curve lies under it (about a pixel)
 
 
 def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
@@ -54,8 +63,18 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                 row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
+            row.update(estimate_columns(responses[(r.case, r.model)]))  # after the measured ones
         rows.append(row)
     return resolved_table(pd.DataFrame(rows))
+
+
+def estimate_columns(response: Response) -> dict[str, float]:
+    """est_peak_<c> and est_l2_<c> (fractions) of a KED run's estimate (SPEC section 14), for the
+    channels cases.csv compares (dx, dy, dphi, tau1..3); none for the other models."""
+    if response.estimate is None:
+        return {}
+    compared = set(CHANNEL_UNITS)
+    return {k: v for k, v in response.estimate.columns().items() if k.split("_", 2)[2] in compared}
 
 
 def _fmt(v: Any) -> str:
@@ -78,7 +97,7 @@ def percent(frame: pd.DataFrame) -> pd.DataFrame:
     """Discrepancy columns in per cent, for reading."""
     out = frame.copy()
     for c in out.columns:
-        if c.startswith(("peak_", "l2_")):
+        if c.startswith(("peak_", "l2_", "est_peak_", "est_l2_")):
             out[c] = 100.0 * out[c]
     return out
 
@@ -97,16 +116,38 @@ def save_figure(fig, path: Path) -> None:
     """Save a matplotlib figure atomically (temporary file, then rename), keeping the picture
     there if it shows the same (`write_picture`)."""
     plt = pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
+    tmp = None
     try:
-        # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
-        fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
-        write_picture(tmp, path)
+        with naming_file(path):
+            path.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
+            os.close(fd)
+            # no Software key: the PNG's bytes then depend on the picture alone (reproducible results)
+            fig.savefig(tmp, dpi=110, bbox_inches="tight", metadata={"Software": None})
+            write_picture(tmp, path)
     finally:
-        Path(tmp).unlink(missing_ok=True)
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
         plt.close(fig)
+
+
+@contextmanager
+def all_or_nothing(out: Path) -> Iterator[Path]:
+    """A staging folder inside `out` for files that belong together (a table and its figures):
+    what the block writes there is moved into `out` when the block completes, and removed with
+    the folder when it raises, so `out` gets all of them or none."""
+    out.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(dir=out, prefix=".staging."))
+    try:
+        yield stage
+        for f in sorted(stage.iterdir()):
+            os.replace(f, out / f.name)
+    except OSError as err:  # named as the file it was to become, not its staged copy
+        if err.filename is None or Path(err.filename).parent != stage:
+            raise
+        raise OSError(err.errno, err.strerror, str(out / Path(err.filename).name)) from err
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
@@ -121,8 +162,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
     for ax, c in zip(axes, ERRORS):
         for model, part in ok.groupby("model"):
             ax.plot(part[x], part[f"max_{c}"], "o-", label=model)
-        ax.set_xlabel(x)
-        ax.set_ylabel(f"max |{c}| [{CHANNEL_UNITS[c]}]")
+        ax.set_xlabel(key_label(x))
+        ax.set_ylabel(with_unit(f"max |{c}|", CHANNEL_UNITS[c]))
         ax.grid(True, alpha=0.3)
     axes[0].legend()
     fig.suptitle(f"{study.title}: peak platform errors")
@@ -135,8 +176,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
             for model, part in compared.groupby("model"):
                 for c, style in zip(ERRORS, ["o-", "s--", "^:"]):
                     ax.plot(part[x], 100 * part[f"{metric}_{c}"], style, label=f"{model} {c}")
-            ax.set_xlabel(x)
-            ax.set_ylabel(f"{metric} discrepancy vs {study.reference} [%]")
+            ax.set_xlabel(key_label(x))
+            ax.set_ylabel(f"{metric} discrepancy vs {study.reference} (%)")
             ax.set_yscale("log")
             ax.grid(True, alpha=0.3, which="both")
         axes[0].axhline(10, color="k", lw=0.8)
@@ -149,6 +190,8 @@ def sweep_plots(study: Study, table: pd.DataFrame, out: Path) -> list[str]:
 
 def summary_columns(study: Study, table: pd.DataFrame) -> list[str]:
     metric_cols = [f"{m}_{c}" for c in ERRORS for m in ("peak", "l2")] + ["peak_tau1", "l2_tau1"]
+    if study.reference:  # a KED run's estimate of its discrepancy beside the measured one
+        metric_cols = [x for m in metric_cols for x in (m, f"est_{m}")]
     residual_cols = [f"{p}residual_{c}" for p in ("", "peak_") for c in ERRORS]
     parameters = [p for p in study.parameters if p not in LONG_PARAMETERS]
     return ["case", *parameters, "model", "status", "max_dx", "max_dy", "max_dphi",
@@ -184,20 +227,41 @@ def history_plots(study: Study, records: list[Record], out: Path) -> list[str]:
             continue
         windows = rest_windows(study.scenario(case).trajectory)
         fig, axes = plt.subplots(3, 1, figsize=(8, 6.5), sharex=True)
-        for ax, c, scale, unit in zip(axes, ERRORS, (1e3, 1e3, 1.0), ("mm", "mm", "rad")):
+        hidden = hidden_under({m: [r.channel(c) for c in ERRORS] for m, r in done.items()})
+        for ax, c in zip(axes, ERRORS):
             for t0, t1 in windows:
                 ax.axvspan(t0, t1, color="0.9")
-            for model, response in done.items():
-                ax.plot(response.t, scale * getattr(response, c), lw=1.1, label=model)
-            ax.set_ylabel(f"{c} [{unit}]")
+            for k, (model, response) in enumerate(done.items()):
+                style, width = MODEL_STYLES.get(model, ("-", 1.1))
+                label = model + (f" (under {hidden[model]})" if model in hidden else "")
+                ax.plot(response.t, displayed(CHANNEL_UNITS[c])[0] * response.channel(c), linestyle=style, lw=width,
+                        color=f"C{k}", label=label)
+            ax.set_ylabel(channel_label(c))
             ax.grid(True, alpha=0.3)
         axes[0].legend(fontsize=8)
         axes[0].set_title(f"{case.label}: platform errors (shaded: at rest after a stop)")
-        axes[-1].set_xlabel("t [s]")
+        axes[-1].set_xlabel(channel_label("t"))
         name = names[i]
         save_figure(fig, out / name)
         files.append(name)
     return files
+
+
+def hidden_under(curves: dict[str, list[np.ndarray]]) -> dict[str, str]:
+    """The curves a plot draws over one another (per model, one array per panel, drawn in this
+    order): model -> the later-drawn model whose curve covers it in every panel (within HIDDEN of
+    the panel's span), so that its legend can say so."""
+    names = list(curves)
+    spans = [max(float(np.ptp(np.concatenate([curves[m][k] for m in names]))), 1e-300)
+             for k in range(len(curves[names[0]]))] if names else []
+    out = {}
+    for i, below in enumerate(names):
+        for above in reversed(names[i + 1:]):
+            if all(len(a) == len(b) and float(np.max(np.abs(a - b), initial=0.0)) <= HIDDEN * span
+                   for a, b, span in zip(curves[below], curves[above], spans)):
+                out[below] = above
+                break
+    return out
 
 
 CONVERGED = 1e-3  # a case is converged when every channel is within this of the finest case
@@ -263,7 +327,8 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(f"Models: {', '.join(study.models)}; discrepancies against `{study.reference}` "
              "(peak: | max|c_K| - max|c_R| | / max|c_R|; l2: ||c_K - c_R|| / ||c_R||; in per cent; "
-             "tau1: the oscillating part tau1 - tau1_rigid). max_* in m, rad, N m."
+             "tau1: the oscillating part tau1 - tau1_rigid; est_*: a KED run's estimate of that discrepancy from "
+             "its own perturbation series, SPEC section 14). max_* in m, rad, N m."
              + (" residual_*: peak error after the stops (within the rest windows), peak_residual_*: its "
                 "discrepancy." if any(c.startswith("residual_") for c in table.columns) else "") + "\n\n")
     md.write(extra_md)
@@ -308,18 +373,27 @@ INDEX_MARKER = "<!-- written by flex3rrr (studies.report.write_index): rewritten
 LEGACY_INDEX_START = "# Results\n\nRegenerated by `make reproduce` (the paper study) and `make studies`"
 
 
+def file_start(path: Path, size: int) -> str | None:
+    """The first `size` bytes of a regular file as text (a byte-order mark dropped), or None for a
+    missing file, a symlink or anything else: how a command tells a file it wrote (its marker
+    first) from a user's before it replaces it."""
+    path = Path(path)
+    if path.is_symlink() or not path.is_file():
+        return None
+    with open(path, "rb") as f:
+        start = f.read(3 + size)
+    return start.decode("utf-8", "replace").lstrip("\ufeff")
+
+
 def check_index(results: Path) -> None:
     """Refuse (InputError) a results folder whose README.md the project did not write: the sweep
     would replace it. Called before anything runs, and again just before the page is written."""
     page = Path(results) / "README.md"
     if not page.exists() and not page.is_symlink():
         return
-    if page.is_file() and not page.is_symlink():
-        with open(page, "rb") as f:
-            start = f.read(3 + max(len(INDEX_MARKER.encode()), len(LEGACY_INDEX_START.encode())))
-        start = start.decode("utf-8", "replace").lstrip("\ufeff")
-        if start.startswith(INDEX_MARKER) or start.startswith(LEGACY_INDEX_START):
-            return
+    start = file_start(page, max(len(INDEX_MARKER.encode()), len(LEGACY_INDEX_START.encode())))
+    if start is not None and (start.startswith(INDEX_MARKER) or start.startswith(LEGACY_INDEX_START)):
+        return
     raise InputError(f"--out {results}: {page} exists and was not written by flex3rrr (its first line is not "
                      f"the report page's marker); the sweep would replace it with the report page: move it, "
                      f"or choose another --out")

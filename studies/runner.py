@@ -4,7 +4,8 @@ Each (case, model) is a task. Its cache entry `cache/<key>/` is named by a hash 
 the result: the scenario values the model reads, the model, and the source code of the packages it
 runs (so an edit to a model invalidates its entries). An entry holds `response.csv` (the seven
 channels the studies read, without the strain gauges) and `meta.json` (or `failure.json` with the
-reason), each written atomically: an interrupted sweep leaves only
+reason; a KED run's `estimate.csv` beside its response, its digest in meta.json too), each
+written atomically: an interrupted sweep leaves only
 complete entries, and a rerun only runs what is missing. A case that raises is recorded with its
 reason and the sweep goes on.
 
@@ -32,7 +33,7 @@ import sys
 import threading
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import CancelledError, ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -42,7 +43,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from planar_robot.discrepancy import ESTIMATE_FILE, read_estimate
 from planar_robot.errors import InputError
+from planar_robot.progress import note, relayed_warnings
 from planar_robot.response import Response, read_response, write_atomic, write_table
 from planar_robot.scenario import Scenario, ScenarioError
 from studies import DEFAULT_CACHE, ROOT  # noqa: F401 (re-exported: where the cache lives)
@@ -95,7 +98,12 @@ class Record:
     response_path: str | None
 
     def response(self):
-        return read_response(self.response_path) if self.response_path else None
+        """The cached response, with its estimate (`estimate.csv` beside it: a KED run's, SPEC 14)."""
+        if not self.response_path:
+            return None
+        response = read_response(self.response_path)
+        estimate = Path(self.response_path).with_name(ESTIMATE_FILE)
+        return replace(response, estimate=read_estimate(estimate)) if estimate.exists() else response
 
     def table(self) -> pd.DataFrame | None:
         return pd.read_csv(self.response_path) if self.response_path else None
@@ -184,6 +192,8 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             meta = json.loads(done.read_text())
             if meta.get("digest") != file_digest(table):
                 raise ValueError("response.csv does not match the digest in meta.json")
+            if "estimate_digest" in meta and meta["estimate_digest"] != file_digest(entry / ESTIMATE_FILE):
+                raise ValueError(f"{ESTIMATE_FILE} does not match the digest in meta.json")
             # the entry's name is the hash of what meta.json says it holds: a model or scenario
             # edited in it, or another task's meta.json, no longer hashes to it
             if meta.get("model") != task.model or content_key(meta.get("content")) != entry.name:
@@ -195,8 +205,7 @@ def cached_record(task: Task, entry: Path, retry_failed: bool) -> Record | None:
             return Record(task.case, task.label, task.model, task.key, "failed", str(meta["reason"]),
                           float(meta["seconds"]), True, None)
     except (OSError, ValueError, KeyError, TypeError) as err:  # truncated, garbage or missing file
-        print(f"warning: damaged cache entry {entry} ({task.label}, {task.model}): {err}; recomputing it",
-              file=sys.stderr)
+        note(f"damaged cache entry {entry} ({task.label}, {task.model}): {err}; recomputing it")
         done.unlink(missing_ok=True)
         failure.unlink(missing_ok=True)
     return None
@@ -285,9 +294,15 @@ def run_task(task: Task, cache: str, retry_failed: bool = False) -> Record:
         (result if task.action == "gauged" else replace(result, gauges={})).write_csv(table)
     else:
         write_table(table, result)
+    meta = {"model": task.model, "content": task.content, "seconds": seconds, "digest": file_digest(table)}
+    estimate = entry / ESTIMATE_FILE
+    if isinstance(result, Response) and result.estimate is not None:  # kept with its response, checked like it
+        result.estimate.write_csv(estimate)
+        meta["estimate_digest"] = file_digest(estimate)
+    else:
+        estimate.unlink(missing_ok=True)
     failure.unlink(missing_ok=True)
-    write_atomic(done, json.dumps({"model": task.model, "content": task.content, "seconds": seconds,
-                                   "digest": file_digest(table)}, indent=1))
+    write_atomic(done, json.dumps(meta, indent=1))
     return Record(task.case, task.label, task.model, task.key, "ok", "", seconds, False, str(table))
 
 
@@ -312,11 +327,14 @@ def _end_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True, name="parent-watch").start()
 
 
-def _pool_task(task: Task, cache: str, retry_failed: bool) -> Record:
-    """run_task in a pool worker; ended by the parent (SIGTERM -> SystemExit), it exits for good
-    once the unwinding has removed any temporary file (the pool would otherwise catch the exit)."""
+def _pool_task(task: Task, cache: str, retry_failed: bool) -> tuple[Record, list[str]]:
+    """run_task in a pool worker, with the warning lines it gave (for the parent to write above
+    its progress bar); ended by the parent (SIGTERM -> SystemExit), it exits for good once the
+    unwinding has removed any temporary file (the pool would otherwise catch the exit)."""
     try:
-        return run_task(task, cache, retry_failed)
+        with relayed_warnings() as lines:
+            record = run_task(task, cache, retry_failed)
+        return record, lines
     except SystemExit:
         os._exit(1)
 
@@ -332,6 +350,9 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
 def _dask_client(scheduler: str):
     from distributed import Client
 
+    from studies.scheduler import check_scheduler
+
+    check_scheduler(scheduler, CONNECT_TIMEOUT)  # the Client's own handshake has no timeout
     try:
         return Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as err:
@@ -339,17 +360,38 @@ def _dask_client(scheduler: str):
                          f"{CONNECT_TIMEOUT:g} s ({type(err).__name__}: {err})") from None
 
 
+@contextmanager
+def _quiet_reconnects():
+    """Without the Client's own log of its failed reconnections (a traceback on stderr) while it
+    runs a sweep: a lost scheduler is reported once, as a ClusterError."""
+    import logging
+
+    logger = logging.getLogger("distributed.client")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def _workers(client) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
 
-def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: bool, bar) -> list[Record]:
-    """Submit every task to the cluster; fail (ClusterError) after NO_WORKER_TIMEOUT s without a worker."""
+def dask_map(scheduler: str, function, arguments: list[tuple], bar=None) -> list:
+    """function(*a) for every a of `arguments` on the Dask cluster at `scheduler` (the address of a
+    running `dask scheduler`), the results in the order of `arguments`; `bar` (a progress bar) is
+    advanced as each finishes. An unreachable scheduler is an InputError; a cluster without workers
+    is warned about, and a ClusterError after NO_WORKER_TIMEOUT s. The mechanism of `--scheduler`,
+    shared by the sweeps, the optimisation and `simulate_many`."""
     from distributed import wait
 
-    records: list[Record] = []
-    with _dask_client(scheduler) as client:
-        pending = {client.submit(run_task, t, str(cache), retry_failed, pure=False) for t in tasks}
+    results: dict[Any, Any] = {}
+    with _quiet_reconnects(), _dask_client(scheduler) as client:  # quiet until the client is closed
+        futures = [client.submit(function, *a, pure=False) for a in arguments]
+        order = {f.key: k for k, f in enumerate(futures)}
+        pending = set(futures)
         alone_since = None
         try:
             while pending:
@@ -359,21 +401,32 @@ def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: b
                 except TimeoutError:  # nothing finished in this interval
                     finished = set()
                 for f in finished:
-                    records.append(f.result())
-                    bar.update()
+                    results[order[f.key]] = f.result()
+                    if bar is not None:
+                        bar.update()
                 if _workers(client) > 0:
                     alone_since = None
                 elif alone_since is None:
                     alone_since = time.monotonic()
-                    print(f"warning: the Dask cluster at {scheduler} has no workers; waiting up to "
-                          f"{NO_WORKER_TIMEOUT:g} s for one", file=sys.stderr)
+                    note(f"the Dask cluster at {scheduler} has no workers; waiting up to "
+                         f"{NO_WORKER_TIMEOUT:g} s for one")
                 elif time.monotonic() - alone_since > NO_WORKER_TIMEOUT:
                     raise ClusterError(f"the Dask cluster at {scheduler} had no workers for "
                                        f"{NO_WORKER_TIMEOUT:g} s; {len(pending)} task(s) not run")
+        except (CancelledError, OSError) as err:  # the futures cancelled, a comm closed: the scheduler is gone
+            reason = "its tasks were cancelled" if isinstance(err, CancelledError) else f"{type(err).__name__}: {err}"
+            raise ClusterError(f"the Dask scheduler at {scheduler} was lost during the run ({reason}); "
+                               f"{len(arguments) - len(results)} of {len(arguments)} task(s) not received: those "
+                               "that finished are kept (a sweep's in its cache: a rerun resumes from them)") from None
         except BaseException:
             client.cancel(list(pending))
             raise
-    return records
+    return [results[k] for k in range(len(arguments))]
+
+
+def _run_on_dask(tasks: list[Task], cache: Path, scheduler: str, retry_failed: bool, bar) -> list[Record]:
+    """Every task on the cluster (`dask_map`)."""
+    return dask_map(scheduler, run_task, [(t, str(cache), retry_failed) for t in tasks], bar)
 
 
 def preload(models) -> None:
@@ -388,12 +441,12 @@ def preload(models) -> None:
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
               progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
     """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
-    from tqdm import tqdm
+    from planar_robot.progress import progress_bar
 
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
     cache.mkdir(parents=True, exist_ok=True)
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
-    bar = tqdm(total=len(tasks), desc=desc, file=sys.stderr, disable=not progress, unit="case")
+    bar = progress_bar(total=len(tasks), desc=desc, enabled=progress, unit="case")
     records: list[Record] = []
     if scheduler is not None:
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
@@ -407,7 +460,10 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
             for f in as_completed(futures):
-                records.append(f.result())
+                record, lines = f.result()
+                for line in lines:
+                    note(line)
+                records.append(record)
                 bar.update()
         except BaseException:
             _end_workers(pool)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pandas as pd
 
 from planar_robot.result_files import resolved_table, write_result, write_result_table
+from studies.models import NO_MODES, check_flexible
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
 from studies.study import Study, StudyError
@@ -24,6 +25,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     times = [float(t) for t in study.options.get("times", [0.0])]
     count = int(study.options.get("count", 6))
     scenario = study.scenario(study.cases[0])
+    check_flexible(scenario, f"{study.name}: {NO_MODES}")  # before any task
     if max(times) > scenario.trajectory.duration or min(times) < 0:
         raise StudyError(f"options.times must lie in [0, {scenario.trajectory.duration}] s")
     versions = {m: code_version(m) for m in study.models}
@@ -66,8 +68,8 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         for (m, part), style in zip(table[table.status == "ok"].groupby("model"), ["o-", "s--", "^:"]):
             for k, c in enumerate(modes[:4]):
                 ax.plot(part["t"], part[c], style, color=f"C{k}", label=f"{m} mode {k + 1}")
-        ax.set_xlabel("t [s] (pose along the trajectory)")
-        ax.set_ylabel("natural frequency [Hz]")
+        ax.set_xlabel("time t of the pose along the trajectory (s)")
+        ax.set_ylabel("natural frequency (Hz)")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
         save_figure(fig, out / "frequencies.png")
@@ -101,6 +103,10 @@ def run_special(study: Study, results: Path, jobs: int = 2, scheduler: str | Non
         from studies.architectures import architectures_study
 
         return architectures_study(study, results, jobs, scheduler, cache, progress)
+    if study.kind == "estimate":
+        from studies.estimate_study import estimate_study
+
+        return estimate_study(study, results, jobs, scheduler, cache, progress)
     if study.kind == "optimize":
         from studies.optimize import optimize_study
 

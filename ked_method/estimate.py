@@ -1,0 +1,145 @@
+"""A KED run's estimate of its own discrepancy against the nonlinear reference (SPEC section 14),
+from the perturbation series it computes.
+
+KED is a regular perturbation of the nonlinear equations in the elastic amplitude:
+Q = Q1 + Q2 + Q3 + ..., every order solving the same linear time-varying system L(t) of the first
+pass (`ked_method.second_order`),
+
+    L Q1 = f,   L Q2 = B(Q1, Q1),   L Q3 = 2 B(Q1, Q2) + C(Q1, Q1, Q1),   ...
+
+with B the quadratic terms of `ked2` (symmetric bilinear form; `second_order_forcing` evaluates
+B(Q, Q) and any linear part it carries) and C the cubic terms of the exact strains and kinematics,
+which the model does not have. `ked` stops after Q1: its error is Q2 + Q3 + ...; `ked2` after Q2:
+its error is Q3 + .... Q2 is computed (the second pass, in the same compiled loop, reusing the first
+pass's factorization). Q3 is not: 2 B(Q1, Q2) and C cancel in large part (the membrane force:
+EA u2' v1' against the Green strain's EA v1'^3 / 2), so a third pass driven by 2 B(Q1, Q2) alone is
+no third order (on the paper case at 3 Hz its platform part comes out 700-2800 times Q2, still
+9-63 times with the axial force on the slope switched off; measured on the numpy path). What the
+forcing does give is the series' expansion ratio: the polarisation f(Q1 + Q2) - f(Q1) - f(Q2) of
+the computed forcing f = second_order_forcing (exact for a forcing of degree two, its linear part
+cancelling) is 2 B(Q1, Q2), and its size against B(Q1, Q1) = f(Q1) measures the second-order state
+against the first where the nonlinear terms act,
+
+    rho = || 2 B(Q1, Q2) || / || B(Q1, Q1) ||   (`series_ratio`),
+
+in the dual norm of the mass, ||f||^2 = sum f_i^2 / M_ii over the coordinates with mass and the
+history (a force measured by the acceleration it gives). Taking each order rho times the last (a
+geometric series), the next term is Q3 ~ rho Q2, channel by channel. The estimated reference of every channel c
+(dx, dy, dphi, tau_i - tau_i,rigid, every gauge) is the series summed to that term,
+
+    c_ref ~ c1 + (1 + rho) c2,
+
+and a run's estimate is its discrepancy against it in the studies' two measures
+(`planar_robot.discrepancy`): `ked` c1, `ked2` c1 + c2. A `ked` run therefore runs the second pass
+too, on a coarser step (`coarse_factor`: its own output is the first pass's on its own step,
+unchanged); the forcing is evaluated at about `RATIO_SAMPLES` instants of the history only.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from planar_robot.discrepancy import Estimate, estimated_channels, peak, relative_l2
+from planar_robot.dynamics import driving_moments as rigid_moments
+from planar_robot.response import Response
+
+from .assembly import system_equations
+from .axial_force import motion_at
+from .second_order import second_order_forcing
+from .terms import terms_from_section
+
+if TYPE_CHECKING:
+    from planar_robot.description import Scenario
+    from planar_robot.kinematics import RigidMotion
+
+    from .layout import RobotModel
+    from .simulation import KedSolution
+    from .terms import Terms
+
+RATIO_SAMPLES = 60   # instants at which the forcings of rho are compared (rho within 2 % of 1000 instants', 1-4 Hz)
+MASS_SAMPLES = 3     # instants whose mass matrix diagonal weighs the forcing's coordinates
+COARSE_STEPS = 4     # ked's estimate: its two passes on a step up to this many times the run's
+
+
+def coarse_factor(scenario: Scenario) -> int:
+    """The largest k <= COARSE_STEPS whose k time steps divide the output step: ked's estimate runs
+    both passes on k h (within 0.5 % of the converged response at 4 h = 1 ms in every channel, paper
+    case and 4 Hz: results/ked_step), its output instants still instants of that run."""
+    d = scenario.discretization
+    per_output = int(round(d.output_step / d.time_step))
+    return max(k for k in range(1, COARSE_STEPS + 1) if per_output % k == 0)
+
+
+def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, order: int,
+                 solution: KedSolution | None = None) -> Estimate:
+    """The estimate of a run of `order` along `motion`: from its own two-pass solution (ked2, run
+    `with_first`), or for ked (solution None) from both passes on the coarser step of
+    `coarse_factor` (the second pass doubles a run's cost on its own step)."""
+    from .layout import build_robot, modes_of
+    from .output import solution_response
+    from .simulation import simulate_motion
+
+    terms = terms_from_section(scenario.ked) if terms is None else terms
+    if solution is None:
+        motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))
+        solution = simulate_motion(scenario, motion, terms, order=2, with_first=True)
+    model = build_robot(scenario, terms, modes_of(scenario))
+    both = solution_response(scenario, motion, solution.z, solution.tau, solution.Q, solution.eps1, solution.Q1,
+                             terms)
+    first = solution_response(scenario, motion, solution.X1[0][:, model.z_columns], solution.tau1, solution.X1[0],
+                              None, None, terms)
+    # the rigid model's response at the output instants (its moments give tau - tau_rigid), from this motion
+    idx = np.rint(both.t / (motion.t[1] - motion.t[0])).astype(int)
+    rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
+    c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
+    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X))
+
+
+def sample_instants(n: int, count: int) -> np.ndarray:
+    """About `count` evenly spread indices of an n-step history (all of them if fewer)."""
+    return np.arange(0, n, max(1, n // count))
+
+
+def mass_weights(model: RobotModel, motion: RigidMotion) -> np.ndarray:
+    """1 / M_ii (mean over `MASS_SAMPLES` instants of the motion) per coordinate of Q: the dual norm
+    of the mass; 0 on coordinates without mass (no acceleration: their forcing is quasi-static)."""
+    few = motion_at(motion, sample_instants(len(motion.t), MASS_SAMPLES))
+    M = system_equations(model, few, np.arange(len(few.t)))[0]
+    diagonal = np.abs(np.einsum("nii->ni", M)).mean(axis=0)
+    weights = np.zeros_like(diagonal)
+    massive = diagonal > 1e-12 * diagonal.max()
+    weights[massive] = 1.0 / diagonal[massive]
+    return weights
+
+
+def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray) -> float:
+    """rho = ||2 B(Q1, Q2)|| / ||B(Q1, Q1)||: the third order's forcing by the quadratic terms
+    relative to the second order's (module docstring), X1 the first pass's states (Q, Q', Q'')
+    (3, n, N), X both passes' sum. 0 when the second order has no forcing (no quadratic term on)."""
+    idx = sample_instants(X1.shape[1], RATIO_SAMPLES)
+    m = len(idx)
+    # the forcing of Q1, Q1 + Q2 and Q2 in one call, at those instants only (the rigid motion's
+    # terms computed there, thrice over)
+    at = motion_at(motion, np.tile(idx, 3))
+    Y = np.concatenate([X1[:, idx], X[:, idx], (X - X1)[:, idx]], axis=1)
+    f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
+    second = f[:m]
+    third = f[m:2 * m] - second - f[2 * m:]   # the polarisation: 2 B(Q1, Q2)
+    w = mass_weights(model, motion_at(motion, idx))
+    den = float(np.einsum("ni,i,ni->", second, w, second))
+    return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0
+
+
+def estimate(order: int, first: dict[str, np.ndarray], second: dict[str, np.ndarray], ratio: float) -> Estimate:
+    """The estimate of a run of `order` (1: ked, 2: ked2) from each channel's first-order signal
+    c1 (`first`) and second-order part c2 (`second`), in the same channel order, and the series'
+    ratio rho: its peak and L2 discrepancy against c1 + (1 + rho) c2."""
+    peaks, l2s = {}, {}
+    for c, c1 in first.items():
+        c2 = second[c]
+        reference = c1 + (1.0 + ratio) * c2
+        run = c1 if order == 1 else c1 + c2
+        peaks[c], l2s[c] = peak(run, reference), relative_l2(run, reference)
+    return Estimate(peaks, l2s, ratio)
