@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planar_robot.result_files import DIGITS, files_agree
+from planar_robot.result_files import DIGITS, files_agree, significant
 from planar_robot.scenario import load_scenario, read_toml, scenario_from_dict
 from studies.cli import main
 from studies.design import value_of, with_design
@@ -234,8 +234,9 @@ def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path
 
     outcome = fx.optimize(frequency_study(25.0, margin=0.01), out=tmp_path / "out", jobs=1, cache=tmp_path / "cache")
     assert outcome.ok and outcome.optimum.measures["f1"] == pytest.approx(25.25, rel=1e-5)
-    assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == pytest.approx(
-        outcome.optimum.values["links.height"], rel=1e-15)
+    # optimum.toml holds the optimum at the committed results' precision (planar_robot.result_files)
+    assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == significant(
+        outcome.optimum.values["links.height"])
     with pytest.raises(fx.StudyError, match="kind = 'response'"):
         fx.optimize({"name": "s", "models": ["ked"]}, out=tmp_path / "other")
 
