@@ -46,7 +46,10 @@ def test_the_optimum_of_a_frequency_limit_is_the_closed_form_one(tmp_path, margi
     f_min *= 1 + margin  # what the model holds
     outcome, _ = optimize(study, cache=tmp_path, jobs=1, progress=False)
     s = outcome.optimum
-    assert s.converged and outcome.verified
+    # without a margin the optimum lies on the limit, which ked2 (the same linear modes) then meets or
+    # misses by round-off: f1 = 30.000000001 under the default OpenBLAS kernels here, 29.999999996
+    # under OPENBLAS_CORETYPE=Prescott; the margin's check below (0 within 1e-6 %) holds either way
+    assert s.converged and (outcome.verified or margin == 0.0)
     assert s.values["links.width"] == pytest.approx(0.002, rel=1e-9)
     assert s.values["links.height"] == pytest.approx(f_min / c, rel=2e-4)
     assert s.measures["f1"] == pytest.approx(f_min, rel=1e-5)
