@@ -7,7 +7,9 @@
     flex3rrr optimize STUDY.toml --out DIR [--jobs N] [--scheduler ADDR]  -> a design optimum, verified
 
 Every input is checked before any simulation starts; on an error the command prints it, exits
-non-zero and writes no file. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
+non-zero and writes no file. Beside its results a command writes what made them (scenario.toml,
+the resolved scenario, and provenance.toml: `studies.provenance`); `flex3rrr --version` prints the
+versions that go there. Exit codes: 0 ok, 1 model failure (naming the time reached), 2 input
 error (naming the file, key, option or instant), 3 non-convergence of `inverse` or `optimize` (or an
 optimum the verification refutes; the best point is written), 4 a `sweep` none of
 whose cases ran (every one failed or was invalid), 130 interrupted (143 for SIGTERM while `animate`
@@ -26,8 +28,10 @@ from studies import commands
 from studies.commands import OptionError, out_folder, positive  # noqa: F401 (OptionError: the CLI's, re-exported)
 from studies.models import MODE_SHAPES, MODELS, check_input, run_model
 from studies import DEFAULT_CACHE
+from studies.provenance import PROVENANCE_FILE, SCENARIO_FILE, check_targets, version_line, write_run_provenance
 
 
+CACHE_HELP = "case cache folder (default: cache, in the working directory)"
 NOTHING_RAN = 4  # exit code of a sweep none of whose cases ran
 NOT_CONVERGED = 3  # exit code of an inverse or an optimisation that did not converge
 
@@ -42,14 +46,16 @@ def _progress() -> bool:
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_input(args.model, scenario)
-    out = out_folder(args.out) / "response.csv"
+    folder = out_folder(args.out)
+    check_targets(folder, args.scenario, args.joint_motion)
     joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
     if joint_motion is not None:
         joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
-    response.write_csv(out)
-    print(f"wrote {out}")
-    write_estimate(response, out.parent, args.model)
+    response.write_csv(folder / "response.csv")
+    write_run_provenance(folder, "run", scenario, {"model": args.model}, args.joint_motion)
+    print(f"wrote {folder / 'response.csv'} (what made it: {folder / SCENARIO_FILE}, {folder / PROVENANCE_FILE})")
+    write_estimate(response, folder, args.model)
     return 0
 
 
@@ -194,8 +200,11 @@ def _sweep_all(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="flex3rrr", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=version_line(),
+                        help="the versions of flex3rrr, exudyn and numpy")
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run a scenario on one model and write DIR/response.csv")
+    run = sub.add_parser("run", help="run a scenario on one model and write DIR/response.csv (and what made it: "
+                                     "DIR/scenario.toml, DIR/provenance.toml)")
     run.add_argument("scenario", help="scenario TOML file (an empty file is the paper case)")
     run.add_argument("--model", required=True, choices=list(MODELS))
     run.add_argument("--out", required=True, help="output folder")
@@ -256,32 +265,34 @@ def build_parser() -> argparse.ArgumentParser:
     inv.add_argument("--time-step", type=float, help="the inverse's internal KED time step, s (default 1e-3)")
     inv.set_defaults(func=_inverse)
     sw = sub.add_parser("sweep", help="run a study (TOML) and write results/<study>/")
-    sw.add_argument("study", help="study TOML file (see studies/definitions/)")
+    sw.add_argument("study", help="study TOML file, or the file name of a standard study (e.g. 01_paper.toml: "
+                                  "studies/definitions/ in the package)")
     sw.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
     sw.add_argument("--scheduler", help="address of an existing Dask scheduler to run the cases on")
     sw.add_argument("--out", default="results", help="results folder (default: results)")
-    sw.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    sw.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     sw.add_argument("--retry-failed", action="store_true", help="run again the cases that failed before")
     sw.add_argument("--quiet", action="store_true", help="no progress bar")
     sw.set_defaults(func=_sweep)
     rep = sub.add_parser("reproduce", help="the paper reproduction: write results/paper/")
     rep.add_argument("--out", default="results", help="results folder (default: results)")
     rep.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    rep.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    rep.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     rep.set_defaults(func=_reproduce)
     op = sub.add_parser("optimize", help="design optimisation (a study of kind optimize): the optimum, its "
                                          "verification, the Pareto front -> DIR/")
-    op.add_argument("study", help="study TOML file of kind \"optimize\" (see studies/definitions/)")
+    op.add_argument("study", help="study TOML file of kind \"optimize\", or the file name of a standard one "
+                                  "(e.g. 18_lightest_links.toml: studies/definitions/ in the package)")
     op.add_argument("--out", required=True, help="output folder")
     op.add_argument("--jobs", type=int, default=2, help="local worker processes for the gradients (default 2)")
     op.add_argument("--scheduler", help="address of an existing Dask scheduler to run the designs on")
-    op.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    op.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     op.add_argument("--quiet", action="store_true", help="no progress lines")
     op.set_defaults(func=_optimize)
     every = sub.add_parser("sweep-all", help="the paper reproduction and every standard study")
     every.add_argument("--out", default="results", help="results folder (default: results)")
     every.add_argument("--jobs", type=int, default=2, help="local worker processes (default 2)")
-    every.add_argument("--cache", default=str(DEFAULT_CACHE), help="case cache folder")
+    every.add_argument("--cache", default=str(DEFAULT_CACHE), help=CACHE_HELP)
     every.set_defaults(func=_sweep_all)
     return parser
 

@@ -19,11 +19,11 @@ import pytest
 from planar_robot.dynamics import driving_moments as rigid_driving
 from planar_robot.kinematics import commanded_motion, inverse_kinematics
 from planar_robot.scenario import load_scenario
-from studies import ROOT
+from studies.study import ROBOTS
 
 from cubic_energy import first_order_state, forcing_and_cubic_gradient, potential  # tests/ helper
 
-ROBOT = ROOT / "examples" / "robots" / "3rrr_rigid_passive.toml"
+ROBOT = ROBOTS / "3rrr_rigid_passive.toml"
 
 
 def peak_and_l2(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -42,7 +42,7 @@ def model_of(scenario, terms=None, modes=None):
 def one_rigid_leg(**values):
     """The paper's robot with leg 2's passive link rigid (legs 1 and 3 as in the paper): every
     kind of RRR leg in one robot."""
-    legs = load_scenario(ROOT / "examples" / "robots" / "3rrr_paper.toml").values["robot"]["legs"]
+    legs = load_scenario(ROBOTS / "3rrr_paper.toml").values["robot"]["legs"]
     legs = [dict(leg) for leg in legs]
     legs[1]["flexible"] = [True, False]
     return load_scenario(ROBOT).with_values({"robot.legs": legs, **values})
@@ -166,6 +166,7 @@ def test_the_axial_constraint_force_is_the_rigid_motions_plus_a_first_order_part
     assert max(gaps[:3]) < 3e-3 and 8 < min(g / h for g, h in zip(gaps[:3], gaps[3:]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("values, terms, modes", [
     ({}, None, None),
     ({"gravity.vector": [0.0, -9.81], "damping.mass_proportional": 2.0}, ("coriolis", "shear"), 1),
@@ -190,7 +191,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_passive_links(values,
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    Q, tau = numpy_path(model, motion, order)
+    Q, tau = numpy_path(model, motion, order, s.ked.integrator)
     z = Q[:, model.z_columns]
     # to round-off, as `test_ked_kernel` (the full FE model's stiff axial coordinates: 2e-10 measured)
     assert np.abs(sol.z - z).max() <= 1e-9 * np.abs(z).max()
@@ -233,6 +234,7 @@ def runs():
     return s, {m: run_model(m, s) for m in ("ked", "ked2", "exudyn-ancf")}
 
 
+@pytest.mark.slow
 def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs):
     """The gates: ked's peak dx, dy within 10 % of exudyn-ancf; ked2's dx, dy, dphi and the
     oscillating part of the moments, peak and relative L2, within 2 % (measured: at most 0.6 %)."""
@@ -247,6 +249,7 @@ def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs):
         assert max(peak_and_l2(r["ked2"].tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
 
 
+@pytest.mark.slow
 def test_a_rigid_link_has_no_gauge_and_the_active_links_agree_with_the_reference(runs):
     """The gauges of the active links only (a rigid link has none); ked2's within 1 % of
     exudyn-ancf's, peak and L2 (measured: at most 0.1 %), ked's within 3 %."""
@@ -259,6 +262,7 @@ def test_a_rigid_link_has_no_gauge_and_the_active_links_agree_with_the_reference
         assert max(peak_and_l2(r["ked"].gauges[name], ref.gauges[name])) < 0.03, name
 
 
+@pytest.mark.slow
 def test_the_newton_inverse_with_ked2_cuts_the_reference_errors(runs):
     """The joint motion of the Newton inverse (ked2), played in exudyn-ancf: peak errors cut 300x
     in dx and dy, 100x in dphi against the rigid inverse kinematics' command (measured: 1139x,

@@ -16,19 +16,21 @@ with leg 1 all rigid); the Newton inverse (ked2) played in the reference. On a t
 rigid links to the platform beside an active link on a rigid link (tests/robots/two_rigid_links):
 the compiled loop against the numpy path, and the driving forces against the rigid inverse
 dynamics as the links are stiffened (the multipliers of two constraints)."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from planar_robot.dynamics import driving_moments as rigid_driving
 from planar_robot.kinematics import commanded_motion
 from planar_robot.scenario import load_scenario
-from studies import ROOT
 
-ROBOTS = {"mixed_rigid_prr": ROOT / "tests" / "robots" / "mixed_rigid_prr.toml",
-          "3rrr_rigid_leg": ROOT / "tests" / "robots" / "3rrr_rigid_leg.toml"}
+TESTS = Path(__file__).resolve().parent
+ROBOTS = {"mixed_rigid_prr": TESTS / "robots" / "mixed_rigid_prr.toml",
+          "3rrr_rigid_leg": TESTS / "robots" / "3rrr_rigid_leg.toml"}
 # two constraints on z (leg 1 all rigid, leg 3's PRR link rigid) and leg 2's active link on a rigid
 # link: checked against the numpy path and the rigid dynamics only (no reference gates)
-TWO_RIGID = ROOT / "tests" / "robots" / "two_rigid_links.toml"
+TWO_RIGID = TESTS / "robots" / "two_rigid_links.toml"
 
 
 def peak_and_l2(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
@@ -56,6 +58,7 @@ def test_the_rigid_link_is_a_constraint_row_and_no_coordinate():
         assert model.root_curvature[chain] is None and model.bending_stiffness[chain] == 0.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", [*ROBOTS, "two_rigid_links"])
 @pytest.mark.parametrize("values, terms, modes", [
     ({}, None, None),
@@ -81,7 +84,7 @@ def test_the_compiled_loop_is_the_numpy_reference_on_rigid_links_to_the_platform
     model = model_of(s, t, modes)
     motion = commanded_motion(s, s.integration_times())
     sol = simulate_motion(s, motion, t, modes=modes, order=order)
-    Q, tau = numpy_path(model, motion, order)
+    Q, tau = numpy_path(model, motion, order, s.ked.integrator)
     z = Q[:, model.z_columns]
     # to round-off (measured 3e-12 on Q; the forces, from the residual of stiff links, 3e-10, and
     # 1.1e-8 with the full FE model, whose axial stiffness amplifies Q's round-off there)
@@ -196,6 +199,7 @@ def runs():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs, name):
     """The gates: ked's peak dx, dy within 10 % of exudyn-ancf; ked2's dx, dy, dphi and the
@@ -213,6 +217,7 @@ def test_ked_within_ten_per_cent_and_ked2_within_two_in_every_channel(runs, name
         assert max(peak_and_l2(r["ked2"].tau[:, i] - rigid[:, i], ref.tau[:, i] - rigid[:, i])) < 0.02, i
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(ROBOTS))
 def test_no_gauge_on_a_rigid_link_and_the_flexible_links_agree_with_the_reference(runs, name):
     """The gauges of the flexible links only; the active links' mid-span deflections in ked2 within
@@ -232,6 +237,7 @@ def test_no_gauge_on_a_rigid_link_and_the_flexible_links_agree_with_the_referenc
         assert max(peak_and_l2(r["ked2-full"].gauges[w], ref.gauges[w])) < 0.02, w
 
 
+@pytest.mark.slow
 def test_the_newton_inverse_with_ked2_cuts_the_reference_errors():
     """The joint motion of the Newton inverse (ked2) on the mixed robot with its rigid PRR link,
     played in exudyn-ancf: its peak errors cut 300x in dx, dy and 100x in dphi against the rigid

@@ -1,6 +1,8 @@
 """Pictures of the robot: the deformed shapes of the models agree with the platform errors they
 report and with each other, the mode shapes of KED and Exudyn agree, the animation has one frame
 per requested instant, and bad options are refused before anything is written."""
+from pathlib import Path
+
 import numpy as np
 import pytest
 from PIL import Image
@@ -16,6 +18,7 @@ def shapes(paper):
     return {m: deformed_shapes(m, paper) for m in ("ked", "exudyn-ancf")}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["ked", "exudyn-ancf"])
 def test_platform_joints_sit_at_the_passive_link_tips(paper, shapes, model):
     """The tips of the deformed passive links are the platform joints of the pose the model reports."""
@@ -39,6 +42,7 @@ def test_platform_joints_sit_at_the_passive_link_tips(paper, shapes, model):
     assert np.abs(sh.points - rigid).max() > 3e-3
 
 
+@pytest.mark.slow
 def test_ked_centre_lines_follow_the_reference(paper, shapes):
     """KED's deformed links lie on the reference's to a few per cent of the deflection (a wrong
     sign or scale of the shape functions would put them millimetres apart)."""
@@ -51,6 +55,7 @@ def test_ked_centre_lines_follow_the_reference(paper, shapes):
     assert gap < 0.05 * scale
 
 
+@pytest.mark.slow
 def test_mode_shapes_of_ked_and_exudyn_agree(paper):
     from studies.models import natural_frequencies
 
@@ -66,6 +71,7 @@ def test_mode_shapes_of_ked_and_exudyn_agree(paper):
     assert np.allclose(ked.nominal[:, PASSIVE, -1], platform_vertices(paper.robot, ked.pose[None])[0][0])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("frame_step, frames", [(0.02, 11), (0.05, 5)])
 def test_the_animation_has_one_frame_per_requested_instant(tmp_path, frame_step, frames):
     scenario = tmp_path / "short.toml"
@@ -109,14 +115,15 @@ def test_modes_writes_the_table_and_a_figure_per_mode(tmp_path):
     scenario.write_text("")
     out = tmp_path / "modes"
     assert main(["modes", str(scenario), "--model", "ked", "--count", "2", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["mode_1.png", "mode_2.png", "modes.csv", "provenance.toml",
+                                                     "scenario.toml"]
     assert main(["modes", str(scenario), "--model", "ked", "--time", "7", "--out", str(tmp_path / "x")]) == 2
     assert not (tmp_path / "x").exists()
 
 
 # --- robots as legs: rails and sliders ---------------------------------------------------------
 
-ROBOTS = __import__("pathlib").Path(__file__).resolve().parent.parent / "examples" / "robots"
+from studies.study import ROBOTS  # noqa: E402
 
 
 def drawn_figure(monkeypatch, scenario, **kw):
@@ -134,14 +141,14 @@ def test_the_paper_robot_draws_exactly_as_committed(tmp_path):
     pixels within the picture tolerance of planar_robot.result_files (a line moved by a pixel fails),
     not by bytes: the drawn kinematics carry the CPU's last bits."""
     from planar_robot.result_files import pictures_agree
-    from studies import ROOT
     from studies.paper import DEFINITIONS
     from studies.pictures import robot_figure
     from studies.study import load_study
 
     study = load_study(DEFINITIONS / "01_paper.toml")
     robot_figure(study.scenario(study.cases[0]), tmp_path / "robot.png")
-    assert pictures_agree(ROOT / "results" / "paper" / "robot.png", tmp_path / "robot.png")
+    committed = Path(__file__).resolve().parent.parent / "results" / "paper" / "robot.png"
+    assert pictures_agree(committed, tmp_path / "robot.png")
 
 
 @pytest.mark.parametrize("name", ["3prr", "mixed"])
@@ -207,6 +214,7 @@ def test_picture_draws_the_3prr_example(tmp_path, capsys):
     assert not (tmp_path / "robot.jpg").exists() and not (tmp_path / "r.png").exists()
 
 
+@pytest.mark.slow
 def test_the_3prr_example_animates_on_the_rigid_model(tmp_path):
     out = tmp_path / "robot.gif"
     assert main(["animate", str(ROBOTS / "3prr.toml"), "--model", "rigid", "--out", str(out),

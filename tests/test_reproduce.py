@@ -3,13 +3,17 @@ figures beside ours, the paper's criterion holds in that table, it agrees with t
 results within the results' tolerance (so a fresh clone's `make reproduce` on any CPU leaves
 `git status` clean: the writers keep a file that agrees), and a rerun from scratch on the same
 machine rewrites the same bytes."""
+from pathlib import Path
+
 import pandas as pd
+import pytest
 from PIL import Image
 
 from planar_robot.result_files import files_agree
-from studies import ROOT
 from studies.cli import main
 from studies.report import TIMINGS
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def files(root):
@@ -18,6 +22,7 @@ def files(root):
             if p.is_file() and p.name != TIMINGS}
 
 
+@pytest.mark.slow
 def test_reproduce_writes_the_paper_validation_and_reruns_identically(tmp_path):
     out = tmp_path / "results"
     assert main(["reproduce", "--out", str(out), "--cache", str(tmp_path / "cache")]) == 0
