@@ -33,6 +33,12 @@ CHANNELS = ["dx", "dy", "dphi", "tau1", "tau2", "tau3"]
 KED_MODELS = ("ked", "ked2")
 
 
+# The significant digits of the estimate study's table and page: it compares an estimate with a
+# measured discrepancy, a factor-level check, and the ratio of the two carries the round-off of a
+# measured discrepancy near zero (229.725 and 229.734 under the default and the Sandybridge OpenBLAS
+# kernels: speed, frequency=1.0, ked2, dy) beyond 6 digits.
+ESTIMATE_DIGITS = 4
+
 def study_cases(study: Study) -> list[tuple[str, str, object]]:
     """(source, case label, scenario) of every case of `options.studies` and robot of `options.robots`."""
     from studies.architectures import robots_of
@@ -110,7 +116,8 @@ def estimate_study(study: Study, results: Path, jobs: int = 2, scheduler: str | 
             rows += comparison_rows(source, label, m, measured, response.estimate)
     table = pd.DataFrame(rows)
     out = results / study.name
-    write_result_table(out / "cases.csv", resolved_table(table) if not table.empty else pd.DataFrame(columns=["source"]))
+    write_result_table(out / "cases.csv", resolved_table(table, ESTIMATE_DIGITS) if not table.empty
+                       else pd.DataFrame(columns=["source"]), ESTIMATE_DIGITS)
     md = io.StringIO()
     md.write(f"# {study.title}\n\n{study.description}\n\n")
     md.write(criterion_text(table))
@@ -121,7 +128,7 @@ def estimate_study(study: Study, results: Path, jobs: int = 2, scheduler: str | 
         scatter(table, study.reference, out / "estimate.png")
         md.write("![estimate.png](estimate.png)\n\n")
     md.write("Full table (fractions): [cases.csv](cases.csv).\n")
-    write_result(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue(), ESTIMATE_DIGITS)
     write_index(results)
     return records
 
