@@ -14,6 +14,11 @@ from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_versi
 from studies.study import Study, StudyError
 
 
+# The relative differences of the frequencies (per cent) on the page: each frequency is resolved to
+# its 6 significant digits (Exudyn's eigenvalues move by 2e-7 of themselves between OpenBLAS kernels).
+DIFFERENCE_RESOLUTION = 1e-4
+
+
 def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str | None = None,
                       cache: Path = DEFAULT_CACHE, progress: bool = True) -> list[Record]:
     """First natural frequencies (motors locked) at the poses of options.times, per model."""
@@ -37,7 +42,8 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         if r.status == "ok":
             row.update({f"f{k + 1}": f for k, f in enumerate(r.table()["frequency_hz"])})
         rows.append(row)
-    table = resolved_table(pd.DataFrame(rows))
+    raw = pd.DataFrame(rows)
+    table = resolved_table(raw)
     out = results / study.name
     write_result_table(out / "cases.csv", table)
     modes = [c for c in table.columns if c.startswith("f") and c[1:].isdigit()]
@@ -45,7 +51,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
     md.write(f"# {study.title}\n\n{study.description}\n\nFrequencies in Hz, the first {count} modes.\n\n")
     md.write(markdown_table(table, ["t", "model", "status", *modes, "reason"]) + "\n\n")
     if study.reference and len(study.models) > 1 and not table.empty:
-        ok = table[table.status == "ok"].set_index(["t", "model"])
+        ok = raw[raw.status == "ok"].set_index(["t", "model"])  # the differences from the unrounded frequencies
         diff = []
         for t in times:
             for m in study.models:
@@ -70,7 +76,7 @@ def frequencies_study(study: Study, results: Path, jobs: int = 2, scheduler: str
         md.write("![frequencies.png](frequencies.png)\n\n")
     md.write(mode_shape_section(study, scenario, times[0], count, out))
     md.write("Full table: [cases.csv](cases.csv).\n")
-    write_result(out / "summary.md", md.getvalue())
+    write_result(out / "summary.md", md.getvalue(), resolutions={c: DIFFERENCE_RESOLUTION for c in modes})
     write_index(results)
     return records
 

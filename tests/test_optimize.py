@@ -9,12 +9,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from planar_robot.result_files import files_agree
+from planar_robot.result_files import DIGITS, files_agree, significant
 from planar_robot.scenario import load_scenario, read_toml, scenario_from_dict
 from studies.cli import main
 from studies.design import value_of, with_design
 from studies.models import natural_frequencies
-from studies.optimize import optimize
+from studies.optimize import KKT_DIGITS, optimize
 from studies.study import DEFINITIONS, ROBOTS, load_study, study_from_dict
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -48,7 +48,10 @@ def test_the_optimum_of_a_frequency_limit_is_the_closed_form_one(tmp_path, margi
     f_min *= 1 + margin  # what the model holds
     outcome, _ = optimize(study, cache=tmp_path, jobs=1, progress=False)
     s = outcome.optimum
-    assert s.converged and outcome.verified
+    # without a margin the optimum lies on the limit, which ked2 (the same linear modes) then meets or
+    # misses by round-off: f1 = 30.000000001 under the default OpenBLAS kernels here, 29.999999996
+    # under OPENBLAS_CORETYPE=Prescott; the margin's check below (0 within 1e-6 %) holds either way
+    assert s.converged and (outcome.verified or margin == 0.0)
     assert s.values["links.width"] == pytest.approx(0.002, rel=1e-9)
     assert s.values["links.height"] == pytest.approx(f_min / c, rel=2e-4)
     assert s.measures["f1"] == pytest.approx(f_min, rel=1e-5)
@@ -100,8 +103,10 @@ def test_the_committed_optimum_is_reproduced_and_holds_in_the_reference(tmp_path
     assert main(["optimize", str(DEFINITIONS / name), "--out", str(tmp_path / "out"), "--cache",
                  str(tmp_path / "cache"), "--quiet"]) == 0
     committed = ROOT / "results" / study.name
-    for f in ("optimum.toml", "history.csv", "verification.csv", "pareto.csv", "summary.md"):
-        assert files_agree(committed / f, tmp_path / "out" / f), f
+    # not history.csv: the optimiser's path is machine-dependent and not committed (.gitignore)
+    assert (tmp_path / "out" / "history.csv").exists()
+    for f in ("optimum.toml", "verification.csv", "pareto.csv", "summary.md"):
+        assert files_agree(committed / f, tmp_path / "out" / f, KKT_DIGITS if f == "summary.md" else DIGITS), f
     checked = pd.read_csv(committed / "verification.csv", keep_default_na=False)
     limits = checked[checked.limit != ""]
     assert len(limits) >= 3 and (limits.holds == "yes").all()
@@ -242,8 +247,9 @@ def test_the_python_api_runs_an_optimize_study_and_refuses_another_kind(tmp_path
 
     outcome = fx.optimize(frequency_study(25.0, margin=0.01), out=tmp_path / "out", jobs=1, cache=tmp_path / "cache")
     assert outcome.ok and outcome.optimum.measures["f1"] == pytest.approx(25.25, rel=1e-5)
-    assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == pytest.approx(
-        outcome.optimum.values["links.height"], rel=1e-15)
+    # optimum.toml holds the optimum at the committed results' precision (planar_robot.result_files)
+    assert load_scenario(tmp_path / "out" / "optimum.toml").links.height == significant(
+        outcome.optimum.values["links.height"])
     with pytest.raises(fx.StudyError, match="kind = 'response'"):
         fx.optimize({"name": "s", "models": ["ked"]}, out=tmp_path / "other")
 
