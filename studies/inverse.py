@@ -155,9 +155,10 @@ def summary_of(result, wall_time: bool = True) -> dict[str, Any]:
 
 
 # The significant digits the inverse's outputs carry: Newton-Krylov stops at a residual of 1e-3 of
-# the first (GMRES at 1e-2), and its results move by up to 3e-5 of themselves between OpenBLAS
-# kernels (the predicted peak errors, the peak correction, the reference's error reduction).
-INVERSE_DIGITS = 4
+# the first (GMRES at 1e-2), and its results move by up to 1e-3 of themselves between OpenBLAS
+# kernels (the predicted peak errors after the correction, 2.251e-05 and 2.249e-05 m under the
+# default and the Prescott kernels; the peak correction, the reference's error reduction).
+INVERSE_DIGITS = 3
 
 
 def write_inverse(result, out: Path, wall_time: bool = True) -> None:

@@ -278,6 +278,13 @@ def refinement_groups(study: Study) -> dict[tuple, list[int]]:
     return groups
 
 
+# The resolution (per cent) of a discrepancy between two runs of one model: between OPENBLAS_CORETYPE
+# Prescott and the default kernels the discrepancy of ked's 8 elements against its 16 moved from
+# 9.571e-08 % to 9.08e-08 % (round-off of 1e-11 of the reference's peak, through the Richardson
+# extrapolation); 1e-6 % is above that and far below the convergence criterion CONVERGED.
+SELF_CONVERGENCE_RESOLUTION = 1e-6
+
+
 def self_convergence(study: Study, records: list[Record]) -> str:
     """Markdown table: each case of each model against that model's finest case of the same
     refinement group (`refinement_groups`), every channel (the moments by their oscillating part),
@@ -304,6 +311,8 @@ def self_convergence(study: Study, records: list[Record]) -> str:
     frame["converged"] = np.where(frame["worst"] < CONVERGED, "yes", "no")
     frame = percent(frame)
     frame["worst"] = 100.0 * frame["worst"]
+    numbers = [c for c in frame.columns if c in channels or c == "worst"]
+    frame[numbers] = np.round(frame[numbers] / SELF_CONVERGENCE_RESOLUTION) * SELF_CONVERGENCE_RESOLUTION
     return (f"Self-convergence: each case against the same model's finest case (per cent; the moments "
             f"tau_i by their oscillating part tau_i - tau_i,rigid; worst: the largest of the channels; "
             f"converged: worst below {100 * CONVERGED:g} %).\n\n"
@@ -338,7 +347,8 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
     for f in figures:
         md.write(f"![{f}]({f})\n\n")
     md.write("Full table: [cases.csv](cases.csv).\n")
-    write_result(out / "summary.md", md.getvalue())
+    self_resolution = {c: SELF_CONVERGENCE_RESOLUTION for c in table.columns if c.startswith(("peak_", "l2_"))}
+    write_result(out / "summary.md", md.getvalue(), resolutions=self_resolution | {"worst": SELF_CONVERGENCE_RESOLUTION})
     return table
 
 
