@@ -22,7 +22,6 @@ import sys
 from pathlib import Path
 
 from planar_robot.errors import InputError, NotConverged
-from planar_robot.joint_motion import read_joint_motion
 from planar_robot.scenario import load_scenario
 from studies import commands
 from studies.commands import OptionError, out_folder, positive  # noqa: F401 (OptionError: the CLI's, re-exported)
@@ -48,9 +47,7 @@ def _run(args: argparse.Namespace) -> int:
     check_input(args.model, scenario)
     folder = out_folder(args.out)
     check_targets(folder, args.scenario, args.joint_motion)
-    joint_motion = read_joint_motion(args.joint_motion, scenario.robot) if args.joint_motion else None
-    if joint_motion is not None:
-        joint_motion.evaluate(scenario.output_times())  # refuses a file that does not cover the run
+    joint_motion = commands.as_joint_motion(args.joint_motion, scenario)  # refuses a file that does not cover the run
     response = run_model(args.model, scenario, joint_motion, progress=_progress())
     response.write_csv(folder / "response.csv")
     write_run_provenance(folder, "run", scenario, {"model": args.model}, args.joint_motion)
