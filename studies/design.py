@@ -109,6 +109,10 @@ class Problem:
     pareto_measure: str | None = None
     pareto_limits: tuple[float, ...] = ()
 
+    def pareto_constraint(self, limit: float) -> Constraint:
+        """The epsilon constraint of a Pareto point: the second measure held below `limit`."""
+        return Constraint(self.pareto_measure, limit, False)
+
     @property
     def measures(self) -> list[str]:
         """Every measure the problem reads."""

@@ -363,14 +363,14 @@ def optimize(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler
     pareto = []
     u = scaled.u(optimum.x)
     for limit in problem.pareto_limits:  # loosest first, each from the last feasible point
-        extra = Constraint(problem.pareto_measure, limit, False)
+        extra = problem.pareto_constraint(limit)
         point = Scaled(evaluator, (*problem.constraints, extra), scaled.objective_scale, f"pareto {extra.name}")
         solution = solve(point, u, progress, f"{study.name}, {extra.name}")
         pareto.append((limit, solution))
         if solution.feasible:
             u = scaled.u(solution.x)
     points = [("optimum", optimum, problem.constraints)] + [
-        (f"pareto {limit:g}", s, (*problem.constraints, Constraint(problem.pareto_measure, limit, False)))
+        (f"pareto {limit:g}", s, (*problem.constraints, problem.pareto_constraint(limit)))
         for limit, s in pareto if s.feasible]
     refused = _refused(evaluator, [(name, s.x) for name, s, _ in points], verify)
     points = [p for p in points if p[0] not in refused]
