@@ -29,6 +29,7 @@ from typing import Callable
 
 import numpy as np
 
+from planar_robot.errors import SolverError
 from planar_robot.kinematics import inverse_kinematics
 from planar_robot.scenario import Scenario
 from planar_robot.trajectory import nominal_pose
@@ -302,8 +303,8 @@ def newton_krylov_method(scenario: Scenario, tolerance: float = 1e-3, max_iterat
         for _ in range(4):  # backtrack when the full step does not reduce the residual
             try:
                 trial = residual(a + step * delta)
-            except (ValueError, ArithmeticError):  # a step into a singular pose: shorter
-                step /= 2
+            except (ValueError, ArithmeticError, SolverError):  # a step into a singular pose, or one that
+                step /= 2                                       # drives the model out of its range: shorter
                 continue
             if np.all(np.isfinite(trial[2])) and norm(trial[2]) < history[-1].residual_norm:
                 accepted = True

@@ -176,6 +176,21 @@ def test_far_above_the_first_natural_frequency_the_model_fails_and_nothing_is_wr
     assert not (out / "joint_motion.csv").exists()
 
 
+def test_a_newton_step_that_drives_the_model_out_of_range_is_shortened_not_fatal(tmp_path, capsys):
+    """A 0.3 s trajectory, shorter than its 0.5 s ramp: the full Newton step of the correction makes
+    ked2 leave its physically meaningful range after the scenario's end (on the extended horizon);
+    the backtracking halves it as it does a step into a singular pose. The method then ends with
+    its own verdict (exit 0 or 3, history written), not a model failure (exit 1)."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text("[trajectory]\nduration = 0.3\n")
+    out = tmp_path / "out"
+    code = main(["inverse", str(scenario), "--out", str(out)])
+    assert code in (0, 3), capsys.readouterr().err
+    history = (out / "history.csv").read_text().splitlines()
+    assert len(history) >= 3  # the header, the driving force method, at least one accepted step
+    assert json.loads((out / "inverse.json").read_text())["status"] in ("converged", "stalled", "iteration limit")
+
+
 @pytest.mark.parametrize("options, named", [
     (["--tolerance=-1"], "--tolerance"),
     (["--tolerance", "nan"], "--tolerance"),
