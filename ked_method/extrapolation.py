@@ -26,6 +26,8 @@ h = 1e-3 s is within 0.004 % of the converged answer in every channel (Newmark a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 RICHARDSON_FACTOR = 1.0 / 3.0  # (2^p - 1)^-1 for the order p = 2 of Newmark and steps h, 2 h
@@ -36,11 +38,12 @@ def coarse_indices(n_instants: int) -> np.ndarray:
     return np.arange(0, n_instants, 2)
 
 
-def smooth(history: np.ndarray, axis: int = 0) -> np.ndarray:
+def smooth(history: np.ndarray, axis: int = 0, end_degree: int = 3) -> np.ndarray:
     """Lindberg's smoothing of a trapezoidal-rule history (instants along `axis`):
     (x_{i-1} + 2 x_i + x_{i+1}) / 4 inside, which removes a (-1)^i component exactly and adds
     h^2 x'' / 4 + O(h^4) to a smooth one (an even expansion still); the first instant (the given
-    initial state) as it is, the last extrapolated (cubic) from the smoothed ones before it."""
+    initial state) as it is, the last extrapolated from the smoothed ones before it by a polynomial
+    of `end_degree` (cubic: O(h^4); lower when there are fewer instants)."""
     x = np.asarray(history, float)
     at = instants(x.ndim, axis)
     n = x.shape[axis]
@@ -52,7 +55,8 @@ def smooth(history: np.ndarray, axis: int = 0) -> np.ndarray:
     inner += x[at(slice(None, -2))]
     inner += x[at(slice(2, None))]
     inner *= 0.25
-    weights = {5: (4.0, -6.0, 4.0, -1.0), 4: (3.0, -3.0, 1.0), 3: (2.0, -1.0)}[min(n, 5)]
+    degree = min(end_degree, n - 2)  # through out[-2], ..., out[-2 - degree]
+    weights = [float((-1) ** j * math.comb(degree + 1, j + 1)) for j in range(degree + 1)]
     out[at(-1)] = sum(w * out[at(-2 - j)] for j, w in enumerate(weights))
     return out
 

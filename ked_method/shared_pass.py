@@ -19,6 +19,10 @@ if TYPE_CHECKING:
     from planar_robot.description import Scenario
 
 
+RUNS_AT_H = ("newmark", "richardson")  # the integrators with a Newmark run at h (not "richardson3": 2 h, 4 h, 6 h)
+
+
 def estimate_shares_step(scenario: Scenario) -> bool:
     """Whether ked's estimate runs Newmark on the run's own step (then the run carries its second pass)."""
-    return estimate.ESTIMATE_INTEGRATOR == "newmark" and estimate.coarse_factor(scenario) == 1
+    return (estimate.ESTIMATE_INTEGRATOR == "newmark" and estimate.coarse_factor(scenario) == 1
+            and scenario.ked.integrator in RUNS_AT_H)

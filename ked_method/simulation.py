@@ -4,7 +4,8 @@ Owns `simulate_motion` (build the robot, run the compiled loop, the solution `Ke
 physically meaningful range the loop checks (`elastic_bounds`), the consistent initial state
 (`initial_state`), the call of the compiled kernel with what it needs from the model
 (`integrate`, `newmark_run`, `time_loop`: the rigid joint forces, the second pass's constant
-arrays; with `ked.integrator = "richardson"` a second run at 2 h, `ked_method.extrapolation`; with
+arrays; with `ked.integrator = "richardson"` a second run at 2 h, `ked_method.extrapolation`, with
+"richardson3" three runs at 2 h, 4 h, 6 h, `ked_method.harmonic_extrapolation`; with
 `integrate_sharing` a first-order run whose run at h carries the second pass too, `ked_method.shared_pass`), and the
 same time loop in plain numpy, the kernel's check (`reference_time_loop`: `assembly` and
 `newmark`, the second pass forced by `second_order`).
@@ -28,6 +29,8 @@ from .axial_force import rigid_joint_forces
 from .constraints import dependent_columns, expand, null_space_map, reduce_system
 from .driving import driving_moments, pinned_drives
 from .extrapolation import coarse_indices, extrapolate
+from .harmonic_extrapolation import (RUN_STRIDE, STEP_RATIOS, extrapolate_harmonic, hermite_dense, lagrange_between,
+                                     run_indices)
 from .layout import RobotModel, build_robot, modes_of
 from .quadratic import quadratic_constants
 from .second_order import constraint_terms, forcing_history
@@ -149,8 +152,9 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
               second_order: np.ndarray | None = None, integrator: str = "newmark", load: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`time_loop`'s X and moments, and the first pass X1 alone (X itself with one pass), by the
-    integrator (`ked.integrator`): "newmark" at h, or "richardson", the runs at h and 2 h
-    extrapolated (`ked_method.extrapolation`). load: the servos' feedforward (n, 3) (a servo model)."""
+    integrator (`ked.integrator`): "newmark" at h, "richardson", the runs at h and 2 h
+    extrapolated (`ked_method.extrapolation`), or "richardson3", the runs at 2 h, 4 h and 6 h
+    extrapolated and interpolated onto h (`harmonic_runs`). load: the servos' feedforward (n, 3) (a servo model)."""
     return integrate_sharing(model, motion, h, bound, second_order, integrator, load=load)[0]
 
 
@@ -172,6 +176,10 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     x0 = initial_state(model, motion, dependent, load)
     # the rigid motion's inputs of the loop once: Richardson's coarse run reads them at its instants
     inputs = kernel.rigid_motion_inputs(model, motion, forces)
+    if integrator == "richardson3":  # no run at h: three runs at 2 h, 4 h, 6 h, interpolated onto h
+        if alongside is not None:
+            raise ValueError("the 'richardson3' integrator has no Newmark run at h to carry a second pass alongside")
+        return harmonic_runs(model, motion, h, x0, bound, forces, second_order, dependent, load, inputs), None
     fine = newmark_run(model, motion, h, x0, bound, forces, second_order if alongside is None else alongside,
                        dependent, load, inputs)
     both = None
@@ -182,7 +190,7 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     if integrator == "newmark":
         return fine, both
     if integrator != "richardson":
-        raise ValueError(f"unknown KED integrator {integrator!r}: 'newmark' or 'richardson'")
+        raise ValueError(f"unknown KED integrator {integrator!r}: 'newmark', 'richardson' or 'richardson3'")
     idx = coarse_indices(len(motion.t))
     coarse = newmark_run(model, sample_motion(motion, idx), 2.0 * h, x0, bound,
                          None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
@@ -190,6 +198,36 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     X = extrapolate(fine[0], coarse[0], axis=1)
     X1 = X if fine[2] is fine[0] else extrapolate(fine[2], coarse[2], axis=1)
     return (X, extrapolate(fine[1], coarse[1]), X1), both
+
+
+def harmonic_runs(model: RobotModel, motion: RigidMotion, h: float, x0: np.ndarray, bound: np.ndarray,
+                  forces: tuple[np.ndarray, np.ndarray] | None, second_order: np.ndarray | None,
+                  dependent: np.ndarray, load: np.ndarray | None, inputs: dict[str, np.ndarray]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`integrate`'s (X, tau, X1) by `ked.integrator = "richardson3"` (`ked_method.harmonic_extrapolation`):
+    Newmark at H, 2 H, 3 H (H = RUN_STRIDE h) on the motion's instants they visit, extrapolated,
+    the states (quintic Hermite) and the moments (cubic) interpolated onto every instant of the motion."""
+    n = len(motion.t)
+    runs = []
+    for ratio in STEP_RATIOS:
+        stride = RUN_STRIDE * ratio
+        idx = run_indices(n, stride)
+        runs.append(newmark_run(model, sample_motion(motion, idx), stride * h, x0, bound,
+                                None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
+                                None if load is None else load[idx], {name: x[idx] for name, x in inputs.items()}))
+
+    def combined(k: int) -> np.ndarray:
+        X = extrapolate_harmonic([run[k] for run in runs], axis=1)
+        return np.ascontiguousarray(hermite_dense(X, RUN_STRIDE, n, RUN_STRIDE * h))
+
+    X = combined(0)
+    X1 = X if runs[0][2] is runs[0][0] else combined(2)
+    # the moments combined from the runs' own, as the two-run extrapolation does: a run's moments satisfy
+    # its equations of motion, combined states between the runs' instants do not (a slider link's stiff
+    # axial mode, without an h^2 expansion, is off in Q but compensated in Q'' in the run's own moments:
+    # 20 % of a PRR leg's oscillating rail force); between the finest run's instants, a cubic through them
+    tau = lagrange_between(extrapolate_harmonic([run[1] for run in runs]), RUN_STRIDE, n, 0, skip_first=False)
+    return X, tau, X1
 
 
 def newmark_run(model: RobotModel, motion: RigidMotion, h: float, x0: np.ndarray, bound: np.ndarray,

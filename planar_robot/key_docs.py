@@ -66,7 +66,8 @@ KEY_MEANINGS: dict[str, str] = {
     "ked.platform_kinematics": _KED2_TERM + "platform joints move by -eps^2/2 (C_j - P) besides eps J (C_j - P)",
     "ked.constraint_curvature": _KED2_TERM + "curvature of the platform-joint constraint times the joint force",
     "ked.modes_per_link": "fixed-interface (Craig-Bampton) modes kept per link; -1 keeps the full FE model",
-    "ked.integrator": "KED's time integrator: newmark (average acceleration) or richardson (Newmark at h and 2 h, extrapolated)",
+    "ked.integrator": ("KED's time integrator: newmark (average acceleration), richardson (Newmark at h and 2 h, "
+                       "extrapolated) or richardson3 (Newmark at 2 h, 4 h and 6 h, extrapolated, interpolated onto h)"),
     "exudyn.time_step": "the Exudyn reference's time step (generalized-alpha)",
     "exudyn.ge_element_factor": "exudyn-ge: elements per link = this factor x elements_per_link",
     "exudyn.newton_absolute_tolerance": "Exudyn's Newton absolute tolerance (its own 1e-10 fails at rest)",

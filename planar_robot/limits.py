@@ -35,7 +35,7 @@ from planar_robot.errors import ScenarioError
 
 GIB = 2.0**30
 MEMORY_LIMIT = 4.0 * GIB  # a quarter of a small workstation's memory: several runs fit side by side
-KED_STATE_COPIES = {"newmark": 1.0, "richardson": 4.0}  # histories of the state per integrator (peak)
+KED_STATE_COPIES = {"newmark": 1.0, "richardson": 4.0, "richardson3": 4.0}  # histories of the state per integrator (peak)
 MOTION_FLOATS = 64        # RigidMotion: pose, theta, beta with two rates each, elbow and vertex with rates
 OUTPUT_FLOATS = 32        # the response table and its copies (frames, resampling)
 ELASTIC_FRACTION = 0.25   # largest elastic platform-joint displacement per shorter link length

@@ -131,8 +131,10 @@ def _geometric(check: Callable[[Any], str | None] | None) -> Callable[[Any], str
 TRAJECTORY_REQUIRED = {"table": ("file",), "point_to_point": ("waypoints", "segment_times")}
 # KED's time integrators (`ked.integrator`) and the default `discretization.time_step` of each: the
 # largest step of the halving sequence of the committed step study (results/ked_step/) whose every
-# channel is within 0.1 % of the converged result, for ked and ked2, paper case and 4 Hz
-KED_TIME_STEPS = {"richardson": 1e-3, "newmark": 2.5e-4}
+# channel is within 0.1 % of the converged result, for ked and ked2, paper case and 4 Hz ("richardson3":
+# the step of its solution's instants, its Newmark runs at 2, 4 and 6 times it)
+KED_TIME_STEPS = {"richardson": 1e-3, "newmark": 2.5e-4, "richardson3": 1e-3}
+RICHARDSON3_STEPS = 12  # the fewest steps of "richardson3" (`ked_method.harmonic_extrapolation`): two common instants
 
 
 @dataclass(frozen=True)
@@ -219,7 +221,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         # fixed-interface (Craig-Bampton) modes kept per link; -1: the full FE model
         "modes_per_link": Key("int", 2, lambda v: None if v >= -1 else "must be -1 (full model) or a number of modes"),
         # the time integrator, a numerical choice (docs/models.md, `ked_method.extrapolation`): "newmark"
-        # (average acceleration, second order) or "richardson" (Newmark at h and 2 h extrapolated: fourth order)
+        # (average acceleration, second order), "richardson" (Newmark at h and 2 h extrapolated: fourth order)
+        # or "richardson3" (Newmark at 2 h, 4 h and 6 h extrapolated, interpolated onto h: sixth order)
         "integrator": Key("str", "richardson", lambda v: None if v in KED_TIME_STEPS else
                           f"must be one of {', '.join(repr(k) for k in KED_TIME_STEPS)}"),
     },
@@ -495,6 +498,11 @@ def _resolve(values: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
         what = " (the cycle of trajectory.segment_times and dwell)" if (
             multiple == "trajectory.duration" and tr["kind"] == "point_to_point") else ""
         _multiple(multiple, _dotted(values, multiple), step, _dotted(values, step), what)
+    steps = tr["duration"] / d["time_step"]
+    if values["ked"]["integrator"] == "richardson3" and steps < RICHARDSON3_STEPS - 1e-9:
+        raise ScenarioError(f"'ked.integrator' = 'richardson3' needs trajectory.duration = {tr['duration']!r} s to "
+                            f"last at least {RICHARDSON3_STEPS} steps of discretization.time_step = "
+                            f"{d['time_step']!r} s (its runs at 2, 4 and 6 steps meet after 12), not {steps:.3g}")
     return values
 
 

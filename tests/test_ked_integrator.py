@@ -1,7 +1,9 @@
-"""KED's time integrators (`ked.integrator`): Newmark and its Richardson extrapolation
-(`ked_method.extrapolation`). The extrapolation's algebra on a history with a known error
-expansion; on the paper case, the order of each integrator (self-convergence), the two agreeing at
-fine steps, an odd number of steps; the scenario key and its default steps."""
+"""KED's time integrators (`ked.integrator`): Newmark, its Richardson extrapolation
+(`ked_method.extrapolation`) and the sixth-order extrapolation from three runs
+(`ked_method.harmonic_extrapolation`, its algebra in tests/test_harmonic_extrapolation.py). The
+extrapolation's algebra on a history with a known error expansion; on the paper case, the order of
+each integrator (self-convergence), the integrators agreeing at fine steps, an odd number of steps;
+the scenario key and its default steps."""
 
 from __future__ import annotations
 
@@ -140,8 +142,83 @@ def test_the_integrator_key_and_its_default_steps():
     assert newmark.discretization.time_step == KED_TIME_STEPS["newmark"] == 2.5e-4
     given = paper_case().with_values({"ked.integrator": "newmark", "discretization.time_step": 5e-4})
     assert given.discretization.time_step == 5e-4
-    with pytest.raises(ScenarioError, match=r"'ked.integrator' = 'rk4': must be one of 'richardson', 'newmark'"):
+    three = paper_case().with_values({"ked.integrator": "richardson3"})
+    assert three.discretization.time_step == KED_TIME_STEPS["richardson3"] == 1e-3
+    with pytest.raises(ScenarioError, match=r"'ked.integrator' = 'rk4': must be one of 'richardson', 'newmark', "
+                                            r"'richardson3'"):
         paper_case().with_values({"ked.integrator": "rk4"})
+    with pytest.raises(ScenarioError, match=r"'richardson3' needs trajectory.duration = 0.011 s to last at least 12 "
+                                            r"steps of discretization.time_step = 0.001 s"):
+        paper_case().with_values({"ked.integrator": "richardson3", "trajectory.duration": 0.011})
+    assert paper_case().with_values({"ked.integrator": "richardson3", "trajectory.duration": 0.012})
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    """ked on the paper case by the three-run extrapolation at 1e-3 and 5e-4 s, and the converged
+    answer (the two-run extrapolation at 6.25e-5 s: its error there 1e-6 of the default's)."""
+    from planar_robot.dynamics import simulate_rigid
+
+    sc = paper_case()
+    runs = {h: ked_method.simulate(sc.with_values({"ked.integrator": "richardson3", "discretization.time_step": h}))
+            for h in (1e-3, 5e-4)}
+    return runs, ked_method.simulate(sc.with_values({"discretization.time_step": FINEST})), simulate_rigid(sc)
+
+
+def test_the_three_run_extrapolation_is_sixth_order(paper_runs):
+    """Halving its step divides its worst channel's error by about 2^6 (measured 63): the weights,
+    the smoothing's end and the dense output all at sixth order; and at its default 1e-3 s (runs at
+    2, 4 and 6 ms, 1375 steps against the two-run default's 2250) within a fifth of the 0.1 % bar
+    (measured 0.007 %)."""
+    runs, converged, rigid = paper_runs
+    errors = [_worst(runs[h], converged, rigid) for h in (1e-3, 5e-4)]
+    assert 64 * 0.7 < errors[0] / errors[1] < 64 * 1.3
+    assert errors[0] < 2e-4
+
+
+def test_the_three_run_extrapolation_with_an_odd_number_of_steps():
+    """0.401 s at 1e-3 s: the finest run (2 ms) ends before the last instant, which its last step's
+    interpolant gives; it stays as close to the converged answer as the instants before it."""
+    sc = paper_case().with_values({"trajectory.duration": 0.401, "ked.integrator": "richardson3"})
+    run = ked_method.simulate(sc)
+    converged = ked_method.simulate(sc.with_values({"ked.integrator": "richardson", "discretization.time_step": 1.25e-4}))
+    scale = np.abs(converged.errors).max(axis=0)
+    gap = np.abs(run.errors - converged.errors) / scale
+    assert gap[-1].max() < 1e-4 and gap.max() < 1e-4
+    assert np.abs(run.tau - converged.tau).max() < 1e-4 * np.abs(converged.tau).max()
+
+
+def test_the_three_run_extrapolation_combines_the_runs_moments():
+    """On a PRR leg the rail force reads the slider link's stiff axial mode, which has no h^2
+    expansion at these steps: the moments of the combined states are 20 % off in its oscillating
+    part, the combination of each run's own moments (which satisfy its equations of motion) 0.14 %
+    (`simulation.harmonic_runs`)."""
+    from planar_robot.dynamics import simulate_rigid
+    from planar_robot.scenario import scenario_from_dict
+
+    from legs_toml import example  # tests/ helper
+
+    sc = scenario_from_dict(example("mixed")).with_values(SHORT)
+    run = ked_method.simulate(sc.with_values({"ked.integrator": "richardson3"}))
+    converged = ked_method.simulate(sc.with_values({"discretization.time_step": 1.25e-4}))
+    assert _worst(run, converged, simulate_rigid(sc)) < 5e-3
+
+
+def test_the_three_run_extrapolation_runs_no_second_pass_alongside():
+    """ked's estimate at the run's step shares the Newmark run at h (`shared_pass`): the three-run
+    extrapolation has none, so the estimate runs its own and a shared pass is refused."""
+    from ked_method.shared_pass import estimate_shares_step
+    from ked_method.simulation import simulate_motion
+    from planar_robot.kinematics import commanded_motion
+
+    sc = paper_case().with_values({**SHORT, "ked.integrator": "richardson3"})
+    assert not estimate_shares_step(sc) and estimate_shares_step(sc.with_values({"ked.integrator": "richardson"}))
+    motion = commanded_motion(sc, sc.integration_times())
+    with pytest.raises(ValueError, match="no Newmark run at h"):
+        simulate_motion(sc, motion, alongside=True)
+    estimate = ked_method.simulate(sc, estimate=True).estimate
+    same = ked_method.simulate(sc.with_values({"ked.integrator": "richardson"}), estimate=True).estimate
+    assert estimate.peak == pytest.approx(same.peak, rel=1e-3)
 
 
 @pytest.mark.parametrize("robot", ["3rrr_paper", "3prr", "3rrr_rigid_passive", "mixed"])

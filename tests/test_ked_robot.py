@@ -173,12 +173,12 @@ def test_first_natural_frequencies_agree_with_exudyn(reference):
 @pytest.mark.slow
 @pytest.mark.parametrize("frequency", [2.5, 4.0])   # the paper case and the fastest of the speed study
 @pytest.mark.parametrize("order", [1, 2])
-@pytest.mark.parametrize("integrator", ["richardson", "newmark"])
+@pytest.mark.parametrize("integrator", ["richardson", "newmark", "richardson3"])
 def test_the_default_step_is_within_a_tenth_of_a_percent_of_the_converged_result(frequency, order, integrator):
     """Each integrator's default KED step (the largest of a halving sequence that passes,
-    results/ked_step/) against a step four times finer (Newmark converges as h^2, its extrapolation
-    as h^4: that finer run is 16 or 256 times closer to the converged result), every channel, peak
-    and relative L2, moments by their oscillating part."""
+    results/ked_step/) against a step four times finer (Newmark converges as h^2, its extrapolations
+    as h^4 and h^6: that finer run is 16, 256 or 4096 times closer to the converged result), every
+    channel, peak and relative L2, moments by their oscillating part."""
     from planar_robot.dynamics import simulate_rigid
     from studies.metrics import discrepancies
 
