@@ -4,12 +4,13 @@ Owns `servo_run` (the commanded rigid motion of q_cmd and the servo run along it
 `planar_robot.drive.servo_command`: q_cmd the rigid inverse kinematics, a joint-motion file or the
 ked2 Newton inverse's joint motion; tau_ff none, rigid, ked2 or a file) and `simulate_servo` (what
 `ked_method.simulate` returns for a servo scenario: the platform errors, the servo's moments or
-forces tau, the joint deviations e_1..e_3, the gauges). The model's servo terms are
-`ked_method.servo`'s.
+forces tau, the joint deviations e_1..e_3, the gauges; with its estimate of its own discrepancy,
+`ked_method.servo_estimate`). The model's servo terms are `ked_method.servo`'s.
 """
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 from planar_robot.drive import check_servo_step, prescribed_twin, servo_command, servo_of
@@ -18,6 +19,7 @@ from planar_robot.trajectory import nominal_pose
 
 from .output import solution_response
 from .servo import ServoRun, check_servo_legs, servo_gains
+from .servo_estimate import servo_run_estimate
 from .simulation import simulate_motion
 
 if TYPE_CHECKING:
@@ -52,11 +54,14 @@ def servo_run(scenario: Scenario, joint_motion: JointMotion | None = None) -> tu
 
 def simulate_servo(scenario: Scenario, joint_motion: JointMotion | None = None, terms: Terms | None = None,
                    order: int = 1, estimate: bool = False) -> Response:
-    """`ked_method.simulate` of a servo scenario: the response with the servo's tau and e_1..e_3.
-    estimate=True is refused (`ked_method.estimate` perturbs the prescribed drive only)."""
-    if estimate:
-        raise ValueError("KED's estimate of its own discrepancy (estimate=True) is not built for a servo drive "
-                         "('drive.kind' = 'servo')")
+    """`ked_method.simulate` of a servo scenario: the response with the servo's tau and e_1..e_3;
+    estimate: with the run's estimate of its own discrepancy (`ked_method.servo_estimate`: ked2's
+    from its own two passes, ked's from both passes on a coarser step, its response unchanged)."""
     motion, run = servo_run(scenario, joint_motion)
-    sol = simulate_motion(scenario, motion, terms, order=order, servo=run)
-    return solution_response(scenario, motion, sol.z, sol.tau, sol.Q, sol.eps1, sol.Q1, terms, sol.e)
+    sol = simulate_motion(scenario, motion, terms, order=order, servo=run, with_first=estimate)
+    response = solution_response(scenario, motion, sol.z, sol.tau, sol.Q, sol.eps1, sol.Q1, terms, sol.e)
+    if not estimate:
+        return response
+    found = (servo_run_estimate(scenario, motion, run, terms, 2, sol, response) if order == 2
+             else servo_run_estimate(scenario, motion, run, terms, 1))
+    return replace(response, estimate=found)

@@ -25,7 +25,9 @@ the kept modes phi. It moves the interior only: b, hence the platform errors and
 that give a pinned leg's effort (the Craig-Bampton boundary rows are statically exact:
 K_b,eta = 0), get nothing from it. It moves what the interior displacement field gives: an RRR
 leg's driving moment, minus EI times the active link's root curvature, and every gauge (mid-span
-deflection w and surface strain).
+deflection w and surface strain). On servo drives an active link's root rotation is the servo's
+deviation e, a coordinate the run keeps: the discarded modes hold it with the boundary
+(`held_coordinates`), and the servo's moment, of e, gets nothing from them.
 
 Only the first pass's residual is taken. With ked2 the second pass's, [-g(Q1) - L R y2_r]_p (g its
 quadratic terms, `second_order.link_forcing` on the full link), carries the passive links' tip
@@ -56,6 +58,7 @@ from .gauges import gauge_rows, readings_to_gauges, undeformed_readings
 from .layout import build_robot, link_groups
 from .moving_frame import ReducedLink, link_equations
 from .second_order import link_states
+from .servo import ROOT_ROTATION
 
 if TYPE_CHECKING:
     from planar_robot.description import Scenario
@@ -87,6 +90,13 @@ def operators_on_basis(full: ReducedLink, R: np.ndarray) -> ReducedLink:
     """The full link's matrices times R (r_f, r_r): its equations' operators applied to the
     reduced basis's coordinates, its loads as they are (rows of the full link)."""
     return replace(full, M=full.M @ R, K=full.K @ R, Mt=full.Mt @ R, S=full.S @ R, geometric=full.geometric @ R)
+
+
+def held_coordinates(model: RobotModel, lm: LinkModel) -> int:
+    """How many of a link's first coordinates its discarded modes hold: its boundary, and on a
+    servo an active link's root rotation e too (`servo.ROOT_ROTATION`, right after the tip
+    translations: a coordinate the run keeps, the servo's, its fixed-interface modes held there)."""
+    return ROOT_ROTATION + 1 if model.servo is not None and lm.active else lm.n_boundary
 
 
 def link_residual(model: RobotModel, group: list[LinkModel], on_basis: ReducedLink, motion: RigidMotion,
@@ -136,7 +146,7 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
     for group in groups:
         rl, lf = group[0].reduced, full_link(model, full, group[0])
         R = full_coordinates(rl.Phi, lf.reduced.Phi)
-        nb = lf.n_boundary
+        nb = held_coordinates(model, lf)
         # delta in the link's DOFs from the interior residual: Phi_p K_pp^-1
         flexibility = lf.reduced.Phi[:, nb:] @ np.linalg.inv(lf.reduced.K[nb:, nb:])
         parts.append((operators_on_basis(lf.reduced, R), nb, flexibility,
@@ -155,7 +165,7 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
             readings = undeformed_readings(rl.link.length) + y @ (rows @ rl.Phi).T
             for j, lm in enumerate(group):
                 part, chain = slice(j * m, (j + 1) * m), lm.chain
-                if lm.active:  # the motor's moment: minus EI times the root curvature (`driving.driving_moments`)
+                if lm.active and model.servo is None:  # the motor's moment, -EI k(0) (`driving.driving_moments`)
                     tau[start:start + m, chain] = -model.bending_stiffness[chain] * q_delta[part, lk.dof(0, "k")]
                 g = column[(chain + 1, 1 if lm.active else len(scenario.robot.legs[chain].link_lengths))]
                 w0, e0 = readings_to_gauges(readings[part], heights[g])

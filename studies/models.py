@@ -37,8 +37,7 @@ def _ked(order: int) -> Callable[..., Response]:
         # a run carries its estimate of its own discrepancy (`ked_method.estimate`) unless told not to
         import ked_method
 
-        # (a servo run has no self-estimate: `ked_method.estimate` perturbs the prescribed drive only)
-        return ked_method.simulate(scenario, joint_motion, order=order, estimate=estimate and not scenario.drive.servo)
+        return ked_method.simulate(scenario, joint_motion, order=order, estimate=estimate)
 
     return simulate
 

@@ -66,7 +66,8 @@ def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
                 row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
-            row.update(estimate_columns(responses[(r.case, r.model)]))  # after the measured ones
+            if not inverse_residual_only(scenario):  # after the measured ones; none where they are left out
+                row.update(estimate_columns(responses[(r.case, r.model)]))
         rows.append(row)
     return resolved_table(pd.DataFrame(rows))
 

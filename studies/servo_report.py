@@ -32,8 +32,9 @@ def inverse_residual_only(scenario: Scenario) -> bool:
     leaves (a few micrometres of platform error, the two models' own difference), resolved to the
     inverse's tolerance, not to the models' precision (another CPU's OpenBLAS kernel moved ked2's
     relative peak dx discrepancy there by 1 % of itself, 0.0128 -> 0.0130). Its relative
-    discrepancies measure no model error, and the case table leaves them out: compare such
-    cases by their max_position."""
+    discrepancies measure no model error, and the case table leaves them out, with the KED runs'
+    estimates of them (`ked_method.servo_estimate`: relative to the same residual, c1 + c2 ~ 0):
+    compare such cases by their max_position."""
     return scenario.drive.servo and scenario.drive.feedforward == "ked2"
 
 

@@ -194,7 +194,7 @@ def test_ked2_within_two_percent_of_exudyn_ancf_at_a_moderate_servo():
 
 def test_a_servo_on_a_leg_ked_does_not_build_is_refused_by_name(tmp_path):
     """A servo on a PRR leg with a rigid link (a constraint on z in KED) is refused before any run,
-    naming the drive and the leg; so is the run's self-estimate, which has no servo."""
+    naming the drive and the leg."""
     from pathlib import Path
 
     from planar_robot.errors import ScenarioError
@@ -207,8 +207,6 @@ def test_a_servo_on_a_leg_ked_does_not_build_is_refused_by_name(tmp_path):
              "drive.feedforward": "none"}
     with pytest.raises(ScenarioError, match=r"'drive.kind' = 'servo': leg 1 \(PRR, flexible = \[False\]"):
         ked_method.simulate(prr.with_values(servo))
-    with pytest.raises(ValueError, match="estimate"):
-        ked_method.simulate(paper_case().with_values(servo_values(30.0)), estimate=True)
 
 
 @pytest.mark.parametrize("bandwidth", [10.0, 30.0])

@@ -370,8 +370,9 @@ def test_a_servo_sweep_records_the_servo_outputs_and_refuses_a_model_without_one
 @pytest.mark.slow
 def test_a_case_fed_forward_by_the_inverse_carries_no_relative_discrepancy(tmp_path):
     """Both models leave only the Newton inverse's residual there (resolved to its tolerance, which
-    another CPU moves by 1 %): the case table leaves that case's peak_/l2_ discrepancies out and
-    keeps its max_position; a case with the rigid feedforward keeps them."""
+    another CPU moves by 1 %): the case table leaves that case's peak_/l2_ discrepancies out, with
+    the run's estimates of them (est_*), and keeps its max_position; a case with the rigid
+    feedforward keeps both, the estimate beside the measured."""
     from studies.report import case_table
     from studies.runner import run_study
     from studies.servo_report import inverse_residual_only
@@ -388,3 +389,5 @@ def test_a_case_fed_forward_by_the_inverse_carries_no_relative_discrepancy(tmp_p
     assert set(table.status) == {"ok"}
     assert table.loc[("rigid", "ked"), "peak_dx"] > 0 and table.loc[("ked2", "ked"), "max_position"] > 0
     assert np.isnan(table.loc[("ked2", "ked"), "peak_dx"]) and np.isnan(table.loc[("ked2", "ked"), "l2_dphi"])
+    assert table.loc[("rigid", "ked"), "est_l2_dphi"] > 0 and table.loc[("rigid", "ked2"), "est_peak_tau1"] > 0
+    assert np.isnan(table.loc[("ked2", "ked"), "est_l2_dphi"]) and np.isnan(table.loc[("ked2", "ked2"), "est_peak_dx"])
