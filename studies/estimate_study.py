@@ -1,8 +1,9 @@
 """The estimate study (kind = "estimate"): a KED run's estimate of its own discrepancy
 (`ked_method.estimate`, docs/models.md) against the discrepancy measured against the reference.
 
-Its cases are the cases of other studies (`options.studies`, study files relative to this one) and
-the example robots (`options.robots`, scenario files); every one runs in the study's models (the
+Its cases are the cases of other studies (`options.studies`, study files relative to this one; not
+a servo case fed forward by ked2's inverse, which carries no relative discrepancy:
+`studies.servo_report.inverse_residual_only`) and the example robots (`options.robots`, scenario files); every one runs in the study's models (the
 KED models and the reference), cached like any sweep (the same entries as those studies'). Per
 case, KED model, channel (dx, dy, dphi, tau_i - tau_i,rigid) and measure (peak, l2): the measured
 discrepancy, the estimate and their ratio. The criterion (issue 29): wherever the measured
@@ -37,6 +38,7 @@ from studies.metrics import discrepancies
 from studies.models import check_input
 from studies.report import markdown_table, pyplot, save_figure, write_index
 from studies.runner import DEFAULT_CACHE, Record, Task, case_content, code_version, run_tasks
+from studies.servo_report import inverse_residual_only
 from studies.study import Study, StudyError, load_study
 
 APPLIES_ABOVE = 0.003        # the criterion applies where the measured discrepancy exceeds 0.3 %
@@ -70,9 +72,11 @@ def study_cases(study: Study) -> list[tuple[str, str, object]]:
             raise StudyError(f"options.studies: {name}: {err}") from None
         for case in source.cases:
             try:
-                cases.append((source.name, case.label, source.scenario(case)))
+                scenario = source.scenario(case)
             except ScenarioError as err:
                 raise StudyError(f"options.studies: {name}: case {case.label}: {err}") from None
+            if not inverse_residual_only(scenario):  # else no relative discrepancy to compare with
+                cases.append((source.name, case.label, scenario))
     if study.options.get("robots"):
         cases += [("robots", label, scenario) for label, scenario in robots_of(study)]
     cases += speed_map(study)

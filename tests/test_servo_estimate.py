@@ -157,3 +157,37 @@ def test_flex3rrr_run_of_a_servo_scenario_writes_its_estimate(tmp_path):
     assert written.channels == own.channels and set(DEVIATIONS) <= set(written.channels)
     for c in own.channels:
         assert written.l2[c] == pytest.approx(own.l2[c], rel=1e-9)
+
+
+def test_the_estimate_study_takes_the_servo_cases_with_a_relative_discrepancy():
+    """The standard estimate study (20_estimate.toml) takes the servo study's cases but those fed
+    forward by ked2's inverse, whose relative discrepancies measure no model error
+    (`inverse_residual_only`): 10 of its 15, every one a servo drive."""
+    from studies.estimate_study import study_cases
+    from studies.servo_report import inverse_residual_only
+    from studies.study import DEFINITIONS, load_study
+
+    servo = load_study(DEFINITIONS / "21_servo.toml")
+    cases = [(label, s) for source, label, s in study_cases(load_study(DEFINITIONS / "20_estimate.toml"))
+             if source == servo.name]
+    assert len(servo.cases) == 15
+    assert sorted(label for label, _ in cases) == sorted(c.label for c in servo.cases
+                                                         if not inverse_residual_only(servo.scenario(c)))
+    assert len(cases) == 10 and all(s.drive.servo and s.drive.feedforward != "ked2" for _, s in cases)
+
+
+@pytest.mark.slow
+def test_keds_estimate_on_servo_sliders_is_its_discrepancy():
+    """The 3-PRR on 30 Hz servo sliders without feedforward (e_i along the rails, after z): ked's
+    estimate of its discrepancy against exudyn-ancf in the platform errors and the slider forces
+    lies within 0.8-1.25 of the measured (measured 0.97-1.02: dphi 0.563 % against 0.564 %)."""
+    import reference_exudyn
+    from studies.metrics import discrepancies
+    from test_ked_servo import prr_servo
+
+    s = prr_servo(30.0)
+    ked = ked_method.simulate(s, order=1, estimate=True)
+    measured = discrepancies(ked, reference_exudyn.simulate(s, links="ancf"), simulate_rigid(s))
+    for c in ("dx", "dy", "dphi", "tau1", "tau2", "tau3"):
+        assert measured[f"l2_{c}"] > 1e-4
+        assert 0.8 <= ked.estimate.l2[c] / measured[f"l2_{c}"] <= 1.25, (c, ked.estimate.l2[c], measured[f"l2_{c}"])
