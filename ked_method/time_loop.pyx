@@ -243,10 +243,6 @@ cdef void rigid_leg_transformation(int kind, const double* Rt, const double* Rt_
     cdef double Pd[20]
     cdef double Pdd[20]
     cdef double W[12]
-    for i in range(20):
-        Tb[i] = 0.0
-        Tb_d[i] = 0.0
-        Tb_dd[i] = 0.0
     if kind == RIGID:
         platform_block(1, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         Tb[5] = 1.0                                  # v_r = nu
@@ -255,11 +251,7 @@ cdef void rigid_leg_transformation(int kind, const double* Rt, const double* Rt_
             Tb_d[j] = Tb_d[10 + j]
             Tb_dd[j] = Tb_dd[10 + j]
         return
-    for i in range(20):
-        P[i] = 0.0
-        Pd[i] = 0.0
-        Pdd[i] = 0.0
-    platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z]
+    platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z] (all that is read)
     elbow_map(Rt, Rp, W)
     for i in range(2):
         Tb[i * 5] = W[i * 2 + 1]
@@ -298,12 +290,10 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
     frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
     [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
     rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone).
-    The links of a leg with a rigid passive link: `rigid_leg_transformation`."""
+    The links of a leg with a rigid passive link: `rigid_leg_transformation`. Like it, it writes
+    the same entries at every step, those its kind makes nonzero: the others stay the zeros the
+    caller allocated (`integrate`'s T_b are zeroed once per run)."""
     cdef int i, j
-    for i in range(20):
-        Tb[i] = 0.0
-        Tb_d[i] = 0.0
-        Tb_dd[i] = 0.0
     if kind == PINNED:
         platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         return
@@ -318,10 +308,10 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
 
 # --- the moving-frame link equations ---------------------------------------------------------
 
-cdef inline void link_matrices(int r, int R, const double* M, const double* K, const double* Mt, const double* S,
-                               const double* G3, const double* fr, double tip_axial, double alpha, double beta,
-                               const char* switches, double* C_out, double* K_out) noexcept nogil:
-    """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
+cdef inline void link_matrices(int r, int R, const double* C0, const double* K, const double* Mt, const double* S,
+                               const double* G3, const double* fr, double tip_axial, const char* switches,
+                               double* C_out, double* K_out) noexcept nogil:
+    """C_k = C0 + 2 w S (C0 = beta K + alpha M) and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
     + w^2 G_w2 (the moving-frame terms that `switches` keeps: coriolis, centripetal, tangential,
     geometric; G3 = G_F, G_ax, G_w2)."""
     cdef double w = fr[W_], e = fr[E_], ax = fr[AX_]
@@ -335,7 +325,7 @@ cdef inline void link_matrices(int r, int R, const double* M, const double* K, c
     for i in range(r):
         for j in range(r):
             ij = i * R + j
-            C_out[ij] = beta * K[ij] + alpha * M[ij] + cw * S[ij]
+            C_out[ij] = C0[ij] + cw * S[ij]
             K_out[ij] = (K[ij] + cc * Mt[ij] + ct * S[ij]
                          + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
 
@@ -378,22 +368,45 @@ cdef inline void servo_terms(int kind, int cb, int nb, int R, const double* sv, 
     servo_load_on(kind, cb, nb, load, Tb, f)
 
 
-cdef inline void link_state(int r, int nb, int cb, const double* Tb, const double* Tb_d, const double* Tb_dd,
+cdef struct Pattern:
+    # a link's boundary columns j < c_b: the rows m < n_b where T_b, T_b' or T_b'' is nonzero,
+    # row[4 j : 4 j + n[j]]; the products with the other entries are exact zeros and are skipped
+    int n[5]
+    int row[20]
+
+
+cdef inline void boundary_pattern(int nb, int cb, const double* Tb, Pattern* p) noexcept nogil:
+    """The nonzero rows of each boundary column of T_b, T_b', T_b'' (Tb[0:60])."""
+    cdef int j, m
+    for j in range(cb):
+        p.n[j] = 0
+        for m in range(nb):
+            if Tb[m * 5 + j] != 0.0 or Tb[20 + m * 5 + j] != 0.0 or Tb[40 + m * 5 + j] != 0.0:
+                p.row[4 * j + p.n[j]] = m
+                p.n[j] += 1
+
+
+cdef inline void link_state(int r, int nb, int cb, const double* Tb, const Pattern* p,
                             const idx_t* qb, const idx_t* qe, const double* q, const double* v, const double* a,
                             double* y, double* yd, double* ydd) noexcept nogil:
-    """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q."""
-    cdef int i, j
+    """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q (T_b, T_b',
+    T_b'' at Tb, Tb + 20, Tb + 40, their nonzero rows p)."""
+    cdef int i, j, t, m
     cdef idx_t c
-    for i in range(r):
+    cdef double qc, vc, ac, T0, T1, T2
+    for i in range(nb):
         y[i] = 0.0
         yd[i] = 0.0
         ydd[i] = 0.0
-    for i in range(nb):
-        for j in range(cb):
-            c = qb[j]
-            y[i] += Tb[i * 5 + j] * q[c]
-            yd[i] += Tb[i * 5 + j] * v[c] + Tb_d[i * 5 + j] * q[c]
-            ydd[i] += Tb[i * 5 + j] * a[c] + 2.0 * Tb_d[i * 5 + j] * v[c] + Tb_dd[i * 5 + j] * q[c]
+    for j in range(cb):
+        c = qb[j]
+        qc, vc, ac = q[c], v[c], a[c]
+        for t in range(p.n[j]):
+            m = p.row[4 * j + t]
+            T0, T1, T2 = Tb[m * 5 + j], Tb[20 + m * 5 + j], Tb[40 + m * 5 + j]
+            y[m] += T0 * qc
+            yd[m] += T0 * vc + T1 * qc
+            ydd[m] += T0 * ac + 2.0 * T1 * vc + T2 * qc
     for i in range(r - nb):
         c = qe[i]
         y[nb + i] = q[c]
@@ -413,13 +426,15 @@ cdef inline void link_residual(int r, int R, const double* M, const double* Ck, 
         res[i] = s
 
 
-cdef inline void project(int nb, int cb, int ne, const double* Tb, const double* res, double* rhs) noexcept nogil:
+cdef inline void project(int nb, int cb, int ne, const double* Tb, const Pattern* p, const double* res,
+                         double* rhs) noexcept nogil:
     """T^T res in the link's [boundary columns, interior] order."""
-    cdef int a, m, i
+    cdef int a, t, m, i
     cdef double s
     for a in range(cb):
         s = 0.0
-        for m in range(nb):
+        for t in range(p.n[a]):
+            m = p.row[4 * a + t]
             s += Tb[m * 5 + a] * res[m]
         rhs[a] = s
     for i in range(ne):
@@ -838,9 +853,7 @@ cdef void null_space(int m, const idx_t* con, const idx_t* dep, const double* an
     for j in range(m):
         kc = con[j]
         rotation_transpose(angles[3 * kc], angles[3 * kc + 1], angles[3 * kc + 2], Rt, Rt + 4, Rt + 8)
-        for i in range(60):
-            Tb[i] = 0.0
-        platform_block(0, Rt, Rt + 4, Rt + 8, arms + 6 * kc, Tb, Tb + 20, Tb + 40)
+        platform_block(0, Rt, Rt + 4, Rt + 8, arms + 6 * kc, Tb, Tb + 20, Tb + 40)   # all that is read
         for r in range(3):
             for c in range(3):
                 cs[27 + 9 * r + 3 * j + c] = Tb[20 * r + 10 + c]
@@ -1151,7 +1164,7 @@ def integrate(double h, int n_steps,
     X2_arr = np.zeros((3, n_steps + 1 if second_order else 1, N))  # the second pass, if any
     cdef double[:, :, ::1] X = X_arr
     cdef double[:, :, ::1] X2 = X2_arr
-    cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
+    cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp, t
     cdef double s, d00, d01, d10, d11, det, tip_axial
     for c in range(N):
         X[0, 0, c] = x0[0, c]
@@ -1162,13 +1175,17 @@ def integrate(double h, int n_steps,
     Ck_a = np.zeros((L, R, R)); Kk_a = np.zeros((L, R, R)); Sk_a = np.zeros((R, R))
     fk_a = np.zeros(R); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
     Tb_a = np.zeros((L, 6, 20)); E_a = np.zeros((R, 5))   # T_b as solved with, then as built
+    pat_a = np.zeros((L, 25), np.int32)   # per link its T_b's `Pattern`
+    C0_a = np.asarray(K) * beta + np.asarray(M) * alpha   # the constant damping beta K + alpha M
     See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
     Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
     vec_a = np.zeros((6, R)); state_a = np.zeros((6, max(N, 120)))   # [5]: the constraints' scratch
     D_a = np.zeros(12); Y_a = np.zeros(18); Czd_a = np.zeros(18); schur_a = np.zeros(9)
     zpiv_a = np.zeros(3, dtype=np.int64); rz_a = np.zeros(3); rd_a = np.zeros(6)
     cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
-    cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a
+    cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a, C0_v = C0_a
+    cdef int[:, ::1] pat_v = pat_a
+    cdef Pattern* pk
     cdef double[:, ::1] Sk_v = Sk_a, fr_v = fr_a, Nl_v = Nl_a, E_v = E_a, rhs_v = rhs_a, vec_v = vec_a
     cdef double[:, ::1] state_v = state_a
     cdef idx_t[:, ::1] piv_v = piv_a
@@ -1232,8 +1249,10 @@ def integrate(double h, int n_steps,
                                        &arms[i1, 0, 0], &fr_v[0, 0], &Rt_v[0, 0, 0], Tb)
                 if ncon:
                     compose_platform(kinds[k], Tb, &state_v[5, 0])
-                link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
-                              alpha, beta, sw, Ckk, Kkk)
+                pk = <Pattern*>&pat_v[k, 0]
+                boundary_pattern(nb, cb, Tb, pk)
+                link_matrices(r, R, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr,
+                              tip_axial, sw, Ckk, Kkk)
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
                 if servo_on:   # the servo's spring-damper and feedforward on e
                     servo_terms(kinds[k], cb, nb, R, &servo[k, 0], servo_load[i1, k], Tb, Ckk, Kkk, fk)
@@ -1241,9 +1260,9 @@ def integrate(double h, int n_steps,
                     for j in range(r):
                         Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
                 # the predictor's residual f - M y'' - C y' - K y, with y'' = 2 T' Q'* + T'' Q*
-                link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
+                link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                 link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
-                project(nb, cb, ne, Tb, res, &rhs_v[k, 0])
+                project(nb, cb, ne, Tb, pk, res, &rhs_v[k, 0])
                 # E = S_k T_b + M (2 gv T_b' + gq T_b'') + C_k (gq T_b')  on the boundary columns
                 for m in range(nb):
                     for j in range(cb):
@@ -1252,7 +1271,8 @@ def integrate(double h, int n_steps,
                 for i in range(r):
                     for j in range(cb):
                         s = 0.0
-                        for m in range(nb):
+                        for t in range(pk.n[j]):
+                            m = pk.row[4 * j + t]
                             s += Sk[i * R + m] * Tb[m * 5 + j] + Mk[i * R + m] * Ta[m * 5 + j] + Ckk[i * R + m] * Tc[m * 5 + j]
                         E[i * 5 + j] = s
                 # effective matrix in Q: [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]]
@@ -1260,12 +1280,14 @@ def integrate(double h, int n_steps,
                 for a in range(cb):
                     for b in range(cb):
                         s = 0.0
-                        for m in range(nb):
+                        for t in range(pk.n[a]):
+                            m = pk.row[4 * a + t]
                             s += Tb[m * 5 + a] * E[m * 5 + b]
                         Sck[a * 5 + b] = s
                     for j in range(ne):
                         s = 0.0
-                        for m in range(nb):
+                        for t in range(pk.n[a]):
+                            m = pk.row[4 * a + t]
                             s += Tb[m * 5 + a] * Sk[m * R + nb + j]
                         fa.Sbe[k * 5 * R + a * R + j] = s
                 for i in range(ne):
@@ -1358,8 +1380,9 @@ def integrate(double h, int n_steps,
                     Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
                     Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
                     fr, Nl = &fr_v[k, 0], &Nl_v[k, 0]
-                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k,
-                               &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], y, yd, ydd)
+                    pk = <Pattern*>&pat_v[k, 0]
+                    link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
+                               y, yd, ydd)
                     inertia_load(r, R, &F[k, 0, 0], fr, fk)
                     if servo_on:
                         servo_load_on(kinds[k], cb, nb, servo_load[i1, k], Tb, fk)
@@ -1375,9 +1398,9 @@ def integrate(double h, int n_steps,
                                        &state_v[4, 0], f2, rz)
                     if ncon:
                         constraint_link(kinds[k], r, R, Mk, Ckk, Kkk, &Tb_v[k, 3, 0], res, &state_v[5, 0], f2)
-                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
+                    link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
                     link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
-                    project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
+                    project(nb, cb, r - nb, Tb, pk, res, &rhs_v[k, 0])
                     if kinds[k] == RIGID:
                         add_curvature(k, lg, &state_v[4, 0], &rhs_v[k, 0])
                 if ncon:   # the constraints' forces of the second pass, then all on the null space
