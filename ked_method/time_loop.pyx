@@ -127,6 +127,32 @@ cdef inline void lu_solve(const double* A, int n, int ld, const idx_t* piv, doub
         b[i] = s / A[i * ld + i]
 
 
+cdef inline void lu_solve_columns(const double* A, int n, int ld, const idx_t* piv, double* B, int ldb,
+                                  int m) noexcept nogil:
+    """`lu_solve` of the m columns of B[:n, :m] (row-major, leading dimension ldb) in place, each
+    with the same operations as alone."""
+    cdef int k, i, j, p, c
+    cdef double tmp, d
+    for k in range(n):
+        p = <int>piv[k]
+        if p != k:
+            for c in range(m):
+                tmp = B[k * ldb + c]
+                B[k * ldb + c] = B[p * ldb + c]
+                B[p * ldb + c] = tmp
+    for i in range(n):
+        for j in range(i):
+            for c in range(m):
+                B[i * ldb + c] -= A[i * ld + j] * B[j * ldb + c]
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            for c in range(m):
+                B[i * ldb + c] -= A[i * ld + j] * B[j * ldb + c]
+        d = A[i * ld + i]
+        for c in range(m):
+            B[i * ldb + c] /= d
+
+
 # --- the link's frame: R^T, its rates, T_b, N0 ----------------------------------------------
 
 cdef inline void rotation_transpose(double a, double w, double e, double* Rt, double* Rt_d,
@@ -308,26 +334,31 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
 
 # --- the moving-frame link equations ---------------------------------------------------------
 
-cdef inline void link_matrices(int r, int R, const double* C0, const double* K, const double* Mt, const double* S,
-                               const double* G3, const double* fr, double tip_axial, const char* switches,
-                               double* C_out, double* K_out) noexcept nogil:
+cdef inline void link_matrices(int r, int R, const double* M, const double* C0, const double* K, const double* Mt,
+                               const double* S, const double* G3, const double* fr, double tip_axial,
+                               const char* switches, double gv, double gq, double* C_out, double* K_out,
+                               double* S_out) noexcept nogil:
     """C_k = C0 + 2 w S (C0 = beta K + alpha M) and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
     + w^2 G_w2 (the moving-frame terms that `switches` keeps: coriolis, centripetal, tangential,
-    geometric; G3 = G_F, G_ax, G_w2)."""
+    geometric; G3 = G_F, G_ax, G_w2), and the effective matrix S_k = M + gv C_k + gq K_k."""
     cdef double w = fr[W_], e = fr[E_], ax = fr[AX_]
     cdef double cw = 2.0 * w if switches[0] else 0.0
     cdef double cc = -w * w if switches[1] else 0.0
     cdef double ct = e if switches[2] else 0.0
     cdef double gF = tip_axial, ga = ax, gw = w * w
     cdef int i, j, ij, RR = R * R
+    cdef double c, kk
     if not switches[3]:
         gF, ga, gw = 0.0, 0.0, 0.0
     for i in range(r):
         for j in range(r):
             ij = i * R + j
-            C_out[ij] = C0[ij] + cw * S[ij]
-            K_out[ij] = (K[ij] + cc * Mt[ij] + ct * S[ij]
-                         + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
+            c = C0[ij] + cw * S[ij]
+            kk = (K[ij] + cc * Mt[ij] + ct * S[ij]
+                  + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
+            C_out[ij] = c
+            K_out[ij] = kk
+            S_out[ij] = M[ij] + gv * c + gq * kk
 
 
 cdef inline void inertia_load(int r, int R, const double* F, const double* fr, double* f_out) noexcept nogil:
@@ -414,12 +445,13 @@ cdef inline void link_state(int r, int nb, int cb, const double* Tb, const Patte
         ydd[nb + i] = a[c]
 
 
-cdef inline void link_residual(int r, int R, const double* M, const double* Ck, const double* Kk, const double* f,
-                               const double* y, const double* yd, const double* ydd, double* res) noexcept nogil:
-    """res = f - M y'' - C_k y' - K_k y."""
+cdef inline void link_residual(int r, int rows, int R, const double* M, const double* Ck, const double* Kk,
+                               const double* f, const double* y, const double* yd, const double* ydd,
+                               double* res) noexcept nogil:
+    """res = f - M y'' - C_k y' - K_k y, its first `rows` rows."""
     cdef int i, j
     cdef double s
-    for i in range(r):
+    for i in range(rows):
         s = f[i]
         for j in range(r):
             s -= M[i * R + j] * ydd[j] + Ck[i * R + j] * yd[j] + Kk[i * R + j] * y[j]
@@ -452,6 +484,60 @@ cdef inline bint within(int N, const double* q1, const double* q2, const double*
 
 # --- the second pass's forcing ---------------------------------------------------------------
 
+cdef inline void strain_forcing(int r, int R, int n_gp, const double* Du, const double* Dv,
+                                const double* weight, const idx_t* elem, const double* s1, const double* s2,
+                                double EA, double rho_a, const char* on, const double* fr, const double* N_left,
+                                bint geometric, double beta, const double* y1, const double* yd1, double* gp,
+                                double* f2) noexcept nogil:
+    """f2 -= sum_g (Du_g fu_g + Dv_g fv_g) (g in order) over the Gauss points: the foreshortening,
+    the axial force of v'^2 / 2 (fu, on[0]), and the elastic axial force beyond N0 on the slope
+    (fv, on[1]), from u', v' and their rates at each point. fu, fv of every point first (scratch
+    gp: 2 n_gp), then each f2[j]'s sum, two j at a time in registers."""
+    cdef int j, g
+    cdef double up, vp, upd, vpd, wg, N0, a0, a1
+    cdef double w = fr[W_], ax = fr[AX_]
+    cdef double* fu = gp
+    cdef double* fv = gp + n_gp
+    for g in range(n_gp):
+        up = 0.0
+        vp = 0.0
+        upd = 0.0
+        vpd = 0.0
+        for j in range(r):
+            up += Du[g * R + j] * y1[j]
+            vp += Dv[g * R + j] * y1[j]
+            upd += Du[g * R + j] * yd1[j]
+            vpd += Dv[g * R + j] * yd1[j]
+        wg = weight[g]
+        fu[g] = wg * EA * (0.5 * vp * vp + beta * vp * vpd)
+        N0 = 0.0
+        if geometric:
+            N0 = N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g]
+        fv[g] = wg * (EA * (up + beta * upd) - N0) * vp
+    j = 0
+    while j < r:
+        a0 = f2[j]
+        a1 = f2[j + 1] if j + 1 < r else 0.0
+        if on[0] and on[1]:
+            for g in range(n_gp):
+                a0 -= Du[g * R + j] * fu[g]
+                a0 -= Dv[g * R + j] * fv[g]
+                a1 -= Du[g * R + j + 1] * fu[g]
+                a1 -= Dv[g * R + j + 1] * fv[g]
+        elif on[0]:
+            for g in range(n_gp):
+                a0 -= Du[g * R + j] * fu[g]
+                a1 -= Du[g * R + j + 1] * fu[g]
+        else:
+            for g in range(n_gp):
+                a0 -= Dv[g * R + j] * fv[g]
+                a1 -= Dv[g * R + j + 1] * fv[g]
+        f2[j] = a0
+        if j + 1 < r:
+            f2[j + 1] = a1
+        j += 2
+
+
 cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const double* Du, const double* Dv,
                                    const double* weight, const idx_t* elem, const double* s1, const double* s2,
                                    double EA, double rho_a, const char* on, const double* fr,
@@ -460,41 +546,20 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
                                    const double* Rt,
                                    const double* q1, const double* v1, const double* a1, const idx_t* qb,
                                    const double* y1, const double* yd1, const double* res1,
-                                   double* f2, double* rz) noexcept nogil:
+                                   double* gp, double* f2, double* rz) noexcept nogil:
     """f2 (r) of a link from its first-order state y1, y1' (and the platform's eps1, its rates);
-    res1 = f - M y1'' - C y1' - K y1 = -r1; adds the constraint-curvature term to rz[2].
+    res1 = f - M y1'' - C y1' - K y1 = -r1 on the boundary rows (the only ones this and the rigid
+    leg's and constraints' terms read); adds the constraint-curvature term to rz[2].
     The terms (`ked_method.quadratic`): on = foreshortening, axial force on the slope, platform
-    kinematics, constraint curvature."""
-    cdef int i, j, g, m
-    cdef double up, vp, upd, vpd, wg, fu, fv, N0
-    cdef double w = fr[W_], ax = fr[AX_]
+    kinematics, constraint curvature (the first two: `strain_forcing`, scratch gp)."""
+    cdef int i, j, m
     for i in range(r):
         f2[i] = 0.0
     if kind == RIGID:   # no strain: its leg's terms are `rigid_leg_offset` and `rigid_leg_forcing`
         return
     if (on[0] or on[1]) and kind != RIGID_PINNED:   # (a rigid link to C: `constraint_forcing`)
-        for g in range(n_gp):
-            up = 0.0
-            vp = 0.0
-            upd = 0.0
-            vpd = 0.0
-            for j in range(r):
-                up += Du[g * R + j] * y1[j]
-                vp += Dv[g * R + j] * y1[j]
-                upd += Du[g * R + j] * yd1[j]
-                vpd += Dv[g * R + j] * yd1[j]
-            wg = weight[g]
-            if on[0]:   # foreshortening: axial force of v'^2 / 2
-                fu = wg * EA * (0.5 * vp * vp + beta * vp * vpd)
-                for j in range(r):
-                    f2[j] -= Du[g * R + j] * fu
-            if on[1]:   # elastic axial force beyond N0 on the slope
-                N0 = 0.0
-                if geometric:
-                    N0 = N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g]
-                fv = wg * (EA * (up + beta * upd) - N0) * vp
-                for j in range(r):
-                    f2[j] -= Dv[g * R + j] * fv
+        strain_forcing(r, R, n_gp, Du, Dv, weight, elem, s1, s2, EA, rho_a, on, fr, N_left, geometric, beta, y1,
+                       yd1, gp, f2)
     if kind == ACTIVE or kind == ACTIVE_ON_RIGID or not (on[2] or on[3]):
         return
     cdef int pc = platform_column(kind)
@@ -1173,10 +1238,11 @@ def integrate(double h, int n_steps,
     cdef double gq = BETA * h * h, gv = GAMMA * h
     # scratch
     Ck_a = np.zeros((L, R, R)); Kk_a = np.zeros((L, R, R)); Sk_a = np.zeros((R, R))
-    fk_a = np.zeros(R); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
+    fk_a = np.zeros((L, R)); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
     Tb_a = np.zeros((L, 6, 20)); E_a = np.zeros((R, 5))   # T_b as solved with, then as built
     pat_a = np.zeros((L, 25), np.int32)   # per link its T_b's `Pattern`
     C0_a = np.asarray(K) * beta + np.asarray(M) * alpha   # the constant damping beta K + alpha M
+    gp_a = np.zeros((2, max(n_gp, 1)))   # `strain_forcing`'s scratch
     See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
     Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
     vec_a = np.zeros((6, R)); state_a = np.zeros((6, max(N, 120)))   # [5]: the constraints' scratch
@@ -1185,14 +1251,16 @@ def integrate(double h, int n_steps,
     cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
     cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a, C0_v = C0_a
     cdef int[:, ::1] pat_v = pat_a
+    cdef double[:, ::1] gp_v = gp_a
     cdef Pattern* pk
     cdef double[:, ::1] Sk_v = Sk_a, fr_v = fr_a, Nl_v = Nl_a, E_v = E_a, rhs_v = rhs_a, vec_v = vec_a
     cdef double[:, ::1] state_v = state_a
     cdef idx_t[:, ::1] piv_v = piv_a
-    cdef double[::1] fk_v = fk_a, D_v = D_a, Y_v = Y_a, Czd_v = Czd_a, schur_v = schur_a, rz_v = rz_a, rd_v = rd_a
+    cdef double[:, ::1] fk_v = fk_a
+    cdef double[::1] D_v = D_a, Y_v = Y_a, Czd_v = Czd_a, schur_v = schur_a, rz_v = rz_a, rd_v = rd_a
     cdef idx_t[::1] zpiv_v = zpiv_a
     cdef double* Sk = &Sk_v[0, 0]
-    cdef double* fk = &fk_v[0]
+    cdef double* fk
     cdef double* E = &E_v[0, 0]
     cdef double Ta[20]
     cdef double Tc[20]
@@ -1251,17 +1319,18 @@ def integrate(double h, int n_steps,
                     compose_platform(kinds[k], Tb, &state_v[5, 0])
                 pk = <Pattern*>&pat_v[k, 0]
                 boundary_pattern(nb, cb, Tb, pk)
-                link_matrices(r, R, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr,
-                              tip_axial, sw, Ckk, Kkk)
+                link_matrices(r, R, Mk, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr,
+                              tip_axial, sw, gv, gq, Ckk, Kkk, Sk)
+                fk = &fk_v[k, 0]   # kept for the second pass
                 inertia_load(r, R, &F[k, 0, 0], fr, fk)
-                if servo_on:   # the servo's spring-damper and feedforward on e
+                if servo_on:   # the servo's spring-damper and feedforward on e, then S_k again
                     servo_terms(kinds[k], cb, nb, R, &servo[k, 0], servo_load[i1, k], Tb, Ckk, Kkk, fk)
-                for i in range(r):
-                    for j in range(r):
-                        Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
+                    for i in range(r):
+                        for j in range(r):
+                            Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
                 # the predictor's residual f - M y'' - C y' - K y, with y'' = 2 T' Q'* + T'' Q*
                 link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
-                link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
+                link_residual(r, r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
                 project(nb, cb, ne, Tb, pk, res, &rhs_v[k, 0])
                 # E = S_k T_b + M (2 gv T_b' + gq T_b'') + C_k (gq T_b')  on the boundary columns
                 for m in range(nb):
@@ -1297,12 +1366,7 @@ def integrate(double h, int n_steps,
                         fa.Xe[k * R * 5 + i * 5 + b] = E[(nb + i) * 5 + b]
                 # condense the interior: Sc -= S_be S_ee^-1 S_eb
                 lu_factor(fa.See + k * R * R, ne, R, fa.piv + k * R)
-                for b in range(cb):
-                    for i in range(ne):
-                        y[i] = fa.Xe[k * R * 5 + i * 5 + b]
-                    lu_solve(fa.See + k * R * R, ne, R, fa.piv + k * R, y)
-                    for i in range(ne):
-                        fa.Xe[k * R * 5 + i * 5 + b] = y[i]
+                lu_solve_columns(fa.See + k * R * R, ne, R, fa.piv + k * R, fa.Xe + k * R * 5, 5, cb)
                 for a in range(cb):
                     for b in range(cb):
                         s = 0.0
@@ -1383,14 +1447,12 @@ def integrate(double h, int n_steps,
                     pk = <Pattern*>&pat_v[k, 0]
                     link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
                                y, yd, ydd)
-                    inertia_load(r, R, &F[k, 0, 0], fr, fk)
-                    if servo_on:
-                        servo_load_on(kinds[k], cb, nb, servo_load[i1, k], Tb, fk)
-                    link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
+                    if kinds[k] != ACTIVE:   # -r1: the joint forces, on the boundary rows (all that is read)
+                        link_residual(r, nb, R, Mk, Ckk, Kkk, &fk_v[k, 0], y, yd, ydd, res)
                     quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, &Rt_v[k, 0, 0], &X[0, i1, 0], &X[1, i1, 0],
-                                      &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
+                                      &X[2, i1, 0], qbd + 5 * k, y, yd, res, &gp_v[0, 0], f2, rz)
                     if kinds[k] >= ACTIVE_ON_RIGID:  # the rigid leg's offset and curvature terms
                         rigid_leg_link(kinds[k], k, lg, r, R, Mk, Ckk, Kkk, res, n_gp, &weight[k, 0], &elem[0],
                                        &s1[k, 0], &s2[k, 0], rho_a[k], length[k], fr, Nl, geometric, Tb,
@@ -1399,7 +1461,7 @@ def integrate(double h, int n_steps,
                     if ncon:
                         constraint_link(kinds[k], r, R, Mk, Ckk, Kkk, &Tb_v[k, 3, 0], res, &state_v[5, 0], f2)
                     link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
-                    link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
+                    link_residual(r, r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
                     project(nb, cb, r - nb, Tb, pk, res, &rhs_v[k, 0])
                     if kinds[k] == RIGID:
                         add_curvature(k, lg, &state_v[4, 0], &rhs_v[k, 0])
