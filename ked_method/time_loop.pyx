@@ -755,6 +755,88 @@ cdef void add_curvature(int k, const idx_t* legs, const double* legs_scratch, do
         rhs[a] += leg[20 + a]
 
 
+cdef void link_equations(int r, int nb, int cb, int R, int kind, const double* M, const double* C0, const double* K,
+                         const double* Mt, const double* S, const double* G3, const double* F, const double* fr,
+                         double tip_axial, const char* switches, double gv, double gq, const double* sv, double load,
+                         const double* Tb, const Pattern* p, const idx_t* qb, const idx_t* qe, const double* qs,
+                         const double* vs, const double* zero, double* Ck, double* Kk, double* Sk, double* fk,
+                         double* vec, double* rhs) noexcept nogil:
+    """A link's equations at a step of the first pass: C_k, K_k, S_k and its load f_k (`link_matrices`,
+    `inertia_load`; with its servo's terms when sv is not NULL, `servo_terms`), and the predictor's
+    residual f - M y'' - C y' - K y (y'' = 2 T' Q'* + T'' Q*) projected, T^T res, into rhs. Scratch
+    vec: y, y', y'', res (R each). (Its own function: inside `integrate` its loops ran short of
+    registers.)"""
+    cdef int i, j
+    cdef double* y = vec
+    cdef double* yd = vec + R
+    cdef double* ydd = vec + 2 * R
+    cdef double* res = vec + 3 * R
+    link_matrices(r, R, M, C0, K, Mt, S, G3, fr, tip_axial, switches, gv, gq, Ck, Kk, Sk)
+    inertia_load(r, R, F, fr, fk)
+    if sv != NULL:   # the servo's spring-damper and feedforward on e, then S_k again
+        servo_terms(kind, cb, nb, R, sv, load, Tb, Ck, Kk, fk)
+        for i in range(r):
+            for j in range(r):
+                Sk[i * R + j] = M[i * R + j] + gv * Ck[i * R + j] + gq * Kk[i * R + j]
+    link_state(r, nb, cb, Tb, p, qb, qe, qs, vs, zero, y, yd, ydd)
+    link_residual(r, r, R, M, Ck, Kk, fk, y, yd, ydd, res)
+    project(nb, cb, r - nb, Tb, p, res, rhs)
+
+
+cdef void condense_link(int r, int nb, int cb, int R, const double* M, const double* Ck, const double* Sk,
+                        const double* Tb, const Pattern* p, double gv, double gq, double* E, double* Sc, double* See,
+                        idx_t* piv, double* Xe, double* Sbe) noexcept nogil:
+    """A link's effective matrix in Q, [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]] with E = S_k T_b +
+    M (2 gv T_b' + gq T_b'') + C_k (gq T_b') on the boundary columns (scratch E: r x 5), condensed
+    onto its boundary columns: Sc (c_b x c_b, ld 5) = T_b^T E_b - S_be S_ee^-1 E_e, kept for the
+    solve: the LU of S_ee (See, piv, ld R), Xe = S_ee^-1 E_e (ld 5), Sbe = T_b^T S_be (ld R).
+    (Its own function: inside `integrate` its loops ran short of registers.)"""
+    cdef int ne = r - nb, i, j, m, a, b, t
+    cdef double s
+    cdef double Ta[20]
+    cdef double Tc[20]
+    cdef const double* Tb_d = Tb + 20
+    cdef const double* Tb_dd = Tb + 40
+    for m in range(nb):
+        for j in range(cb):
+            Ta[m * 5 + j] = 2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j]
+            Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
+    for i in range(r):
+        for j in range(cb):
+            s = 0.0
+            for t in range(p.n[j]):
+                m = p.row[4 * j + t]
+                s += Sk[i * R + m] * Tb[m * 5 + j] + M[i * R + m] * Ta[m * 5 + j] + Ck[i * R + m] * Tc[m * 5 + j]
+            E[i * 5 + j] = s
+    for a in range(cb):
+        for b in range(cb):
+            s = 0.0
+            for t in range(p.n[a]):
+                m = p.row[4 * a + t]
+                s += Tb[m * 5 + a] * E[m * 5 + b]
+            Sc[a * 5 + b] = s
+        for j in range(ne):
+            s = 0.0
+            for t in range(p.n[a]):
+                m = p.row[4 * a + t]
+                s += Tb[m * 5 + a] * Sk[m * R + nb + j]
+            Sbe[a * R + j] = s
+    for i in range(ne):
+        for j in range(ne):
+            See[i * R + j] = Sk[(nb + i) * R + nb + j]
+        for b in range(cb):
+            Xe[i * 5 + b] = E[(nb + i) * 5 + b]
+    # condense the interior: Sc -= S_be S_ee^-1 S_eb
+    lu_factor(See, ne, R, piv)
+    lu_solve_columns(See, ne, R, piv, Xe, 5, cb)
+    for a in range(cb):
+        for b in range(cb):
+            s = 0.0
+            for j in range(ne):
+                s += Sbe[a * R + j] * Xe[j * 5 + b]
+            Sc[a * 5 + b] -= s
+
+
 # --- one step's solve from its factorization --------------------------------------------------
 
 cdef struct Factors:
@@ -1262,8 +1344,6 @@ def integrate(double h, int n_steps,
     cdef double* Sk = &Sk_v[0, 0]
     cdef double* fk
     cdef double* E = &E_v[0, 0]
-    cdef double Ta[20]
-    cdef double Tc[20]
     cdef double* y = &vec_v[0, 0]
     cdef double* yd = &vec_v[1, 0]
     cdef double* ydd = &vec_v[2, 0]
@@ -1279,7 +1359,7 @@ def integrate(double h, int n_steps,
     fa.L, fa.R = L, R
     fa.See, fa.piv, fa.Xe, fa.Sbe = &See_v[0, 0, 0], &piv_v[0, 0], &Xe_v[0, 0, 0], &Sbe_v[0, 0, 0]
     fa.D, fa.Y, fa.Czd, fa.schur, fa.zpiv = &D_v[0], &Y_v[0], &Czd_v[0], &schur_v[0], &zpiv_v[0]
-    cdef double *Mk, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *Sck, *fr, *Nl
+    cdef double *Mk, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *fr, *Nl
     cdef const idx_t* sz = &sizes[0, 0]
     cdef const idx_t* qbd = &q_boundary[0, 0]
     cdef const idx_t* qin = &q_interior[0, 0]
@@ -1319,60 +1399,12 @@ def integrate(double h, int n_steps,
                     compose_platform(kinds[k], Tb, &state_v[5, 0])
                 pk = <Pattern*>&pat_v[k, 0]
                 boundary_pattern(nb, cb, Tb, pk)
-                link_matrices(r, R, Mk, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr,
-                              tip_axial, sw, gv, gq, Ckk, Kkk, Sk)
-                fk = &fk_v[k, 0]   # kept for the second pass
-                inertia_load(r, R, &F[k, 0, 0], fr, fk)
-                if servo_on:   # the servo's spring-damper and feedforward on e, then S_k again
-                    servo_terms(kinds[k], cb, nb, R, &servo[k, 0], servo_load[i1, k], Tb, Ckk, Kkk, fk)
-                    for i in range(r):
-                        for j in range(r):
-                            Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
-                # the predictor's residual f - M y'' - C y' - K y, with y'' = 2 T' Q'* + T'' Q*
-                link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
-                link_residual(r, r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
-                project(nb, cb, ne, Tb, pk, res, &rhs_v[k, 0])
-                # E = S_k T_b + M (2 gv T_b' + gq T_b'') + C_k (gq T_b')  on the boundary columns
-                for m in range(nb):
-                    for j in range(cb):
-                        Ta[m * 5 + j] = 2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j]
-                        Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
-                for i in range(r):
-                    for j in range(cb):
-                        s = 0.0
-                        for t in range(pk.n[j]):
-                            m = pk.row[4 * j + t]
-                            s += Sk[i * R + m] * Tb[m * 5 + j] + Mk[i * R + m] * Ta[m * 5 + j] + Ckk[i * R + m] * Tc[m * 5 + j]
-                        E[i * 5 + j] = s
-                # effective matrix in Q: [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]]
-                Sck = &Sc_v[k, 0, 0]
-                for a in range(cb):
-                    for b in range(cb):
-                        s = 0.0
-                        for t in range(pk.n[a]):
-                            m = pk.row[4 * a + t]
-                            s += Tb[m * 5 + a] * E[m * 5 + b]
-                        Sck[a * 5 + b] = s
-                    for j in range(ne):
-                        s = 0.0
-                        for t in range(pk.n[a]):
-                            m = pk.row[4 * a + t]
-                            s += Tb[m * 5 + a] * Sk[m * R + nb + j]
-                        fa.Sbe[k * 5 * R + a * R + j] = s
-                for i in range(ne):
-                    for j in range(ne):
-                        fa.See[k * R * R + i * R + j] = Sk[(nb + i) * R + nb + j]
-                    for b in range(cb):
-                        fa.Xe[k * R * 5 + i * 5 + b] = E[(nb + i) * 5 + b]
-                # condense the interior: Sc -= S_be S_ee^-1 S_eb
-                lu_factor(fa.See + k * R * R, ne, R, fa.piv + k * R)
-                lu_solve_columns(fa.See + k * R * R, ne, R, fa.piv + k * R, fa.Xe + k * R * 5, 5, cb)
-                for a in range(cb):
-                    for b in range(cb):
-                        s = 0.0
-                        for j in range(ne):
-                            s += fa.Sbe[k * 5 * R + a * R + j] * fa.Xe[k * R * 5 + j * 5 + b]
-                        Sck[a * 5 + b] -= s
+                link_equations(r, nb, cb, R, kinds[k], Mk, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0],
+                               &G3[k, 0, 0, 0], &F[k, 0, 0], fr, tip_axial, sw, gv, gq,
+                               &servo[k, 0] if servo_on else NULL, servo_load[i1, k] if servo_on else 0.0, Tb, pk,
+                               qbd + 5 * k, qin + R * k, qs, vs, zero, Ckk, Kkk, Sk, &fk_v[k, 0], y, &rhs_v[k, 0])
+                condense_link(r, nb, cb, R, Mk, Ckk, Sk, Tb, pk, gv, gq, E, &Sc_v[k, 0, 0], fa.See + k * R * R,
+                              fa.piv + k * R, fa.Xe + k * R * 5, fa.Sbe + k * 5 * R)
             # legs: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z; a
             # pinned link's condensed block is on z already
             for a in range(3):
