@@ -792,7 +792,7 @@ cdef void condense_link(int r, int nb, int cb, int R, const double* M, const dou
     solve: the LU of S_ee (See, piv, ld R), Xe = S_ee^-1 E_e (ld 5), Sbe = T_b^T S_be (ld R).
     (Its own function: inside `integrate` its loops ran short of registers.)"""
     cdef int ne = r - nb, i, j, m, a, b, t
-    cdef double s
+    cdef double s, tb, ta, tc
     cdef double Ta[20]
     cdef double Tc[20]
     cdef const double* Tb_d = Tb + 20
@@ -803,11 +803,13 @@ cdef void condense_link(int r, int nb, int cb, int R, const double* M, const dou
             Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
     for i in range(r):
         for j in range(cb):
-            s = 0.0
-            for t in range(p.n[j]):
-                m = p.row[4 * j + t]
-                s += Sk[i * R + m] * Tb[m * 5 + j] + M[i * R + m] * Ta[m * 5 + j] + Ck[i * R + m] * Tc[m * 5 + j]
-            E[i * 5 + j] = s
+            E[i * 5 + j] = 0.0
+    for j in range(cb):   # E[i, j] summed over m in order, each column's nonzero rows only
+        for t in range(p.n[j]):
+            m = p.row[4 * j + t]
+            tb, ta, tc = Tb[m * 5 + j], Ta[m * 5 + j], Tc[m * 5 + j]
+            for i in range(r):
+                E[i * 5 + j] += Sk[i * R + m] * tb + M[i * R + m] * ta + Ck[i * R + m] * tc
     for a in range(cb):
         for b in range(cb):
             s = 0.0
