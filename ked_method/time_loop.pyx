@@ -38,7 +38,8 @@ each step, `fill_dependent`): each link's T_b on z is composed with N and its ra
 (`compose_platform`, the T_b as built kept beside it), the platform's mass with N (`platform_schur`,
 `platform_rhs`); the second pass adds the particular z_p of the constraints' second-order part and
 their multipliers' forces (`constraint_offsets`, `constraint_link`, `constraint_forcing`). Scratch
-arrays are allocated once per run; a step allocates nothing.
+arrays are allocated once per run; a step allocates nothing. The products with T_b's exact zeros
+(`boundary_pattern`: per boundary column its nonzero rows) are skipped, every sum kept in its order.
 
 The second pass (`ked2`) reuses each step's factorization for its right-hand side, the quadratic
 forcing of the first-order solution (`quadratic_forcing`, and on a leg with a rigid passive link
