@@ -38,7 +38,8 @@ each step, `fill_dependent`): each link's T_b on z is composed with N and its ra
 (`compose_platform`, the T_b as built kept beside it), the platform's mass with N (`platform_schur`,
 `platform_rhs`); the second pass adds the particular z_p of the constraints' second-order part and
 their multipliers' forces (`constraint_offsets`, `constraint_link`, `constraint_forcing`). Scratch
-arrays are allocated once per run; a step allocates nothing.
+arrays are allocated once per run; a step allocates nothing. The products with T_b's exact zeros
+(`boundary_pattern`: per boundary column its nonzero rows) are skipped, every sum kept in its order.
 
 The second pass (`ked2`) reuses each step's factorization for its right-hand side, the quadratic
 forcing of the first-order solution (`quadratic_forcing`, and on a leg with a rigid passive link
@@ -125,6 +126,32 @@ cdef inline void lu_solve(const double* A, int n, int ld, const idx_t* piv, doub
         for j in range(i + 1, n):
             s -= A[i * ld + j] * b[j]
         b[i] = s / A[i * ld + i]
+
+
+cdef inline void lu_solve_columns(const double* A, int n, int ld, const idx_t* piv, double* B, int ldb,
+                                  int m) noexcept nogil:
+    """`lu_solve` of the m columns of B[:n, :m] (row-major, leading dimension ldb) in place, each
+    with the same operations as alone."""
+    cdef int k, i, j, p, c
+    cdef double tmp, d
+    for k in range(n):
+        p = <int>piv[k]
+        if p != k:
+            for c in range(m):
+                tmp = B[k * ldb + c]
+                B[k * ldb + c] = B[p * ldb + c]
+                B[p * ldb + c] = tmp
+    for i in range(n):
+        for j in range(i):
+            for c in range(m):
+                B[i * ldb + c] -= A[i * ld + j] * B[j * ldb + c]
+    for i in range(n - 1, -1, -1):
+        for j in range(i + 1, n):
+            for c in range(m):
+                B[i * ldb + c] -= A[i * ld + j] * B[j * ldb + c]
+        d = A[i * ld + i]
+        for c in range(m):
+            B[i * ldb + c] /= d
 
 
 # --- the link's frame: R^T, its rates, T_b, N0 ----------------------------------------------
@@ -243,10 +270,6 @@ cdef void rigid_leg_transformation(int kind, const double* Rt, const double* Rt_
     cdef double Pd[20]
     cdef double Pdd[20]
     cdef double W[12]
-    for i in range(20):
-        Tb[i] = 0.0
-        Tb_d[i] = 0.0
-        Tb_dd[i] = 0.0
     if kind == RIGID:
         platform_block(1, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         Tb[5] = 1.0                                  # v_r = nu
@@ -255,11 +278,7 @@ cdef void rigid_leg_transformation(int kind, const double* Rt, const double* Rt_
             Tb_d[j] = Tb_d[10 + j]
             Tb_dd[j] = Tb_dd[10 + j]
         return
-    for i in range(20):
-        P[i] = 0.0
-        Pd[i] = 0.0
-        Pdd[i] = 0.0
-    platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z]
+    platform_block(1, Rp, Rp + 4, Rp + 8, arm, P, Pd, Pdd)   # row 2: e_p . d_C on [nu, z] (all that is read)
     elbow_map(Rt, Rp, W)
     for i in range(2):
         Tb[i * 5] = W[i * 2 + 1]
@@ -298,12 +317,10 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
     frame, columns = its boundary columns of Q. Active: [u, v]_tip = R^T d_B. Passive:
     [u, v]_root = R^T d_B, [u, v]_tip = R^T ([dx, dy] + eps J (C_j - P)); arm = (C_j - P, its
     rate, its acceleration). Pinned: [u, v]_root = 0, [u, v]_tip as a passive link's (on z alone).
-    The links of a leg with a rigid passive link: `rigid_leg_transformation`."""
+    The links of a leg with a rigid passive link: `rigid_leg_transformation`. Like it, it writes
+    the same entries at every step, those its kind makes nonzero: the others stay the zeros the
+    caller allocated (`integrate`'s T_b are zeroed once per run)."""
     cdef int i, j
-    for i in range(20):
-        Tb[i] = 0.0
-        Tb_d[i] = 0.0
-        Tb_dd[i] = 0.0
     if kind == PINNED:
         platform_block(0, Rt, Rt_d, Rt_dd, arm, Tb, Tb_d, Tb_dd)
         return
@@ -318,26 +335,31 @@ cdef inline void boundary_transformation(int kind, const double* Rt, const doubl
 
 # --- the moving-frame link equations ---------------------------------------------------------
 
-cdef inline void link_matrices(int r, int R, const double* M, const double* K, const double* Mt, const double* S,
-                               const double* G3, const double* fr, double tip_axial, double alpha, double beta,
-                               const char* switches, double* C_out, double* K_out) noexcept nogil:
-    """C_k = beta K + alpha M + 2 w S and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
+cdef inline void link_matrices(int r, int R, const double* M, const double* C0, const double* K, const double* Mt,
+                               const double* S, const double* G3, const double* fr, double tip_axial,
+                               const char* switches, double gv, double gq, double* C_out, double* K_out,
+                               double* S_out) noexcept nogil:
+    """C_k = C0 + 2 w S (C0 = beta K + alpha M) and K_k = K - w^2 Mt + e S + (F_tip . e1) G_F + ax G_ax
     + w^2 G_w2 (the moving-frame terms that `switches` keeps: coriolis, centripetal, tangential,
-    geometric; G3 = G_F, G_ax, G_w2)."""
+    geometric; G3 = G_F, G_ax, G_w2), and the effective matrix S_k = M + gv C_k + gq K_k."""
     cdef double w = fr[W_], e = fr[E_], ax = fr[AX_]
     cdef double cw = 2.0 * w if switches[0] else 0.0
     cdef double cc = -w * w if switches[1] else 0.0
     cdef double ct = e if switches[2] else 0.0
     cdef double gF = tip_axial, ga = ax, gw = w * w
     cdef int i, j, ij, RR = R * R
+    cdef double c, kk
     if not switches[3]:
         gF, ga, gw = 0.0, 0.0, 0.0
     for i in range(r):
         for j in range(r):
             ij = i * R + j
-            C_out[ij] = beta * K[ij] + alpha * M[ij] + cw * S[ij]
-            K_out[ij] = (K[ij] + cc * Mt[ij] + ct * S[ij]
-                         + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
+            c = C0[ij] + cw * S[ij]
+            kk = (K[ij] + cc * Mt[ij] + ct * S[ij]
+                  + gF * G3[ij] + ga * G3[RR + ij] + gw * G3[2 * RR + ij])
+            C_out[ij] = c
+            K_out[ij] = kk
+            S_out[ij] = M[ij] + gv * c + gq * kk
 
 
 cdef inline void inertia_load(int r, int R, const double* F, const double* fr, double* f_out) noexcept nogil:
@@ -378,22 +400,45 @@ cdef inline void servo_terms(int kind, int cb, int nb, int R, const double* sv, 
     servo_load_on(kind, cb, nb, load, Tb, f)
 
 
-cdef inline void link_state(int r, int nb, int cb, const double* Tb, const double* Tb_d, const double* Tb_dd,
+cdef struct Pattern:
+    # a link's boundary columns j < c_b: the rows m < n_b where T_b, T_b' or T_b'' is nonzero,
+    # row[4 j : 4 j + n[j]]; the products with the other entries are exact zeros and are skipped
+    int n[5]
+    int row[20]
+
+
+cdef inline void boundary_pattern(int nb, int cb, const double* Tb, Pattern* p) noexcept nogil:
+    """The nonzero rows of each boundary column of T_b, T_b', T_b'' (Tb[0:60])."""
+    cdef int j, m
+    for j in range(cb):
+        p.n[j] = 0
+        for m in range(nb):
+            if Tb[m * 5 + j] != 0.0 or Tb[20 + m * 5 + j] != 0.0 or Tb[40 + m * 5 + j] != 0.0:
+                p.row[4 * j + p.n[j]] = m
+                p.n[j] += 1
+
+
+cdef inline void link_state(int r, int nb, int cb, const double* Tb, const Pattern* p,
                             const idx_t* qb, const idx_t* qe, const double* q, const double* v, const double* a,
                             double* y, double* yd, double* ydd) noexcept nogil:
-    """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q."""
-    cdef int i, j
+    """Link coordinates from Q: y = T Q, y' = T Q' + T' Q, y'' = T Q'' + 2 T' Q' + T'' Q (T_b, T_b',
+    T_b'' at Tb, Tb + 20, Tb + 40, their nonzero rows p)."""
+    cdef int i, j, t, m
     cdef idx_t c
-    for i in range(r):
+    cdef double qc, vc, ac, T0, T1, T2
+    for i in range(nb):
         y[i] = 0.0
         yd[i] = 0.0
         ydd[i] = 0.0
-    for i in range(nb):
-        for j in range(cb):
-            c = qb[j]
-            y[i] += Tb[i * 5 + j] * q[c]
-            yd[i] += Tb[i * 5 + j] * v[c] + Tb_d[i * 5 + j] * q[c]
-            ydd[i] += Tb[i * 5 + j] * a[c] + 2.0 * Tb_d[i * 5 + j] * v[c] + Tb_dd[i * 5 + j] * q[c]
+    for j in range(cb):
+        c = qb[j]
+        qc, vc, ac = q[c], v[c], a[c]
+        for t in range(p.n[j]):
+            m = p.row[4 * j + t]
+            T0, T1, T2 = Tb[m * 5 + j], Tb[20 + m * 5 + j], Tb[40 + m * 5 + j]
+            y[m] += T0 * qc
+            yd[m] += T0 * vc + T1 * qc
+            ydd[m] += T0 * ac + 2.0 * T1 * vc + T2 * qc
     for i in range(r - nb):
         c = qe[i]
         y[nb + i] = q[c]
@@ -401,25 +446,28 @@ cdef inline void link_state(int r, int nb, int cb, const double* Tb, const doubl
         ydd[nb + i] = a[c]
 
 
-cdef inline void link_residual(int r, int R, const double* M, const double* Ck, const double* Kk, const double* f,
-                               const double* y, const double* yd, const double* ydd, double* res) noexcept nogil:
-    """res = f - M y'' - C_k y' - K_k y."""
+cdef inline void link_residual(int r, int rows, int R, const double* M, const double* Ck, const double* Kk,
+                               const double* f, const double* y, const double* yd, const double* ydd,
+                               double* res) noexcept nogil:
+    """res = f - M y'' - C_k y' - K_k y, its first `rows` rows."""
     cdef int i, j
     cdef double s
-    for i in range(r):
+    for i in range(rows):
         s = f[i]
         for j in range(r):
             s -= M[i * R + j] * ydd[j] + Ck[i * R + j] * yd[j] + Kk[i * R + j] * y[j]
         res[i] = s
 
 
-cdef inline void project(int nb, int cb, int ne, const double* Tb, const double* res, double* rhs) noexcept nogil:
+cdef inline void project(int nb, int cb, int ne, const double* Tb, const Pattern* p, const double* res,
+                         double* rhs) noexcept nogil:
     """T^T res in the link's [boundary columns, interior] order."""
-    cdef int a, m, i
+    cdef int a, t, m, i
     cdef double s
     for a in range(cb):
         s = 0.0
-        for m in range(nb):
+        for t in range(p.n[a]):
+            m = p.row[4 * a + t]
             s += Tb[m * 5 + a] * res[m]
         rhs[a] = s
     for i in range(ne):
@@ -437,6 +485,60 @@ cdef inline bint within(int N, const double* q1, const double* q2, const double*
 
 # --- the second pass's forcing ---------------------------------------------------------------
 
+cdef inline void strain_forcing(int r, int R, int n_gp, const double* Du, const double* Dv,
+                                const double* weight, const idx_t* elem, const double* s1, const double* s2,
+                                double EA, double rho_a, const char* on, const double* fr, const double* N_left,
+                                bint geometric, double beta, const double* y1, const double* yd1, double* gp,
+                                double* f2) noexcept nogil:
+    """f2 -= sum_g (Du_g fu_g + Dv_g fv_g) (g in order) over the Gauss points: the foreshortening,
+    the axial force of v'^2 / 2 (fu, on[0]), and the elastic axial force beyond N0 on the slope
+    (fv, on[1]), from u', v' and their rates at each point. fu, fv of every point first (scratch
+    gp: 2 n_gp), then each f2[j]'s sum, two j at a time in registers."""
+    cdef int j, g
+    cdef double up, vp, upd, vpd, wg, N0, a0, a1
+    cdef double w = fr[W_], ax = fr[AX_]
+    cdef double* fu = gp
+    cdef double* fv = gp + n_gp
+    for g in range(n_gp):
+        up = 0.0
+        vp = 0.0
+        upd = 0.0
+        vpd = 0.0
+        for j in range(r):
+            up += Du[g * R + j] * y1[j]
+            vp += Dv[g * R + j] * y1[j]
+            upd += Du[g * R + j] * yd1[j]
+            vpd += Dv[g * R + j] * yd1[j]
+        wg = weight[g]
+        fu[g] = wg * EA * (0.5 * vp * vp + beta * vp * vpd)
+        N0 = 0.0
+        if geometric:
+            N0 = N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g]
+        fv[g] = wg * (EA * (up + beta * upd) - N0) * vp
+    j = 0
+    while j < r:
+        a0 = f2[j]
+        a1 = f2[j + 1] if j + 1 < r else 0.0
+        if on[0] and on[1]:
+            for g in range(n_gp):
+                a0 -= Du[g * R + j] * fu[g]
+                a0 -= Dv[g * R + j] * fv[g]
+                a1 -= Du[g * R + j + 1] * fu[g]
+                a1 -= Dv[g * R + j + 1] * fv[g]
+        elif on[0]:
+            for g in range(n_gp):
+                a0 -= Du[g * R + j] * fu[g]
+                a1 -= Du[g * R + j + 1] * fu[g]
+        else:
+            for g in range(n_gp):
+                a0 -= Dv[g * R + j] * fv[g]
+                a1 -= Dv[g * R + j + 1] * fv[g]
+        f2[j] = a0
+        if j + 1 < r:
+            f2[j + 1] = a1
+        j += 2
+
+
 cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const double* Du, const double* Dv,
                                    const double* weight, const idx_t* elem, const double* s1, const double* s2,
                                    double EA, double rho_a, const char* on, const double* fr,
@@ -445,41 +547,20 @@ cdef inline void quadratic_forcing(int r, int R, int kind, int n_gp, const doubl
                                    const double* Rt,
                                    const double* q1, const double* v1, const double* a1, const idx_t* qb,
                                    const double* y1, const double* yd1, const double* res1,
-                                   double* f2, double* rz) noexcept nogil:
+                                   double* gp, double* f2, double* rz) noexcept nogil:
     """f2 (r) of a link from its first-order state y1, y1' (and the platform's eps1, its rates);
-    res1 = f - M y1'' - C y1' - K y1 = -r1; adds the constraint-curvature term to rz[2].
+    res1 = f - M y1'' - C y1' - K y1 = -r1 on the boundary rows (the only ones this and the rigid
+    leg's and constraints' terms read); adds the constraint-curvature term to rz[2].
     The terms (`ked_method.quadratic`): on = foreshortening, axial force on the slope, platform
-    kinematics, constraint curvature."""
-    cdef int i, j, g, m
-    cdef double up, vp, upd, vpd, wg, fu, fv, N0
-    cdef double w = fr[W_], ax = fr[AX_]
+    kinematics, constraint curvature (the first two: `strain_forcing`, scratch gp)."""
+    cdef int i, j, m
     for i in range(r):
         f2[i] = 0.0
     if kind == RIGID:   # no strain: its leg's terms are `rigid_leg_offset` and `rigid_leg_forcing`
         return
     if (on[0] or on[1]) and kind != RIGID_PINNED:   # (a rigid link to C: `constraint_forcing`)
-        for g in range(n_gp):
-            up = 0.0
-            vp = 0.0
-            upd = 0.0
-            vpd = 0.0
-            for j in range(r):
-                up += Du[g * R + j] * y1[j]
-                vp += Dv[g * R + j] * y1[j]
-                upd += Du[g * R + j] * yd1[j]
-                vpd += Dv[g * R + j] * yd1[j]
-            wg = weight[g]
-            if on[0]:   # foreshortening: axial force of v'^2 / 2
-                fu = wg * EA * (0.5 * vp * vp + beta * vp * vpd)
-                for j in range(r):
-                    f2[j] -= Du[g * R + j] * fu
-            if on[1]:   # elastic axial force beyond N0 on the slope
-                N0 = 0.0
-                if geometric:
-                    N0 = N_left[elem[g]] + rho_a * ax * s1[g] - rho_a * w * w * s2[g]
-                fv = wg * (EA * (up + beta * upd) - N0) * vp
-                for j in range(r):
-                    f2[j] -= Dv[g * R + j] * fv
+        strain_forcing(r, R, n_gp, Du, Dv, weight, elem, s1, s2, EA, rho_a, on, fr, N_left, geometric, beta, y1,
+                       yd1, gp, f2)
     if kind == ACTIVE or kind == ACTIVE_ON_RIGID or not (on[2] or on[3]):
         return
     cdef int pc = platform_column(kind)
@@ -675,6 +756,90 @@ cdef void add_curvature(int k, const idx_t* legs, const double* legs_scratch, do
         rhs[a] += leg[20 + a]
 
 
+cdef void link_equations(int r, int nb, int cb, int R, int kind, const double* M, const double* C0, const double* K,
+                         const double* Mt, const double* S, const double* G3, const double* F, const double* fr,
+                         double tip_axial, const char* switches, double gv, double gq, const double* sv, double load,
+                         const double* Tb, const Pattern* p, const idx_t* qb, const idx_t* qe, const double* qs,
+                         const double* vs, const double* zero, double* Ck, double* Kk, double* Sk, double* fk,
+                         double* vec, double* rhs) noexcept nogil:
+    """A link's equations at a step of the first pass: C_k, K_k, S_k and its load f_k (`link_matrices`,
+    `inertia_load`; with its servo's terms when sv is not NULL, `servo_terms`), and the predictor's
+    residual f - M y'' - C y' - K y (y'' = 2 T' Q'* + T'' Q*) projected, T^T res, into rhs. Scratch
+    vec: y, y', y'', res (R each). (Its own function: inside `integrate` its loops ran short of
+    registers.)"""
+    cdef int i, j
+    cdef double* y = vec
+    cdef double* yd = vec + R
+    cdef double* ydd = vec + 2 * R
+    cdef double* res = vec + 3 * R
+    link_matrices(r, R, M, C0, K, Mt, S, G3, fr, tip_axial, switches, gv, gq, Ck, Kk, Sk)
+    inertia_load(r, R, F, fr, fk)
+    if sv != NULL:   # the servo's spring-damper and feedforward on e, then S_k again
+        servo_terms(kind, cb, nb, R, sv, load, Tb, Ck, Kk, fk)
+        for i in range(r):
+            for j in range(r):
+                Sk[i * R + j] = M[i * R + j] + gv * Ck[i * R + j] + gq * Kk[i * R + j]
+    link_state(r, nb, cb, Tb, p, qb, qe, qs, vs, zero, y, yd, ydd)
+    link_residual(r, r, R, M, Ck, Kk, fk, y, yd, ydd, res)
+    project(nb, cb, r - nb, Tb, p, res, rhs)
+
+
+cdef void condense_link(int r, int nb, int cb, int R, const double* M, const double* Ck, const double* Sk,
+                        const double* Tb, const Pattern* p, double gv, double gq, double* E, double* Sc, double* See,
+                        idx_t* piv, double* Xe, double* Sbe) noexcept nogil:
+    """A link's effective matrix in Q, [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]] with E = S_k T_b +
+    M (2 gv T_b' + gq T_b'') + C_k (gq T_b') on the boundary columns (scratch E: r x 5), condensed
+    onto its boundary columns: Sc (c_b x c_b, ld 5) = T_b^T E_b - S_be S_ee^-1 E_e, kept for the
+    solve: the LU of S_ee (See, piv, ld R), Xe = S_ee^-1 E_e (ld 5), Sbe = T_b^T S_be (ld R).
+    (Its own function: inside `integrate` its loops ran short of registers.)"""
+    cdef int ne = r - nb, i, j, m, a, b, t
+    cdef double s, tb, ta, tc
+    cdef double Ta[20]
+    cdef double Tc[20]
+    cdef const double* Tb_d = Tb + 20
+    cdef const double* Tb_dd = Tb + 40
+    for m in range(nb):
+        for j in range(cb):
+            Ta[m * 5 + j] = 2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j]
+            Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
+    for i in range(r):
+        for j in range(cb):
+            E[i * 5 + j] = 0.0
+    for j in range(cb):   # E[i, j] summed over m in order, each column's nonzero rows only
+        for t in range(p.n[j]):
+            m = p.row[4 * j + t]
+            tb, ta, tc = Tb[m * 5 + j], Ta[m * 5 + j], Tc[m * 5 + j]
+            for i in range(r):
+                E[i * 5 + j] += Sk[i * R + m] * tb + M[i * R + m] * ta + Ck[i * R + m] * tc
+    for a in range(cb):
+        for b in range(cb):
+            s = 0.0
+            for t in range(p.n[a]):
+                m = p.row[4 * a + t]
+                s += Tb[m * 5 + a] * E[m * 5 + b]
+            Sc[a * 5 + b] = s
+        for j in range(ne):
+            s = 0.0
+            for t in range(p.n[a]):
+                m = p.row[4 * a + t]
+                s += Tb[m * 5 + a] * Sk[m * R + nb + j]
+            Sbe[a * R + j] = s
+    for i in range(ne):
+        for j in range(ne):
+            See[i * R + j] = Sk[(nb + i) * R + nb + j]
+        for b in range(cb):
+            Xe[i * 5 + b] = E[(nb + i) * 5 + b]
+    # condense the interior: Sc -= S_be S_ee^-1 S_eb
+    lu_factor(See, ne, R, piv)
+    lu_solve_columns(See, ne, R, piv, Xe, 5, cb)
+    for a in range(cb):
+        for b in range(cb):
+            s = 0.0
+            for j in range(ne):
+                s += Sbe[a * R + j] * Xe[j * 5 + b]
+            Sc[a * 5 + b] -= s
+
+
 # --- one step's solve from its factorization --------------------------------------------------
 
 cdef struct Factors:
@@ -838,9 +1003,7 @@ cdef void null_space(int m, const idx_t* con, const idx_t* dep, const double* an
     for j in range(m):
         kc = con[j]
         rotation_transpose(angles[3 * kc], angles[3 * kc + 1], angles[3 * kc + 2], Rt, Rt + 4, Rt + 8)
-        for i in range(60):
-            Tb[i] = 0.0
-        platform_block(0, Rt, Rt + 4, Rt + 8, arms + 6 * kc, Tb, Tb + 20, Tb + 40)
+        platform_block(0, Rt, Rt + 4, Rt + 8, arms + 6 * kc, Tb, Tb + 20, Tb + 40)   # all that is read
         for r in range(3):
             for c in range(3):
                 cs[27 + 9 * r + 3 * j + c] = Tb[20 * r + 10 + c]
@@ -1151,7 +1314,7 @@ def integrate(double h, int n_steps,
     X2_arr = np.zeros((3, n_steps + 1 if second_order else 1, N))  # the second pass, if any
     cdef double[:, :, ::1] X = X_arr
     cdef double[:, :, ::1] X2 = X2_arr
-    cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp
+    cdef int c, n, i1, k, r, nb, cb, ne, i, j, m, a, b, ch, ka, kp, t
     cdef double s, d00, d01, d10, d11, det, tip_axial
     for c in range(N):
         X[0, 0, c] = x0[0, c]
@@ -1160,25 +1323,30 @@ def integrate(double h, int n_steps,
     cdef double gq = BETA * h * h, gv = GAMMA * h
     # scratch
     Ck_a = np.zeros((L, R, R)); Kk_a = np.zeros((L, R, R)); Sk_a = np.zeros((R, R))
-    fk_a = np.zeros(R); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
+    fk_a = np.zeros((L, R)); Rt_a = np.zeros((L, 3, 4)); fr_a = np.zeros((L, 5)); Nl_a = np.zeros((L, max(n_e, 1)))
     Tb_a = np.zeros((L, 6, 20)); E_a = np.zeros((R, 5))   # T_b as solved with, then as built
+    pat_a = np.zeros((L, 25), np.int32)   # per link its T_b's `Pattern`
+    C0_a = np.asarray(K) * beta + np.asarray(M) * alpha   # the constant damping beta K + alpha M
+    gp_a = np.zeros((2, max(n_gp, 1)))   # `strain_forcing`'s scratch
     See_a = np.zeros((L, R, R)); piv_a = np.zeros((L, R), dtype=np.int64); Xe_a = np.zeros((L, R, 5))
     Sbe_a = np.zeros((L, 5, R)); Sc_a = np.zeros((L, 5, 5)); rhs_a = np.zeros((L, RB))
     vec_a = np.zeros((6, R)); state_a = np.zeros((6, max(N, 120)))   # [5]: the constraints' scratch
     D_a = np.zeros(12); Y_a = np.zeros(18); Czd_a = np.zeros(18); schur_a = np.zeros(9)
     zpiv_a = np.zeros(3, dtype=np.int64); rz_a = np.zeros(3); rd_a = np.zeros(6)
     cdef double[:, :, ::1] Ck_v = Ck_a, Kk_v = Kk_a, Rt_v = Rt_a, Tb_v = Tb_a, See_v = See_a, Xe_v = Xe_a
-    cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a
+    cdef double[:, :, ::1] Sbe_v = Sbe_a, Sc_v = Sc_a, C0_v = C0_a
+    cdef int[:, ::1] pat_v = pat_a
+    cdef double[:, ::1] gp_v = gp_a
+    cdef Pattern* pk
     cdef double[:, ::1] Sk_v = Sk_a, fr_v = fr_a, Nl_v = Nl_a, E_v = E_a, rhs_v = rhs_a, vec_v = vec_a
     cdef double[:, ::1] state_v = state_a
     cdef idx_t[:, ::1] piv_v = piv_a
-    cdef double[::1] fk_v = fk_a, D_v = D_a, Y_v = Y_a, Czd_v = Czd_a, schur_v = schur_a, rz_v = rz_a, rd_v = rd_a
+    cdef double[:, ::1] fk_v = fk_a
+    cdef double[::1] D_v = D_a, Y_v = Y_a, Czd_v = Czd_a, schur_v = schur_a, rz_v = rz_a, rd_v = rd_a
     cdef idx_t[::1] zpiv_v = zpiv_a
     cdef double* Sk = &Sk_v[0, 0]
-    cdef double* fk = &fk_v[0]
+    cdef double* fk
     cdef double* E = &E_v[0, 0]
-    cdef double Ta[20]
-    cdef double Tc[20]
     cdef double* y = &vec_v[0, 0]
     cdef double* yd = &vec_v[1, 0]
     cdef double* ydd = &vec_v[2, 0]
@@ -1194,7 +1362,7 @@ def integrate(double h, int n_steps,
     fa.L, fa.R = L, R
     fa.See, fa.piv, fa.Xe, fa.Sbe = &See_v[0, 0, 0], &piv_v[0, 0], &Xe_v[0, 0, 0], &Sbe_v[0, 0, 0]
     fa.D, fa.Y, fa.Czd, fa.schur, fa.zpiv = &D_v[0], &Y_v[0], &Czd_v[0], &schur_v[0], &zpiv_v[0]
-    cdef double *Mk, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *Sck, *fr, *Nl
+    cdef double *Mk, *Ckk, *Kkk, *Tb, *Tb_d, *Tb_dd, *Rt, *fr, *Nl
     cdef const idx_t* sz = &sizes[0, 0]
     cdef const idx_t* qbd = &q_boundary[0, 0]
     cdef const idx_t* qin = &q_interior[0, 0]
@@ -1232,61 +1400,14 @@ def integrate(double h, int n_steps,
                                        &arms[i1, 0, 0], &fr_v[0, 0], &Rt_v[0, 0, 0], Tb)
                 if ncon:
                     compose_platform(kinds[k], Tb, &state_v[5, 0])
-                link_matrices(r, R, Mk, &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0], &G3[k, 0, 0, 0], fr, tip_axial,
-                              alpha, beta, sw, Ckk, Kkk)
-                inertia_load(r, R, &F[k, 0, 0], fr, fk)
-                if servo_on:   # the servo's spring-damper and feedforward on e
-                    servo_terms(kinds[k], cb, nb, R, &servo[k, 0], servo_load[i1, k], Tb, Ckk, Kkk, fk)
-                for i in range(r):
-                    for j in range(r):
-                        Sk[i * R + j] = Mk[i * R + j] + gv * Ckk[i * R + j] + gq * Kkk[i * R + j]
-                # the predictor's residual f - M y'' - C y' - K y, with y'' = 2 T' Q'* + T'' Q*
-                link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
-                link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)
-                project(nb, cb, ne, Tb, res, &rhs_v[k, 0])
-                # E = S_k T_b + M (2 gv T_b' + gq T_b'') + C_k (gq T_b')  on the boundary columns
-                for m in range(nb):
-                    for j in range(cb):
-                        Ta[m * 5 + j] = 2.0 * gv * Tb_d[m * 5 + j] + gq * Tb_dd[m * 5 + j]
-                        Tc[m * 5 + j] = gq * Tb_d[m * 5 + j]
-                for i in range(r):
-                    for j in range(cb):
-                        s = 0.0
-                        for m in range(nb):
-                            s += Sk[i * R + m] * Tb[m * 5 + j] + Mk[i * R + m] * Ta[m * 5 + j] + Ckk[i * R + m] * Tc[m * 5 + j]
-                        E[i * 5 + j] = s
-                # effective matrix in Q: [[T_b^T E_b, T_b^T S_be], [E_e, S_ee]]
-                Sck = &Sc_v[k, 0, 0]
-                for a in range(cb):
-                    for b in range(cb):
-                        s = 0.0
-                        for m in range(nb):
-                            s += Tb[m * 5 + a] * E[m * 5 + b]
-                        Sck[a * 5 + b] = s
-                    for j in range(ne):
-                        s = 0.0
-                        for m in range(nb):
-                            s += Tb[m * 5 + a] * Sk[m * R + nb + j]
-                        fa.Sbe[k * 5 * R + a * R + j] = s
-                for i in range(ne):
-                    for j in range(ne):
-                        fa.See[k * R * R + i * R + j] = Sk[(nb + i) * R + nb + j]
-                    for b in range(cb):
-                        fa.Xe[k * R * 5 + i * 5 + b] = E[(nb + i) * 5 + b]
-                # condense the interior: Sc -= S_be S_ee^-1 S_eb
-                lu_factor(fa.See + k * R * R, ne, R, fa.piv + k * R)
-                for b in range(cb):
-                    for i in range(ne):
-                        y[i] = fa.Xe[k * R * 5 + i * 5 + b]
-                    lu_solve(fa.See + k * R * R, ne, R, fa.piv + k * R, y)
-                    for i in range(ne):
-                        fa.Xe[k * R * 5 + i * 5 + b] = y[i]
-                for a in range(cb):
-                    for b in range(cb):
-                        s = 0.0
-                        for j in range(ne):
-                            s += fa.Sbe[k * 5 * R + a * R + j] * fa.Xe[k * R * 5 + j * 5 + b]
-                        Sck[a * 5 + b] -= s
+                pk = <Pattern*>&pat_v[k, 0]
+                boundary_pattern(nb, cb, Tb, pk)
+                link_equations(r, nb, cb, R, kinds[k], Mk, &C0_v[k, 0, 0], &K[k, 0, 0], &Mt[k, 0, 0], &S[k, 0, 0],
+                               &G3[k, 0, 0, 0], &F[k, 0, 0], fr, tip_axial, sw, gv, gq,
+                               &servo[k, 0] if servo_on else NULL, servo_load[i1, k] if servo_on else 0.0, Tb, pk,
+                               qbd + 5 * k, qin + R * k, qs, vs, zero, Ckk, Kkk, Sk, &fk_v[k, 0], y, &rhs_v[k, 0])
+                condense_link(r, nb, cb, R, Mk, Ckk, Sk, Tb, pk, gv, gq, E, &Sc_v[k, 0, 0], fa.See + k * R * R,
+                              fa.piv + k * R, fa.Xe + k * R * 5, fa.Sbe + k * 5 * R)
             # legs: elbow d_B (the active link's 2 columns, the passive link's first 2) onto z; a
             # pinned link's condensed block is on z already
             for a in range(3):
@@ -1358,16 +1479,15 @@ def integrate(double h, int n_steps,
                     Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
                     Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
                     fr, Nl = &fr_v[k, 0], &Nl_v[k, 0]
-                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k,
-                               &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0], y, yd, ydd)
-                    inertia_load(r, R, &F[k, 0, 0], fr, fk)
-                    if servo_on:
-                        servo_load_on(kinds[k], cb, nb, servo_load[i1, k], Tb, fk)
-                    link_residual(r, R, Mk, Ckk, Kkk, fk, y, yd, ydd, res)   # -r1: the joint forces
+                    pk = <Pattern*>&pat_v[k, 0]
+                    link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
+                               y, yd, ydd)
+                    if kinds[k] != ACTIVE:   # -r1: the joint forces, on the boundary rows (all that is read)
+                        link_residual(r, nb, R, Mk, Ckk, Kkk, &fk_v[k, 0], y, yd, ydd, res)
                     quadratic_forcing(r, R, kinds[k], n_gp, &Du[k, 0, 0], &Dv[k, 0, 0], &weight[k, 0], &elem[0],
                                       &s1[k, 0], &s2[k, 0], EA[k], rho_a[k], onq, fr, Nl, &arms[i1, k, 0], geometric,
                                       beta, Mk, Ckk, Kkk, &Rt_v[k, 0, 0], &X[0, i1, 0], &X[1, i1, 0],
-                                      &X[2, i1, 0], qbd + 5 * k, y, yd, res, f2, rz)
+                                      &X[2, i1, 0], qbd + 5 * k, y, yd, res, &gp_v[0, 0], f2, rz)
                     if kinds[k] >= ACTIVE_ON_RIGID:  # the rigid leg's offset and curvature terms
                         rigid_leg_link(kinds[k], k, lg, r, R, Mk, Ckk, Kkk, res, n_gp, &weight[k, 0], &elem[0],
                                        &s1[k, 0], &s2[k, 0], rho_a[k], length[k], fr, Nl, geometric, Tb,
@@ -1375,9 +1495,9 @@ def integrate(double h, int n_steps,
                                        &state_v[4, 0], f2, rz)
                     if ncon:
                         constraint_link(kinds[k], r, R, Mk, Ckk, Kkk, &Tb_v[k, 3, 0], res, &state_v[5, 0], f2)
-                    link_state(r, nb, cb, Tb, Tb_d, Tb_dd, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
-                    link_residual(r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
-                    project(nb, cb, r - nb, Tb, res, &rhs_v[k, 0])
+                    link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, qs, vs, zero, y, yd, ydd)
+                    link_residual(r, r, R, Mk, Ckk, Kkk, f2, y, yd, ydd, res)
+                    project(nb, cb, r - nb, Tb, pk, res, &rhs_v[k, 0])
                     if kinds[k] == RIGID:
                         add_curvature(k, lg, &state_v[4, 0], &rhs_v[k, 0])
                 if ncon:   # the constraints' forces of the second pass, then all on the null space
