@@ -22,7 +22,11 @@ if TYPE_CHECKING:
 
 
 def motion_at(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
-    """The rigid motion at the time indices idx."""
+    """The rigid motion at the time indices idx; every instant in order: the motion itself (a
+    motion is never written into, so the copy would only cost)."""
+    idx = np.asarray(idx)
+    if idx.dtype.kind in "iu" and len(idx) == len(motion.t) and np.array_equal(idx, np.arange(len(idx))):
+        return motion
     return replace(motion, **{f.name: getattr(motion, f.name)[idx] for f in fields(motion) if f.name != "base"})
 
 

@@ -135,10 +135,12 @@ def sample_instants(n: int, count: int) -> np.ndarray:
     return np.arange(0, n, max(1, n // count))
 
 
-def mass_weights(model: RobotModel, motion: RigidMotion) -> np.ndarray:
-    """1 / M_ii (mean over `MASS_SAMPLES` instants of the motion) per coordinate of Q: the dual norm
-    of the mass; 0 on coordinates without mass (no acceleration: their forcing is quasi-static)."""
-    few = motion_at(motion, sample_instants(len(motion.t), MASS_SAMPLES))
+def mass_weights(model: RobotModel, motion: RigidMotion, idx: np.ndarray | None = None) -> np.ndarray:
+    """1 / M_ii (mean over `MASS_SAMPLES` instants of the motion, or of its instants idx) per
+    coordinate of Q: the dual norm of the mass; 0 on coordinates without mass (no acceleration:
+    their forcing is quasi-static)."""
+    idx = np.arange(len(motion.t)) if idx is None else np.asarray(idx)
+    few = motion_at(motion, idx[sample_instants(len(idx), MASS_SAMPLES)])
     M = system_equations(model, few, np.arange(len(few.t)))[0]
     diagonal = np.abs(np.einsum("nii->ni", M)).mean(axis=0)
     weights = np.zeros_like(diagonal)
@@ -160,7 +162,7 @@ def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.n
     f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
     second = f[:m]
     third = f[m:2 * m] - second - f[2 * m:]   # the polarisation: 2 B(Q1, Q2)
-    w = mass_weights(model, motion_at(motion, idx))
+    w = mass_weights(model, motion, idx)
     den = float(np.einsum("ni,i,ni->", second, w, second))
     return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0
 

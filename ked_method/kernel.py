@@ -128,13 +128,8 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
     leg = np.array([lm.chain for lm in model.links])
     active = np.array([lm.active for lm in model.links])
     distal = ~active
-    angles, origin_acc = np.zeros((n, L, 3)), np.zeros((n, L, 2))
+    angles, origin_acc = link_angles(model, motion), np.zeros((n, L, 2))
     tip_force, arms = np.zeros((n, L, 2)), np.zeros((n, L, 6))
-    for k, (a, a_d, a_dd) in enumerate(((motion.theta, motion.theta_d, motion.theta_dd),
-                                        (motion.beta, motion.beta_d, motion.beta_dd))):
-        mask = active if k == 0 else distal
-        for j, x in enumerate((a, a_d, a_dd)):
-            angles[:, mask, j] = x[:, leg[mask]]
     origin_acc[:, distal] = motion.elbow_dd[:, leg[distal]]
     for j, (v, p) in enumerate(((motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
                                 (motion.vertex_dd, motion.pose_dd))):
@@ -145,6 +140,20 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
     pose_dd = motion.pose_dd - np.array([*model.gravity, 0.0])
     return {"angles": angles, "origin_acc": origin_acc, "tip_force": tip_force, "arms": arms,
             "platform_load": -model.platform_mass * pose_dd}
+
+
+def link_angles(model, motion) -> np.ndarray:
+    """`rigid_motion_inputs`' angles (n, L, 3): each link's (a, a', a'') (theta of an active link,
+    beta of the link to the platform); all the loop's moments read (`first_pass_moments`)."""
+    leg = np.array([lm.chain for lm in model.links])
+    active = np.array([lm.active for lm in model.links])
+    angles = np.zeros((len(motion.t), len(model.links), 3))
+    for k, (a, a_d, a_dd) in enumerate(((motion.theta, motion.theta_d, motion.theta_dd),
+                                        (motion.beta, motion.beta_d, motion.beta_dd))):
+        mask = active if k == 0 else ~active
+        for j, x in enumerate((a, a_d, a_dd)):
+            angles[:, mask, j] = x[:, leg[mask]]
+    return angles
 
 
 def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
@@ -196,8 +205,9 @@ def moments(model, c: dict[str, np.ndarray], s: dict[str, np.ndarray], X: np.nda
 
 
 def first_pass_moments(model, motion, X1: np.ndarray) -> np.ndarray:
-    """The driving moments (n, 3) of the first pass X1 alone (the `ked` part of a two-pass run)."""
-    return moments(model, link_constants(model), rigid_motion_inputs(model, motion, None), X1)
+    """The driving moments (n, 3) of the first pass X1 alone (the `ked` part of a two-pass run),
+    from the links' angles only (`link_angles`: the rest of `rigid_motion_inputs` is not read)."""
+    return moments(model, link_constants(model), {"angles": link_angles(model, motion)}, X1)
 
 
 def elf_extent(head: bytes) -> int | None:

@@ -100,3 +100,24 @@ def link_equations(rl: ReducedLink, terms: Terms, w: np.ndarray, e: np.ndarray, 
     if terms.geometric_stiffness and N0 is not None:
         K += np.einsum("nk,kab->nab", geometric_coefficients(rl, N0, w, ax), rl.geometric)
     return rl.M, C, K, inertia_load(rl, w, e, ax, ay)
+
+
+def link_residual_of(rl: ReducedLink, terms: Terms, w: np.ndarray, e: np.ndarray, ax: np.ndarray, ay: np.ndarray,
+                     alpha: float, beta: float, N0: np.ndarray | None, y: np.ndarray, y_d: np.ndarray,
+                     y_dd: np.ndarray) -> np.ndarray:
+    """f - M y'' - (C + G) y' - (K + K_c) y (n, r) of `link_equations` at the states y, y', y''
+    (n, c; rl's matrices (r, c): on another basis's coordinates, `truncation.operators_on_basis`),
+    the time-varying parts applied to the states rather than formed as (n, r, c) matrices (the
+    same sums in another order: equal to the last bits)."""
+    acting = y_dd @ rl.M.T + y_d @ (beta * rl.K + alpha * rl.M).T + y @ rl.K.T
+    if terms.coriolis:
+        acting += 2 * w[:, None] * (y_d @ rl.S.T)
+    if terms.centripetal:
+        acting -= (w**2)[:, None] * (y @ rl.Mt.T)
+    if terms.tangential:
+        acting += e[:, None] * (y @ rl.S.T)
+    if terms.geometric_stiffness and N0 is not None:  # sum_k g_k (G_k y): products small enough for one BLAS thread
+        g = geometric_coefficients(rl, N0, w, ax)
+        for k, G in enumerate(rl.geometric):
+            acting += g[:, k, None] * (y @ G.T)
+    return inertia_load(rl, w, e, ax, ay) - acting

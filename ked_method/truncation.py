@@ -45,6 +45,7 @@ between them; `ked_method.estimate` adds it to the estimated reference. With the
 from __future__ import annotations
 
 from dataclasses import replace
+from functools import lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,7 +57,7 @@ from .axial_force import axial_forces
 from .constraints import frame_motion, transformation
 from .gauges import gauge_rows, readings_to_gauges, undeformed_readings
 from .layout import build_robot, link_groups
-from .moving_frame import ReducedLink, link_equations
+from .moving_frame import ReducedLink, link_residual_of
 from .second_order import link_states
 from .servo import ROOT_ROTATION
 
@@ -108,9 +109,8 @@ def link_residual(model: RobotModel, group: list[LinkModel], on_basis: ReducedLi
     `operators_on_basis`), and the reduced link-frame coordinates y_r (k m, r_r) of X."""
     _, w, e, ax, ay = frame
     T = transformation(group, motion, at, *frame[:3])
-    M, C, K, f = link_equations(on_basis, model.terms, w, e, ax, ay, model.alpha, model.beta, n0)
     y, y_d, y_dd = link_states(group, *T, *X1[:, at])
-    residual = f - y_dd @ M.T - np.einsum("nab,nb->na", C, y_d) - np.einsum("nab,nb->na", K, y)
+    residual = link_residual_of(on_basis, model.terms, w, e, ax, ay, model.alpha, model.beta, n0, y, y_d, y_dd)
     return residual, y if X is X1 else link_states(group, *T, *X[:, at])[0]
 
 
@@ -130,6 +130,26 @@ def truncation_channels(scenario: Scenario, model: RobotModel, motion: RigidMoti
     return {c: np.interp(motion.t[idx], motion.t[sub], v) for c, v in sampled.items()}
 
 
+@lru_cache(maxsize=16)
+def truncated_groups(model: RobotModel, full: RobotModel) -> tuple[list, list]:
+    """The model's flexible link groups that leave modes out (the others have nothing discarded)
+    and per group its constant arrays: `operators_on_basis`, the coordinates its discarded modes
+    hold (`held_coordinates`), its flexibility Phi_p K_pp^-1 (delta in the link's DOFs from the
+    interior residual), its `gauge_rows` and those rows on the reduced basis, transposed (cached
+    per model and full model: both immutable; never written into)."""
+    groups = [g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS
+              and g[0].reduced.size < full_link(model, full, g[0]).reduced.size]   # else nothing discarded
+    parts = []
+    for group in groups:
+        rl, lf = group[0].reduced, full_link(model, full, group[0])
+        R = full_coordinates(rl.Phi, lf.reduced.Phi)
+        nb = held_coordinates(model, lf)
+        flexibility = lf.reduced.Phi[:, nb:] @ np.linalg.inv(lf.reduced.K[nb:, nb:])
+        rows = gauge_rows(rl.link.length, rl.link.n_elements, rl.link.shear_flexibility)
+        parts.append((operators_on_basis(lf.reduced, R), nb, flexibility, rows, (rows @ rl.Phi).T))
+    return groups, parts
+
+
 def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray,
                 idx: np.ndarray) -> dict[str, np.ndarray]:
     """`truncation_channels` evaluated at every instant of idx."""
@@ -140,29 +160,19 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
     column = {(leg, k): j for j, (leg, k, _, _) in enumerate(links)}
     w_change, eps_change = np.zeros((n, len(links))), np.zeros((n, len(links)))
     heights = np.array([height for *_, height in links])
-    groups = [g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS
-              and g[0].reduced.size < full_link(model, full, g[0]).reduced.size]   # else nothing discarded
-    parts = []
-    for group in groups:
-        rl, lf = group[0].reduced, full_link(model, full, group[0])
-        R = full_coordinates(rl.Phi, lf.reduced.Phi)
-        nb = held_coordinates(model, lf)
-        # delta in the link's DOFs from the interior residual: Phi_p K_pp^-1
-        flexibility = lf.reduced.Phi[:, nb:] @ np.linalg.inv(lf.reduced.K[nb:, nb:])
-        parts.append((operators_on_basis(lf.reduced, R), nb, flexibility,
-                      gauge_rows(rl.link.length, rl.link.n_elements, rl.link.shear_flexibility)))
+    groups, parts = truncated_groups(model, full)
     for start in range(0, n if groups else 0, CHUNK):
         at = idx[start:start + CHUNK]
         m = len(at)
         frames = [frame_motion(g, motion, at, model.gravity) for g in groups]
         N0 = (axial_forces(model, motion, at, frames, groups=groups) if model.terms.geometric_stiffness
               else [None] * len(groups))
-        for group, (on_basis, nb, flexibility, rows), frame, n0 in zip(groups, parts, frames, N0):
+        for group, (on_basis, nb, flexibility, rows, reduced_rows), frame, n0 in zip(groups, parts, frames, N0):
             rl = group[0].reduced
             residual, y = link_residual(model, group, on_basis, motion, at, frame, n0, X1, X)
             q_delta = residual[:, nb:] @ flexibility.T                   # (k m, n_dof), link frame
             # the run's own readings, which the change is taken about (w is not linear in them)
-            readings = undeformed_readings(rl.link.length) + y @ (rows @ rl.Phi).T
+            readings = undeformed_readings(rl.link.length) + y @ reduced_rows
             for j, lm in enumerate(group):
                 part, chain = slice(j * m, (j + 1) * m), lm.chain
                 if lm.active and model.servo is None:  # the motor's moment, -EI k(0) (`driving.driving_moments`)

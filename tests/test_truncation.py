@@ -97,3 +97,27 @@ def test_a_ked2_runs_estimate_carries_its_truncation():
         measured = relative_l2(reduced[c], full[c])
         assert measured > 5e-3
         assert run.estimate.l2[c] == pytest.approx(measured, rel=0.2)
+
+
+@pytest.mark.parametrize("off", [(), ("coriolis",), ("centripetal",), ("tangential",), ("geometric_stiffness",)])
+def test_the_residual_applied_to_the_states_is_link_equations_residual(paper, off):
+    """`moving_frame.link_residual_of` (the time-varying operators applied to the states) is
+    f - M y'' - C y' - K y of `link_equations`' matrices, each term on or off, to the last bits;
+    a term it dropped or got the sign of wrong would show at the size of that term."""
+    from ked_method.moving_frame import link_equations, link_residual_of
+
+    s, model, motion, X1, X, idx, _ = paper
+    terms = model.terms.without(*off)
+    full = build_robot(s, model.terms, -1)
+    rng = np.random.default_rng(3)
+    for group in (g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS):
+        lf = full_link(model, full, group[0])
+        on_basis = operators_on_basis(lf.reduced, full_coordinates(group[0].reduced.Phi, lf.reduced.Phi))
+        at = idx[::50]
+        a, w, e, ax, ay = frame = frame_motion(group, motion, at, model.gravity)
+        n0 = axial_forces(model, motion, at, [frame], groups=[group])[0]
+        y, y_d, y_dd = (rng.standard_normal((len(w), group[0].reduced.size)) * 1e-3 for _ in range(3))
+        M, C, K, f = link_equations(on_basis, terms, w, e, ax, ay, model.alpha, model.beta, n0)
+        expected = f - y_dd @ M.T - np.einsum("nab,nb->na", C, y_d) - np.einsum("nab,nb->na", K, y)
+        got = link_residual_of(on_basis, terms, w, e, ax, ay, model.alpha, model.beta, n0, y, y_d, y_dd)
+        assert np.abs(got - expected).max() < 1e-12 * np.abs(expected).max()
