@@ -71,6 +71,20 @@ def system_equations(model: RobotModel, motion: RigidMotion, idx: np.ndarray, st
     return M, C, K, f
 
 
+def mass_diagonal(model: RobotModel, motion: RigidMotion, idx: np.ndarray) -> np.ndarray:
+    """The diagonal (n, N) of `system_equations`' M at the time indices idx, without the rest of
+    the system (the frames' angles and T only: diag T^T M_k T per link, the platform's mass on z)."""
+    diagonal = np.zeros((len(idx), model.size))
+    for group in link_groups(model):
+        a, w, e, *_ = frame_motion(group, motion, idx, model.gravity)
+        T = transformation(group, motion, idx, a, w, e)[0]
+        block = np.einsum("nrc,nrc->nc", T, group[0].reduced.M @ T)   # diag T^T M T
+        for j, lm in enumerate(group):
+            diagonal[:, lm.columns] += block[j * len(idx):(j + 1) * len(idx)]
+    diagonal[:, model.z_columns] += model.platform_mass
+    return diagonal
+
+
 def scatter(A: np.ndarray, block: np.ndarray, lm: LinkModel) -> None:
     """A[cols, cols, :] += block (n, c, c), by contiguous runs of the link's columns."""
     block = block.transpose(1, 2, 0)

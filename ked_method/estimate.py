@@ -70,7 +70,7 @@ from planar_robot.discrepancy import Estimate, estimated_channels, peak, relativ
 from planar_robot.dynamics import driving_moments as rigid_moments
 from planar_robot.response import Response
 
-from .assembly import system_equations
+from .assembly import mass_diagonal
 from .axial_force import motion_at
 from .second_order import second_order_forcing
 from .terms import terms_from_section
@@ -141,8 +141,7 @@ def mass_weights(model: RobotModel, motion: RigidMotion, idx: np.ndarray | None 
     their forcing is quasi-static)."""
     idx = np.arange(len(motion.t)) if idx is None else np.asarray(idx)
     few = motion_at(motion, idx[sample_instants(len(idx), MASS_SAMPLES)])
-    M = system_equations(model, few, np.arange(len(few.t)))[0]
-    diagonal = np.abs(np.einsum("nii->ni", M)).mean(axis=0)
+    diagonal = np.abs(mass_diagonal(model, few, np.arange(len(few.t)))).mean(axis=0)
     weights = np.zeros_like(diagonal)
     massive = diagonal > 1e-12 * diagonal.max()
     weights[massive] = 1.0 / diagonal[massive]

@@ -296,3 +296,17 @@ def test_spread_variants_and_the_speed_map(tmp_path):
                             "reference": "exudyn-ancf", "options": {"map_robots": ["paper.toml"]}}, folder=tmp_path)
     with pytest.raises(StudyError, match="map_frequencies"):
         study_cases(lone)
+
+
+def test_mass_diagonal_is_the_system_mass_matrix_diagonal():
+    """`assembly.mass_diagonal` (the estimate's mass weights) is the diagonal of
+    `system_equations`' M at the same instants (paper case and the mixed robot), to the last bits."""
+    from ked_method.assembly import mass_diagonal, system_equations
+    from planar_robot.scenario import load_scenario
+
+    for s in (paper_case(), load_scenario(Path(__file__).parents[1] / "studies" / "robots" / "mixed.toml")):
+        model = build_robot(s, terms_from_section(s.ked), modes_of(s))
+        motion = commanded_motion(s, s.integration_times(), None)
+        idx = np.array([0, 400, 1100])
+        M = system_equations(model, motion, idx)[0]
+        assert np.allclose(mass_diagonal(model, motion, idx), np.einsum("nii->ni", M), rtol=1e-13, atol=0)
