@@ -21,7 +21,7 @@ import numpy as np
 
 from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
-    RigidMotion, commanded_motion, cross, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
+    RigidMotion, commanded_motion, cross, directions, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
     J, platform_vertices, solve_link_rates, unit, vertex_rates, vertex_velocities,
 )
 from planar_robot.response import Response, pose_errors
@@ -99,13 +99,15 @@ def body_velocities(r: Robot, nt: np.ndarray, nb: np.ndarray, pose_d: np.ndarray
     ]
 
 
-def body_accelerations(scenario: Scenario, motion: RigidMotion):
-    """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body."""
+def body_accelerations(scenario: Scenario, motion: RigidMotion,
+                       link_directions: tuple[np.ndarray, ...] | None = None):
+    """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body
+    (link_directions: e(theta), n(theta), e(beta), n(beta) of the motion when at hand)."""
     r = scenario.robot
     l1, l2 = per_vector(r.proximal_lengths), per_vector(r.distal_lengths)
     td, tdd, bd, bdd = (x[..., None] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd))
-    nt, nb = normal(motion.theta), normal(motion.beta)
-    et, eb = unit(motion.theta), unit(motion.beta)
+    et, nt, eb, nb = ((*directions(motion.theta), *directions(motion.beta)) if link_directions is None
+                      else link_directions)
     zero = np.zeros_like(motion.theta)
     return [
         (0.5 * l1 * (tdd * nt - td**2 * et), motion.theta_dd),
@@ -122,13 +124,14 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
     r = scenario.robot
     g = np.asarray(scenario.gravity.vector, dtype=float)
     inertia = body_inertia(scenario)
-    loads = [(a - g, alpha) for a, alpha in body_accelerations(scenario, motion)]
     n = len(motion.t)
-    # what the three virtual velocities share: the platform arms, the links' normals, the rate equations' axes
+    # what the three virtual velocities share: the links' directions, the platform arms, the rate equations' axes
+    et, nt = directions(motion.theta)
+    eb, nb = directions(motion.beta)
+    loads = [(a - g, alpha) for a, alpha in body_accelerations(scenario, motion, (et, nt, eb, nb))]
     _, arm = platform_vertices(r, motion.pose)
     Jarm = arm @ J.T  # the vertices' velocity per unit platform rotation, the same for every k
-    nt, nb = normal(motion.theta), normal(motion.beta)
-    axes = link_rate_axes(r, motion.theta, motion.beta)
+    axes = link_rate_axes(r, motion.theta, motion.beta, (nt, nb))
     Q = np.zeros((n, 3))
     J_q = np.zeros((n, 3, 3))  # J_q[:, i, k] = q*_i for the unit virtual velocity k
     for k in range(3):
@@ -136,7 +139,10 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
         virtual[:, k] = 1.0
         joint_d, beta_d = link_rates_on_axes(*axes, vertex_velocities(virtual, Jarm))
         for (m, I), (v, w), (a_g, alpha) in zip(inertia, body_velocities(r, nt, nb, virtual, joint_d, beta_d), loads):
-            Q[:, k] += np.sum(m * np.einsum("nbk,nbk->nb", a_g, v) + I * alpha * w, axis=1)
+            power = m * np.einsum("nbk,nbk->nb", a_g, v)
+            if not (np.isscalar(I) and I == 0.0):  # a point mass: no rotation term (it would add zeros)
+                power += I * alpha * w
+            Q[:, k] += np.sum(power, axis=1)
         J_q[:, :, k] = joint_d
     return np.linalg.solve(np.swapaxes(J_q, 1, 2), Q[..., None])[..., 0]
 

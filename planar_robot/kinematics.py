@@ -48,6 +48,12 @@ def normal(a: np.ndarray) -> np.ndarray:
     return np.stack([-np.sin(a), np.cos(a)], axis=-1)
 
 
+def directions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(e(a), n(a)) from one cosine and sine: `unit` and `normal` for a caller that needs both."""
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z-component of a x b for 2-vectors on the last axis."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -133,10 +139,12 @@ def joint_points(robot: Robot, joint: np.ndarray) -> np.ndarray:
     return per_leg(robot, base + l1 * unit(joint), lambda: base + joint[..., None] * robot.rail_directions)
 
 
-def joint_axis(robot: Robot, theta: np.ndarray) -> np.ndarray:
-    """B_q = dB/dq (n,3,2): l1 n(theta) for an RRR leg, the rail direction d for a PRR leg."""
+def joint_axis(robot: Robot, theta: np.ndarray, n_theta: np.ndarray | None = None) -> np.ndarray:
+    """B_q = dB/dq (n,3,2): l1 n(theta) for an RRR leg, the rail direction d for a PRR leg
+    (n_theta: n(theta) when at hand)."""
     l1 = per_vector(robot.proximal_lengths)
-    return per_leg(robot, l1 * normal(theta), lambda: np.broadcast_to(robot.rail_directions, theta.shape + (2,)))
+    n_theta = normal(theta) if n_theta is None else n_theta
+    return per_leg(robot, l1 * n_theta, lambda: np.broadcast_to(robot.rail_directions, theta.shape + (2,)))
 
 
 def solve_link_rates(robot: Robot, theta: np.ndarray, beta: np.ndarray, rhs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -145,11 +153,14 @@ def solve_link_rates(robot: Robot, theta: np.ndarray, beta: np.ndarray, rhs: np.
     return link_rates_on_axes(*link_rate_axes(robot, theta, beta), rhs)
 
 
-def link_rate_axes(robot: Robot, theta: np.ndarray, beta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def link_rate_axes(robot: Robot, theta: np.ndarray, beta: np.ndarray,
+                   normals: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The columns a = B_q, b = l2 n(beta) of `solve_link_rates`' system and its determinant
-    a x b, for solving it with many right-hand sides (`link_rates_on_axes`)."""
-    a = joint_axis(robot, theta)
-    b = per_vector(robot.distal_lengths) * normal(beta)
+    a x b, for solving it with many right-hand sides (`link_rates_on_axes`); normals: (n(theta),
+    n(beta)) when at hand."""
+    nt, nb = (None, normal(beta)) if normals is None else normals
+    a = joint_axis(robot, theta, nt)
+    b = per_vector(robot.distal_lengths) * nb
     return a, b, cross(a, b)
 
 
@@ -234,12 +245,12 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
     if len(beta) > 1:
         beta = np.unwrap(beta, axis=0)
-    axes = link_rate_axes(robot, theta, beta)  # the rates' and the accelerations' equations share them
-    et, nt = unit(theta), normal(theta)
+    (et, nt), (eb, nb) = directions(theta), directions(beta)
+    axes = link_rate_axes(robot, theta, beta, (nt, nb))  # the rates' and the accelerations' equations share them
     joint_d, beta_d = link_rates_on_axes(*axes, vertex_d)
     # the elbow's centripetal term (an RRR leg's; a slider on a straight rail has none)
     centripetal = per_leg(robot, l1 * joint_d[..., None] ** 2 * et, lambda: np.zeros_like(vertex))
-    rhs = vertex_dd + centripetal + l2 * beta_d[..., None] ** 2 * unit(beta)
+    rhs = vertex_dd + centripetal + l2 * beta_d[..., None] ** 2 * eb
     joint_dd, beta_dd = link_rates_on_axes(*axes, rhs)
     elbow_d = per_leg(robot, l1 * joint_d[..., None] * nt, lambda: joint_d[..., None] * robot.rail_directions)
     elbow_dd = per_leg(robot, l1 * (joint_dd[..., None] * nt - joint_d[..., None] ** 2 * et),
