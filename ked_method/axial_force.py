@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planar_robot.dynamics import joint_forces
+from planar_robot.kinematics import dot
 
 from .layout import RobotModel, link_groups, stack_chains
 
@@ -58,6 +59,6 @@ def axial_forces(model: RobotModel, motion: RigidMotion, idx: np.ndarray, frames
         L = rl.link.length
         x0 = np.arange(rl.link.n_elements) * rl.link.element_length
         beyond = np.outer(ax, L - x0) - np.outer(w**2, (L**2 - x0**2) / 2)
-        N0 = np.einsum("na,na->n", tip, e1) - m_tip * (ax - w**2 * L)
+        N0 = dot(tip, e1) - m_tip * (ax - w**2 * L)
         out.append(N0[:, None] - rl.mass_per_length * beyond)
     return out

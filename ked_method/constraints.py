@@ -37,10 +37,21 @@ if TYPE_CHECKING:
 J = np.array([[0.0, -1.0], [1.0, 0.0]])  # rotation by +90 degrees: d/dphi R(phi) = R(phi) J
 
 
+def transposed_rotation(a: np.ndarray) -> np.ndarray:
+    """R(a)^T (n, 2, 2)."""
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+
+
+def turned(R: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """R x (n, 2) for 2 x 2 matrices R (n, 2, 2) and vectors x (n, 2), written out (an einsum over
+    so short an axis costs three times as much, same bits)."""
+    return np.stack([R[:, 0, 0] * x[:, 0] + R[:, 0, 1] * x[:, 1], R[:, 1, 0] * x[:, 0] + R[:, 1, 1] * x[:, 1]], -1)
+
+
 def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
     """R(a)^T and its first and second time derivatives, each (n, 2, 2)."""
-    c, s = np.cos(a), np.sin(a)
-    Rt = np.stack([np.stack([c, s], -1), np.stack([-s, c], -1)], -2)
+    Rt = transposed_rotation(a)
     RtJ = Rt @ J
     Rt_d = -w[:, None, None] * RtJ
     Rt_dd = -e[:, None, None] * RtJ - (w**2)[:, None, None] * Rt
@@ -58,8 +69,7 @@ def frame_motion(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, g
     else:
         a, w, e = (stack_chains(x[idx], chains) for x in (motion.beta, motion.beta_d, motion.beta_dd))
         O_dd = stack_chains(motion.elbow_dd[idx], chains)
-    Rt, _, _ = rotation_transpose(a, w, e)
-    acc = np.einsum("nab,nb->na", Rt, O_dd - gravity)
+    acc = turned(transposed_rotation(a), O_dd - gravity)   # its rates are not needed here
     return a, w, e, acc[:, 0], acc[:, 1]
 
 
@@ -88,10 +98,8 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
         arm, arm_d, arm_dd = (stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
             (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
         Ja, Ja_d, Ja_dd = arm @ J.T, arm_d @ J.T, arm_dd @ J.T
-        lever = (np.einsum("nab,nb->na", Rt[0], Ja),
-                 np.einsum("nab,nb->na", Rt[1], Ja) + np.einsum("nab,nb->na", Rt[0], Ja_d),
-                 np.einsum("nab,nb->na", Rt[2], Ja) + 2 * np.einsum("nab,nb->na", Rt[1], Ja_d)
-                 + np.einsum("nab,nb->na", Rt[0], Ja_dd))
+        lever = (turned(Rt[0], Ja), turned(Rt[1], Ja) + turned(Rt[0], Ja_d),
+                 turned(Rt[2], Ja) + 2 * turned(Rt[1], Ja_d) + turned(Rt[0], Ja_dd))
         for X, R, h in zip((T, Td, Tdd), Rt, lever):
             X[:, 2:4, platform:platform + 2] = R   # z = (dx, dy, eps) follows eta
             X[:, 2:4, platform + 2] = h
@@ -99,7 +107,7 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
         rail = stack_chains(motion.theta[idx], [lm.chain for lm in links])   # a PRR leg's rail angle
         d = np.stack([np.cos(rail), np.sin(rail)], axis=-1)
         for X, R in zip((T, Td, Tdd), Rt):
-            X[:, 0:2, platform + 3] = np.einsum("nab,nb->na", R, d)
+            X[:, 0:2, platform + 3] = turned(R, d)
     return T, Td, Tdd
 
 
@@ -111,9 +119,8 @@ def platform_map(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, R
     arm = [stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
         (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd))]
     Ja = [x @ J.T for x in arm]
-    mv = lambda A, b: np.einsum("nab,nb->na", A, b)  # noqa: E731
-    lever = (mv(Rt[0], Ja[0]), mv(Rt[1], Ja[0]) + mv(Rt[0], Ja[1]),
-             mv(Rt[2], Ja[0]) + 2 * mv(Rt[1], Ja[1]) + mv(Rt[0], Ja[2]))
+    lever = (turned(Rt[0], Ja[0]), turned(Rt[1], Ja[0]) + turned(Rt[0], Ja[1]),
+             turned(Rt[2], Ja[0]) + 2 * turned(Rt[1], Ja[1]) + turned(Rt[0], Ja[2]))
     return tuple(np.concatenate([R, h[:, :, None]], axis=2) for R, h in zip(Rt, lever))
 
 

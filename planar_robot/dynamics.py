@@ -21,7 +21,7 @@ import numpy as np
 
 from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
-    RigidMotion, commanded_motion, cross, directions, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
+    RigidMotion, commanded_motion, cross, directions, dot, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
     J, platform_vertices, solve_link_rates, unit, vertex_rates, vertex_velocities,
 )
 from planar_robot.response import Response, pose_errors
@@ -139,12 +139,21 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
         virtual[:, k] = 1.0
         joint_d, beta_d = link_rates_on_axes(*axes, vertex_velocities(virtual, Jarm))
         for (m, I), (v, w), (a_g, alpha) in zip(inertia, body_velocities(r, nt, nb, virtual, joint_d, beta_d), loads):
-            power = m * np.einsum("nbk,nbk->nb", a_g, v)
+            power = m * dot(a_g, v)
             if not (np.isscalar(I) and I == 0.0):  # a point mass: no rotation term (it would add zeros)
                 power += I * alpha * w
-            Q[:, k] += np.sum(power, axis=1)
+            Q[:, k] += leg_sum(power)
         J_q[:, :, k] = joint_d
     return np.linalg.solve(np.swapaxes(J_q, 1, 2), Q[..., None])[..., 0]
+
+
+def leg_sum(x: np.ndarray) -> np.ndarray:
+    """x (n, k) summed over its k legs (or one platform) in np.sum's order, x_0 + x_1 + ...,
+    written out (a reduction over so short an axis costs eight times as much, same bits)."""
+    total = x[:, 0]
+    for j in range(1, x.shape[1]):
+        total = total + x[:, j]
+    return total
 
 
 def kinetic_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:

@@ -60,7 +60,9 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.einsum("...k,...k->...", a, b)
+    """a . b for 2-vectors on the last axis (written out: an einsum over two terms costs three
+    times as much, same bits)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
 def per_leg(robot: Robot, revolute: np.ndarray, prismatic) -> np.ndarray:
