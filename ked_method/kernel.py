@@ -125,18 +125,19 @@ def rigid_motion_inputs(model, motion, joint_forces: tuple[np.ndarray, np.ndarra
     arms (n, L, 6) (C_j - P and its rates, links to the platform); the platform load
     -m (P'' - g, phi'') (n, 3)."""
     n, L = len(motion.t), len(model.links)
-    leg = np.array([lm.chain for lm in model.links])
-    active = np.array([lm.active for lm in model.links])
-    distal = ~active
     angles, origin_acc = link_angles(model, motion), np.zeros((n, L, 2))
     tip_force, arms = np.zeros((n, L, 2)), np.zeros((n, L, 6))
-    origin_acc[:, distal] = motion.elbow_dd[:, leg[distal]]
-    for j, (v, p) in enumerate(((motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
-                                (motion.vertex_dd, motion.pose_dd))):
-        arms[:, distal, 2 * j:2 * j + 2] = v[:, leg[distal]] - p[:, None, :2]
-    if joint_forces is not None:
-        F, G = joint_forces   # on the active link at B, on the link to the platform at C
-        tip_force[:, active], tip_force[:, distal] = -G[:, leg[active]], -F[:, leg[distal]]
+    # link by link with plain slices (a boolean mask on the middle axis costs several times as much)
+    for k, lm in enumerate(model.links):
+        i = lm.chain
+        if joint_forces is not None:  # F on the platform at C, G on the link to the platform at B
+            tip_force[:, k] = -joint_forces[1][:, i] if lm.active else -joint_forces[0][:, i]
+        if lm.active:
+            continue
+        origin_acc[:, k] = motion.elbow_dd[:, i]
+        for j, (v, p) in enumerate(((motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d),
+                                    (motion.vertex_dd, motion.pose_dd))):
+            arms[:, k, 2 * j:2 * j + 2] = v[:, i] - p[:, :2]
     pose_dd = motion.pose_dd - np.array([*model.gravity, 0.0])
     return {"angles": angles, "origin_acc": origin_acc, "tip_force": tip_force, "arms": arms,
             "platform_load": -model.platform_mass * pose_dd}
