@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planar_robot.errors import SolverError
+from planar_robot.kinematics import perpendicular
 
 from .layout import LinkModel, stack_chains
 
@@ -97,7 +98,7 @@ def transformation(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray,
         chains = [lm.chain for lm in links]
         arm, arm_d, arm_dd = (stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
             (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd)))
-        Ja, Ja_d, Ja_dd = arm @ J.T, arm_d @ J.T, arm_dd @ J.T
+        Ja, Ja_d, Ja_dd = perpendicular(arm), perpendicular(arm_d), perpendicular(arm_dd)
         lever = (turned(Rt[0], Ja), turned(Rt[1], Ja) + turned(Rt[0], Ja_d),
                  turned(Rt[2], Ja) + 2 * turned(Rt[1], Ja_d) + turned(Rt[0], Ja_dd))
         for X, R, h in zip((T, Td, Tdd), Rt, lever):
@@ -118,7 +119,7 @@ def platform_map(links: list[LinkModel], motion: RigidMotion, idx: np.ndarray, R
     chains = [lm.chain for lm in links]
     arm = [stack_chains(v[idx] - p[idx, None, :2], chains) for v, p in (
         (motion.vertex, motion.pose), (motion.vertex_d, motion.pose_d), (motion.vertex_dd, motion.pose_dd))]
-    Ja = [x @ J.T for x in arm]
+    Ja = [perpendicular(x) for x in arm]
     lever = (turned(Rt[0], Ja[0]), turned(Rt[1], Ja[0]) + turned(Rt[0], Ja[1]),
              turned(Rt[2], Ja[0]) + 2 * turned(Rt[1], Ja[1]) + turned(Rt[0], Ja[2]))
     return tuple(np.concatenate([R, h[:, :, None]], axis=2) for R, h in zip(Rt, lever))

@@ -22,7 +22,7 @@ import numpy as np
 from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
     RigidMotion, commanded_motion, cross, directions, dot, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
-    J, platform_vertices, solve_link_rates, unit, vertex_rates, vertex_velocities,
+    perpendicular, platform_vertices, solve_link_rates, unit, vertex_rates, vertex_velocities,
 )
 from planar_robot.response import Response, pose_errors
 
@@ -130,7 +130,7 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
     eb, nb = directions(motion.beta)
     loads = [(a - g, alpha) for a, alpha in body_accelerations(scenario, motion, (et, nt, eb, nb))]
     _, arm = platform_vertices(r, motion.pose)
-    Jarm = arm @ J.T  # the vertices' velocity per unit platform rotation, the same for every k
+    Jarm = perpendicular(arm)  # the vertices' velocity per unit platform rotation, the same for every k
     axes = link_rate_axes(r, motion.theta, motion.beta, (nt, nb))
     Q = np.zeros((n, 3))
     J_q = np.zeros((n, 3, 3))  # J_q[:, i, k] = q*_i for the unit virtual velocity k

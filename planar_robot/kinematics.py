@@ -54,6 +54,12 @@ def directions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
+def perpendicular(x: np.ndarray) -> np.ndarray:
+    """J x = (-x_1, x_0) (+90 degrees) for 2-vectors on the last axis: x @ J.T written out (the
+    matmul over stacked 2 x 2 products costs ten times as much)."""
+    return np.stack([-x[..., 1], x[..., 0]], axis=-1)
+
+
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """z-component of a x b for 2-vectors on the last axis."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
@@ -123,7 +129,7 @@ def platform_vertices(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.nd
 def vertex_rates(pose_d: np.ndarray, pose_dd: np.ndarray, arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """C_i' and C_i'' from the platform's rates (rigid platform)."""
     w, a = pose_d[:, 2, None, None], pose_dd[:, 2, None, None]
-    Jarm = arm @ J.T
+    Jarm = perpendicular(arm)
     acc = pose_dd[:, None, :2] + a * Jarm - w**2 * arm
     return vertex_velocities(pose_d, Jarm), acc
 
