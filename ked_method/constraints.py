@@ -53,7 +53,7 @@ def turned(R: np.ndarray, x: np.ndarray) -> np.ndarray:
 def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:
     """R(a)^T and its first and second time derivatives, each (n, 2, 2)."""
     Rt = transposed_rotation(a)
-    RtJ = Rt @ J
+    RtJ = np.stack([Rt[..., 1], -Rt[..., 0]], -1)   # Rt @ J written out (the stacked matmul costs ten times as much)
     Rt_d = -w[:, None, None] * RtJ
     Rt_dd = -e[:, None, None] * RtJ - (w**2)[:, None, None] * Rt
     return Rt, Rt_d, Rt_dd
