@@ -24,9 +24,10 @@ def phase(trajectory: Trajectory, t: np.ndarray) -> tuple[np.ndarray, np.ndarray
     tr = trajectory.ramp_time
     s = np.clip(t / tr, 0.0, 1.0)
     ramp = t < tr
-    psi = np.where(ramp, w * tr * (2.5 * s**4 - 3.0 * s**5 + s**6), w * (tr / 2.0 + t - tr))
-    psi_d = np.where(ramp, w * (10.0 * s**3 - 15.0 * s**4 + 6.0 * s**5), w)
-    psi_dd = np.where(ramp, (w / tr) * (30.0 * s**2 - 60.0 * s**3 + 30.0 * s**4), 0.0)
+    s2, s3, s4, s5 = s**2, s**3, s**4, s**5  # each power once (they are pow calls, not products)
+    psi = np.where(ramp, w * tr * (2.5 * s4 - 3.0 * s5 + s**6), w * (tr / 2.0 + t - tr))
+    psi_d = np.where(ramp, w * (10.0 * s3 - 15.0 * s4 + 6.0 * s5), w)
+    psi_dd = np.where(ramp, (w / tr) * (30.0 * s2 - 60.0 * s3 + 30.0 * s4), 0.0)
     return psi, psi_d, psi_dd
 
 
