@@ -46,8 +46,9 @@ def transposed_rotation(a: np.ndarray) -> np.ndarray:
 
 def turned(R: np.ndarray, x: np.ndarray) -> np.ndarray:
     """R x (n, 2) for 2 x 2 matrices R (n, 2, 2) and vectors x (n, 2), written out (an einsum over
-    so short an axis costs three times as much, same bits)."""
-    return np.stack([R[:, 0, 0] * x[:, 0] + R[:, 0, 1] * x[:, 1], R[:, 1, 0] * x[:, 0] + R[:, 1, 1] * x[:, 1]], -1)
+    so short an axis costs three times as much; from 0.0 as the einsum sums, so the same bits)."""
+    return np.stack([0.0 + R[:, 0, 0] * x[:, 0] + R[:, 0, 1] * x[:, 1],
+                     0.0 + R[:, 1, 0] * x[:, 0] + R[:, 1, 1] * x[:, 1]], -1)
 
 
 def rotation_transpose(a: np.ndarray, w: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -148,9 +148,10 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
 
 
 def leg_sum(x: np.ndarray) -> np.ndarray:
-    """x (n, k) summed over its k legs (or one platform) in np.sum's order, x_0 + x_1 + ...,
-    written out (a reduction over so short an axis costs eight times as much, same bits)."""
-    total = x[:, 0]
+    """x (n, k) summed over its k legs (or one platform) in np.sum's order, 0 + x_0 + x_1 + ...,
+    written out (a reduction over so short an axis costs eight times as much; the same bits, a
+    zero's sign included)."""
+    total = 0.0 + x[:, 0]
     for j in range(1, x.shape[1]):
         total = total + x[:, j]
     return total

@@ -67,8 +67,8 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a . b for 2-vectors on the last axis (written out: an einsum over two terms costs three
-    times as much, same bits)."""
-    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
+    times as much; from 0.0 as the einsum sums, so the same bits, a zero's sign included)."""
+    return 0.0 + a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
 def per_leg(robot: Robot, revolute: np.ndarray, prismatic) -> np.ndarray:

@@ -97,3 +97,28 @@ def test_a_sweep_runs_a_key_once_for_cases_a_model_cannot_tell_apart(tmp_path, m
     records = runner.run_study(study, tmp_path, jobs=1, progress=False)
     assert len(records) == 3 and all(r.status == "ok" for r in records) and len(calls) == 1
     assert [r.case for r in records] == [0, 1, 2] and len({r.label for r in records}) == 3
+
+
+def test_the_written_out_small_products_give_the_bits_of_the_general_forms():
+    """The hot paths' 2-vector products written out (kinematics.dot, constraints.turned,
+    dynamics.leg_sum: bit for bit, a zero's sign included; kinematics.perpendicular and
+    rotation_transpose's R^T J: the same values) equal the einsum, np.sum and matmul they replace
+    on values spread over 20 decades, and kinematics.directions gives unit's and normal's bits:
+    an index or sign slip in one of them fails here before it moves a result."""
+    from ked_method.constraints import J as J_frame, rotation_transpose, transposed_rotation, turned
+    from planar_robot.dynamics import leg_sum
+    from planar_robot.kinematics import J, directions, dot, normal, perpendicular, unit
+
+    rng = np.random.default_rng(7)
+    a, b = (rng.standard_normal((500, 3, 2)) * 10.0 ** rng.uniform(-10, 10, (500, 3, 2)) for _ in range(2))
+    a[0] = 0.0
+    a[1] = -0.0
+    same = lambda x, y: np.array_equal(x, y) and np.array_equal(np.signbit(x), np.signbit(y))  # noqa: E731
+    assert same(dot(a, b), np.einsum("nbk,nbk->nb", a, b))
+    assert np.array_equal(perpendicular(a), a @ J.T)
+    assert same(leg_sum(a[..., 0]), np.sum(a[..., 0], axis=1))
+    angle = rng.uniform(-7, 7, 500)
+    R = transposed_rotation(angle)
+    assert same(turned(R, a[:, 0]), np.einsum("nab,nb->na", R, a[:, 0]))
+    assert np.array_equal(rotation_transpose(angle, angle, angle)[1], -angle[:, None, None] * (R @ J_frame))
+    assert all(same(x, y) for x, y in zip(directions(angle), (unit(angle), normal(angle))))
