@@ -133,21 +133,25 @@ def truncation_channels(scenario: Scenario, model: RobotModel, motion: RigidMoti
 @lru_cache(maxsize=16)
 def truncated_groups(model: RobotModel, full: RobotModel) -> tuple[list, list]:
     """The model's flexible link groups that leave modes out (the others have nothing discarded)
-    and per group its constant arrays: `operators_on_basis`, the coordinates its discarded modes
-    hold (`held_coordinates`), its flexibility Phi_p K_pp^-1 (delta in the link's DOFs from the
-    interior residual), its `gauge_rows` and those rows on the reduced basis, transposed (cached
-    per model and full model: both immutable; never written into)."""
+    and per group its constant arrays: the full FE link, `operators_on_basis`, its `gauge_rows` and
+    those rows on the reduced basis, transposed (cached per model and full model: both immutable;
+    never written into)."""
     groups = [g for g in link_groups(model) if g[0].kind in FLEXIBLE_KINDS
               and g[0].reduced.size < full_link(model, full, g[0]).reduced.size]   # else nothing discarded
     parts = []
     for group in groups:
         rl, lf = group[0].reduced, full_link(model, full, group[0])
-        R = full_coordinates(rl.Phi, lf.reduced.Phi)
-        nb = held_coordinates(model, lf)
-        flexibility = lf.reduced.Phi[:, nb:] @ np.linalg.inv(lf.reduced.K[nb:, nb:])
         rows = gauge_rows(rl.link.length, rl.link.n_elements, rl.link.shear_flexibility)
-        parts.append((operators_on_basis(lf.reduced, R), nb, flexibility, rows, (rows @ rl.Phi).T))
+        parts.append((lf, operators_on_basis(lf.reduced, full_coordinates(rl.Phi, lf.reduced.Phi)), rows,
+                      (rows @ rl.Phi).T))
     return groups, parts
+
+
+def discarded_flexibility(model: RobotModel, lf: LinkModel) -> tuple[int, np.ndarray]:
+    """The coordinates the discarded modes of the full link lf hold (`held_coordinates`) and its
+    flexibility Phi_p K_pp^-1 on the rest: delta in the link's DOFs from the interior residual."""
+    nb = held_coordinates(model, lf)
+    return nb, lf.reduced.Phi[:, nb:] @ np.linalg.inv(lf.reduced.K[nb:, nb:])
 
 
 def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray,
@@ -161,6 +165,8 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
     w_change, eps_change = np.zeros((n, len(links))), np.zeros((n, len(links)))
     heights = np.array([height for *_, height in links])
     groups, parts = truncated_groups(model, full)
+    parts = [(on_basis, *discarded_flexibility(model, lf), rows, reduced_rows)
+             for lf, on_basis, rows, reduced_rows in parts]
     for start in range(0, n if groups else 0, CHUNK):
         at = idx[start:start + CHUNK]
         m = len(at)
