@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from planar_robot.dynamics import joint_forces
+from planar_robot.kinematics import dot
 
 from .layout import RobotModel, link_groups, stack_chains
 
@@ -22,7 +23,11 @@ if TYPE_CHECKING:
 
 
 def motion_at(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
-    """The rigid motion at the time indices idx."""
+    """The rigid motion at the time indices idx; every instant in order: the motion itself (a
+    motion is never written into, so the copy would only cost)."""
+    idx = np.asarray(idx)
+    if idx.dtype.kind in "iu" and len(idx) == len(motion.t) and np.array_equal(idx, np.arange(len(idx))):
+        return motion
     return replace(motion, **{f.name: getattr(motion, f.name)[idx] for f in fields(motion) if f.name != "base"})
 
 
@@ -54,6 +59,6 @@ def axial_forces(model: RobotModel, motion: RigidMotion, idx: np.ndarray, frames
         L = rl.link.length
         x0 = np.arange(rl.link.n_elements) * rl.link.element_length
         beyond = np.outer(ax, L - x0) - np.outer(w**2, (L**2 - x0**2) / 2)
-        N0 = np.einsum("na,na->n", tip, e1) - m_tip * (ax - w**2 * L)
+        N0 = dot(tip, e1) - m_tip * (ax - w**2 * L)
         out.append(N0[:, None] - rl.mass_per_length * beyond)
     return out
