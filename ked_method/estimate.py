@@ -50,14 +50,20 @@ frequency), where the later terms grow faster than rho's geometric model (ked2's
 of the measured there in dx, dphi, tau1, tau3); at half the radius it is 1.03-1.66 of it, ked's
 1.01-1.06 (`benchmarks/estimate_heldout.py --scale 0.5 --frequencies 3 --robots mixed_vertical`).
 
-rho depends on the links' discretization: on the full FE model (`ked.modes_per_link = -1`) it is
-0.084, 0.28, 0.50 and 0.28 at 2.5, 3, 3.5 and 4 Hz against the default 2 modes' 0.047, 0.092, 0.24
-and 0.27 (4 modes: within 7 % of 2), and ked2's estimate there lies above the measured discrepancy
-(median ratio 2.4, 13 of 34 rows outside the criterion, against 1.31 and 5 of 33 with 2 modes:
-`benchmarks/estimate_heldout.py --modes -1 --robots paper --frequencies 2.5 3 3.5 4`). The full
-links' forcing has parts the reduced basis cannot carry; they are neither its interior axial rows
-(without them rho grows, to 0.40 at 3 Hz) nor an artefact of the diagonal mass (the full M^-1 gives
-0.43; both measured with a variant of `series_ratio`, not kept). rho is therefore the reduced model's measure; on the full model it is left as it is.
+rho is taken on the links' default reduced basis (`layout.DEFAULT_MODES` fixed-interface modes per
+link, `basis_ratio`), whatever basis the run keeps. On the full FE model (`ked.modes_per_link = -1`)
+its own rho is not converged in the mesh: paper case at 2.5, 3 and 3.5 Hz, 0.084, 0.28 and 0.50 at
+4 elements per link, 0.12, 0.37 and 0.68 at 8, against the reduced basis's 0.047, 0.092 and 0.24 at
+both (4 modes: within 7 % of 2): a norm of the forcing that grows as the mesh resolves more of it
+measures the mesh, not the series. The part that grows is not identified: it is neither the interior axial rows (without them rho grows, to 0.40
+at 3 Hz), nor the diagonal mass (the full M^-1 gives 0.43), nor the Green strain's quartic membrane
+term EA v1'^3 / 2 that 2 B(Q1, Q2) lacks (added, the full model's rho moves from 0.281 to 0.279 at
+3 Hz, 4 elements), all measured with variants of `series_ratio`, not kept. The compliance norm
+f^T K^-1 f is converged in the mesh (7.44 and 7.47 at 3 Hz) but 40-80 times rho: 2 B(Q1, Q2)'s
+quasi-static response is dominated by the part the missing cubic terms cancel. With rho from the
+default basis, the full FE runs' estimate holds on 75 of 82 rows (median ratio ked2 1.28, 6 of 34
+outside) against 68 (2.4, 13 of 34) with their own rho (`benchmarks/estimate_heldout.py --modes -1
+--robots paper --frequencies 2.5 3 3.5 4`).
 """
 
 from __future__ import annotations
@@ -126,8 +132,28 @@ def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, o
     rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
     c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
     truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx)
-    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X),
-                    truncation)
+    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1},
+                    basis_ratio(scenario, motion, terms, model, solution, coarse=order == 1), truncation)
+
+
+def basis_ratio(scenario: Scenario, motion: RigidMotion, terms: Terms, model: RobotModel, solution: KedSolution,
+                coarse: bool) -> float:
+    """rho (`series_ratio`) on the links' default reduced basis (`layout.DEFAULT_MODES` fixed-interface
+    modes per link), whatever basis the run keeps: from the run's own two passes when it keeps
+    that basis, else from both passes on it along `motion` (coarse: `motion` is already on ked's
+    coarse step; else taken there) by Newmark. On the full FE model the mass-weighted norm of the
+    forcing is not converged in the mesh (module docstring: 0.28 at 4 and 0.37 at 8 elements per
+    link, paper case at 3 Hz), the reduced basis's is (0.092 at both). A servo run keeps its own."""
+    from .layout import DEFAULT_MODES, build_robot, modes_of
+    from .simulation import simulate_motion
+
+    if modes_of(scenario) == DEFAULT_MODES or scenario.drive.servo:
+        return series_ratio(model, motion, solution.X1, solution.X)
+    if not coarse:
+        motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))
+    basis = simulate_motion(scenario, motion, terms, modes=DEFAULT_MODES, order=2, with_first=True,
+                            integrator=ESTIMATE_INTEGRATOR)
+    return series_ratio(build_robot(scenario, terms, DEFAULT_MODES), motion, basis.X1, basis.X)
 
 
 def sample_instants(n: int, count: int) -> np.ndarray:

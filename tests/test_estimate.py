@@ -86,6 +86,21 @@ def test_series_ratio_is_the_polarised_bilinear_forcing():
     assert series_ratio(model, motion, X1, X1) == 0.0
 
 
+def test_series_ratio_is_taken_on_the_default_reduced_basis():
+    """A run on the full FE model takes rho on the default 2-mode basis (`basis_ratio`): its own
+    full-model forcing's mass-weighted norm is not converged in the mesh (paper case, 3 Hz: 0.28
+    at 4 elements per link, 0.37 at 8, against the reduced basis's 0.092 at both). Fails if the
+    full model's own rho is taken (more than twice the reduced one here)."""
+    base = paper_case().with_values({"trajectory.frequency": 3.0})
+    reduced = ked_method.simulate(base, order=2, estimate=True).estimate.ratio
+    full_scenario = base.with_values({"ked.modes_per_link": -1})
+    full = ked_method.simulate(full_scenario, order=2, estimate=True).estimate
+    own = series_ratio(*_passes(full_scenario))
+    assert own > 2 * reduced  # the full model's own rho: what the default basis replaces
+    assert full.ratio == pytest.approx(reduced, rel=0.02)
+    assert ked_method.simulate(full_scenario, order=1, estimate=True).estimate.ratio == pytest.approx(reduced, rel=0.02)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("frequency", [2.5, 3.0])
 def test_estimate_lies_within_the_criterion_of_the_measured_discrepancy(frequency):
