@@ -73,6 +73,7 @@ def _run(args: argparse.Namespace) -> int:
 def write_estimate(response, folder: Path, model: str) -> None:
     """A KED run's estimate.csv beside its response.csv (docs/models.md; another model's run
     removes one an earlier run left there), and a warning on stderr when an estimate exceeds 2 %."""
+    from ked_method.series_regime import regime_warning
     from planar_robot.discrepancy import ESTIMATE_FILE, WARN_ABOVE
 
     path = folder / ESTIMATE_FILE
@@ -87,6 +88,9 @@ def write_estimate(response, folder: Path, model: str) -> None:
         print(f"warning: {model} estimates its own discrepancy against the nonlinear reference above "
               f"{100 * WARN_ABOVE:g} % ({listed}; every channel in {path}): a higher-order model or the "
               f"reference may be needed", file=sys.stderr)
+    regime = regime_warning(response.estimate, 2 if model == "ked2" else 1)
+    if regime:
+        print(f"warning: {model}'s estimate is outside the regime where it was validated: {regime}", file=sys.stderr)
 
 
 def _sweep(args: argparse.Namespace) -> int:
