@@ -17,10 +17,12 @@ no third order (on the paper case at 3 Hz its platform part comes out 700-2800 t
 9-63 times with the axial force on the slope switched off; measured on the numpy path). What the
 forcing does give is the series' expansion ratio: the polarisation f(Q1 + Q2) - f(Q1) - f(Q2) of
 the computed forcing f = second_order_forcing (exact for a forcing of degree two, its linear part
-cancelling) is 2 B(Q1, Q2), and its size against B(Q1, Q1) = f(Q1) measures the second-order state
-against the first where the nonlinear terms act,
+cancelling) is 2 B(Q1, Q2). Of C the Green strain's quartic membrane term is added
+(`ked_method.cubic_forcing`: g_C = int EA v1'^3 / 2 Nv'^T, which cancels part of the polarised
+membrane force EA u2' v1'), the other cubic terms are not. Their size against B(Q1, Q1) = f(Q1)
+measures the third order's forcing against the second's,
 
-    rho = || 2 B(Q1, Q2) || / || B(Q1, Q1) ||   (`series_ratio`),
+    rho = || 2 B(Q1, Q2) + C_membrane(Q1) || / || B(Q1, Q1) ||   (`series_ratio`),
 
 in the dual norm of the mass, ||f||^2 = sum f_i^2 / M_ii over the coordinates with mass and the
 history (a force measured by the acceleration it gives). Taking each order rho times the last (a
@@ -41,9 +43,21 @@ unchanged); the forcing is evaluated at about `RATIO_SAMPLES` instants of the hi
 Summed to the next term only, c1 + (1 + rho) c2, the estimate met the criterion of the estimate
 study on 386 of 421 rows of the held-out speed map (`benchmarks/estimate_heldout.py`: 1.5-4 Hz, the
 paper case and a mixed robot with a vertical rail, against exudyn-ancf at 8 elements per link and
-half its step), summed on 392: where rho reaches 0.25-0.32 (3-4 Hz) ked2's discrepancy is 2-3
-times rho c2, the later terms not negligible. What
-rho still misses there: at 3 Hz on the mixed robot halving the circle's radius (and the
+half its step), summed on 392; with the quartic membrane term in rho on 398 (the estimate study:
+913 to 914 of 955). Without that term ked2's L2 estimate was biased low, its median ratio to the
+measured discrepancy 0.75 on the held-out map and 0.84 in the estimate study (1.02 with it), most
+at low speed, where the L2 of the driving moments came out at 0.46-0.50 of the measured (the paper
+case at 2.25-2.5 Hz, the vertical-rail robot at 1.75 and 2.25 Hz: tau2): there ked2's remaining
+discrepancy, less the truncation part, is 1.5-2 times rho c2 (paper case at 2.5 Hz, channel by
+channel |c_ref - c1 - c2 - d| / |c2| = 0.03-0.10 against rho 0.047 without it, 0.062 with it).
+The peak measure depends on the next term's value at the peak instant, which the geometric
+model takes from c2's shape: on the platform rotation the converged reference's next term follows
+c2 (correlation 0.8-0.9, paper case at 3.5-3.75 Hz), on the other channels it does not (-0.2 to
+0.7), and most peak rows outside the criterion at 3-4 Hz are estimates 3-11 times the measured
+there (the next term small at the peak instant); an estimate from the tail's rms instead (the next
+term's phase unknown) keeps 157 of the held-out map's 192 peak rows against 174 (not kept). Where
+rho reaches 1/4 the later terms decide (`ked_method.series_regime`, which flags such ked2 runs).
+Measured before the quartic term was in rho: at 3 Hz on the mixed robot halving the circle's radius (and the
 orientation's amplitude) divides rho by 4.3 (0.278 to 0.065), not 2, and ked's discrepancy by 5:
 the series is far from its small-amplitude regime (the second harmonic near the first natural
 frequency), where the later terms grow faster than rho's geometric model (ked2's L2 estimate 0.59-0.78
@@ -52,7 +66,8 @@ of the measured there in dx, dphi, tau1, tau3); at half the radius it is 1.03-1.
 
 rho is taken on the links' default reduced basis (`layout.DEFAULT_MODES` fixed-interface modes per
 link, `basis_ratio`), whatever basis the run keeps. On the full FE model (`ked.modes_per_link = -1`)
-its own rho is not converged in the mesh: paper case at 2.5, 3 and 3.5 Hz, 0.084, 0.28 and 0.50 at
+its own rho (measured without the quartic term) is not converged in the mesh: paper case at 2.5, 3
+and 3.5 Hz, 0.084, 0.28 and 0.50 at
 4 elements per link, 0.12, 0.37 and 0.68 at 8, against the reduced basis's 0.047, 0.092 and 0.24 at
 both (4 modes: within 7 % of 2): a norm of the forcing that grows as the mesh resolves more of it
 measures the mesh, not the series. The part that grows is not identified: it is neither the interior axial rows (without them rho grows, to 0.40
@@ -62,7 +77,7 @@ term EA v1'^3 / 2 that 2 B(Q1, Q2) lacks (added, the full model's rho moves from
 f^T K^-1 f is converged in the mesh (7.44 and 7.47 at 3 Hz) but 40-80 times rho: 2 B(Q1, Q2)'s
 quasi-static response is dominated by the part the missing cubic terms cancel. With rho from the
 default basis, the full FE runs' estimate holds on 75 of 82 rows (median ratio ked2 1.28, 6 of 34
-outside) against 68 (2.4, 13 of 34) with their own rho (`benchmarks/estimate_heldout.py --modes -1
+outside; 74 and 1.63 with the quartic term) against 68 (2.4, 13 of 34) with their own rho (`benchmarks/estimate_heldout.py --modes -1
 --robots paper --frequencies 2.5 3 3.5 4`).
 """
 
@@ -78,6 +93,7 @@ from planar_robot.response import Response
 
 from .assembly import mass_diagonal
 from .axial_force import motion_at
+from .cubic_forcing import membrane_cubic_forcing
 from .second_order import second_order_forcing
 from .terms import terms_from_section
 from .truncation import truncation_channels
@@ -175,8 +191,8 @@ def mass_weights(model: RobotModel, motion: RigidMotion, idx: np.ndarray | None 
 
 
 def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray) -> float:
-    """rho = ||2 B(Q1, Q2)|| / ||B(Q1, Q1)||: the third order's forcing by the quadratic terms
-    relative to the second order's (module docstring), X1 the first pass's states (Q, Q', Q'')
+    """rho = ||2 B(Q1, Q2) + C_membrane(Q1)|| / ||B(Q1, Q1)||: the third order's forcing by the
+    quadratic terms and the quartic membrane term (`cubic_forcing`) relative to the second order's (module docstring), X1 the first pass's states (Q, Q', Q'')
     (3, n, N), X both passes' sum. 0 when the second order has no forcing (no quadratic term on)."""
     idx = sample_instants(X1.shape[1], RATIO_SAMPLES)
     m = len(idx)
@@ -186,7 +202,8 @@ def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.n
     Y = np.concatenate([X1[:, idx], X[:, idx], (X - X1)[:, idx]], axis=1)
     f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
     second = f[:m]
-    third = f[m:2 * m] - second - f[2 * m:]   # the polarisation: 2 B(Q1, Q2)
+    # the polarisation 2 B(Q1, Q2), and the Green strain's quartic membrane term C(Q1, Q1, Q1)
+    third = f[m:2 * m] - second - f[2 * m:] + membrane_cubic_forcing(model, motion_at(motion, idx), *X1[:, idx])
     w = mass_weights(model, motion, idx)
     den = float(np.einsum("ni,i,ni->", second, w, second))
     return float(np.sqrt(np.einsum("ni,i,ni->", third, w, third) / den)) if den > 0 else 0.0

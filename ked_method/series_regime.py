@@ -10,12 +10,11 @@ geometric model more than on what the run computed, and the later terms it canno
 series away from its small-amplitude regime, where halving the motion's amplitude divides rho by
 more than 2) decide the discrepancy. Measured on the held-out speed map
 (`benchmarks/estimate_heldout.py`, the paper case and the vertical-rail mixed robot, 1.5-4 Hz):
-below rho = 1/4, 79 of 86 of ked2's rows within the criterion (the 7 others: 4 moment L2 rows at
-1.75-2.5 Hz, 0.46-0.50 of the measured discrepancy, and 3 peak rows at 3.5 Hz); above it, 59 of
-79, the vertical-rail robot at 4 Hz (rho = 0.32) missing 10 of its 12 rows (0.20-0.49 of the
-measured discrepancy, which reaches 7-36 %). A ked run's estimate rests on its computed second
-order (its tail is rho / (1 - rho) of it): it holds above 1/4 too (82 of 84 rows), and is not
-flagged.
+below rho = 1/4, 76 of 77 of ked2's rows within the criterion; above it (both robots from 3 or
+3.5 Hz), 68 of 88, the vertical-rail robot at 4 Hz (rho = 0.37) missing 6 of its 12 rows, 5 of
+them at 0.25-0.50 of the measured discrepancy, which reaches 7-36 % there. A ked run's estimate
+rests on its computed second order (its tail is rho / (1 - rho) of it): it holds above 1/4 too
+(94 of 96 rows), and is not flagged.
 
 The flag is a statement about the estimate, not a change of it: the run's numbers are as computed.
 """
@@ -42,5 +41,5 @@ def regime_warning(estimate: Estimate, order: int) -> str | None:
     rho = estimate.ratio
     return (f"the series' ratio rho = {rho:.3g} exceeds {REGIME_RATIO:g}: the terms beyond the next one, which "
             f"the estimate takes as rho times the last, make {rho / (1 - rho):.0%} of it, and there the "
-            f"discrepancy can be several times the estimate (held-out mixed robot at 4 Hz, rho 0.32: "
-            f"0.2-0.5 of it); treat the estimate as a lower bound and compare with the reference")
+            f"discrepancy can be several times the estimate (held-out mixed robot at 4 Hz, rho 0.37: "
+            f"0.25-0.5 of it); treat the estimate as a lower bound and compare with the reference")

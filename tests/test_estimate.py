@@ -77,13 +77,17 @@ def _passes(scenario):
 
 
 def test_series_ratio_is_the_polarised_bilinear_forcing():
-    """rho's numerator 2 B(Q1, Q2) is linear in Q2 (the polarisation f(Q1+Q2) - f(Q1) - f(Q2) of a
-    quadratic forcing): doubling Q2 doubles rho exactly; f(Q1+Q2) - f(Q1) alone would not."""
+    """rho's numerator 2 B(Q1, Q2) + C(Q1) is affine in Q2 (the polarisation f(Q1+Q2) - f(Q1) - f(Q2)
+    of a quadratic forcing, plus the quartic membrane term of Q1 alone): rho^2 along Q2 -> s Q2 is
+    a quadratic in s exactly, its third difference zero; f(Q1+Q2) - f(Q1) alone (2 B(Q1, Q2) +
+    B(Q2, Q2)) would make it quartic."""
     model, motion, X1, X = _passes(paper_case().with_values({"trajectory.frequency": 3.0}))
     rho = series_ratio(model, motion, X1, X)
     assert 0.01 < rho < 1.0
-    assert series_ratio(model, motion, X1, X1 + 2 * (X - X1)) == pytest.approx(2 * rho, rel=1e-9)
-    assert series_ratio(model, motion, X1, X1) == 0.0
+    r2 = [series_ratio(model, motion, X1, X1 + s * (X - X1)) ** 2 for s in (0, 1, 2, 3)]
+    assert r2[1] == pytest.approx(rho**2, rel=1e-12)
+    assert abs(r2[3] - 3 * r2[2] + 3 * r2[1] - r2[0]) < 1e-9 * max(r2)
+    assert r2[2] - 2 * r2[1] + r2[0] > 0   # 2 ||2 B(Q1, Q2)||^2 / ||B(Q1, Q1)||^2
 
 
 def test_series_ratio_is_taken_on_the_default_reduced_basis():

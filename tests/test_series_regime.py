@@ -26,7 +26,7 @@ def test_the_rule_flags_ked2_above_the_ratio_only():
 
 @pytest.mark.parametrize("frequency, flagged", [(3.75, True), (3.0, False)])
 def test_run_warns_when_ked2_is_outside_the_regime(tmp_path, capsys, frequency, flagged):
-    """The paper case at 3.75 Hz has rho 0.28, at 3 Hz 0.092: only the first is flagged."""
+    """The paper case at 3.75 Hz has rho 0.33, at 3 Hz 0.11: only the first is flagged."""
     scenario = tmp_path / "case.toml"
     scenario.write_text(f"[trajectory]\nfrequency = {frequency}\n")
     assert main(["run", str(scenario), "--model", "ked2", "--out", str(tmp_path / "run")]) == 0
