@@ -67,18 +67,18 @@ of the measured there in dx, dphi, tau1, tau3); at half the radius it is 1.03-1.
 rho is taken on the links' default reduced basis (`layout.DEFAULT_MODES` fixed-interface modes per
 link, `basis_ratio`), whatever basis the run keeps. On the full FE model (`ked.modes_per_link = -1`)
 its own rho (measured without the quartic term) is not converged in the mesh: paper case at 2.5, 3
-and 3.5 Hz, 0.084, 0.28 and 0.50 at
-4 elements per link, 0.12, 0.37 and 0.68 at 8, against the reduced basis's 0.047, 0.092 and 0.24 at
-both (4 modes: within 7 % of 2): a norm of the forcing that grows as the mesh resolves more of it
-measures the mesh, not the series. The part that grows is not identified: it is neither the interior axial rows (without them rho grows, to 0.40
-at 3 Hz), nor the diagonal mass (the full M^-1 gives 0.43), nor the Green strain's quartic membrane
-term EA v1'^3 / 2 that 2 B(Q1, Q2) lacks (added, the full model's rho moves from 0.281 to 0.279 at
-3 Hz, 4 elements), all measured with variants of `series_ratio`, not kept. The compliance norm
-f^T K^-1 f is converged in the mesh (7.44 and 7.47 at 3 Hz) but 40-80 times rho: 2 B(Q1, Q2)'s
-quasi-static response is dominated by the part the missing cubic terms cancel. With rho from the
-default basis, the full FE runs' estimate holds on 75 of 82 rows (median ratio ked2 1.28, 6 of 34
-outside; 74 and 1.63 with the quartic term) against 68 (2.4, 13 of 34) with their own rho (`benchmarks/estimate_heldout.py --modes -1
---robots paper --frequencies 2.5 3 3.5 4`).
+and 3.5 Hz, 0.084, 0.28 and 0.50 at 4 elements per link, 0.12, 0.37 and 0.68 at 8, against the
+reduced basis's 0.047, 0.092 and 0.24 at both (4 modes: within 7 % of 2): a norm of the forcing that
+grows as the mesh resolves more of it measures the mesh, not the series. The part that grows is not
+identified: it is neither the interior axial rows (without them rho grows, to 0.40 at 3 Hz), nor the
+diagonal mass (the full M^-1 gives 0.43), nor the Green strain's quartic membrane term EA v1'^3 / 2
+that 2 B(Q1, Q2) lacks (added, the full model's rho moves from 0.281 to 0.279 at 3 Hz, 4 elements),
+all measured with variants of `series_ratio`, not kept. The compliance norm f^T K^-1 f is converged
+in the mesh (7.44 and 7.47 at 3 Hz) but 40-80 times rho: 2 B(Q1, Q2)'s quasi-static response is
+dominated by the part the missing cubic terms cancel. With rho from the default basis, the full FE
+runs' estimate holds on 75 of 82 rows (median ratio ked2 1.28, 6 of 34 outside; 74 and 1.63 with the
+quartic term) against 68 (2.4, 13 of 34) with their own rho (`benchmarks/estimate_heldout.py --modes
+-1 --robots paper --frequencies 2.5 3 3.5 4`).
 """
 
 from __future__ import annotations
