@@ -44,7 +44,7 @@ Summed to the next term only, c1 + (1 + rho) c2, the estimate met the criterion 
 study on 386 of 421 rows of the held-out speed map (`benchmarks/estimate_heldout.py`: 1.5-4 Hz, the
 paper case and a mixed robot with a vertical rail, against exudyn-ancf at 8 elements per link and
 half its step), summed on 392; with the quartic membrane term in rho on 398 (the estimate study:
-913 to 914 of 955). Without that term ked2's L2 estimate was biased low, its median ratio to the
+1056 to 1062 of 1110, its servo cases 143 to 148 of 155, ked2's there 41 to 46 of 51). Without that term ked2's L2 estimate was biased low, its median ratio to the
 measured discrepancy 0.75 on the held-out map and 0.84 in the estimate study (1.02 with it), most
 at low speed, where the L2 of the driving moments came out at 0.46-0.50 of the measured (the paper
 case at 2.25-2.5 Hz, the vertical-rail robot at 1.75 and 2.25 Hz: tau2): there ked2's remaining
