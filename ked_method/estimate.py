@@ -192,7 +192,8 @@ def mass_weights(model: RobotModel, motion: RigidMotion, idx: np.ndarray | None 
 
 def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray) -> float:
     """rho = ||2 B(Q1, Q2) + C_membrane(Q1)|| / ||B(Q1, Q1)||: the third order's forcing by the
-    quadratic terms and the quartic membrane term (`cubic_forcing`) relative to the second order's (module docstring), X1 the first pass's states (Q, Q', Q'')
+    quadratic terms and the quartic membrane term (`cubic_forcing`) relative to the second
+    order's (module docstring), X1 the first pass's states (Q, Q', Q'')
     (3, n, N), X both passes' sum. 0 when the second order has no forcing (no quadratic term on)."""
     idx = sample_instants(X1.shape[1], RATIO_SAMPLES)
     m = len(idx)
