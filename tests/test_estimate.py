@@ -77,13 +77,32 @@ def _passes(scenario):
 
 
 def test_series_ratio_is_the_polarised_bilinear_forcing():
-    """rho's numerator 2 B(Q1, Q2) is linear in Q2 (the polarisation f(Q1+Q2) - f(Q1) - f(Q2) of a
-    quadratic forcing): doubling Q2 doubles rho exactly; f(Q1+Q2) - f(Q1) alone would not."""
+    """rho's numerator 2 B(Q1, Q2) + C(Q1) is affine in Q2 (the polarisation f(Q1+Q2) - f(Q1) - f(Q2)
+    of a quadratic forcing, plus the quartic membrane term of Q1 alone): rho^2 along Q2 -> s Q2 is
+    a quadratic in s exactly, its third difference zero; f(Q1+Q2) - f(Q1) alone (2 B(Q1, Q2) +
+    B(Q2, Q2)) would make it quartic."""
     model, motion, X1, X = _passes(paper_case().with_values({"trajectory.frequency": 3.0}))
     rho = series_ratio(model, motion, X1, X)
     assert 0.01 < rho < 1.0
-    assert series_ratio(model, motion, X1, X1 + 2 * (X - X1)) == pytest.approx(2 * rho, rel=1e-9)
-    assert series_ratio(model, motion, X1, X1) == 0.0
+    r2 = [series_ratio(model, motion, X1, X1 + s * (X - X1)) ** 2 for s in (0, 1, 2, 3)]
+    assert r2[1] == pytest.approx(rho**2, rel=1e-12)
+    assert abs(r2[3] - 3 * r2[2] + 3 * r2[1] - r2[0]) < 1e-9 * max(r2)
+    assert r2[2] - 2 * r2[1] + r2[0] > 0   # 2 ||2 B(Q1, Q2)||^2 / ||B(Q1, Q1)||^2
+
+
+def test_series_ratio_is_taken_on_the_default_reduced_basis():
+    """A run on the full FE model takes rho on the default 2-mode basis (`basis_ratio`): its own
+    full-model forcing's mass-weighted norm is not converged in the mesh (paper case, 3 Hz: 0.28
+    at 4 elements per link, 0.37 at 8, against the reduced basis's 0.092 at both). Fails if the
+    full model's own rho is taken (more than twice the reduced one here)."""
+    base = paper_case().with_values({"trajectory.frequency": 3.0})
+    reduced = ked_method.simulate(base, order=2, estimate=True).estimate.ratio
+    full_scenario = base.with_values({"ked.modes_per_link": -1})
+    full = ked_method.simulate(full_scenario, order=2, estimate=True).estimate
+    own = series_ratio(*_passes(full_scenario))
+    assert own > 2 * reduced  # the full model's own rho: what the default basis replaces
+    assert full.ratio == pytest.approx(reduced, rel=0.02)
+    assert ked_method.simulate(full_scenario, order=1, estimate=True).estimate.ratio == pytest.approx(reduced, rel=0.02)
 
 
 @pytest.mark.slow
