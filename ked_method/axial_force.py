@@ -41,15 +41,21 @@ def rigid_joint_forces(model: RobotModel, motion: RigidMotion) -> tuple[np.ndarr
     return joint_forces(model.rigid, motion, rotary_inertia=rho_i)
 
 
+def forces_at(forces: tuple[np.ndarray, np.ndarray], idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The joint forces (F, G) of a motion's every instant (`rigid_joint_forces`) at its indices idx."""
+    return forces[0][idx], forces[1][idx]
+
+
 def axial_forces(model: RobotModel, motion: RigidMotion, idx: np.ndarray, frames: list[tuple[np.ndarray, ...]],
-                 groups: list | None = None) -> list[np.ndarray]:
+                 groups: list | None = None, forces: tuple[np.ndarray, np.ndarray] | None = None) -> list[np.ndarray]:
     """N0 of the rigid motion per link group ((k n, n_e), N_left per element), exactly: the axial
     component of the force at the link's tip joint (rigid inverse dynamics, `joint_forces`) plus
     the axial inertia load of the part of the link beyond each element's left node x0,
         N0(x0) = F_tip . e1 - m_tip (ax - w^2 L) - rho A [ax (L - x0) - w^2 (L^2 - x0^2) / 2],
     from the link groups' frames (`constraints.frame_motion`; groups: those links' groups, default
-    all of `link_groups`)."""
-    F, G = rigid_joint_forces(model, motion_at(motion, idx))
+    all of `link_groups`; forces: the motion's `rigid_joint_forces` at its every instant when at
+    hand, None: computed at idx here; joint_forces is pointwise in time, so either gives N0's bits)."""
+    F, G = rigid_joint_forces(model, motion_at(motion, idx)) if forces is None else forces_at(forces, idx)
     m_tip = model.rigid.robot.lumped_mass
     out = []
     for group, (a, w, e, ax, ay) in zip(link_groups(model) if groups is None else groups, frames):

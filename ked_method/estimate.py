@@ -92,7 +92,7 @@ from planar_robot.dynamics import driving_moments as rigid_moments
 from planar_robot.response import Response
 
 from .assembly import mass_diagonal
-from .axial_force import motion_at
+from .axial_force import forces_at, motion_at
 from .cubic_forcing import membrane_cubic_forcing
 from .second_order import second_order_forcing
 from .terms import terms_from_section
@@ -147,7 +147,7 @@ def run_estimate(scenario: Scenario, motion: RigidMotion, terms: Terms | None, o
     idx = np.rint(both.t / (motion.t[1] - motion.t[0])).astype(int)
     rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
     c1, c12 = estimated_channels(first, rigid), estimated_channels(both, rigid)
-    truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx)
+    truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx, solution.forces)
     return estimate(order, c1, {c: c12[c] - c1[c] for c in c1},
                     basis_ratio(scenario, motion, terms, model, solution, coarse=order == 1), truncation)
 
@@ -164,12 +164,12 @@ def basis_ratio(scenario: Scenario, motion: RigidMotion, terms: Terms, model: Ro
     from .simulation import simulate_motion
 
     if modes_of(scenario) == DEFAULT_MODES or scenario.drive.servo:
-        return series_ratio(model, motion, solution.X1, solution.X)
+        return series_ratio(model, motion, solution.X1, solution.X, solution.forces)
     if not coarse:
         motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))
     basis = simulate_motion(scenario, motion, terms, modes=DEFAULT_MODES, order=2, with_first=True,
                             integrator=ESTIMATE_INTEGRATOR)
-    return series_ratio(build_robot(scenario, terms, DEFAULT_MODES), motion, basis.X1, basis.X)
+    return series_ratio(build_robot(scenario, terms, DEFAULT_MODES), motion, basis.X1, basis.X, basis.forces)
 
 
 def sample_instants(n: int, count: int) -> np.ndarray:
@@ -190,18 +190,23 @@ def mass_weights(model: RobotModel, motion: RigidMotion, idx: np.ndarray | None 
     return weights
 
 
-def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray) -> float:
+def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray,
+                 forces: tuple[np.ndarray, np.ndarray] | None = None) -> float:
     """rho = ||2 B(Q1, Q2) + C_membrane(Q1)|| / ||B(Q1, Q1)||: the third order's forcing by the
     quadratic terms and the quartic membrane term (`cubic_forcing`) relative to the second
     order's (module docstring), X1 the first pass's states (Q, Q', Q'')
-    (3, n, N), X both passes' sum. 0 when the second order has no forcing (no quadratic term on)."""
+    (3, n, N), X both passes' sum (forces: the run's rigid joint forces along the motion,
+    `KedSolution.forces`, None: computed at the instants read). 0 when the second order has no
+    forcing (no quadratic term on)."""
     idx = sample_instants(X1.shape[1], RATIO_SAMPLES)
     m = len(idx)
     # the forcing of Q1, Q1 + Q2 and Q2 in one call, at those instants only (the rigid motion's
     # terms computed there, thrice over)
-    at = motion_at(motion, np.tile(idx, 3))
+    thrice = np.tile(idx, 3)
+    at = motion_at(motion, thrice)
     Y = np.concatenate([X1[:, idx], X[:, idx], (X - X1)[:, idx]], axis=1)
-    f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m))
+    f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m),
+                             None if forces is None else forces_at(forces, thrice))
     second = f[:m]
     # the polarisation 2 B(Q1, Q2), and the Green strain's quartic membrane term C(Q1, Q1, Q1)
     third = f[m:2 * m] - second - f[2 * m:] + membrane_cubic_forcing(model, motion_at(motion, idx), *X1[:, idx])

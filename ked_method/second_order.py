@@ -167,9 +167,11 @@ def link_states(group: list[LinkModel], T, Td, Tdd, Q, V, A) -> tuple[np.ndarray
 
 
 def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray, V1: np.ndarray,
-                         A1: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
+                         A1: np.ndarray, idx: np.ndarray | None = None,
+                         forces: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """f2 (n, N) at the time indices idx (default all) from the first-order solution Q1, Q1', Q1''
-    (full histories, (n_t, N)), in the independent coordinates."""
+    (full histories, (n_t, N)), in the independent coordinates (forces: the motion's rigid joint
+    forces at its every instant when at hand, `axial_force.axial_forces`)."""
     idx = np.arange(len(Q1)) if idx is None else np.asarray(idx)
     terms = model.terms
     Q, V, A = Q1[idx], V1[idx], A1[idx]
@@ -177,7 +179,8 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
     f2 = np.zeros((n, model.size))
     groups = link_groups(model)
     frames = [frame_motion(g, motion, idx, model.gravity) for g in groups]
-    N_left = axial_forces(model, motion, idx, frames) if terms.geometric_stiffness else [None] * len(groups)
+    N_left = (axial_forces(model, motion, idx, frames, forces=forces) if terms.geometric_stiffness
+              else [None] * len(groups))
     ze = model.z_columns[2]
     for group, frame, n_left in zip(groups, frames, N_left):
         T, g, curvature = link_forcing(model, group, motion, idx, frame, n_left, Q, V, A)
@@ -186,9 +189,9 @@ def second_order_forcing(model: RobotModel, motion: RigidMotion, Q1: np.ndarray,
         for j, lm in enumerate(group):
             f2[:, lm.columns] += load[j * n:(j + 1) * n]
     for la, lr in rigid_legs(model):
-        f2 += rigid_leg_terms(model, la, lr, motion, idx, Q, V, A).forcing
+        f2 += rigid_leg_terms(model, la, lr, motion, idx, Q, V, A, forces).forcing
     if constrained_links(model):
-        f2 += constraint_terms(model, motion, idx, Q, V, A, dependent_columns(model, motion)).forcing
+        f2 += constraint_terms(model, motion, idx, Q, V, A, dependent_columns(model, motion), forces).forcing
     return f2
 
 
@@ -219,9 +222,11 @@ class RigidLegTerms:
 
 
 def rigid_leg_terms(model: RobotModel, la: LinkModel, lr: LinkModel, motion: RigidMotion, idx: np.ndarray,
-                    Q: np.ndarray, V: np.ndarray, A: np.ndarray) -> RigidLegTerms:
+                    Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+                    forces: tuple[np.ndarray, np.ndarray] | None = None) -> RigidLegTerms:
     """`RigidLegTerms` of the leg of la (its active_on_rigid link) and lr (its rigid link) from the
-    first-order solution (Q, V, A at the instants idx, (n, N)), the terms as the model's switches say."""
+    first-order solution (Q, V, A at the instants idx, (n, N)), the terms as the model's switches say
+    (forces: the motion's rigid joint forces when at hand, `axial_force.axial_forces`)."""
     terms = model.terms
     n = len(idx)
     ze = model.z_columns[2]
@@ -229,7 +234,8 @@ def rigid_leg_terms(model: RobotModel, la: LinkModel, lr: LinkModel, motion: Rig
     out = {}
     for lm in (la, lr):
         frame = frame_motion([lm], motion, idx, model.gravity)
-        n_left = axial_forces(model, motion, idx, [frame], groups=[[lm]])[0] if terms.geometric_stiffness else None
+        n_left = (axial_forces(model, motion, idx, [frame], groups=[[lm]], forces=forces)[0]
+                  if terms.geometric_stiffness else None)
         a, w, e, ax, ay = frame
         T = transformation([lm], motion, idx, a, w, e)
         y = link_states([lm], *T, Q, V, A)
@@ -373,9 +379,11 @@ class ConstraintTerms:
 
 
 def constraint_terms(model: RobotModel, motion: RigidMotion, idx: np.ndarray, Q: np.ndarray, V: np.ndarray,
-                     A: np.ndarray, dependent: np.ndarray) -> ConstraintTerms:
+                     A: np.ndarray, dependent: np.ndarray,
+                     forces: tuple[np.ndarray, np.ndarray] | None = None) -> ConstraintTerms:
     """`ConstraintTerms` from the first-order solution (Q, V, A at the instants idx, (n, N)), the terms
-    as the model's switches say (dependent: `constraints.dependent_columns`). A rigid link pinned at
+    as the model's switches say (dependent: `constraints.dependent_columns`; forces: the motion's
+    rigid joint forces when at hand, `axial_force.axial_forces`). A rigid link pinned at
     B (prescribed) has |L e + d_C| = L exactly, d_C = [dx, dy] + eps J (C_j - P) + c_P the platform
     joint: e . d_C = -|d_C|^2 / (2L), so to second order G z2 = -sigma(z1),
     sigma = s1^2 / (2L) (foreshortening) + e . c_P (platform_kinematics). Its multiplier
@@ -412,7 +420,7 @@ def constraint_terms(model: RobotModel, motion: RigidMotion, idx: np.ndarray, Q:
             for x, c in zip(sigma, platform_offset(eps, h)):
                 x[:, j] += c[:, 0]
         if terms.geometric_stiffness:
-            n_left = axial_forces(model, motion, idx, [frame], groups=[[lm]])[0]
+            n_left = axial_forces(model, motion, idx, [frame], groups=[[lm]], forces=forces)[0]
             rows = strain_rows(lm.reduced)
             N0_mean[:, j] = axial_force_at_points(rows, n_left, frame[1], frame[3]) @ rows.weight / L
     zp = pm.particular(tuple(-x for x in sigma))

@@ -96,7 +96,8 @@ def servo_run_estimate(scenario: Scenario, motion: RigidMotion, run: ServoRun, t
     idx = np.rint(both.t / (motion.t[1] - motion.t[0])).astype(int)
     rigid = Response.from_errors(both.t, np.zeros((len(idx), 3)), rigid_moments(scenario, motion_at(motion, idx)))
     c1, c12 = servo_channels(first, rigid), servo_channels(both, rigid)
-    truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx)
+    truncation = truncation_channels(scenario, model, motion, solution.X1, solution.X, idx, solution.forces)
     truncation.update({c: np.zeros(len(idx)) for c in DEVIATIONS})   # e is held by the discarded modes
-    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1}, series_ratio(model, motion, solution.X1, solution.X),
+    return estimate(order, c1, {c: c12[c] - c1[c] for c in c1},
+                    series_ratio(model, motion, solution.X1, solution.X, solution.forces),
                     truncation)

@@ -53,7 +53,9 @@ class KedSolution:
     driving moments tau1 (n, 3), and the states X = (Q, Q', Q'') of the sum and X1 of the first pass
     (3, n, N), which `ked_method.estimate` reads (None otherwise). With `alongside` (order 1): the
     two-pass Newmark solution at the same step (`with_first`'s fields), whose first pass is this
-    run's Newmark run at h: what ked's estimate reads (`shared`; None otherwise)."""
+    run's Newmark run at h: what ked's estimate reads (`shared`; None otherwise). forces: the rigid
+    joint forces (F, G) along the motion at the times t (`axial_force.rigid_joint_forces`; None
+    without the geometric stiffness), which the loop's N0 read and the estimate's N0 read again."""
 
     t: np.ndarray
     z: np.ndarray
@@ -68,6 +70,7 @@ class KedSolution:
     X1: np.ndarray | None = None
     shared: KedSolution | None = None
     e: np.ndarray | None = None
+    forces: tuple[np.ndarray, np.ndarray] | None = None
 
 
 def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None = None,
@@ -99,13 +102,15 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
         raise ValueError("simulate_motion needs uniform time steps")
     switches = np.array([getattr(terms, name) for name in SECOND_ORDER_TERMS])
     second = switches if order == 2 else None
+    forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
     (X, tau, X1), both = integrate_sharing(model, motion, h, elastic_bounds(scenario, model), second,
                                            scenario.ked.integrator if integrator is None else integrator,
-                                           switches if alongside and order == 1 else None, load=load)
+                                           switches if alongside and order == 1 else None, load=load,
+                                           forces=forces)
     z = model.z_columns
     if model.servo is not None:  # the joint deviations (the servo's moment is tau already)
         sol = KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], X1[0][:, z[2]].copy() if order == 2
-                          else None, X1[0] if order == 2 else None, e=deviations(model, X)[0])
+                          else None, X1[0] if order == 2 else None, e=deviations(model, X)[0], forces=forces)
         if order == 2 and with_first:
             tau1 = servo_torque(model, X1, load)
             sol = replace(sol, tau1=tau1, X=X, X1=X1)
@@ -113,13 +118,14 @@ def simulate_motion(scenario: Scenario, motion: RigidMotion, terms: Terms | None
     if both is not None:
         Xb, taub, X1b, tau1 = both
         shared = KedSolution(t, Xb[0][:, z], Xb[1][:, z], Xb[2][:, z], taub, Xb[0], X1b[0][:, z[2]].copy(), X1b[0],
-                             tau1, Xb, X1b)
-        return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], shared=shared)
+                             tau1, Xb, X1b, forces=forces)
+        return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], shared=shared, forces=forces)
     eps1 = X1[0][:, z[2]].copy() if order == 2 else None
     if order == 2 and with_first:  # the first pass's moments besides (its own, as `ked` gives them)
         tau1 = drives(model, motion, X1, kernel.first_pass_moments(model, motion, X1), None)
-        return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0], tau1, X, X1)
-    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0] if order == 2 else None)
+        return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0], tau1, X, X1, forces=forces)
+    return KedSolution(t, X[0][:, z], X[1][:, z], X[2][:, z], tau, X[0], eps1, X1[0] if order == 2 else None,
+                       forces=forces)
 
 
 def elastic_bounds(scenario: Scenario, model: RobotModel) -> np.ndarray:
@@ -160,18 +166,22 @@ def integrate(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarra
 
 def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: np.ndarray,
                       second_order: np.ndarray | None = None, integrator: str = "newmark",
-                      alongside: np.ndarray | None = None, load: np.ndarray | None = None
+                      alongside: np.ndarray | None = None, load: np.ndarray | None = None,
+                      forces: tuple[np.ndarray, np.ndarray] | None = None
                       ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], tuple | None]:
     """`integrate`'s (X, tau, X1), and with `alongside` (a first-order run only: the switches of
     the second pass's terms) the two-pass Newmark run at h besides (X, tau, X1 and the first pass's
     moments tau1), None without:
     the run at h carries the second pass and its first pass is this run's, bit for bit (the
     compiled loop's first pass does not read the second), so a `ked` run and the two-pass run of
-    its estimate at the same step share it. load: the servos' feedforward (n, 3) (a servo model)."""
+    its estimate at the same step share it. load: the servos' feedforward (n, 3) (a servo model).
+    forces: the motion's `rigid_joint_forces` when at hand (None: computed here if the model's
+    terms have the geometric stiffness)."""
     if alongside is not None and second_order is not None:
         raise ValueError("a second pass alongside needs a first-order run")
     # the kernel takes arrays: the rigid joint forces (for N0) and the second pass's constants
-    forces = rigid_joint_forces(model, motion) if model.terms.geometric_stiffness else None
+    if forces is None and model.terms.geometric_stiffness:
+        forces = rigid_joint_forces(model, motion)
     dependent = dependent_columns(model, motion)  # the constraints' components of z (rigid_pinned links)
     x0 = initial_state(model, motion, dependent, load)
     # the rigid motion's inputs of the loop once: Richardson's coarse run reads them at its instants

@@ -115,18 +115,20 @@ def link_residual(model: RobotModel, group: list[LinkModel], on_basis: ReducedLi
 
 
 def truncation_channels(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: np.ndarray,
-                        X: np.ndarray, idx: np.ndarray) -> dict[str, np.ndarray]:
+                        X: np.ndarray, idx: np.ndarray, forces: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> dict[str, np.ndarray]:
     """Per channel the change the discarded modes' quasi-static response makes at the instants
     idx of `motion` (the run's output instants), from its states: X1 the first pass's, X the
     run's (both passes; X1 itself for a first-order run), each (3, n, N): the driving moments
     tau1..3 (RRR legs; the platform's and the pinned legs' are zero) and every gauge; zero when
     the model keeps every DOF. Evaluated at about `SAMPLES` of those instants (the first and
-    the last among them) and interpolated linearly between them."""
+    the last among them) and interpolated linearly between them. forces: the run's rigid joint
+    forces along the motion (`KedSolution.forces`), None: computed at those instants."""
     n = len(idx)
     # every (n // SAMPLES)-th and the last (sorted, distinct; not by np.unique, which imports numpy.ma)
     picks = np.arange(0, n, max(1, n // SAMPLES))
     sub = idx[picks if picks[-1] == n - 1 else np.r_[picks, n - 1]] if n else idx
-    sampled = channels_at(scenario, model, motion, X1, X, sub)
+    sampled = channels_at(scenario, model, motion, X1, X, sub, forces)
     return {c: np.interp(motion.t[idx], motion.t[sub], v) for c, v in sampled.items()}
 
 
@@ -155,7 +157,7 @@ def discarded_flexibility(model: RobotModel, lf: LinkModel) -> tuple[int, np.nda
 
 
 def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.ndarray,
-                idx: np.ndarray) -> dict[str, np.ndarray]:
+                idx: np.ndarray, forces: tuple[np.ndarray, np.ndarray] | None = None) -> dict[str, np.ndarray]:
     """`truncation_channels` evaluated at every instant of idx."""
     full = build_robot(scenario, model.terms, -1)
     n = len(idx)
@@ -171,7 +173,7 @@ def channels_at(scenario: Scenario, model: RobotModel, motion: RigidMotion, X1: 
         at = idx[start:start + CHUNK]
         m = len(at)
         frames = [frame_motion(g, motion, at, model.gravity) for g in groups]
-        N0 = (axial_forces(model, motion, at, frames, groups=groups) if model.terms.geometric_stiffness
+        N0 = (axial_forces(model, motion, at, frames, groups=groups, forces=forces) if model.terms.geometric_stiffness
               else [None] * len(groups))
         for group, (on_basis, nb, flexibility, rows, reduced_rows), frame, n0 in zip(groups, parts, frames, N0):
             rl = group[0].reduced

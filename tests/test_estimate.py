@@ -329,3 +329,34 @@ def test_mass_diagonal_is_the_system_mass_matrix_diagonal():
         idx = np.array([0, 400, 1100])
         M = system_equations(model, motion, idx)[0]
         assert np.allclose(mass_diagonal(model, motion, idx), np.einsum("nii->ni", M), rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("robot", ["paper", "3rrr_rigid_passive", "mixed"])
+def test_the_estimate_reads_the_runs_own_joint_forces(robot):
+    """The run's rigid joint forces (`KedSolution.forces`, the loop's N0) taken again, at the
+    estimate's instants, give rho and the truncation part the bits of the forces computed there
+    (joint_forces is pointwise in time); forces of another motion (the run's, shifted by one
+    instant) would move them."""
+    from ked_method.axial_force import rigid_joint_forces
+    from ked_method.simulation import simulate_motion
+    from ked_method.truncation import truncation_channels
+    from planar_robot.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    s = paper_case() if robot == "paper" else load_scenario(root / "studies" / "robots" / f"{robot}.toml")
+    s = s.with_values({"trajectory.frequency": 3.0})
+    model = build_robot(s, terms_from_section(s.ked), modes_of(s))
+    motion = commanded_motion(s, s.integration_times(), None)
+    sol = simulate_motion(s, motion, order=2, with_first=True)
+    F, G = rigid_joint_forces(model, motion)
+    assert np.array_equal(sol.forces[0], F) and np.array_equal(sol.forces[1], G)
+    rho = series_ratio(model, motion, sol.X1, sol.X)
+    assert series_ratio(model, motion, sol.X1, sol.X, sol.forces) == rho
+    idx = np.arange(0, len(motion.t), 3)
+    alone = truncation_channels(s, model, motion, sol.X1, sol.X, idx)
+    reused = truncation_channels(s, model, motion, sol.X1, sol.X, idx, sol.forces)
+    assert alone.keys() == reused.keys() and all(np.array_equal(alone[c], reused[c]) for c in alone)
+    shifted = tuple(np.roll(f, 1, axis=0) for f in sol.forces)
+    assert series_ratio(model, motion, sol.X1, sol.X, shifted) != rho
+    moved = truncation_channels(s, model, motion, sol.X1, sol.X, idx, shifted)
+    assert any(not np.array_equal(alone[c], moved[c]) for c in ("tau1", *[c for c in alone if c.startswith("w_")]))
