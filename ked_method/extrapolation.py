@@ -47,18 +47,24 @@ def smooth(history: np.ndarray, axis: int = 0, end_degree: int = 3) -> np.ndarra
     x = np.asarray(history, float)
     at = instants(x.ndim, axis)
     n = x.shape[axis]
-    out = x.copy()
     if n < 3:
-        return out
+        return x.copy()
+    out = np.empty_like(x)  # every instant written below: the first copied, the inner ones, the last
+    out[at(0)] = x[at(0)]
     inner = out[at(slice(1, -1))]
     np.multiply(x[at(slice(1, -1))], 2.0, out=inner)
     inner += x[at(slice(None, -2))]
     inner += x[at(slice(2, None))]
     inner *= 0.25
-    degree = min(end_degree, n - 2)  # through out[-2], ..., out[-2 - degree]
-    weights = [float((-1) ** j * math.comb(degree + 1, j + 1)) for j in range(degree + 1)]
-    out[at(-1)] = sum(w * out[at(-2 - j)] for j, w in enumerate(weights))
+    out[at(-1)] = sum(w * out[at(-2 - j)] for j, w in enumerate(end_weights(n, end_degree)))
     return out
+
+
+def end_weights(n: int, end_degree: int = 3) -> list[float]:
+    """`smooth`'s weights of the last instant on the smoothed ones before it, out[-2], out[-3], ...:
+    the polynomial of degree min(end_degree, n - 2) through them, extrapolated one step."""
+    degree = min(end_degree, n - 2)
+    return [float((-1) ** j * math.comb(degree + 1, j + 1)) for j in range(degree + 1)]
 
 
 def instants(ndim: int, axis: int):
@@ -66,24 +72,50 @@ def instants(ndim: int, axis: int):
     return lambda index: (slice(None),) * axis + (index,) + (slice(None),) * (ndim - axis - 1)
 
 
-def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
-    """The Richardson-extrapolated history from the run at h (`fine`, its instants along `axis`)
-    and the run at 2 h (`coarse`, at `coarse_indices` of the fine instants), both smoothed."""
-    n = np.shape(fine)[axis]
+def check_shapes(fine: np.ndarray, coarse: np.ndarray, axis: int) -> None:
+    """Refuse (ValueError) a coarse history that is not at `coarse_indices` of the fine one's instants."""
     expected = list(np.shape(fine))
-    expected[axis] = len(coarse_indices(n))
+    expected[axis] = len(coarse_indices(np.shape(fine)[axis]))
     if list(np.shape(coarse)) != expected:
         raise ValueError(f"a coarse history of shape {np.shape(coarse)} does not match the fine one "
                          f"{np.shape(fine)} (every other instant along axis {axis})")
+
+
+def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
+    """The Richardson-extrapolated history from the run at h (`fine`, its instants along `axis`)
+    and the run at 2 h (`coarse`, at `coarse_indices` of the fine instants), both smoothed: by the
+    compiled loop's `richardson` in one pass (the temporaries of `reference_extrapolate`, the same
+    operations in numpy, cost five times as much), bit for bit the same."""
+    from .kernel import load_time_loop
+
+    check_shapes(fine, coarse, axis)
+    fine, coarse = (np.ascontiguousarray(x, dtype=float) for x in (fine, coarse))
+    shape = fine.shape
+    n, m = shape[axis], coarse.shape[axis]
+    outer, inner = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
+    weights = [np.array(end_weights(k) if k >= 3 else [0.0]) for k in (n, m)]
+    out = load_time_loop().richardson(fine.reshape(outer, n, inner), coarse.reshape(outer, m, inner),
+                                      RICHARDSON_FACTOR, *weights)
+    return out.reshape(shape)
+
+
+def reference_extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
+    """`extrapolate` in numpy (its check, and its definition: `smooth`, the difference at the even
+    instants, the correction interpolated onto the odd ones)."""
+    n = np.shape(fine)[axis]
+    check_shapes(fine, coarse, axis)
     at = instants(np.ndim(fine), axis)
     out = smooth(fine, axis)
-    even = out[at(slice(None, None, 2))] - smooth(coarse, axis)
+    even = smooth(coarse, axis)  # in place from here on (the same values, fewer large temporaries)
+    np.subtract(out[at(slice(None, None, 2))], even, out=even)
     even *= RICHARDSON_FACTOR                          # e2 h^2 + O(h^4) at the even instants
     m = even.shape[axis]
     if n % 2 == 0 and n > 1:  # the last instant is odd: beyond the last coarse one (linear)
         out[at(-1)] += 1.5 * even[at(-1)] - 0.5 * even[at(-2)] if m > 1 else even[at(-1)]
     if m > 1:                 # the odd instants between two even ones: the mean of theirs
-        out[at(slice(1, 2 * m - 1, 2))] += 0.5 * (even[at(slice(None, -1))] + even[at(slice(1, None))])
+        mean = np.add(even[at(slice(None, -1))], even[at(slice(1, None))])
+        mean *= 0.5
+        out[at(slice(1, 2 * m - 1, 2))] += mean
     if m > 2:   # beside the unsmoothed initial instant: from the two even instants after it instead
         out[at(1)] += (1.5 * even[at(1)] - 0.5 * even[at(2)]) - 0.5 * (even[at(0)] + even[at(1)])
     out[at(slice(None, None, 2))] += even

@@ -46,6 +46,10 @@ forcing of the first-order solution (`quadratic_forcing`, and on a leg with a ri
 `rigid_leg_offset`, `rigid_leg_forcing` and `rigid_leg_curvature`, whose terms `ked_method.quadratic`
 documents and `ked_method.second_order` evaluates in plain numpy for the tests).
 
+Besides the loop, `richardson`: the Richardson extrapolation of a run at h and one at 2 h
+(`ked_method.extrapolation`, whose numpy `reference_extrapolate` it reproduces bit for bit) in one
+pass, without the large temporaries whose fresh pages cost most of its time in numpy.
+
 Arrays are C-contiguous float64 (int64 for indices); a link's matrices are padded to the largest
 link's size R, so link k's (r x r) block of M starts at M + k R R with leading dimension R.
 This module imports nothing from the model code: it sees arrays only.
@@ -1554,3 +1558,69 @@ def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, c
                     curv_d += root_row[k, nb + j] * X[1, i, q_interior[k, j]]
                 tau[i, ch] = 0.0 - EI[ch] * (curv + beta * curv_d)  # (no -0.0 at rest)
     return tau_arr
+
+
+cdef void smooth_instants(const double* x, int n, int B, double* out, const double* weights, int degree) noexcept nogil:
+    """`extrapolation.smooth` of a history x (n, B) into out (n, B), the same operations in the same
+    order: the first instant as it is, ((2 x_i + x_i-1) + x_i+1) * 0.25 inside, the last
+    0 + w_0 out_n-2 + w_1 out_n-3 + ... (`weights`, degree + 1 of them)."""
+    cdef int i, b, j
+    if n < 3:
+        for i in range(n * B):
+            out[i] = x[i]
+        return
+    for b in range(B):
+        out[b] = x[b]
+    for i in range(1, n - 1):
+        for b in range(B):
+            out[i * B + b] = ((2.0 * x[i * B + b] + x[(i - 1) * B + b]) + x[(i + 1) * B + b]) * 0.25
+    for b in range(B):
+        out[(n - 1) * B + b] = 0.0
+        for j in range(degree + 1):
+            out[(n - 1) * B + b] = out[(n - 1) * B + b] + weights[j] * out[(n - 2 - j) * B + b]
+
+
+def richardson(const double[:, :, ::1] fine, const double[:, :, ::1] coarse, double factor,
+               const double[::1] fine_weights, const double[::1] coarse_weights):
+    """`extrapolation.extrapolate` of histories (A, n, B) at h (`fine`) and (A, m, B) at 2 h
+    (`coarse`, m = ceil(n / 2)), instants along the middle axis, with its operations in its order
+    (bit for bit; tests/test_ked_integrator.py): both smoothed (the end weights of each given:
+    `smooth`'s cubic or lower), e = (s_2k - s_c,k) factor at the even instants, then the odd ones'
+    correction, the last and the second instant's, the even ones' (A, n, B), in one pass over the
+    history without numpy's temporaries."""
+    cdef int A = fine.shape[0], n = fine.shape[1], B = fine.shape[2], m = coarse.shape[1]
+    out_arr = np.empty((A, n, B))
+    cdef double[:, :, ::1] out = out_arr
+    ev_arr = np.empty((m, B))
+    cdef double[:, ::1] ev = ev_arr
+    cdef int a, k, b
+    cdef double* o
+    cdef double* e
+    if n == 0 or B == 0:
+        return out_arr
+    with nogil:
+        for a in range(A):
+            o = &out[a, 0, 0]
+            e = &ev[0, 0]
+            smooth_instants(&fine[a, 0, 0], n, B, o, &fine_weights[0], fine_weights.shape[0] - 1)
+            smooth_instants(&coarse[a, 0, 0], m, B, e, &coarse_weights[0], coarse_weights.shape[0] - 1)
+            for k in range(m):
+                for b in range(B):
+                    e[k * B + b] = (o[2 * k * B + b] - e[k * B + b]) * factor
+            if n % 2 == 0 and n > 1:  # the last instant is odd: beyond the last coarse one (linear)
+                for b in range(B):
+                    if m > 1:
+                        o[(n - 1) * B + b] += 1.5 * e[(m - 1) * B + b] - 0.5 * e[(m - 2) * B + b]
+                    else:
+                        o[(n - 1) * B + b] += e[(m - 1) * B + b]
+            if m > 1:  # the odd instants between two even ones: the mean of theirs
+                for k in range(m - 1):
+                    for b in range(B):
+                        o[(2 * k + 1) * B + b] += (e[k * B + b] + e[(k + 1) * B + b]) * 0.5
+            if m > 2:  # beside the unsmoothed initial instant: from the two even instants after it
+                for b in range(B):
+                    o[B + b] += (1.5 * e[B + b] - 0.5 * e[2 * B + b]) - 0.5 * (e[b] + e[B + b])
+            for k in range(m):
+                for b in range(B):
+                    o[2 * k * B + b] += e[k * B + b]
+    return out_arr

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ked_method
-from ked_method.extrapolation import RICHARDSON_FACTOR, coarse_indices, extrapolate, smooth
+from ked_method.extrapolation import RICHARDSON_FACTOR, coarse_indices, extrapolate, reference_extrapolate, smooth
 from planar_robot import paper_case
 from planar_robot.errors import ScenarioError
 from planar_robot.scenario import KED_TIME_STEPS
@@ -25,6 +25,28 @@ def expansion(t: np.ndarray, h: float) -> np.ndarray:
     e2 = np.column_stack([np.cos(5 * t), t ** 2])
     e4 = np.column_stack([np.sin(t), np.ones_like(t)])
     return exact + e2 * h ** 2 + e4 * h ** 4
+
+
+@pytest.mark.parametrize("shape, axis", [((3, 1501, 21), 1), ((1501, 3), 0), ((1500, 3), 0), ((2, 7, 5), 1),
+                                         ((1,), 0), ((2,), 0), ((3,), 0), ((4, 2), 0), ((6,), 0), ((3, 4, 2, 10), 3)])
+def test_the_compiled_extrapolation_is_numpys_bit_for_bit(shape, axis):
+    """The compiled `extrapolate` (one pass, time_loop.richardson) against `reference_extrapolate`
+    (the numpy definition) on histories over 40 decades with signed zeros, odd and even numbers of
+    instants (the last one extrapolated; the second instant's correction from m > 2 on), any axis:
+    the same bits, a zero's sign included (a sum taken in another order, or the last instant's
+    0 + w_0 s lost, fails it)."""
+    rng = np.random.default_rng(sum(shape) + axis)
+    fine = rng.standard_normal(shape) * 10.0 ** rng.integers(-20, 20, shape)
+    fine[rng.random(shape) < 0.1] = -0.0
+    coarse_shape = list(shape)
+    coarse_shape[axis] = len(coarse_indices(shape[axis]))
+    coarse = rng.standard_normal(coarse_shape) * 10.0 ** rng.integers(-20, 20, coarse_shape)
+    coarse[rng.random(coarse_shape) < 0.1] = -0.0
+    got, want = extrapolate(fine, coarse, axis), reference_extrapolate(fine, coarse, axis)
+    assert got.shape == want.shape
+    assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    with pytest.raises(ValueError, match="does not match"):
+        extrapolate(fine, np.take(coarse, np.arange(coarse_shape[axis] - 1), axis=axis), axis)
 
 
 @pytest.mark.parametrize("n_steps", [40, 41])   # the last instant on the coarse run, or after it
