@@ -118,7 +118,7 @@ def strain_gauges(scenario: Scenario, motion: RigidMotion, Q: np.ndarray, idx: n
     column = {(leg, link): j for j, (leg, link, _, _) in enumerate(links)}
     idx = np.asarray(idx)
     # per chain at the instants: the cosine and sine of each link's angle, the arm C_j - P
-    turns = {active: (np.cos(a), np.sin(a)) for active, a in ((True, motion.theta[idx]), (False, motion.beta[idx]))}
+    turns = {active: (e[idx, :, 0], e[idx, :, 1]) for active, e in zip((True, False), motion.link_directions()[::2])}
     arms = motion.vertex[idx] - motion.pose[idx, None, :2]
     eps = Q[:, model.z_columns[2], None]
     quadratic = eps1 is not None and terms.platform_kinematics

@@ -205,7 +205,7 @@ def build_robot(scenario: Scenario, terms: Terms, modes: int | None = None,
     the servo drives' gains (`ked_method.servo`: each RRR leg's root rotation a coordinate); None:
     the scenario's drive (`servo.scenario_gains`: None for the prescribed drive, the paper's model)."""
     servo = scenario_gains(scenario) if servo is None else servo
-    d = scenario.to_dict()
+    d = scenario.sections(("robot", "links", "discretization", "damping", "gravity"))
     key = repr((d["robot"], d["links"], d["discretization"]["elements_per_link"], d["damping"], d["gravity"],
                 terms, modes) + ((servo,) if servo is not None else ()))
     return remembered(_BUILT, key, lambda: _build_robot(scenario, terms, modes, servo))

@@ -343,15 +343,21 @@ class Scenario:
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Every key with its value (defaults filled in, optional keys resolved): the content that
         identifies a run."""
+        out = self.sections(SECTION_TYPES)
+        if self.drive.servo:  # a prescribed drive adds nothing: its runs keep their content (cache keys)
+            out["drive"] = self.drive.content()
+        return out
+
+    def sections(self, names) -> dict[str, dict[str, Any]]:
+        """`to_dict`'s entries of the named sections (of `SECTION_TYPES`) alone: what a cache key
+        that reads only those needs, without forming the others."""
         out: dict[str, dict[str, Any]] = {}
-        for section in SECTION_TYPES:
+        for section in names:
             obj = getattr(self, section)
             if section in ("robot", "trajectory"):
                 out[section] = obj.content()
                 continue
             out[section] = {f.name: _plain(getattr(obj, f.name)) for f in fields(obj)}
-        if self.drive.servo:  # a prescribed drive adds nothing: its runs keep their content (cache keys)
-            out["drive"] = self.drive.content()
         return out
 
     def with_values(self, changes: dict[str, Any]) -> "Scenario":

@@ -21,7 +21,7 @@ import numpy as np
 
 from planar_robot.description import Robot, Scenario
 from planar_robot.kinematics import (
-    RigidMotion, commanded_motion, cross, directions, dot, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
+    RigidMotion, commanded_motion, cross, dot, link_rate_axes, link_rates_on_axes, normal, per_leg, per_vector,
     perpendicular, platform_vertices, solve_link_rates, unit, vertex_rates, vertex_velocities,
 )
 from planar_robot.response import Response, pose_errors
@@ -102,12 +102,12 @@ def body_velocities(r: Robot, nt: np.ndarray, nb: np.ndarray, pose_d: np.ndarray
 def body_accelerations(scenario: Scenario, motion: RigidMotion,
                        link_directions: tuple[np.ndarray, ...] | None = None):
     """Centre-of-mass acceleration (n,k,2) and angular acceleration (n,k) of each body
-    (link_directions: e(theta), n(theta), e(beta), n(beta) of the motion when at hand)."""
+    (link_directions: e(theta), n(theta), e(beta), n(beta) of the motion when at hand, else the
+    motion's own, `RigidMotion.link_directions`)."""
     r = scenario.robot
     l1, l2 = per_vector(r.proximal_lengths), per_vector(r.distal_lengths)
     td, tdd, bd, bdd = (x[..., None] for x in (motion.theta_d, motion.theta_dd, motion.beta_d, motion.beta_dd))
-    et, nt, eb, nb = ((*directions(motion.theta), *directions(motion.beta)) if link_directions is None
-                      else link_directions)
+    et, nt, eb, nb = motion.link_directions() if link_directions is None else link_directions
     zero = np.zeros_like(motion.theta)
     return [
         (0.5 * l1 * (tdd * nt - td**2 * et), motion.theta_dd),
@@ -126,8 +126,7 @@ def driving_moments(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
     inertia = body_inertia(scenario)
     n = len(motion.t)
     # what the three virtual velocities share: the links' directions, the platform arms, the rate equations' axes
-    et, nt = directions(motion.theta)
-    eb, nb = directions(motion.beta)
+    et, nt, eb, nb = motion.link_directions()
     loads = [(a - g, alpha) for a, alpha in body_accelerations(scenario, motion, (et, nt, eb, nb))]
     _, arm = platform_vertices(r, motion.pose)
     Jarm = perpendicular(arm)  # the vertices' velocity per unit platform rotation, the same for every k

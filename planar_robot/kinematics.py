@@ -20,7 +20,7 @@ expressions. All functions are vectorised over time (leading axis n) and legs (n
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields as dataclass_fields
 
 import numpy as np
 
@@ -114,6 +114,20 @@ class RigidMotion:
     vertex: np.ndarray
     vertex_d: np.ndarray
     vertex_dd: np.ndarray
+
+    def link_directions(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """e(theta), n(theta), e(beta), n(beta) (n,3,2) of this motion's links (`directions`),
+        formed once per motion: the kinematics, the rigid dynamics and the gauges all read them (a
+        motion is never written into; a copy with other angles, `dataclasses.replace`, forms its own)."""
+        found = self.__dict__.get("_link_directions")
+        if found is None:
+            found = (*directions(self.theta), *directions(self.beta))
+            object.__setattr__(self, "_link_directions", found)
+        return found
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """The motion's fields by name (not what `link_directions` keeps besides): what a copy is built from."""
+        return {f.name: getattr(self, f.name) for f in dataclass_fields(self)}
 
 
 def platform_vertices(robot: Robot, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -265,13 +279,15 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
                        lambda: joint_dd[..., None] * robot.rail_directions)
     theta_d = per_leg(robot, joint_d, lambda: np.zeros_like(joint_d))
     theta_dd = per_leg(robot, joint_dd, lambda: np.zeros_like(joint_dd))
-    return RigidMotion(
+    motion = RigidMotion(
         t=np.asarray(t, dtype=float), pose=pose, pose_d=pose_d, pose_dd=pose_dd,
         joint=joint, joint_d=joint_d, joint_dd=joint_dd,
         theta=theta, theta_d=theta_d, theta_dd=theta_dd, beta=beta, beta_d=beta_d, beta_dd=beta_dd,
         base=robot.base_joints, elbow=elbow, elbow_d=elbow_d, elbow_dd=elbow_dd,
         vertex=vertex, vertex_d=vertex_d, vertex_dd=vertex_dd,
     )
+    object.__setattr__(motion, "_link_directions", (et, nt, eb, nb))  # of these very angles: `link_directions`
+    return motion
 
 
 def platform_jacobian(robot: Robot, pose: np.ndarray, beta: np.ndarray) -> np.ndarray:
@@ -363,7 +379,7 @@ def motion_from_joints(robot: Robot, t: np.ndarray, joint: np.ndarray, joint_d: 
             f"(mismatch {mismatch:.2e} rad or m)")
     # keep the given joint coordinates (same branch, identical up to round-off and 2 pi)
     joint, joint_d, joint_dd = (np.asarray(x, dtype=float) for x in (joint, joint_d, joint_dd))
-    return RigidMotion(**{**motion.__dict__, "joint": joint, "joint_d": joint_d, "joint_dd": joint_dd,
+    return RigidMotion(**{**motion.fields(), "joint": joint, "joint_d": joint_d, "joint_dd": joint_dd,
                           "theta": _proximal_angles(robot, joint),
                           "theta_d": per_leg(robot, joint_d, lambda: motion.theta_d),
                           "theta_dd": per_leg(robot, joint_dd, lambda: motion.theta_dd)})

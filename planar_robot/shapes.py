@@ -63,7 +63,7 @@ def arc_coordinates(length: float, points_per_link: int) -> np.ndarray:
 
 def sample_motion(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
     """The rigid motion at the instants idx (the fixed bases kept)."""
-    return RigidMotion(**{k: (v if k == "base" else v[idx]) for k, v in motion.__dict__.items()})
+    return RigidMotion(**{k: (v if k == "base" else v[idx]) for k, v in motion.fields().items()})
 
 
 def link_lengths(robot: Robot) -> np.ndarray:

@@ -111,3 +111,30 @@ def test_the_check_s_extra_instants_are_those_of_setdiff1d():
         extra = [np.linspace(t[k - 1], t[k + 1], 21)[1:-1] for k in _local_minima(margin)]
         expected = np.setdiff1d(np.concatenate(extra), t) if extra else np.zeros(0)
         assert np.array_equal(_extra_instants(t, margin), expected)
+
+
+def test_a_motions_link_directions_are_those_of_its_own_angles(paper, paper_motion):
+    """`RigidMotion.link_directions`, formed once per motion, are e and n of its own theta and beta
+    bit for bit: as inverse kinematics forms them, for a motion at some instants (sample_motion,
+    motion_at), and for a copy with other angles (motion_from_joints keeps the given joint angles,
+    2 pi off here; dataclasses.replace), where the original's would be wrong."""
+    from dataclasses import replace
+
+    from ked_method.axial_force import motion_at
+    from planar_robot.kinematics import directions
+    from planar_robot.shapes import sample_motion
+
+    def check(motion):
+        want = (*directions(motion.theta), *directions(motion.beta))
+        assert all(np.array_equal(a, b) for a, b in zip(motion.link_directions(), want))
+        assert motion.fields().keys() == {f for f in motion.__dataclass_fields__}
+
+    m = paper_motion
+    check(m)
+    idx = np.arange(0, len(m.t), 7)
+    check(sample_motion(m, idx))
+    check(motion_at(m, idx))
+    turned = motion_from_joints(paper.robot, m.t, m.theta + 2 * np.pi, m.theta_d, m.theta_dd, m.pose)
+    check(turned)
+    assert not np.array_equal(turned.link_directions()[0], m.link_directions()[0])
+    check(replace(m, beta=m.beta + 0.1))
