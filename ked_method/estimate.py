@@ -204,7 +204,7 @@ def series_ratio(model: RobotModel, motion: RigidMotion, X1: np.ndarray, X: np.n
     # terms computed there, thrice over)
     thrice = np.tile(idx, 3)
     at = motion_at(motion, thrice)
-    Y = np.concatenate([X1[:, idx], X[:, idx], (X - X1)[:, idx]], axis=1)
+    Y = np.concatenate([X1[:, idx], X[:, idx], X[:, idx] - X1[:, idx]], axis=1)
     f = second_order_forcing(model, at, Y[0], Y[1], Y[2], np.arange(3 * m),
                              None if forces is None else forces_at(forces, thrice))
     second = f[:m]

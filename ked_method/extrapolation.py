@@ -81,22 +81,27 @@ def check_shapes(fine: np.ndarray, coarse: np.ndarray, axis: int) -> None:
                          f"{np.shape(fine)} (every other instant along axis {axis})")
 
 
-def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:
+def extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0, overwrite: bool = False) -> np.ndarray:
     """The Richardson-extrapolated history from the run at h (`fine`, its instants along `axis`)
     and the run at 2 h (`coarse`, at `coarse_indices` of the fine instants), both smoothed: by the
     compiled loop's `richardson` in one pass (the temporaries of `reference_extrapolate`, the same
-    operations in numpy, cost five times as much), bit for bit the same."""
+    operations in numpy, cost five times as much), bit for bit the same. overwrite: into `fine`
+    itself when it is a C-contiguous float array (a run's history its caller reads no more: no
+    fresh pages to fault in), returned."""
     from .kernel import load_time_loop
 
     check_shapes(fine, coarse, axis)
+    in_place = (overwrite and isinstance(fine, np.ndarray) and fine.dtype == np.float64
+                and fine.flags.c_contiguous and fine.flags.writeable)
     fine, coarse = (np.ascontiguousarray(x, dtype=float) for x in (fine, coarse))
     shape = fine.shape
     n, m = shape[axis], coarse.shape[axis]
     outer, inner = math.prod(shape[:axis]), math.prod(shape[axis + 1:])
     weights = [np.array(end_weights(k) if k >= 3 else [0.0]) for k in (n, m)]
-    out = load_time_loop().richardson(fine.reshape(outer, n, inner), coarse.reshape(outer, m, inner),
-                                      RICHARDSON_FACTOR, *weights)
-    return out.reshape(shape)
+    out = fine if in_place else np.empty(shape)
+    load_time_loop().richardson(fine.reshape(outer, n, inner), coarse.reshape(outer, m, inner),
+                                RICHARDSON_FACTOR, *weights, out.reshape(outer, n, inner))
+    return out
 
 
 def reference_extrapolate(fine: np.ndarray, coarse: np.ndarray, axis: int = 0) -> np.ndarray:

@@ -192,7 +192,7 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         CHECK_EVERY, np.asarray(bound, float), two, Du, Dv, weight, elem, s1, s2, EA, on,
         c["kinds"], c["legs"], c["z_columns"], ncon, c["constraints"], deps,
         *(() if servo is None else (True, *servo)))
-    X = X1 + X2 if two else X1
+    X = np.add(X2, X1, out=X2) if two else X1  # the sum in the second pass's array (its own not returned)
     tau = moments(model, c, s, X)
     return X, tau, good, X1
 

@@ -30,8 +30,14 @@ def solution_response(scenario: Scenario, motion: RigidMotion, z: np.ndarray, ta
     def sample(X: np.ndarray) -> np.ndarray:
         return np.column_stack([np.interp(t_out, t, X[:, j]) for j in range(X.shape[1])])
 
-    gauges = strain_gauges(scenario, motion, Q[idx], idx, terms=terms,
-                           eps1=None if eps1 is None else eps1[idx], Q1=None if Q1 is None else Q1[idx])
+    gauges = strain_gauges(scenario, motion, rows_at(Q, idx), idx, terms=terms,
+                           eps1=None if eps1 is None else rows_at(eps1, idx), Q1=None if Q1 is None else rows_at(Q1, idx))
     # the rigid pose of the commanded motion plus the elastic error
     return Response.from_errors(t_out, pose_errors(scenario, t_out, sample(motion.pose + z)), sample(tau), gauges,
                                 None if deviation is None else sample(deviation))
+
+
+def rows_at(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """x[idx] (rows at the instants idx); every instant in order: x itself (read only, so the copy
+    of a whole history would only cost)."""
+    return x if len(idx) == len(x) and np.array_equal(idx, np.arange(len(x))) else x[idx]

@@ -205,9 +205,11 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     coarse = newmark_run(model, sample_motion(motion, idx), 2.0 * h, x0, bound,
                          None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
                          None if load is None else load[idx], {name: x[idx] for name, x in inputs.items()})
-    X = extrapolate(fine[0], coarse[0], axis=1)
-    X1 = X if fine[2] is fine[0] else extrapolate(fine[2], coarse[2], axis=1)
-    return (X, extrapolate(fine[1], coarse[1]), X1), both
+    # into the fine run's own arrays, unless they are the shared run's first pass (`both` keeps it)
+    owned = both is None
+    X = extrapolate(fine[0], coarse[0], axis=1, overwrite=owned)
+    X1 = X if fine[2] is fine[0] else extrapolate(fine[2], coarse[2], axis=1, overwrite=owned)
+    return (X, extrapolate(fine[1], coarse[1], overwrite=owned), X1), both
 
 
 def harmonic_runs(model: RobotModel, motion: RigidMotion, h: float, x0: np.ndarray, bound: np.ndarray,

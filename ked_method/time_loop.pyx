@@ -1560,20 +1560,30 @@ def driving_moments(const idx_t[:, ::1] sizes, const idx_t[:, ::1] q_boundary, c
     return tau_arr
 
 
-cdef void smooth_instants(const double* x, int n, int B, double* out, const double* weights, int degree) noexcept nogil:
+cdef void smooth_instants(const double* x, int n, int B, double* out, const double* weights, int degree,
+                          double* rows) noexcept nogil:
     """`extrapolation.smooth` of a history x (n, B) into out (n, B), the same operations in the same
     order: the first instant as it is, ((2 x_i + x_i-1) + x_i+1) * 0.25 inside, the last
-    0 + w_0 out_n-2 + w_1 out_n-3 + ... (`weights`, degree + 1 of them)."""
+    0 + w_0 out_n-2 + w_1 out_n-3 + ... (`weights`, degree + 1 of them). out may be x itself:
+    the instant before is kept in `rows` (2 B scratch) before it is overwritten."""
     cdef int i, b, j
+    cdef double* before = rows
+    cdef double* this = rows + B
+    cdef double* swap
     if n < 3:
         for i in range(n * B):
             out[i] = x[i]
         return
     for b in range(B):
+        before[b] = x[b]
         out[b] = x[b]
     for i in range(1, n - 1):
         for b in range(B):
-            out[i * B + b] = ((2.0 * x[i * B + b] + x[(i - 1) * B + b]) + x[(i + 1) * B + b]) * 0.25
+            this[b] = x[i * B + b]
+            out[i * B + b] = ((2.0 * this[b] + before[b]) + x[(i + 1) * B + b]) * 0.25
+        swap = before
+        before = this
+        this = swap
     for b in range(B):
         out[(n - 1) * B + b] = 0.0
         for j in range(degree + 1):
@@ -1581,29 +1591,31 @@ cdef void smooth_instants(const double* x, int n, int B, double* out, const doub
 
 
 def richardson(const double[:, :, ::1] fine, const double[:, :, ::1] coarse, double factor,
-               const double[::1] fine_weights, const double[::1] coarse_weights):
+               const double[::1] fine_weights, const double[::1] coarse_weights, double[:, :, ::1] out):
     """`extrapolation.extrapolate` of histories (A, n, B) at h (`fine`) and (A, m, B) at 2 h
     (`coarse`, m = ceil(n / 2)), instants along the middle axis, with its operations in its order
     (bit for bit; tests/test_ked_integrator.py): both smoothed (the end weights of each given:
     `smooth`'s cubic or lower), e = (s_2k - s_c,k) factor at the even instants, then the odd ones'
     correction, the last and the second instant's, the even ones' (A, n, B), in one pass over the
-    history without numpy's temporaries."""
+    history without numpy's temporaries, into `out` (A, n, B), which may be `fine` itself."""
     cdef int A = fine.shape[0], n = fine.shape[1], B = fine.shape[2], m = coarse.shape[1]
-    out_arr = np.empty((A, n, B))
-    cdef double[:, :, ::1] out = out_arr
+    if out.shape[0] != A or out.shape[1] != n or out.shape[2] != B:
+        raise ValueError("richardson: out must have the fine history's shape")
     ev_arr = np.empty((m, B))
     cdef double[:, ::1] ev = ev_arr
+    rows_arr = np.empty(2 * B + 1)
+    cdef double[::1] rows = rows_arr
     cdef int a, k, b
     cdef double* o
     cdef double* e
     if n == 0 or B == 0:
-        return out_arr
+        return
     with nogil:
         for a in range(A):
             o = &out[a, 0, 0]
             e = &ev[0, 0]
-            smooth_instants(&fine[a, 0, 0], n, B, o, &fine_weights[0], fine_weights.shape[0] - 1)
-            smooth_instants(&coarse[a, 0, 0], m, B, e, &coarse_weights[0], coarse_weights.shape[0] - 1)
+            smooth_instants(&fine[a, 0, 0], n, B, o, &fine_weights[0], fine_weights.shape[0] - 1, &rows[0])
+            smooth_instants(&coarse[a, 0, 0], m, B, e, &coarse_weights[0], coarse_weights.shape[0] - 1, &rows[0])
             for k in range(m):
                 for b in range(B):
                     e[k * B + b] = (o[2 * k * B + b] - e[k * B + b]) * factor
@@ -1623,4 +1635,3 @@ def richardson(const double[:, :, ::1] fine, const double[:, :, ::1] coarse, dou
             for k in range(m):
                 for b in range(B):
                     o[2 * k * B + b] += e[k * B + b]
-    return out_arr

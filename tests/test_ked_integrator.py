@@ -45,6 +45,9 @@ def test_the_compiled_extrapolation_is_numpys_bit_for_bit(shape, axis):
     got, want = extrapolate(fine, coarse, axis), reference_extrapolate(fine, coarse, axis)
     assert got.shape == want.shape
     assert np.array_equal(got, want) and np.array_equal(np.signbit(got), np.signbit(want))
+    owned = fine.copy()   # into the fine history itself: the same bits (the instant before kept aside)
+    into = extrapolate(owned, coarse, axis, overwrite=True)
+    assert into is owned and np.array_equal(into, want) and np.array_equal(np.signbit(into), np.signbit(want))
     with pytest.raises(ValueError, match="does not match"):
         extrapolate(fine, np.take(coarse, np.arange(coarse_shape[axis] - 1), axis=axis), axis)
 
