@@ -71,6 +71,23 @@ def dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return 0.0 + a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
+def length(x: np.ndarray) -> np.ndarray:
+    """|x| for 2-vectors on the last axis: np.linalg.norm(x, axis=-1) written out, x_0^2 + x_1^2
+    summed as its reduction sums them (the same bits, a third of its time)."""
+    return np.sqrt(x[..., 0] * x[..., 0] + x[..., 1] * x[..., 1])
+
+
+def unwrapped(angles: np.ndarray) -> np.ndarray:
+    """np.unwrap(angles, axis=0), with its answer taken directly where no step along the first axis
+    reaches pi (a smooth motion's samples): there every correction is +0, so it is the angles plus
+    0.0 after the first (the same bits, a quarter of its time); otherwise np.unwrap itself."""
+    if len(angles) > 1 and np.all(np.abs(np.diff(angles, axis=0)) < np.pi):
+        out = angles.copy()
+        np.add(angles[1:], 0.0, out=out[1:])
+        return out
+    return np.unwrap(angles, axis=0)
+
+
 def per_leg(robot: Robot, revolute: np.ndarray, prismatic) -> np.ndarray:
     """Each leg's value by its kind: `revolute` (n,3,...) for an RRR leg, `prismatic()` for a PRR
     leg (a callable: only evaluated when the robot has one)."""
@@ -199,7 +216,7 @@ def _ik_joints(robot: Robot, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray
     l1 = robot.proximal_lengths
     l2 = robot.distal_lengths
     d = vertex - robot.base_joints[None]
-    dist = np.linalg.norm(d, axis=-1)
+    dist = length(d)
     with np.errstate(divide="ignore", invalid="ignore"):  # l1 = 0 on a PRR leg: its own formula below
         cos_g = (l1**2 + dist**2 - l2**2) / (2.0 * l1 * dist)
     # clip round-off only: a pose out of reach is refused by the callers, never moved into reach
@@ -260,13 +277,13 @@ def inverse_kinematics(robot: Robot, t: np.ndarray, pose: np.ndarray, pose_d: np
     joint, cos_g = _ik_joints(robot, vertex)
     _refuse_unreachable(robot, vertex, cos_g, np.atleast_1d(np.asarray(t, dtype=float)))
     if len(joint) > 1:
-        joint = per_leg(robot, np.unwrap(joint, axis=0), lambda: joint)  # angles only
+        joint = per_leg(robot, unwrapped(joint), lambda: joint)  # angles only
     theta = _proximal_angles(robot, joint)
     elbow = joint_points(robot, joint)
     to_vertex = vertex - elbow
     beta = np.arctan2(to_vertex[..., 1], to_vertex[..., 0])
     if len(beta) > 1:
-        beta = np.unwrap(beta, axis=0)
+        beta = unwrapped(beta)
     (et, nt), (eb, nb) = directions(theta), directions(beta)
     axes = link_rate_axes(robot, theta, beta, (nt, nb))  # the rates' and the accelerations' equations share them
     joint_d, beta_d = link_rates_on_axes(*axes, vertex_d)

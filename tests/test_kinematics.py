@@ -138,3 +138,25 @@ def test_a_motions_link_directions_are_those_of_its_own_angles(paper, paper_moti
     check(turned)
     assert not np.array_equal(turned.link_directions()[0], m.link_directions()[0])
     check(replace(m, beta=m.beta + 0.1))
+
+
+def test_unwrapped_and_length_are_numpys_bit_for_bit():
+    """`unwrapped` (its direct answer for steps below pi) and `length` (written out) against
+    np.unwrap and np.linalg.norm on angles with and without jumps past pi, NaNs and signed zeros,
+    and vectors over 400 decades: the same bits (unwrap adds +0 after the first instant, turning a
+    -0 angle into +0: a copy alone fails it)."""
+    from planar_robot.kinematics import length, unwrapped
+
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        a = np.cumsum(rng.standard_normal((50, 3)) * (0.5 if k % 2 else 3.0), axis=0)
+        a[rng.random(a.shape) < 0.1] = -0.0
+        if k % 7 == 0:
+            a[3, 1] = np.nan
+        got, want = unwrapped(a), np.unwrap(a, axis=0)
+        assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
+        d = rng.standard_normal((50, 3, 2)) * 10.0 ** rng.integers(-150, 150, (50, 3, 2))
+        d[rng.random(d.shape) < 0.1] = -0.0
+        assert np.array_equal(length(d), np.linalg.norm(d, axis=-1))
+    one = np.array([[-0.0, 1.0]])   # a single instant: as it is
+    assert np.array_equal(np.signbit(unwrapped(one)), np.signbit(np.unwrap(one, axis=0)))
