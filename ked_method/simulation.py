@@ -202,7 +202,9 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     if integrator != "richardson":
         raise ValueError(f"unknown KED integrator {integrator!r}: 'newmark', 'richardson' or 'richardson3'")
     idx = coarse_indices(len(motion.t))
-    coarse = newmark_run(model, sample_motion(motion, idx), 2.0 * h, x0, bound,
+    # the coarse run's motion as strided views (a motion is never written into; the loop's own
+    # inputs, which it reads as C arrays, are copied at idx)
+    coarse = newmark_run(model, sample_motion(motion, slice(0, None, 2)), 2.0 * h, x0, bound,
                          None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
                          None if load is None else load[idx], {name: x[idx] for name, x in inputs.items()})
     # into the fine run's own arrays, unless they are the shared run's first pass (`both` keeps it)

@@ -62,7 +62,7 @@ def arc_coordinates(length: float, points_per_link: int) -> np.ndarray:
 
 
 def sample_motion(motion: RigidMotion, idx: np.ndarray) -> RigidMotion:
-    """The rigid motion at the instants idx (the fixed bases kept)."""
+    """The rigid motion at the instants idx (the fixed bases kept; idx a slice: views, not copies)."""
     return RigidMotion(**{k: (v if k == "base" else v[idx]) for k, v in motion.fields().items()})
 
 
