@@ -111,3 +111,52 @@ def test_the_check_s_extra_instants_are_those_of_setdiff1d():
         extra = [np.linspace(t[k - 1], t[k + 1], 21)[1:-1] for k in _local_minima(margin)]
         expected = np.setdiff1d(np.concatenate(extra), t) if extra else np.zeros(0)
         assert np.array_equal(_extra_instants(t, margin), expected)
+
+
+def test_a_motions_link_directions_are_those_of_its_own_angles(paper, paper_motion):
+    """`RigidMotion.link_directions`, formed once per motion, are e and n of its own theta and beta
+    bit for bit: as inverse kinematics forms them, for a motion at some instants (sample_motion,
+    motion_at), and for a copy with other angles (motion_from_joints keeps the given joint angles,
+    2 pi off here; dataclasses.replace), where the original's would be wrong."""
+    from dataclasses import replace
+
+    from ked_method.axial_force import motion_at
+    from planar_robot.kinematics import directions
+    from planar_robot.shapes import sample_motion
+
+    def check(motion):
+        want = (*directions(motion.theta), *directions(motion.beta))
+        assert all(np.array_equal(a, b) for a, b in zip(motion.link_directions(), want))
+        assert motion.fields().keys() == {f for f in motion.__dataclass_fields__}
+
+    m = paper_motion
+    check(m)
+    idx = np.arange(0, len(m.t), 7)
+    check(sample_motion(m, idx))
+    check(motion_at(m, idx))
+    turned = motion_from_joints(paper.robot, m.t, m.theta + 2 * np.pi, m.theta_d, m.theta_dd, m.pose)
+    check(turned)
+    assert not np.array_equal(turned.link_directions()[0], m.link_directions()[0])
+    check(replace(m, beta=m.beta + 0.1))
+
+
+def test_unwrapped_and_length_are_numpys_bit_for_bit():
+    """`unwrapped` (its direct answer for steps below pi) and `length` (written out) against
+    np.unwrap and np.linalg.norm on angles with and without jumps past pi, NaNs and signed zeros,
+    and vectors over 400 decades: the same bits (unwrap adds +0 after the first instant, turning a
+    -0 angle into +0: a copy alone fails it)."""
+    from planar_robot.kinematics import length, unwrapped
+
+    rng = np.random.default_rng(0)
+    for k in range(60):
+        a = np.cumsum(rng.standard_normal((50, 3)) * (0.5 if k % 2 else 3.0), axis=0)
+        a[rng.random(a.shape) < 0.1] = -0.0
+        if k % 7 == 0:
+            a[3, 1] = np.nan
+        got, want = unwrapped(a), np.unwrap(a, axis=0)
+        assert np.array_equal(got, want, equal_nan=True) and np.array_equal(np.signbit(got), np.signbit(want))
+        d = rng.standard_normal((50, 3, 2)) * 10.0 ** rng.integers(-150, 150, (50, 3, 2))
+        d[rng.random(d.shape) < 0.1] = -0.0
+        assert np.array_equal(length(d), np.linalg.norm(d, axis=-1))
+    one = np.array([[-0.0, 1.0]])   # a single instant: as it is
+    assert np.array_equal(np.signbit(unwrapped(one)), np.signbit(np.unwrap(one, axis=0)))
