@@ -176,8 +176,13 @@ def potential_energy(scenario: Scenario, motion: RigidMotion) -> np.ndarray:
 
 def simulate_rigid(scenario: Scenario, joint_motion=None) -> Response:
     """The `rigid` model: rigid-body motion and driving moments at the output instants."""
-    t = scenario.output_times()
-    motion = commanded_motion(scenario, t, joint_motion)
+    return rigid_response(scenario, commanded_motion(scenario, scenario.output_times(), joint_motion))
+
+
+def rigid_response(scenario: Scenario, motion: RigidMotion) -> Response:
+    """The `rigid` model's response along `motion`, the scenario's commanded motion at its instants
+    (it depends on the geometry and the trajectory alone: cases that differ in masses share it)."""
+    t = motion.t
     return Response.from_errors(t, pose_errors(scenario, t, motion.pose), driving_moments(scenario, motion))
 
 

@@ -28,6 +28,7 @@ from planar_robot.units import channel_label, channel_unit, displayed, key_label
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration, servo_amplitudes
 from studies.models import FLEXIBLE_MODELS
+from studies.report_prep import pyplot, rigid_responses  # pyplot: re-exported, the figures' one way to it
 from studies.runner import Record
 from studies.servo_report import SERVO_FIGURE, inverse_residual_only, servo_columns, servo_figure
 from studies.study import Study
@@ -41,29 +42,29 @@ MODEL_STYLES = {"ked": ("-", 2.2), "ked2": ("-", 1.4), "exudyn-ancf": ("--", 1.8
 HIDDEN = 5e-3  # within this fraction of its panel's span of a later curve, a curve lies under it (about a pixel)
 
 
-def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
+def case_table(study: Study, records: list[Record], rigid: dict[int, Response] | None = None) -> pd.DataFrame:
     """One row per (case, model) with the metrics, at the precision of the committed results
-    (`planar_robot.result_files`); discrepancies against `study.reference`."""
+    (`planar_robot.result_files`); discrepancies against `study.reference`. rigid: the rigid
+    responses of cases already computed (`studies.report_prep`), by case index."""
     responses: dict[tuple[int, str], Response] = {
         (r.case, r.model): r.response() for r in records if r.status == "ok"}
+    scenarios = {i: study.scenario(study.cases[i]) for i in sorted({r.case for r in records if r.status == "ok"})}
+    rigid = {**rigid_responses({i: s for i, s in scenarios.items() if i not in (rigid or {})}), **(rigid or {})}
     rows = []
-    rigid_cache: dict[int, tuple[Response, list, Any]] = {}
     for r in records:
         case = study.cases[r.case]
         row: dict[str, Any] = {"case": r.label, **case.values, "model": r.model, "status": r.status,
                                "reason": r.reason}
         if r.status == "ok":
-            if r.case not in rigid_cache:
-                scenario = study.scenario(case)
-                rigid_cache[r.case] = simulate_rigid(scenario), rest_windows(scenario.trajectory), scenario
-            rigid, windows, scenario = rigid_cache[r.case]
-            row.update(amplitudes(responses[(r.case, r.model)], rigid))
+            scenario = scenarios[r.case]
+            windows = rest_windows(scenario.trajectory)
+            row.update(amplitudes(responses[(r.case, r.model)], rigid[r.case]))
             row.update({**servo_columns(scenario), **servo_amplitudes(responses[(r.case, r.model)])})
             row.update(residual_vibration(responses[(r.case, r.model)], windows))
             ref = responses.get((r.case, study.reference)) if study.reference else None
             if (ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS
                     and not inverse_residual_only(scenario)):
-                row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
+                row.update(discrepancies(responses[(r.case, r.model)], ref, rigid[r.case]))
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
             if not inverse_residual_only(scenario):  # after the measured ones; none where they are left out
@@ -104,16 +105,6 @@ def percent(frame: pd.DataFrame) -> pd.DataFrame:
         if c.startswith(("peak_", "l2_", "est_peak_", "est_l2_")):
             out[c] = 100.0 * out[c]
     return out
-
-
-def pyplot():
-    """matplotlib.pyplot on the file-only Agg backend (no screen here or in CI)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def save_figure(fig, path: Path) -> None:
@@ -325,10 +316,11 @@ def self_convergence(study: Study, records: list[Record]) -> str:
 
 
 def write_study(study: Study, records: list[Record], out: Path, extra_md: str = "",
-                figures: list[str] | None = None, table: pd.DataFrame | None = None) -> pd.DataFrame:
+                figures: list[str] | None = None, table: pd.DataFrame | None = None,
+                rigid: dict[int, Response] | None = None) -> pd.DataFrame:
     """Write cases.csv, summary.md and the plots of a study to `out` (`table`: its case table,
-    if already computed)."""
-    table = case_table(study, records) if table is None else table
+    if already computed; `rigid`: the rigid responses of its cases computed so far, `case_table`)."""
+    table = case_table(study, records, rigid) if table is None else table
     if study.options.get("self_convergence"):
         extra_md = self_convergence(study, records) + extra_md
     write_result_table(out / "cases.csv", table)

@@ -40,7 +40,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pandas as pd
@@ -478,8 +478,12 @@ def preload(models) -> None:
 
 
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
-              progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
-    """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
+              progress: bool = True, retry_failed: bool = False, desc: str = "cases",
+              meanwhile: Callable[[], None] | None = None) -> list[Record]:
+    """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`.
+    meanwhile: work of this process's own that does not need the results (`studies.report_prep`),
+    run in a thread while the workers run the tasks, finished when this returns (once the tasks
+    have run, with one job)."""
     from planar_robot.progress import progress_bar
 
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
@@ -487,17 +491,24 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
     bar = progress_bar(total=len(tasks), desc=desc, enabled=progress, unit="case")
     records: list[Record] = []
+    helper = None
     if scheduler is not None:
+        helper = _started(meanwhile)
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
     elif jobs <= 1:
         for t in tasks:
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
+        if meanwhile is not None:
+            meanwhile()
     else:
         preload({t.model for t in tasks})  # the workers are forked with the model packages loaded: start-up paid once
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
+            # only now: the pool forks all its workers at the first submit, and a fork while another
+            # thread imports could leave a worker with an import lock nobody will release
+            helper = _started(meanwhile)
             for f in as_completed(futures):
                 record, lines = f.result()
                 for line in lines:
@@ -508,10 +519,21 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             _end_workers(pool)
             raise
         pool.shutdown()
+    if helper is not None:
+        helper.join()
     bar.close()
     by_key = {r.key: r for r in records}
     records = [still_there(replace(by_key[t.key], case=t.case, label=t.label)) for t in everything]
     return sorted(records, key=lambda r: (r.case, r.model))
+
+
+def _started(work: Callable[[], None] | None) -> threading.Thread | None:
+    """`work` running in a daemon thread (an interrupt of the sweep does not wait for it)."""
+    if work is None:
+        return None
+    thread = threading.Thread(target=work, daemon=True, name="meanwhile")
+    thread.start()
+    return thread
 
 
 def still_there(record: Record) -> Record:
@@ -524,8 +546,10 @@ def still_there(record: Record) -> Record:
 
 
 def run_study(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
-              progress: bool = True, retry_failed: bool = False) -> list[Record]:
-    """Plan, validate and run every case of a response study; returns one record per (case, model)."""
+              progress: bool = True, retry_failed: bool = False,
+              meanwhile: Callable[[], None] | None = None) -> list[Record]:
+    """Plan, validate and run every case of a response study; returns one record per (case, model)
+    (`meanwhile`: as `run_tasks`)."""
     tasks, invalid = plan(study)
-    records = run_tasks(tasks, cache, jobs, scheduler, progress, retry_failed, desc=study.name)
+    records = run_tasks(tasks, cache, jobs, scheduler, progress, retry_failed, desc=study.name, meanwhile=meanwhile)
     return sorted(records + invalid, key=lambda r: (r.case, r.model))

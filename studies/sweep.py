@@ -7,6 +7,7 @@ from pathlib import Path
 from planar_robot.errors import NotConverged
 from studies.provenance import write_study_provenance
 from studies.report import check_index, write_index, write_study
+from studies.report_prep import Preparation
 from studies.runner import DEFAULT_CACHE, Record, run_study
 from studies.study import Study, load_study
 
@@ -25,8 +26,9 @@ def sweep(path: Path | Study, results: Path, jobs: int = 2, scheduler: str | Non
 
             records = run_special(study, results, jobs=jobs, scheduler=scheduler, cache=cache, progress=progress)
         else:
-            records = run_study(study, cache, jobs, scheduler, progress, retry_failed)
-            write_study(study, records, results / study.name)
+            prepared = Preparation(study)  # the report's rigid responses and matplotlib, while the cases run
+            records = run_study(study, cache, jobs, scheduler, progress, retry_failed, meanwhile=prepared.run)
+            write_study(study, records, results / study.name, rigid=prepared.rigid)
             write_index(results)
     except NotConverged:  # what it found was written: so is what made it
         write_study_provenance(study, results / study.name)
