@@ -15,10 +15,9 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
@@ -32,6 +31,9 @@ from studies.report_prep import pyplot, rigid_responses  # pyplot: re-exported, 
 from studies.runner import Record
 from studies.servo_report import SERVO_FIGURE, inverse_residual_only, servo_columns, servo_figure
 from studies.study import Study
+
+if TYPE_CHECKING:  # pandas is loaded when a table is made (a sweep's workers are forked without it)
+    import pandas as pd
 
 TIMINGS = "timings.csv"  # per study, git-ignored
 CHANNEL_UNITS = {c: channel_unit(c) for c in ERRORS + MOMENTS}  # SI units of the table's channels
@@ -70,6 +72,8 @@ def case_table(study: Study, records: list[Record], rigid: dict[int, Response] |
             if not inverse_residual_only(scenario):  # after the measured ones; none where they are left out
                 row.update(estimate_columns(responses[(r.case, r.model)]))
         rows.append(row)
+    import pandas as pd
+
     return resolved_table(pd.DataFrame(rows))
 
 
@@ -303,6 +307,8 @@ def self_convergence(study: Study, records: list[Record]) -> str:
                              **{k: d[k] for k in channels}, "worst": max(d[k] for k in channels)})
     if not rows:
         return ""
+    import pandas as pd
+
     frame = pd.DataFrame(rows)
     frame["converged"] = np.where(frame["worst"] < CONVERGED, "yes", "no")
     frame = percent(frame)
@@ -355,6 +361,8 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
 def write_timings(records: list[Record], out: Path) -> None:
     """timings.csv: the run time of each task (machine-dependent, so kept out of the committed
     tables and git-ignored; cached: it came from the cache, with the time of its first run)."""
+    import pandas as pd
+
     write_table(out / TIMINGS, pd.DataFrame([{"case": r.label, "model": r.model, "status": r.status,
                                               "seconds": r.seconds, "cached": r.cached} for r in records]))
 
@@ -363,6 +371,8 @@ def headline(cases: Path, model: str = "ked") -> str:
     """The largest peak discrepancy of `model` per channel over a study's cases, with the case."""
     if not cases.exists():
         return ""
+    import pandas as pd
+
     table = pd.read_csv(cases)
     rows = table[(table.model == model) & (table.status == "ok")]
     parts = []

@@ -60,6 +60,8 @@ class Preparation:
         """Import matplotlib (on Agg) and compute the rigid response of every case that has a
         valid scenario; best effort: the report computes whatever is missing."""
         try:
+            import pandas  # noqa: F401 (the case table's: the sweep's modules load it only when a table is made)
+
             pyplot()
             scenarios = {}
             for i, case in enumerate(self.study.cases):

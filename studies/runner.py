@@ -40,10 +40,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
-import pandas as pd
 
 from planar_robot.discrepancy import ESTIMATE_FILE, read_estimate
 from planar_robot.errors import InputError
@@ -56,6 +55,9 @@ from studies.models import (
 )
 from studies.scheduler import ClusterError  # noqa: F401 (re-exported: what a Dask run raises)
 from studies.study import Study
+
+if TYPE_CHECKING:  # pandas is loaded when a table is made: a sweep's workers are forked without it
+    import pandas as pd
 
 SOURCES = Path(__file__).resolve().parent.parent  # where the project's packages are (a checkout or site-packages)
 CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
@@ -108,6 +110,8 @@ class Record:
         return replace(response, estimate=read_estimate(estimate)) if estimate.exists() else response
 
     def table(self) -> pd.DataFrame | None:
+        import pandas as pd
+
         return pd.read_csv(self.response_path) if self.response_path else None
 
 
@@ -172,6 +176,8 @@ def case_content(scenario_dict: dict[str, dict[str, Any]], model: str, version: 
 
 
 def frequency_table(frequencies: np.ndarray) -> pd.DataFrame:
+    import pandas as pd
+
     return pd.DataFrame({"mode": np.arange(1, len(frequencies) + 1), "frequency_hz": frequencies})
 
 

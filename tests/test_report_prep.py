@@ -101,3 +101,15 @@ def test_a_sweep_reports_with_the_rigid_responses_prepared_while_its_cases_ran(t
     records = sweep(demo(), tmp_path / "results", jobs=2, cache=tmp_path / "cache", progress=False)
     assert all(r.status == "ok" for r in records) and asked == [[]]
     assert (tmp_path / "results" / "demo" / "cases.csv").is_file()
+
+
+def test_a_sweep_forks_its_workers_without_pandas_or_matplotlib():
+    """What the parent imports before the pool forks: the sweep's modules load neither (the
+    preparation loads both in the parent while the workers run)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, studies.cli, studies.sweep, studies.runner, studies.report, ked_method; "
+            "loaded = sorted(m for m in sys.modules if m.split('.')[0] in ('pandas', 'matplotlib')); "
+            "assert not loaded, loaded")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=report.__file__.rsplit("/studies/", 1)[0])
