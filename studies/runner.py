@@ -19,8 +19,9 @@ these inputs); one caused by the environment (a missing file, memory, disk, an i
 `ENVIRONMENT_ERRORS`) is reported and tried again by the next run. An interrupt (Ctrl-C) is never a
 result: it is not cached, it stops the sweep at once (the pool's workers are ended with SIGTERM,
 which no task outcome survives, whatever a library turns it into) and a rerun resumes. Pool
-workers are forked once per sweep with the model packages already imported, limit BLAS to one
-thread once, and end themselves when their parent dies; a Dask sweep asks each worker first
+workers are forked once per sweep with the model packages already imported (pandas and matplotlib
+not: the parent loads them for its report in a thread while the workers run, `meanwhile`), limit
+BLAS to one thread once, and end themselves when their parent dies; a Dask sweep asks each worker first
 whether it can run the tasks (the package installed, the same code, the cache folder shared:
 `studies.scheduler.check_workers`), warns when the cluster has no workers and fails after
 `NO_WORKER_TIMEOUT` s without one.
