@@ -15,10 +15,9 @@ import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from planar_robot.dynamics import simulate_rigid
 from planar_robot.errors import InputError
@@ -28,9 +27,13 @@ from planar_robot.units import channel_label, channel_unit, displayed, key_label
 from planar_robot.trajectory import rest_windows
 from studies.metrics import amplitudes, discrepancies, residual_discrepancies, residual_vibration, servo_amplitudes
 from studies.models import FLEXIBLE_MODELS
+from studies.report_prep import pyplot, rigid_responses  # pyplot: re-exported, the figures' one way to it
 from studies.runner import Record
 from studies.servo_report import SERVO_FIGURE, inverse_residual_only, servo_columns, servo_figure
 from studies.study import Study
+
+if TYPE_CHECKING:  # pandas is loaded when a table is made (a sweep's workers are forked without it)
+    import pandas as pd
 
 TIMINGS = "timings.csv"  # per study, git-ignored
 CHANNEL_UNITS = {c: channel_unit(c) for c in ERRORS + MOMENTS}  # SI units of the table's channels
@@ -41,34 +44,36 @@ MODEL_STYLES = {"ked": ("-", 2.2), "ked2": ("-", 1.4), "exudyn-ancf": ("--", 1.8
 HIDDEN = 5e-3  # within this fraction of its panel's span of a later curve, a curve lies under it (about a pixel)
 
 
-def case_table(study: Study, records: list[Record]) -> pd.DataFrame:
+def case_table(study: Study, records: list[Record], rigid: dict[int, Response] | None = None) -> pd.DataFrame:
     """One row per (case, model) with the metrics, at the precision of the committed results
-    (`planar_robot.result_files`); discrepancies against `study.reference`."""
+    (`planar_robot.result_files`); discrepancies against `study.reference`. rigid: the rigid
+    responses of cases already computed (`studies.report_prep`), by case index."""
     responses: dict[tuple[int, str], Response] = {
         (r.case, r.model): r.response() for r in records if r.status == "ok"}
+    scenarios = {i: study.scenario(study.cases[i]) for i in sorted({r.case for r in records if r.status == "ok"})}
+    rigid = {**rigid_responses({i: s for i, s in scenarios.items() if i not in (rigid or {})}), **(rigid or {})}
     rows = []
-    rigid_cache: dict[int, tuple[Response, list, Any]] = {}
     for r in records:
         case = study.cases[r.case]
         row: dict[str, Any] = {"case": r.label, **case.values, "model": r.model, "status": r.status,
                                "reason": r.reason}
         if r.status == "ok":
-            if r.case not in rigid_cache:
-                scenario = study.scenario(case)
-                rigid_cache[r.case] = simulate_rigid(scenario), rest_windows(scenario.trajectory), scenario
-            rigid, windows, scenario = rigid_cache[r.case]
-            row.update(amplitudes(responses[(r.case, r.model)], rigid))
+            scenario = scenarios[r.case]
+            windows = rest_windows(scenario.trajectory)
+            row.update(amplitudes(responses[(r.case, r.model)], rigid[r.case]))
             row.update({**servo_columns(scenario), **servo_amplitudes(responses[(r.case, r.model)])})
             row.update(residual_vibration(responses[(r.case, r.model)], windows))
             ref = responses.get((r.case, study.reference)) if study.reference else None
             if (ref is not None and r.model != study.reference and r.model in FLEXIBLE_MODELS
                     and not inverse_residual_only(scenario)):
-                row.update(discrepancies(responses[(r.case, r.model)], ref, rigid))
+                row.update(discrepancies(responses[(r.case, r.model)], ref, rigid[r.case]))
                 row.update(residual_discrepancies(residual_vibration(responses[(r.case, r.model)], windows),
                                                   residual_vibration(ref, windows)))
             if not inverse_residual_only(scenario):  # after the measured ones; none where they are left out
                 row.update(estimate_columns(responses[(r.case, r.model)]))
         rows.append(row)
+    import pandas as pd
+
     return resolved_table(pd.DataFrame(rows))
 
 
@@ -104,16 +109,6 @@ def percent(frame: pd.DataFrame) -> pd.DataFrame:
         if c.startswith(("peak_", "l2_", "est_peak_", "est_l2_")):
             out[c] = 100.0 * out[c]
     return out
-
-
-def pyplot():
-    """matplotlib.pyplot on the file-only Agg backend (no screen here or in CI)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def save_figure(fig, path: Path) -> None:
@@ -312,6 +307,8 @@ def self_convergence(study: Study, records: list[Record]) -> str:
                              **{k: d[k] for k in channels}, "worst": max(d[k] for k in channels)})
     if not rows:
         return ""
+    import pandas as pd
+
     frame = pd.DataFrame(rows)
     frame["converged"] = np.where(frame["worst"] < CONVERGED, "yes", "no")
     frame = percent(frame)
@@ -325,10 +322,11 @@ def self_convergence(study: Study, records: list[Record]) -> str:
 
 
 def write_study(study: Study, records: list[Record], out: Path, extra_md: str = "",
-                figures: list[str] | None = None, table: pd.DataFrame | None = None) -> pd.DataFrame:
+                figures: list[str] | None = None, table: pd.DataFrame | None = None,
+                rigid: dict[int, Response] | None = None) -> pd.DataFrame:
     """Write cases.csv, summary.md and the plots of a study to `out` (`table`: its case table,
-    if already computed)."""
-    table = case_table(study, records) if table is None else table
+    if already computed; `rigid`: the rigid responses of its cases computed so far, `case_table`)."""
+    table = case_table(study, records, rigid) if table is None else table
     if study.options.get("self_convergence"):
         extra_md = self_convergence(study, records) + extra_md
     write_result_table(out / "cases.csv", table)
@@ -363,6 +361,8 @@ def write_study(study: Study, records: list[Record], out: Path, extra_md: str = 
 def write_timings(records: list[Record], out: Path) -> None:
     """timings.csv: the run time of each task (machine-dependent, so kept out of the committed
     tables and git-ignored; cached: it came from the cache, with the time of its first run)."""
+    import pandas as pd
+
     write_table(out / TIMINGS, pd.DataFrame([{"case": r.label, "model": r.model, "status": r.status,
                                               "seconds": r.seconds, "cached": r.cached} for r in records]))
 
@@ -371,6 +371,8 @@ def headline(cases: Path, model: str = "ked") -> str:
     """The largest peak discrepancy of `model` per channel over a study's cases, with the case."""
     if not cases.exists():
         return ""
+    import pandas as pd
+
     table = pd.read_csv(cases)
     rows = table[(table.model == model) & (table.status == "ok")]
     parts = []

@@ -19,8 +19,9 @@ these inputs); one caused by the environment (a missing file, memory, disk, an i
 `ENVIRONMENT_ERRORS`) is reported and tried again by the next run. An interrupt (Ctrl-C) is never a
 result: it is not cached, it stops the sweep at once (the pool's workers are ended with SIGTERM,
 which no task outcome survives, whatever a library turns it into) and a rerun resumes. Pool
-workers are forked once per sweep with the model packages already imported, limit BLAS to one
-thread once, and end themselves when their parent dies; a Dask sweep asks each worker first
+workers are forked once per sweep with the model packages already imported (pandas and matplotlib
+not: the parent loads them for its report in a thread while the workers run, `meanwhile`), limit
+BLAS to one thread once, and end themselves when their parent dies; a Dask sweep asks each worker first
 whether it can run the tasks (the package installed, the same code, the cache folder shared:
 `studies.scheduler.check_workers`), warns when the cluster has no workers and fails after
 `NO_WORKER_TIMEOUT` s without one.
@@ -40,10 +41,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
-import pandas as pd
 
 from planar_robot.discrepancy import ESTIMATE_FILE, read_estimate
 from planar_robot.errors import InputError
@@ -56,6 +56,9 @@ from studies.models import (
 )
 from studies.scheduler import ClusterError  # noqa: F401 (re-exported: what a Dask run raises)
 from studies.study import Study
+
+if TYPE_CHECKING:  # pandas is loaded when a table is made: a sweep's workers are forked without it
+    import pandas as pd
 
 SOURCES = Path(__file__).resolve().parent.parent  # where the project's packages are (a checkout or site-packages)
 CONNECT_TIMEOUT = 10.0    # s to reach a Dask scheduler
@@ -108,6 +111,8 @@ class Record:
         return replace(response, estimate=read_estimate(estimate)) if estimate.exists() else response
 
     def table(self) -> pd.DataFrame | None:
+        import pandas as pd
+
         return pd.read_csv(self.response_path) if self.response_path else None
 
 
@@ -172,6 +177,8 @@ def case_content(scenario_dict: dict[str, dict[str, Any]], model: str, version: 
 
 
 def frequency_table(frequencies: np.ndarray) -> pd.DataFrame:
+    import pandas as pd
+
     return pd.DataFrame({"mode": np.arange(1, len(frequencies) + 1), "frequency_hz": frequencies})
 
 
@@ -478,8 +485,12 @@ def preload(models) -> None:
 
 
 def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | None = None,
-              progress: bool = True, retry_failed: bool = False, desc: str = "cases") -> list[Record]:
-    """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`."""
+              progress: bool = True, retry_failed: bool = False, desc: str = "cases",
+              meanwhile: Callable[[], None] | None = None) -> list[Record]:
+    """Run the tasks in parallel: local processes (default) or the Dask cluster at `scheduler`.
+    meanwhile: work of this process's own that does not need the results (`studies.report_prep`),
+    run in a thread while the workers run the tasks, finished when this returns (once the tasks
+    have run, with one job)."""
     from planar_robot.progress import progress_bar
 
     cache = Path(cache).expanduser().resolve()  # workers elsewhere must find the same folder
@@ -487,17 +498,24 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
     everything, tasks = tasks, list({t.key: t for t in tasks}.values())  # cases a model cannot tell apart run once
     bar = progress_bar(total=len(tasks), desc=desc, enabled=progress, unit="case")
     records: list[Record] = []
+    helper = None
     if scheduler is not None:
+        helper = _started(meanwhile)
         records = _run_on_dask(tasks, cache, scheduler, retry_failed, bar)
     elif jobs <= 1:
         for t in tasks:
             records.append(run_task(t, str(cache), retry_failed))
             bar.update()
+        if meanwhile is not None:
+            meanwhile()
     else:
         preload({t.model for t in tasks})  # the workers are forked with the model packages loaded: start-up paid once
         pool = ProcessPoolExecutor(max_workers=jobs, initializer=_end_with_parent, initargs=(os.getpid(),))
         try:
             futures = [pool.submit(_pool_task, t, str(cache), retry_failed) for t in tasks]
+            # only now: the pool forks all its workers at the first submit, and a fork while another
+            # thread imports could leave a worker with an import lock nobody will release
+            helper = _started(meanwhile)
             for f in as_completed(futures):
                 record, lines = f.result()
                 for line in lines:
@@ -508,10 +526,21 @@ def run_tasks(tasks: list[Task], cache: Path, jobs: int = 2, scheduler: str | No
             _end_workers(pool)
             raise
         pool.shutdown()
+    if helper is not None:
+        helper.join()
     bar.close()
     by_key = {r.key: r for r in records}
     records = [still_there(replace(by_key[t.key], case=t.case, label=t.label)) for t in everything]
     return sorted(records, key=lambda r: (r.case, r.model))
+
+
+def _started(work: Callable[[], None] | None) -> threading.Thread | None:
+    """`work` running in a daemon thread (an interrupt of the sweep does not wait for it)."""
+    if work is None:
+        return None
+    thread = threading.Thread(target=work, daemon=True, name="meanwhile")
+    thread.start()
+    return thread
 
 
 def still_there(record: Record) -> Record:
@@ -524,8 +553,10 @@ def still_there(record: Record) -> Record:
 
 
 def run_study(study: Study, cache: Path = DEFAULT_CACHE, jobs: int = 2, scheduler: str | None = None,
-              progress: bool = True, retry_failed: bool = False) -> list[Record]:
-    """Plan, validate and run every case of a response study; returns one record per (case, model)."""
+              progress: bool = True, retry_failed: bool = False,
+              meanwhile: Callable[[], None] | None = None) -> list[Record]:
+    """Plan, validate and run every case of a response study; returns one record per (case, model)
+    (`meanwhile`: as `run_tasks`)."""
     tasks, invalid = plan(study)
-    records = run_tasks(tasks, cache, jobs, scheduler, progress, retry_failed, desc=study.name)
+    records = run_tasks(tasks, cache, jobs, scheduler, progress, retry_failed, desc=study.name, meanwhile=meanwhile)
     return sorted(records + invalid, key=lambda r: (r.case, r.model))
