@@ -39,6 +39,9 @@ def regime_warning(estimate: Estimate, order: int) -> str | None:
     if not outside_regime(estimate, order):
         return None
     rho = estimate.ratio
+    if rho >= 1.0:  # the series does not converge: `estimate.estimate` then puts every channel at 100 %
+        return (f"the series' ratio rho = {rho:.3g} is at least 1: the series does not converge, nothing bounds "
+                f"the discrepancy and the estimate says 100 % in every channel; compare with the reference")
     return (f"the series' ratio rho = {rho:.3g} exceeds {REGIME_RATIO:g}: the terms beyond the next one, which "
             f"the estimate takes as rho times the last, make {rho / (1 - rho):.0%} of it, and there the "
             f"discrepancy can be several times the estimate (held-out mixed robot at 4 Hz, rho 0.37: "

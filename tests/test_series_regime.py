@@ -22,6 +22,9 @@ def test_the_rule_flags_ked2_above_the_ratio_only():
     message = regime_warning(_estimate(0.3), 2)
     assert "rho = 0.3" in message and "43%" in message             # rho / (1 - rho) of the next term
     assert regime_warning(_estimate(0.1), 2) is None
+    for rho in (1.0, 1.5):   # no convergent series: no fraction of a next term (it was a division by zero at 1)
+        message = regime_warning(_estimate(rho), 2)
+        assert "does not converge" in message and "%" in message and "-" not in message.split("rho = ")[1][:8]
 
 
 @pytest.mark.parametrize("frequency, flagged", [(3.75, True), (3.0, False)])
