@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .constraints import frame_motion, transformation
-from .layout import link_groups
+from .layout import FLEXIBLE_KINDS, link_groups
 from .second_order import link_states, strain_rows
 
 if TYPE_CHECKING:
@@ -35,7 +35,6 @@ if TYPE_CHECKING:
 
     from .layout import RobotModel
 
-STRAIN_KINDS = ("active", "active_on_rigid", "passive", "pinned")  # the links with strain (not rigid)
 
 
 def quartic_membrane(rows, slope: np.ndarray) -> np.ndarray:
@@ -55,7 +54,7 @@ def membrane_cubic_forcing(model: RobotModel, motion: RigidMotion, Q: np.ndarray
         return f
     idx = np.arange(n)
     for group in link_groups(model):
-        if group[0].kind not in STRAIN_KINDS:
+        if group[0].kind not in FLEXIBLE_KINDS:
             continue
         a, w, e, _, _ = frame_motion(group, motion, idx, model.gravity)
         T, Td, Tdd = transformation(group, motion, idx, a, w, e)

@@ -159,11 +159,11 @@ def basis_ratio(scenario: Scenario, motion: RigidMotion, terms: Terms, model: Ro
     that basis, else from both passes on it along `motion` (coarse: `motion` is already on ked's
     coarse step; else taken there) by Newmark. On the full FE model the mass-weighted norm of the
     forcing is not converged in the mesh (module docstring: 0.28 at 4 and 0.37 at 8 elements per
-    link, paper case at 3 Hz), the reduced basis's is (0.092 at both). A servo run keeps its own."""
+    link, paper case at 3 Hz), the reduced basis's is (0.092 at both)."""
     from .layout import DEFAULT_MODES, build_robot, modes_of
     from .simulation import simulate_motion
 
-    if modes_of(scenario) == DEFAULT_MODES or scenario.drive.servo:
+    if modes_of(scenario) == DEFAULT_MODES:
         return series_ratio(model, motion, solution.X1, solution.X, solution.forces)
     if not coarse:
         motion = motion_at(motion, np.arange(0, len(motion.t), coarse_factor(scenario)))

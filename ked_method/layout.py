@@ -58,6 +58,7 @@ if TYPE_CHECKING:
 
 DEFAULT_MODES = 2  # fixed-interface modes per link when the scenario does not say
 ACTIVE_KINDS = ("active", "active_on_rigid")  # clamped to a motor
+FLEXIBLE_KINDS = ("active", "active_on_rigid", "passive", "pinned")  # the links with strain (not rigid)
 KIND_ORDER = {"active": 0, "active_on_rigid": 1, "passive": 2, "rigid": 3, "pinned": 4, "rigid_pinned": 5}
 
 

@@ -25,7 +25,7 @@ from planar_robot.shapes import sample_motion
 from . import kernel
 from . import newmark
 from .assembly import arrow_inverse, system_equations
-from .axial_force import rigid_joint_forces
+from .axial_force import forces_at, rigid_joint_forces
 from .constraints import dependent_columns, expand, null_space_map, reduce_system
 from .driving import driving_moments, pinned_drives
 from .extrapolation import coarse_indices, extrapolate
@@ -205,7 +205,7 @@ def integrate_sharing(model: RobotModel, motion: RigidMotion, h: float, bound: n
     # the coarse run's motion as strided views (a motion is never written into; the loop's own
     # inputs, which it reads as C arrays, are copied at idx)
     coarse = newmark_run(model, sample_motion(motion, slice(0, None, 2)), 2.0 * h, x0, bound,
-                         None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
+                         None if forces is None else forces_at(forces, idx), second_order, dependent,
                          None if load is None else load[idx], {name: x[idx] for name, x in inputs.items()})
     # into the fine run's own arrays, unless they are the shared run's first pass (`both` keeps it)
     owned = both is None
@@ -227,7 +227,7 @@ def harmonic_runs(model: RobotModel, motion: RigidMotion, h: float, x0: np.ndarr
         stride = RUN_STRIDE * ratio
         idx = run_indices(n, stride)
         runs.append(newmark_run(model, sample_motion(motion, idx), stride * h, x0, bound,
-                                None if forces is None else tuple(f[idx] for f in forces), second_order, dependent,
+                                None if forces is None else forces_at(forces, idx), second_order, dependent,
                                 None if load is None else load[idx], {name: x[idx] for name, x in inputs.items()}))
 
     def combined(k: int) -> np.ndarray:

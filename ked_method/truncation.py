@@ -56,7 +56,7 @@ from . import link as lk
 from .axial_force import axial_forces
 from .constraints import frame_motion, transformation
 from .gauges import gauge_rows, readings_to_gauges, undeformed_readings
-from .layout import build_robot, link_groups
+from .layout import FLEXIBLE_KINDS, build_robot, link_groups
 from .moving_frame import ReducedLink, link_residual_of
 from .second_order import link_states
 from .servo import ROOT_ROTATION
@@ -70,7 +70,6 @@ if TYPE_CHECKING:
 SAMPLES = 250  # instants the correction is evaluated at: every 6th output instant of the paper case changes
                # its L2 and peak estimates by under 0.3 % from every instant's (paper case, 4 Hz, 2.5 and 5 mm)
 CHUNK = 1000  # instants per batch (bounds the (k n, r_f, r_r) matrices of the links' operators)
-FLEXIBLE_KINDS = ("active", "active_on_rigid", "passive", "pinned")
 
 
 def full_coordinates(reduced: np.ndarray, full: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ked_method.driving import driving_moments, pinned_drives
-from ked_method.extrapolation import coarse_indices, extrapolate
+from ked_method.extrapolation import coarse_indices, reference_extrapolate
 from ked_method.simulation import reference_time_loop
 from planar_robot.shapes import sample_motion
 
@@ -20,7 +20,7 @@ def numpy_path(model, motion, order: int, integrator: str = "newmark") -> tuple[
         return Q, tau
     idx = coarse_indices(len(motion.t))
     Qc, tau_c = newmark_path(model, sample_motion(motion, idx), order)
-    return extrapolate(Q, Qc), extrapolate(tau, tau_c)
+    return reference_extrapolate(Q, Qc), reference_extrapolate(tau, tau_c)
 
 
 def newmark_path(model, motion, order: int) -> tuple[np.ndarray, np.ndarray]:
