@@ -161,11 +161,11 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         joint_forces: tuple[np.ndarray, np.ndarray] | None, quadratic: tuple,
         second_order: np.ndarray | None = None, dependent: np.ndarray | None = None,
         servo: tuple[np.ndarray, np.ndarray] | None = None, inputs: dict[str, np.ndarray] | None = None
-        ) -> tuple[np.ndarray, np.ndarray, int, np.ndarray]:
+        ) -> tuple[np.ndarray, np.ndarray | None, int, np.ndarray]:
     """X = (Q, Q', Q'') along the rigid motion (uniform step h) from x0 (3, N): the first pass, plus
     the second when `second_order` gives the switches of its terms (`terms.SECOND_ORDER_TERMS`);
-    the driving moments (n, 3) of X; the last step checked good (len(t) - 1 when every step
-    stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass).
+    the driving moments (n, 3) of X (None with servo drives); the last step checked good (len(t) - 1
+    when every step stayed finite and within `bound`); and the first pass X1 alone (X itself with one pass).
     joint_forces: the rigid joint forces (F, G) for N0 (None without the geometric stiffness);
     quadratic: the second pass's constant arrays (`quadratic.quadratic_constants` of the model);
     dependent: the components of z the constraints of the rigid_pinned links give, one per such
@@ -193,7 +193,8 @@ def run(model, motion, h: float, x0: np.ndarray, bound: np.ndarray,
         c["kinds"], c["legs"], c["z_columns"], ncon, c["constraints"], deps,
         *(() if servo is None else (True, *servo)))
     X = np.add(X2, X1, out=X2) if two else X1  # the sum in the second pass's array (its own not returned)
-    tau = moments(model, c, s, X)
+    # on servos the drive's effort is the servo's torque of its deviation (`simulation.servo_torque`), not these
+    tau = moments(model, c, s, X) if servo is None else None
     return X, tau, good, X1
 
 
