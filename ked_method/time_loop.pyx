@@ -1481,7 +1481,7 @@ def integrate(double h, int n_steps,
                     r, nb, cb = <int>sz[3 * k], <int>sz[3 * k + 1], <int>sz[3 * k + 2]
                     Mk = <double*>&M[k, 0, 0]
                     Ckk, Kkk = &Ck_v[k, 0, 0], &Kk_v[k, 0, 0]
-                    Tb, Tb_d, Tb_dd = &Tb_v[k, 0, 0], &Tb_v[k, 1, 0], &Tb_v[k, 2, 0]
+                    Tb = &Tb_v[k, 0, 0]   # its rates at Tb + 20, Tb + 40 (link_state)
                     fr, Nl = &fr_v[k, 0], &Nl_v[k, 0]
                     pk = <Pattern*>&pat_v[k, 0]
                     link_state(r, nb, cb, Tb, pk, qbd + 5 * k, qin + R * k, &X[0, i1, 0], &X[1, i1, 0], &X[2, i1, 0],
